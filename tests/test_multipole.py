@@ -38,7 +38,7 @@ def test_inv_r_taylor_matches_closed_forms():
 def test_inv_r_taylor_matches_finite_differences_at_order_4():
     x0 = np.array([0.4, 0.9, -0.6])
     a = inv_r_taylor(x0[None], 5)[0]
-    h = 1e-3
+    h = 2e-4
 
     def d3(x):  # ∂x∂y∂z (1/r) closed form
         r = np.linalg.norm(x)
