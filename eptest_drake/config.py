@@ -37,7 +37,7 @@ def _vec(*v):
 class PointMassConfig:
     """An extra lumped mass fixed to the capsule.  ``p_KM_K_m``: its position from Ko, expressed in K [m]."""
     mass_kg: float = 1.0
-    p_KM_K_m: List[float] = _vec(0.0, 0.0, 0.0)
+    p_KM_K_m: list[float] = _vec(0.0, 0.0, 0.0)
 
 
 @dataclass
@@ -55,7 +55,7 @@ class CapsuleConfig:
     mass_kg: float = 500.0
     discretization: str = "gauss-legendre"
     n_nodes: int = 20000
-    extra_point_masses: List[PointMassConfig] = field(default_factory=list)
+    extra_point_masses: list[PointMassConfig] = field(default_factory=list)
 
 
 @dataclass
@@ -87,13 +87,13 @@ class ProofMassConfig:
     inner_radius_m: float = 0.0
     rod_radius_m: float = 0.0
     rod_length_m: float = 0.0
-    box_size_m: List[float] = _vec(0.05, 0.05, 0.05)
+    box_size_m: list[float] = _vec(0.05, 0.05, 0.05)
     equalize_second_moments: bool = False
     delta_length_rel: float = 0.0
     delta_radius_rel: float = 0.0
     density_gradient_rel: float = 0.0
     density_gradient_axis: str = "y"
-    p_BoBcm_B_m: List[float] = _vec(0.0, 0.0, 0.0)
+    p_BoBcm_B_m: list[float] = _vec(0.0, 0.0, 0.0)
 
 
 def _default_pair_A() -> ProofMassConfig:
@@ -120,7 +120,7 @@ class GravityConfig:
     ``allocation_g``: error allocated to each gravity term at the worst location [g], used for requirements.
     ``imperfection_rel``: the construction accuracy assumed by Figures 4/5 (paper: ΔL/L = ΔM/M = 1e-4).
     """
-    p_KB_K_m: List[float] = _vec(0.0, 0.1, -0.5)
+    p_KB_K_m: list[float] = _vec(0.0, 0.1, -0.5)
     max_order: int = 4
     spin_angles: int = 360
     capsule: CapsuleConfig = field(default_factory=CapsuleConfig)
@@ -137,8 +137,8 @@ class RigidBodyConfig:
     """One rigid body of the detector.  ``inertia_kg_m2``: principal moments (Ix, Iy, Iz) about its CM in its
     own axes [kg m²]; ``p_BoBcm_B_m``: CM offset from the body origin (its geometric centre), in B [m]."""
     mass_kg: float = 1.0
-    inertia_kg_m2: List[float] = _vec(0.17, 0.17, 0.17)
-    p_BoBcm_B_m: List[float] = _vec(0.0, 0.0, 0.0)
+    inertia_kg_m2: list[float] = _vec(0.17, 0.17, 0.17)
+    p_BoBcm_B_m: list[float] = _vec(0.0, 0.0, 0.0)
 
 
 @dataclass
@@ -150,10 +150,10 @@ class SuspensionConfig:
     per-spring translational stiffness along (x, y, z) of P.  ``torsion_stiffness_Nm_per_rad``: torsional
     stiffness of the proof mass's suspension about (x, y, z), shared equally by its two springs.
     """
-    attachment_points_m: List[List[float]] = field(
+    attachment_points_m: list[list[float]] = field(
         default_factory=lambda: [[-0.05, 0.0, 0.0], [0.05, 0.0, 0.0]])
-    spring_stiffness_N_per_m: List[float] = _vec(45000.0, 35000.0, 35000.0)
-    torsion_stiffness_Nm_per_rad: List[float] = _vec(61.68, 1000.0, 1000.0)
+    spring_stiffness_N_per_m: list[float] = _vec(45000.0, 35000.0, 35000.0)
+    torsion_stiffness_Nm_per_rad: list[float] = _vec(61.68, 1000.0, 1000.0)
 
 
 @dataclass
@@ -172,7 +172,7 @@ class ReleaseConfig:
     """Release state (paper "Numerical cases"): spin about Cx at ``spin_rate_hz`` (0.3 Hz = 1.885 rad/s) plus an
     angular-rate error ``rate_error_rad_s`` (in C at release, paper ω_y = 1e-2 rad/s); initial nutation 0."""
     spin_rate_hz: float = 0.3
-    rate_error_rad_s: List[float] = _vec(0.0, 1e-2, 0.0)
+    rate_error_rad_s: list[float] = _vec(0.0, 1e-2, 0.0)
 
 
 @dataclass
