@@ -124,7 +124,7 @@ class InertiaIntegrals:
     def truncated(self, n: int) -> "InertiaIntegrals":
         """The integrals up to order n ≤ self.order."""
         self._check_order(n)
-        return InertiaIntegrals(self.J[: n + 1, : n + 1, : n + 1].copy())
+        return InertiaIntegrals(_zero_above(self.J[: n + 1, : n + 1, : n + 1], n))
 
     def _check_order(self, k):
         if not 0 <= k <= self.order:

@@ -47,7 +47,7 @@ __all__ = [
     "volume", "uniform_body",
     "stretched", "with_density_gradient",
     "size_equal_moments", "equal_moment_length_error",
-    "body_parameters", "body_from_config",
+    "body_parameters", "body_from_config", "bounding_radius",
     "quadrature", "quadrature_from_config",
 ]
 
@@ -578,6 +578,21 @@ def body_parameters(pm: ProofMassConfig, name: str = "proof_mass") -> dict:
         "gradient_rel": float(pm.density_gradient_rel), "gradient_axis": axis, "extent_m": ext[_AXES[axis]],
         "offset_m": [float(v) for v in pm.p_BoBcm_B_m],
     }
+
+
+def bounding_radius(pm: ProofMassConfig, name: str = "proof_mass") -> float:
+    """Radius of the smallest sphere about Bo that holds the body described by ``pm`` [m] (after sizing,
+    imperfections and offset).  Used for the series-convergence and inside-the-capsule checks."""
+    bp = body_parameters(pm, name)
+    ext = np.array(_extent(bp["kind"], bp["dims"]), dtype=float) if bp["kind"] != "sphere" else \
+        2 * bp["dims"]["radius_m"] * np.array(bp["stretch"])
+    if bp["kind"] == "sphere":
+        half = ext.max() / 2
+    elif bp["kind"] == "box":
+        half = float(np.linalg.norm(ext / 2))
+    else:  # axisymmetric about x: the rim corner (±L/2, R)
+        half = float(np.hypot(ext[0] / 2, ext[1] / 2))
+    return float(half + np.linalg.norm(bp["offset_m"]))
 
 
 def body_from_config(pm: ProofMassConfig, order: int, name: str = "proof_mass") -> InertiaIntegrals:

@@ -421,3 +421,20 @@ def test_bad_input_names_the_field(call, field):
     msg = str(e.value)
     assert msg.startswith(field + ":"), msg
     assert "\n" not in msg
+
+
+@pytest.mark.parametrize("kind, dims", [
+    ("solid_cylinder", dict(radius_m=0.04, length_m=0.07)),
+    ("hollow_cylinder", dict(radius_m=0.05, inner_radius_m=0.04, length_m=0.1)),
+    ("dumbbell", dict(radius_m=0.03, length_m=0.02, rod_radius_m=0.01, rod_length_m=0.04)),
+    ("box", dict(box_size_m=[0.03, 0.05, 0.07])),
+    ("sphere", dict(radius_m=0.04)),
+])
+def test_bounding_radius_bounds_a_fine_quadrature_tightly(kind, dims):
+    from eptest_drake.shapes import bounding_radius, quadrature_from_config
+
+    pm = ProofMassConfig(kind=kind, mass_kg=1.0, p_BoBcm_B_m=[0.001, -0.002, 0.0], **dims)
+    r = bounding_radius(pm)
+    pts, _ = quadrature_from_config(pm, 24)
+    far = np.linalg.norm(pts, axis=1).max()
+    assert far < r < far * 1.05
