@@ -1,0 +1,144 @@
+"""``eptest-drake gravity``: ordered capsule gravity at the worst location (paper Figures 4 and 5).
+
+Writes into the output directory:
+
+- ``fig4_forces.png`` / ``fig5_torques.png``: body-frame force (as acceleration, g) and torque per order versus
+  spin angle, with their spin-harmonic spectra P0…P8, for the configured proof mass and for the paper's
+  imperfect one (ΔL/L = ΔM/M = ``gravity.imperfection_rel``);
+- ``gravity_orders.csv``: per order, the amplitudes and harmonics behind the figures;
+- ``capsule_convergence.csv``: the capsule discretisation's convergence table;
+- ``gravity.json``: everything above plus the differential A − B P1 acceleration (the JSON printed by ``--json``).
+"""
+
+import csv
+import json
+
+import numpy as np
+
+from .capsule import capsule_lumps, convergence_table
+from .config import Config
+from .constants import STANDARD_GRAVITY
+from .figures import new_figure, save
+from .gravity import N_HARMONICS, capsule_field, differential_P1, imperfect, proof_mass_gravity
+
+__all__ = ["run", "order_rows"]
+
+ORDER_NAMES = ["monopole", "dipole", "quadrupole", "octupole", "hexadecapole", "32-pole", "64-pole",
+               "128-pole", "256-pole", "512-pole"]
+
+
+def order_rows(og) -> list[dict]:
+    """Per-order summary of an :class:`~eptest_drake.gravity.OrderedGravity` as JSON-able dicts.
+
+    ``force_amplitude_N`` / ``torque_amplitude_Nm``: max over the spin turn of the vector magnitude;
+    ``P1_accel_g``: P1 amplitude of the acceleration along the sensitive axis y [g];
+    ``force_y_harmonics_N``: P0…P8 amplitudes of F_y.
+    """
+    fh = og.force_harmonics()
+    th = og.torque_harmonics()
+    p1 = og.P1_accel_y_g()
+    rows = []
+    for k in range(og.max_order + 1):
+        rows.append({
+            "order": k,
+            "name": ORDER_NAMES[k] if k < len(ORDER_NAMES) else f"order-{k}",
+            "force_amplitude_N": float(np.linalg.norm(og.force_B[:, k], axis=1).max()),
+            "torque_amplitude_Nm": float(np.linalg.norm(og.torque_B[:, k], axis=1).max()),
+            "accel_amplitude_g": float(np.linalg.norm(og.force_B[:, k], axis=1).max() / og.mass_kg
+                                       / STANDARD_GRAVITY),
+            "P1_accel_g": float(p1[k]),
+            "force_y_harmonics_N": [float(v) for v in fh[:, k, 1]],
+            "torque_x_harmonics_Nm": [float(v) for v in th[:, k, 0]],
+        })
+    return rows
+
+
+def _figure(og_list, labels, quantity, path, title):
+    """Rows: orders; left column the body-frame components vs spin angle, right their P0..P8 spectra."""
+    K = og_list[0].max_order
+    fig, axes = new_figure(K + 1, 2, figsize=(11, 2.1 * (K + 1)))
+    deg = np.degrees(og_list[0].phi)
+    for k in range(K + 1):
+        axl, axr = axes[k]
+        for og, lab, ls in zip(og_list, labels, ("-", "--")):
+            if quantity == "force":
+                v = og.force_B[:, k] / og.mass_kg / STANDARD_GRAVITY
+                h = og.force_harmonics()[:, k] / og.mass_kg / STANDARD_GRAVITY
+                unit = "g"
+            else:
+                v = og.torque_B[:, k]
+                h = og.torque_harmonics()[:, k]
+                unit = "N m"
+            for c, comp in enumerate("xyz"):
+                axl.plot(deg, v[:, c], ls, lw=1, label=f"{comp} ({lab})")
+            width = 0.38
+            offs = -width / 2 if ls == "-" else width / 2
+            axr.bar(np.arange(N_HARMONICS) + offs, np.maximum(h[:, 1], 1e-40), width=width, label=f"y ({lab})")
+        name = ORDER_NAMES[k] if k < len(ORDER_NAMES) else f"order {k}"
+        axl.set_ylabel(f"order {k}\n{name} [{unit}]", fontsize=8)
+        axr.set_yscale("log")
+        axr.set_xticks(range(N_HARMONICS), [f"P{h}" for h in range(N_HARMONICS)], fontsize=7)
+        if k == 0:
+            axl.legend(fontsize=6, ncol=2)
+            axr.legend(fontsize=6)
+    axes[-1][0].set_xlabel("spin angle φ [deg]")
+    axes[-1][1].set_xlabel("spin harmonic of the y component")
+    fig.suptitle(title, fontsize=10)
+    save(fig, path)
+
+
+def run(cfg: Config, out_dir, progress=lambda m: None) -> dict:
+    """Compute and write the gravity outputs; return the JSON-able result."""
+    g = cfg.gravity
+    progress(f"capsule: {g.capsule.discretization} lumps, n_nodes={g.capsule.n_nodes}")
+    lumps = capsule_lumps(g.capsule)
+    T_K = capsule_field(g, lumps)
+    progress("ordered gravity of the proof mass, its imperfect twin, and the A/B pair")
+    og = proof_mass_gravity(g, g.proof_mass, "gravity.proof_mass", lumps, T_K)
+    og_imp = proof_mass_gravity(g, imperfect(g.proof_mass, g.imperfection_rel), "gravity.proof_mass", lumps, T_K)
+    og_A = proof_mass_gravity(g, g.pair_A, "gravity.pair_A", lumps, T_K)
+    og_B = proof_mass_gravity(g, g.pair_B, "gravity.pair_B", lumps, T_K)
+    d_tot, d_per = differential_P1(og_A, og_B)
+
+    progress("capsule discretisation convergence table")
+    n_list = [250, 1000, 4000, 16000]
+    conv = {m: convergence_table(g.capsule, g.p_KB_K_m, n_list, m) for m in ("gauss-legendre", "equal-cells")}
+
+    result = {
+        "location_m": [float(v) for v in g.p_KB_K_m],
+        "frame": "body frame B of the proof mass; spin axis Bx along Kx; sensitive axis y",
+        "units": {"force": "N", "torque": "N m (about the body origin)", "accel": "g = 9.80665 m/s^2"},
+        "capsule": {"n_lumps": int(lumps.mass_kg.size), "mass_kg": float(lumps.mass_kg.sum()),
+                    "monopole_accel_m_s2": [float(v) for v in T_K.acceleration]},
+        "orders": order_rows(og),
+        "imperfect": {"delta_L_over_L": g.imperfection_rel, "delta_M_over_M": g.imperfection_rel,
+                      "orders": order_rows(og_imp)},
+        "pair": {"A": g.pair_A.kind, "B": g.pair_B.kind,
+                 "orders_A": order_rows(og_A), "orders_B": order_rows(og_B),
+                 "differential_P1_per_order_g": [float(v) for v in d_per]},
+        "differential_P1_accel_g": d_tot,
+        "capsule_convergence": conv,
+    }
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with open(out_dir / "gravity_orders.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["body", "order", "force_amplitude_N", "torque_amplitude_Nm", "P1_accel_y_g"]
+                   + [f"Fy_P{h}_N" for h in range(N_HARMONICS)])
+        for body, rows in (("proof_mass", result["orders"]), ("imperfect", result["imperfect"]["orders"]),
+                           ("pair_A", result["pair"]["orders_A"]), ("pair_B", result["pair"]["orders_B"])):
+            for r in rows:
+                w.writerow([body, r["order"], r["force_amplitude_N"], r["torque_amplitude_Nm"], r["P1_accel_g"]]
+                           + r["force_y_harmonics_N"])
+    with open(out_dir / "capsule_convergence.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["method", "n_nodes", "rel_error"])
+        for m, rows in conv.items():
+            for r in rows:
+                w.writerow([m, r["n_nodes"], r["rel_error"]])
+    (out_dir / "gravity.json").write_text(json.dumps(result, indent=2))
+    _figure([og, og_imp], ["perfect", "imperfect"], "force", out_dir / "fig4_forces.png",
+            f"Figure 4: ordered gravity accelerations on the proof mass at p_KB = {g.p_KB_K_m} m (body frame)")
+    _figure([og, og_imp], ["perfect", "imperfect"], "torque", out_dir / "fig5_torques.png",
+            f"Figure 5: ordered gravity torques on the proof mass at p_KB = {g.p_KB_K_m} m (body frame)")
+    progress(f"wrote {out_dir}/fig4_forces.png, fig5_torques.png, gravity.json, gravity_orders.csv")
+    return result
