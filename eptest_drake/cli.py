@@ -4,7 +4,9 @@
 
 Commands: ``config`` (print the effective configuration), ``gravity`` (Figures 4/5 and the ordered gravity
 tables), ``similarity`` (Table 1, Figure 6, derived proof-mass requirements), ``modes`` (Figure 9, precession,
-commensurability), ``bench gravity|modes`` (timings with ratios against baselines measured in the same run).
+commensurability), ``simulate`` (Figures 10-12, the EP estimate), ``sweep`` (release tolerances on Dask),
+``report`` (the main job: everything, one HTML/Markdown page), ``golden`` (headline numbers vs the golden
+file), ``bench gravity|modes|simulate|sweep`` (timings with ratios against baselines measured in the same run).
 Every command writes the effective configuration (``config.yaml``) beside its outputs in ``--out``
 (default ``out/``) and with ``--json`` prints its result as JSON on stdout; progress goes to stderr.
 Bad input ends with a one-line ``error: …`` naming the field and exit status 2.
@@ -52,14 +54,56 @@ def _cmd_modes(cfg, out, args):
     return run(cfg, out)
 
 
+def _cmd_simulate(cfg, out, args):
+    from .analysis.simulate_command import run
+
+    return run(cfg, out, progress=_progress)
+
+
+def _cmd_sweep(cfg, out, args):
+    from .analysis.sweep_command import run
+
+    return run(cfg, out, workers=args.workers, scheduler=args.scheduler, progress=_progress)
+
+
+def _cmd_report(cfg, out, args):
+    from .report import run
+
+    return run(cfg, out, workers=args.workers, scheduler=args.scheduler, progress=_progress)
+
+
+def _cmd_golden(cfg, out, args):
+    from .golden import DEFAULT_PATH, compare_to_golden, headline_numbers, write_golden
+
+    if args.write:
+        rows = write_golden(args.write, cfg)
+        _progress(f"wrote {len(rows)} headline numbers to {args.write}")
+        return rows
+    import json
+
+    golden = json.loads(Path(DEFAULT_PATH).read_text())
+    msgs = compare_to_golden(headline_numbers(cfg), golden)
+    for m in msgs:
+        print(f"drift: {m}", file=sys.stderr)
+    return {"ok": not msgs, "messages": msgs}
+
+
 def _cmd_bench(cfg, out, args):
     if args.what == "gravity":
         from .bench import bench_gravity
 
         return bench_gravity(cfg, progress=_progress)
-    from .analysis.modes_command import bench
+    if args.what == "modes":
+        from .analysis.modes_command import bench
 
-    return bench(cfg)
+        return bench(cfg)
+    if args.what == "simulate":
+        from .analysis.simulate_command import bench
+
+        return bench(cfg, progress=_progress)
+    from .analysis.sweep_command import bench
+
+    return bench(cfg, progress=_progress)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -72,13 +116,40 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser("gravity", help="capsule gravity per order at the worst location (Figures 4, 5)")
     sub.add_parser("similarity", help="similarity laws (Table 1, Figure 6) and proof-mass requirements")
     sub.add_parser("modes", help="linearised modes, precession, commensurability (Figure 9)")
+    sim = sub.add_parser("simulate", help="free fall of the full Diagram, spectra, EP estimate (Figures 10-12)")
+    sim.add_argument("--duration", type=float, metavar="S", help="fall duration [s] (default 28)")
+    sim.add_argument("--eta", type=float, metavar="X", help="injected EP violation η (default 0)")
+    for name, helptext in (("sweep", "release-tolerance sweeps on Dask (grid and Monte Carlo)"),
+                           ("report", "the main job: every analysis on the configuration, one HTML/Markdown report")):
+        sp = sub.add_parser(name, help=helptext)
+        sp.add_argument("--workers", type=int, metavar="N", help="local Dask workers (default: cores)")
+        sp.add_argument("--scheduler", metavar="ADDRESS", help="use an existing Dask scheduler instead")
+    gd = sub.add_parser("golden", help="check the headline numbers against the golden file (or --write it)")
+    gd.add_argument("--write", metavar="PATH", help="recompute and write the golden file to PATH")
     b = sub.add_parser("bench", help="benchmarks with ratios against a baseline measured in the same run")
-    b.add_argument("what", choices=["gravity", "modes"])
+    b.add_argument("what", choices=["gravity", "modes", "simulate", "sweep"])
     return p
 
 
 _COMMANDS = {"config": _cmd_config, "gravity": _cmd_gravity, "similarity": _cmd_similarity,
-             "modes": _cmd_modes, "bench": _cmd_bench}
+             "modes": _cmd_modes, "simulate": _cmd_simulate, "sweep": _cmd_sweep, "report": _cmd_report,
+             "golden": _cmd_golden, "bench": _cmd_bench}
+
+
+def _apply_options(cfg, args):
+    """Command-line options that override configuration fields (validated again afterwards)."""
+    import dataclasses
+
+    from .config import validate
+
+    if getattr(args, "duration", None) is not None:
+        cfg = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, duration_s=args.duration))
+    if getattr(args, "eta", None) is not None:
+        cfg = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, eta=args.eta))
+    if getattr(args, "workers", None) is not None and args.workers < 1:
+        raise ConfigError(f"--workers: must be >= 1, got {args.workers}")
+    validate(cfg)
+    return cfg
 
 
 def main(argv=None) -> int:
@@ -86,6 +157,7 @@ def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
         cfg = load_config(args.config) if args.config else load_config()
+        cfg = _apply_options(cfg, args)
         out = Path(args.out)
         if args.command != "config":
             out.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,125 @@
+"""Golden file of the headline numbers: each paper number, ours, the tolerance, where it comes from.
+
+The file (``tests/data/golden_headline.json``) is what CI compares against: ``tests/test_golden.py`` recomputes
+every number on the embedded default and fails, naming the number, when one drifts beyond its tolerance from
+the stored value, or when ours leaves the paper's band.  Regenerate it (and review the diff) with
+
+    eptest-drake golden --write tests/data/golden_headline.json
+
+Each entry: ``name``, ``unit``, ``ours`` (the stored value), ``drift_rel`` (allowed relative drift of ours),
+``paper`` (the paper's value or bound, or null), ``paper_check`` (``"rel"``: |ours/paper − 1| ≤ paper_tol;
+``"below"``: ours < paper; ``"above"``: ours > paper; null: no paper comparison), ``paper_tol``, ``source``.
+"""
+
+import json
+from pathlib import Path
+
+__all__ = ["headline_numbers", "write_golden", "compare_to_golden", "DEFAULT_PATH"]
+
+DEFAULT_PATH = Path(__file__).resolve().parent.parent / "tests" / "data" / "golden_headline.json"
+
+
+def _gravity_numbers(cfg):
+    from .capsule import capsule_lumps
+    from .gravity import capsule_field, differential_P1, proof_mass_gravity
+    from .requirements import derive_requirements
+
+    g = cfg.gravity
+    lumps = capsule_lumps(g.capsule)
+    T = capsule_field(g, lumps)
+    og = proof_mass_gravity(g, g.proof_mass, "gravity.proof_mass", lumps, T)
+    a = proof_mass_gravity(g, g.pair_A, "gravity.pair_A", lumps, T)
+    b = proof_mass_gravity(g, g.pair_B, "gravity.pair_B", lumps, T)
+    p1 = og.P1_accel_y_g()
+    req = derive_requirements(g, T)
+    src = "eptest-drake gravity / similarity on the embedded default"
+    return [
+        dict(name="monopole P1 accel at worst location", unit="g", ours=float(p1[0]), drift_rel=1e-9,
+             paper=None, paper_check=None, paper_tol=None, source=src),
+        dict(name="hexadecapole P1 accel, 1 kg equal-moment cylinder", unit="g", ours=float(p1[4]),
+             drift_rel=1e-9, paper=1e-16, paper_check="below", paper_tol=None,
+             source="paper 'Similarity analysis': hexadecapole of a 1 kg proof mass < 1e-16 g"),
+        dict(name="differential A-B P1 accel (dumbbell vs hollow cylinder)", unit="g",
+             ours=differential_P1(a, b)[0], drift_rel=1e-9, paper=None, paper_check=None, paper_tol=None,
+             source=src),
+        dict(name="largest proof-mass size (bounding diameter)", unit="m",
+             ours=req["max_size"]["limiting"]["max_size_m"], drift_rel=1e-9, paper=0.10, paper_check="rel",
+             paper_tol=0.6, source="paper Conclusions (a): 'smaller than a characteristic size of about 10 cm'; "
+             "ours 14.8 cm is within the 'about' (see docs/gravity.md)"),
+        dict(name="tolerable delta L / L", unit="1", ours=req["delta_L_over_L"]["tolerance"], drift_rel=1e-6,
+             paper=1e-4, paper_check="above", paper_tol=None,
+             source="paper Conclusions (b): 1e-4 is sufficient, so our computed limit must be looser"),
+        dict(name="tolerable second-moment mismatch (paper's delta M / M)", unit="1",
+             ours=req["second_moment_mismatch"]["tolerance"], drift_rel=1e-6, paper=1e-4, paper_check="above",
+             paper_tol=None, source="paper Conclusions (c): 1e-4 is sufficient"),
+    ]
+
+
+def _modes_numbers(cfg):
+    import tempfile
+
+    from .analysis.modes_command import run
+
+    with tempfile.TemporaryDirectory() as tmp:
+        res = run(cfg, Path(tmp))
+    by_label = {}
+    for m in res["modes"]:
+        by_label.setdefault(m["label"], m["frequency_hz"])
+    pre = res["precession"]
+    return [
+        dict(name="differential torsion mode", unit="Hz", ours=by_label["differential torsion"], drift_rel=1e-6,
+             paper=2.999, paper_check="rel", paper_tol=1e-3, source="paper 'Numerical cases', Figure 9"),
+        dict(name="common torsion mode", unit="Hz", ours=by_label["common torsion"], drift_rel=1e-6,
+             paper=3.486, paper_check="rel", paper_tol=1e-3, source="paper 'Numerical cases', Figure 9"),
+        dict(name="body-frame precession frequency", unit="Hz", ours=pre["body_frame_hz"], drift_rel=1e-6,
+             paper=None, paper_check=None, paper_tol=None, source="eptest-drake modes (formula = linearisation)"),
+        dict(name="inertial nutation frequency", unit="Hz", ours=pre["inertial_nutation_hz"], drift_rel=1e-6,
+             paper=None, paper_check=None, paper_tol=None, source="eptest-drake modes"),
+    ]
+
+
+#: The groups of headline numbers, each a function of the configuration.
+GROUPS = [_gravity_numbers, _modes_numbers]
+
+
+def headline_numbers(cfg=None) -> list[dict]:
+    """Recompute every headline number on ``cfg`` (default: the embedded default)."""
+    from .config import default_config
+
+    cfg = default_config() if cfg is None else cfg
+    out = []
+    for group in GROUPS:
+        out.extend(group(cfg))
+    return out
+
+
+def write_golden(path=DEFAULT_PATH, cfg=None) -> list[dict]:
+    """Recompute and write the golden file (sorted, one entry per line block, for a readable diff)."""
+    rows = headline_numbers(cfg)
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text(json.dumps(rows, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+    return rows
+
+
+def compare_to_golden(current: list[dict], golden: list[dict]) -> list[str]:
+    """Messages for every number that drifted beyond its tolerance, left the paper's band, or is missing."""
+    msgs = []
+    cur = {r["name"]: r for r in current}
+    for gold in golden:
+        name = gold["name"]
+        if name not in cur:
+            msgs.append(f"{name}: no longer computed")
+            continue
+        ours = cur[name]["ours"]
+        ref = gold["ours"]
+        if abs(ours - ref) > gold["drift_rel"] * abs(ref):
+            msgs.append(f"{name}: {ours:.10g} {gold['unit']} drifted from the golden {ref:.10g} "
+                        f"(allowed {gold['drift_rel']:g} relative)")
+        check, paper = gold["paper_check"], gold["paper"]
+        if check == "rel" and abs(ours / paper - 1) > gold["paper_tol"]:
+            msgs.append(f"{name}: {ours:.6g} is not within {gold['paper_tol']:g} of the paper's {paper:g}")
+        elif check == "below" and not ours < paper:
+            msgs.append(f"{name}: {ours:.6g} is not below the paper's bound {paper:g}")
+        elif check == "above" and not ours > paper:
+            msgs.append(f"{name}: {ours:.6g} is not above the paper's {paper:g}")
+    return msgs
