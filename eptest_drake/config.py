@@ -149,9 +149,14 @@ class SuspensionConfig:
     are C's and Po is at Co, so these are also the case points in C) [m].  ``spring_stiffness_N_per_m``:
     per-spring translational stiffness along (x, y, z) of P.  ``torsion_stiffness_Nm_per_rad``: torsional
     stiffness of the proof mass's suspension about (x, y, z), shared equally by its two springs.
+
+    Default geometry (this project's choice; the paper's Figure 8 gives none, see ``docs/detector.md``): the
+    springs sit at x = ±0.05 m on a pivot line parallel to x, offset by d = 0.06 m along +z (perpendicular to
+    the sensitive axis y) from the proof mass's centre, the same for A and B; it gives 2.9998 Hz (differential
+    torsion) and 3.4857 Hz (common torsion) against the paper's 2.999 / 3.486 Hz.
     """
     attachment_points_m: list[list[float]] = field(
-        default_factory=lambda: [[-0.05, 0.0, 0.0], [0.05, 0.0, 0.0]])
+        default_factory=lambda: [[-0.05, 0.0, 0.06], [0.05, 0.0, 0.06]])
     spring_stiffness_N_per_m: list[float] = _vec(45000.0, 35000.0, 35000.0)
     torsion_stiffness_Nm_per_rad: list[float] = _vec(61.68, 1000.0, 1000.0)
 
@@ -206,10 +211,16 @@ class SimulationConfig:
 @dataclass
 class ModesConfig:
     """Commensurability analysis: record length for the frequency resolution, combination order of lines,
-    and how many resolution bins from f_s (or 2 f_s) count as commensurate."""
+    and how many resolution bins from f_s (or 2 f_s) count as commensurate.
+
+    ``rational_max_denominator``/``rational_rtol``: a line's ratio to f_s is reported as an exact rational p/q
+    when some q <= the maximum matches it to the relative tolerance.
+    """
     record_length_s: float = 28.0
     combination_order: int = 2
     flag_within_bins: float = 2.0
+    rational_max_denominator: int = 100
+    rational_rtol: float = 1e-9
 
 
 @dataclass
@@ -393,6 +404,25 @@ def validate_suspension(name: str, s: SuspensionConfig) -> None:
                               f"got {s.torsion_stiffness_Nm_per_rad}")
     if not any(k > 0 for k in s.spring_stiffness_N_per_m):
         raise ConfigError(f"{name}.spring_stiffness_N_per_m: zero on every axis leaves the proof mass free")
+    # The 6x6 stiffness of the suspension for a small motion (dp, dθ) of P about Po: a zero eigenvalue is a
+    # motion no spring resists (e.g. zero torsion stiffness about the line through the attachment points).
+    import numpy as np
+
+    K6 = np.zeros((6, 6))
+    kdiag = np.diag(np.asarray(s.spring_stiffness_N_per_m, float))
+    for p in s.attachment_points_m:
+        r = np.asarray(p, float)
+        Bm = np.hstack([np.eye(3), -np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])])
+        K6 += Bm.T @ kdiag @ Bm
+    K6[3:, 3:] += np.diag(np.asarray(s.torsion_stiffness_Nm_per_rad, float))
+    w, V = np.linalg.eigh(K6)
+    if w[0] <= 1e-12 * max(w[-1], 1e-300):
+        free = V[:, 0]
+        if np.linalg.norm(free[3:]) >= np.linalg.norm(free[:3]):
+            raise ConfigError(f"{name}.torsion_stiffness_Nm_per_rad: zero stiffness leaves the proof mass free to "
+                              f"rotate about {np.round(free[3:] / np.linalg.norm(free[3:]), 3).tolist()}")
+        raise ConfigError(f"{name}.spring_stiffness_N_per_m: zero stiffness leaves the proof mass free to translate "
+                          f"along {np.round(free[:3] / np.linalg.norm(free[:3]), 3).tolist()}")
 
 
 def validate(cfg: Config) -> None:
