@@ -231,6 +231,38 @@ class BudgetConfig:
 
 
 @dataclass
+class SweepConfig:
+    """Release-tolerance sweeps (:mod:`eptest_drake.analysis.sweeps`); each case is a full free fall.
+
+    ``seed``: the sweep seed; case i gets its own seed from (seed, i) (Monte Carlo draws, sensor noise).
+    ``duration_s``: fall simulated per case (0: ``simulation.duration_s``).  Grids: ``rate_error_deg_s``
+    (magnitude of the release angular-rate error perpendicular to the spin axis [deg/s]) ×
+    ``rate_error_direction_deg`` (its direction in the Cy–Cz plane, from Cy towards Cz [deg]);
+    ``cm_offset_m`` (magnitude of the CM offset of proof mass ``cm_offset_body`` along
+    ``cm_offset_direction``, in its own frame [m]); ``inertia_scale_Cx`` (factor on the case's I_x, i.e. on the
+    package's inertia ratio).  Monte Carlo: ``mc_cases`` draws with per-axis Gaussian rate errors
+    (σ = ``mc_rate_error_sigma_deg_s``), per-component Gaussian CM offsets of A and B
+    (σ = ``mc_cm_offset_sigma_m``) and a uniform factor on C's I_x in 1 ± ``mc_inertia_scale_halfwidth``.
+    ``rigid_band_hz``: low-pass corner separating the rigid-body (precession) band from the elastic modes.
+    ``store_dir``: where finished cases are kept for resuming ("" : ``<out>/sweep_store``).
+    """
+    seed: int = 20240501
+    duration_s: float = 0.0
+    rate_error_deg_s: list[float] = _vec(0.0, 0.03, 0.1, 0.3, 1.0, 3.0)
+    rate_error_direction_deg: list[float] = _vec(0.0, 45.0, 90.0)
+    cm_offset_m: list[float] = _vec(1e-6, 1e-5, 1e-4, 1e-3, 3e-3, 1e-2, 3e-2)
+    cm_offset_body: str = "A"
+    cm_offset_direction: list[float] = _vec(1.0, 0.0, 1.0)
+    inertia_scale_Cx: list[float] = _vec(0.5, 0.59, 0.7, 0.85, 1.0, 1.2, 1.5)
+    mc_cases: int = 12
+    mc_rate_error_sigma_deg_s: float = 0.1
+    mc_cm_offset_sigma_m: float = 1e-5
+    mc_inertia_scale_halfwidth: float = 0.1
+    rigid_band_hz: float = 1.5
+    store_dir: str = ""
+
+
+@dataclass
 class Config:
     """The whole configuration; every command reads the section it needs."""
     gravity: GravityConfig = field(default_factory=GravityConfig)
@@ -240,6 +272,7 @@ class Config:
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     modes: ModesConfig = field(default_factory=ModesConfig)
     budget: BudgetConfig = field(default_factory=BudgetConfig)
+    sweep: SweepConfig = field(default_factory=SweepConfig)
 
 
 def default_config() -> Config:
@@ -481,6 +514,34 @@ def validate(cfg: Config) -> None:
     _positive("modes.flag_within_bins", m.flag_within_bins)
     _positive("budget.eta_goal", cfg.budget.eta_goal)
     _positive("budget.end_of_scale_m", cfg.budget.end_of_scale_m)
+
+    sw = cfg.sweep
+    _nonnegative("sweep.duration_s", sw.duration_s)
+    for name in ("rate_error_deg_s", "cm_offset_m"):
+        for v in getattr(sw, name):
+            if not (math.isfinite(v) and v >= 0):
+                raise ConfigError(f"sweep.{name}: every value must be finite and >= 0, got {getattr(sw, name)}")
+    for v in sw.rate_error_direction_deg:
+        if not math.isfinite(v):
+            raise ConfigError(f"sweep.rate_error_direction_deg: every value must be finite, got {sw.rate_error_direction_deg}")
+    if sw.cm_offset_body not in ("A", "B"):
+        raise ConfigError(f"sweep.cm_offset_body: must be A or B, got {sw.cm_offset_body!r}")
+    _vector("sweep.cm_offset_direction", sw.cm_offset_direction)
+    if math.hypot(*sw.cm_offset_direction) == 0:
+        raise ConfigError("sweep.cm_offset_direction: must not be the zero vector")
+    Ic = cfg.detector.C.inertia_kg_m2
+    for v in sw.inertia_scale_Cx:
+        _positive("sweep.inertia_scale_Cx", v)
+        if v * Ic[0] > (Ic[1] + Ic[2]) * (1 + 1e-12):
+            raise ConfigError(f"sweep.inertia_scale_Cx: {v} makes C's I_x = {v * Ic[0]} exceed I_y + I_z = "
+                              f"{Ic[1] + Ic[2]} (triangle inequality)")
+    if sw.mc_cases < 0:
+        raise ConfigError(f"sweep.mc_cases: must be >= 0, got {sw.mc_cases}")
+    _nonnegative("sweep.mc_rate_error_sigma_deg_s", sw.mc_rate_error_sigma_deg_s)
+    _nonnegative("sweep.mc_cm_offset_sigma_m", sw.mc_cm_offset_sigma_m)
+    if not (0 <= sw.mc_inertia_scale_halfwidth < 1):
+        raise ConfigError(f"sweep.mc_inertia_scale_halfwidth: must be in [0, 1), got {sw.mc_inertia_scale_halfwidth}")
+    _positive("sweep.rigid_band_hz", sw.rigid_band_hz)
 
 
 def replace(obj, **changes):
