@@ -166,10 +166,19 @@ def build_detector_plant(detector_cfg: DetectorConfig, builder=None, *, copies: 
     ``builder``: a :class:`DiagramBuilder` to add the plant to (else a stand-alone plant).  ``copies``: number
     of independent detectors in the one plant (model instances ``detector``, ``detector_1``, …; for
     benchmarks).  ``rigid``: weld A and B to C.  ``finalize``: call ``plant.Finalize()``.
+    The configuration is validated first (:class:`~eptest_drake.config.ConfigError` naming the field).
     Returns a :class:`DetectorPlant`.
     """
     from pydrake.multibody.plant import MultibodyPlant
 
+    from eptest_drake.config import validate_rigid_body, validate_suspension
+
+    for n in ("A", "B", "C"):
+        validate_rigid_body(f"detector.{n}", getattr(detector_cfg, n))
+    for n in ("A", "B"):
+        validate_suspension(f"detector.suspension_{n}", getattr(detector_cfg, f"suspension_{n}"))
+    if int(copies) < 1:
+        raise ValueError(f"copies: must be >= 1, got {copies}")
     plant = MultibodyPlant(time_step=0.0)
     if builder is not None:
         plant = builder.AddSystem(plant)
