@@ -250,15 +250,15 @@ class SweepConfig:
     duration_s: float = 0.0
     rate_error_deg_s: list[float] = _vec(0.0, 0.03, 0.1, 0.3, 1.0, 3.0)
     rate_error_direction_deg: list[float] = _vec(0.0, 45.0, 90.0)
-    cm_offset_m: list[float] = _vec(1e-6, 1e-5, 1e-4, 1e-3, 3e-3, 1e-2, 3e-2)
+    cm_offset_m: list[float] = _vec(1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 2e-2, 5e-2)
     cm_offset_body: str = "A"
     cm_offset_direction: list[float] = _vec(1.0, 0.0, 1.0)
-    inertia_scale_Cx: list[float] = _vec(0.5, 0.59, 0.7, 0.85, 1.0, 1.2, 1.5)
+    inertia_scale_Cx: list[float] = _vec(0.5, 0.59, 0.7, 0.85, 1.0, 1.2, 1.5, 2.0)
     mc_cases: int = 12
     mc_rate_error_sigma_deg_s: float = 0.1
     mc_cm_offset_sigma_m: float = 1e-5
     mc_inertia_scale_halfwidth: float = 0.1
-    rigid_band_hz: float = 1.5
+    rigid_band_hz: float = 1.0
     store_dir: str = ""
 
 
