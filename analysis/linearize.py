@@ -121,7 +121,8 @@ def tangent_map(dp, x0, xdot0=None):
         if b.kind == "quaternion":
             q = x0[qs:qs + 4]
             t, tp = _quat_tangent(q)
-            td, _ = _quat_tangent(xd[qs:qs + 4])        # T is linear in q; |q| = 1 is kept by the motion
+            qd = xd[qs:qs + 4]                           # T is linear in q; |q| = 1 is kept by the motion
+            td = 0.5 * np.vstack([-qd[None, 1:], qd[0] * np.eye(3) - skew(qd[1:])])
             T[qs:qs + 4, vs:vs + 3] = t
             Tp[vs:vs + 3, qs:qs + 4] = tp
             Tpd[vs:vs + 3, qs:qs + 4] = 4.0 * td.T / float(q @ q)
@@ -150,7 +151,8 @@ class LinearizedDetector:
     ``mass_matrix``: nv × nv plant mass matrix at x0 (in v, which is also the minimal-velocity basis);
     ``A_x``: the raw nx × nx Drake Jacobian; ``world_mask``: boolean nv mask of coordinates whose frame is W;
     ``keys``: ``(detector, body, quantity)`` per entry of z; ``num_dof``: nv (z has 2 nv entries);
-    ``detector_config``: the :class:`~eptest_drake.config.DetectorConfig` of the plant.
+    ``detector_config``: the :class:`~eptest_drake.config.DetectorConfig` of the plant; ``package_bodies``:
+    the bodies of one detector (welded or not).
     """
     A: np.ndarray
     A_body: np.ndarray
@@ -165,6 +167,7 @@ class LinearizedDetector:
     num_dof: int
     keys: List[tuple]
     detector_config: object = None
+    package_bodies: tuple = ("C", "A", "B")
 
     def frame(self, which: str) -> np.ndarray:
         """``A_body`` for ``"body"``, ``A_inertial`` for ``"inertial"``, the raw minimal Jacobian for ``"mixed"``."""
@@ -236,4 +239,5 @@ def linearize_detector(dp, x0, *, jacobian: Optional[np.ndarray] = None) -> Line
     return LinearizedDetector(A=Az, A_body=Az - ws * GW, A_inertial=Az + ws * GC, x0=x0, spin_rate_rad_s=ws,
                               spin_axis_W=axis, names=minimal_names(dp), mass_matrix=M, A_x=Ax,
                               world_mask=world_mask, num_dof=nv,
-                              keys=minimal_keys(dp), detector_config=dp.config)
+                              keys=minimal_keys(dp), detector_config=dp.config,
+                              package_bodies=("C",) + tuple(dp.proof_masses))

@@ -16,7 +16,8 @@ Labels are read from each shape, never from a table:
   rotation with a body-frame angular-velocity perturbation: nutation/precession).
 - elastic: the relative coordinate class holding most of the proof masses' energy — ``torsion`` (about x),
   ``rocking`` (about y/z), ``axial translation`` (x), ``lateral translation`` (y/z) — prefixed by
-  ``differential`` (A and B move in opposition relative to C), ``common`` (together), or ``A``/``B`` (one only).
+  ``differential`` (A and B move in opposition relative to C), ``common`` (together), or ``A``/``B`` (only
+  one takes part: the other's suspension deflection or its motion in space carries < 2 % of the energy).
 """
 
 from __future__ import annotations
@@ -75,8 +76,8 @@ def _weights(lin):
     cfg = lin.detector_config
     n = lin.num_dof
     w = np.ones(n)
-    m_pkg = sum(getattr(cfg, b).mass_kg for b in ("A", "B", "C"))
-    I_pkg = np.sum([np.asarray(getattr(cfg, b).inertia_kg_m2, float) for b in ("A", "B", "C")], axis=0)
+    m_pkg = sum(getattr(cfg, b).mass_kg for b in lin.package_bodies)
+    I_pkg = np.sum([np.asarray(getattr(cfg, b).inertia_kg_m2, float) for b in lin.package_bodies], axis=0)
     for i, (_, body, q) in enumerate(lin.keys[:n]):
         axis = "xyz".index(q[-1])
         if body == "C":
@@ -87,26 +88,57 @@ def _weights(lin):
     return w
 
 
+class _LabelIndex:
+    """Index arrays over the nv position entries of a linearisation, built once per linearisation."""
+
+    def __init__(self, lin):
+        n = lin.num_dof
+        keys = lin.keys[:n]
+        self.w = _weights(lin)
+        body = np.array([k[1] for k in keys])
+        qty = np.array([k[2] for k in keys])
+        self.rel = np.isin(body, ("A", "B"))
+        self.cls = {c: self.rel & np.isin(qty, qs) for c, qs in CLASSES.items()}
+        self.cT = (body == "C") & np.char.startswith(qty.astype(str), "p")
+        self.cR = (body == "C") & np.char.startswith(qty.astype(str), "theta")
+        self.C_theta = np.array([np.where((body == "C") & (qty == f"theta_{a}"))[0] for a in "xyz"])  # 3 × ndet
+        where = {k: i for i, k in enumerate(keys)}
+        self.pm = {}          # per proof mass and class: (indices, indices of C's same coordinate)
+        for p in ("A", "B"):
+            for c, qs in CLASSES.items():
+                idx = [i for i, k in enumerate(keys) if k[1] == p and k[2] in qs]
+                self.pm[p, c] = (np.array(idx, int), np.array([where[(keys[i][0], "C", keys[i][2])] for i in idx],
+                                                              int))
+        self.axis = {c: [self.rel & (qty == q) for q in qs] for c, qs in CLASSES.items() if len(qs) == 2}
+
+
+def _label_index(lin):
+    li = getattr(lin, "_label_index", None)
+    if li is None:
+        li = _LabelIndex(lin)
+        try:
+            lin._label_index = li
+        except AttributeError:
+            pass
+    return li
+
+
 def label_shape(lin, z: np.ndarray, *, rigid_threshold: float = 1e-3) -> tuple:
     """``(label, kind, energy)`` of the (complex) mode vector ``z`` (nz) of ``lin`` — see module doc.
 
     ``energy`` holds the shares of the weighted squared amplitudes ``w_i |z_i|²`` (position part):
     ``relative`` (A and B relative to C), each elastic class, ``C translation``, ``C rotation``.
     """
+    li = _label_index(lin)
     n = lin.num_dof
-    pos, vel = z[:n], z[n:]
-    w = _weights(lin)
-    e = w * np.abs(pos) ** 2
-    keys = lin.keys[:n]
+    pos = z[:n]
+    e = li.w * np.abs(pos) ** 2
     tot = float(e.sum()) or 1.0
-    rel = np.array([k[1] in ("A", "B") for k in keys])
-    energy = {"relative": float(e[rel].sum() / tot)}
-    for cname, qs in CLASSES.items():
-        energy[cname] = float(sum(e[i] for i, k in enumerate(keys) if k[1] in ("A", "B") and k[2] in qs) / tot)
-    cT = np.array([k[1] == "C" and k[2].startswith("p") for k in keys])
-    cR = np.array([k[1] == "C" and k[2].startswith("theta") for k in keys])
-    energy["C translation"] = float(e[cT].sum() / tot)
-    energy["C rotation"] = float(e[cR].sum() / tot)
+    energy = {"relative": float(e[li.rel].sum() / tot)}
+    for cname, mask in li.cls.items():
+        energy[cname] = float(e[mask].sum() / tot)
+    energy["C translation"] = float(e[li.cT].sum() / tot)
+    energy["C rotation"] = float(e[li.cR].sum() / tot)
 
     if energy["relative"] < rigid_threshold:
         if energy["C translation"] >= energy["C rotation"]:
@@ -114,41 +146,43 @@ def label_shape(lin, z: np.ndarray, *, rigid_threshold: float = 1e-3) -> tuple:
         if lin.spin_rate_rad_s == 0.0:
             return "rigid-body rotation", "rigid-body", energy
         s = lin.spin_axis_W
-        # Aggregate over detectors (several identical copies may mix in degenerate clusters).
-        th_all = np.array([[pos[i] for i, k in enumerate(keys) if k[1] == "C" and k[2] == f"theta_{a}"]
-                           for a in "xyz"])
-        w_all = np.array([[z[n + i] for i, k in enumerate(keys) if k[1] == "C" and k[2] == f"theta_{a}"]
-                          for a in "xyz"])
-        along = np.abs(s @ th_all) ** 2
-        trans = np.sum(np.abs(th_all) ** 2, axis=0) - along
-        if along.sum() >= trans.sum():
+        # Aggregated over detectors (identical copies mix in degenerate clusters): 3 × ndet arrays.
+        th = pos[li.C_theta]
+        wv = z[n + li.C_theta]
+        along = np.abs(s @ th) ** 2
+        if along.sum() >= np.sum(np.abs(th) ** 2) - along.sum():
             return "rigid-body spin", "rigid-body", energy
         ws = lin.spin_rate_rad_s
-        dw_B = w_all + ws * np.cross(s[:, None], th_all, axis=0)       # body-frame angular-velocity change
+        dw_B = wv + ws * np.cross(s[:, None], th, axis=0)       # body-frame angular-velocity change
         dw_perp = dw_B - np.outer(s, s @ dw_B)
-        th_perp = th_all - np.outer(s, s @ th_all)
+        th_perp = th - np.outer(s, s @ th)
         ratio = np.linalg.norm(dw_perp) / (ws * np.linalg.norm(th_perp) + 1e-300)
         return ("rigid-body tilt" if ratio < 0.1 else "rigid-body precession"), "rigid-body", energy
 
     cls = max(CLASSES, key=lambda c: energy[c])
-    qs = CLASSES[cls]
-    a = np.array([pos[i] for i, k in enumerate(keys) if k[1] == "A" and k[2] in qs])
-    b = np.array([pos[i] for i, k in enumerate(keys) if k[1] == "B" and k[2] in qs])
-    wa = np.array([w[i] for i, k in enumerate(keys) if k[1] == "A" and k[2] in qs])
-    wb = np.array([w[i] for i, k in enumerate(keys) if k[1] == "B" and k[2] in qs])
-    ea, eb = float(np.sum(wa * np.abs(a) ** 2)), float(np.sum(wb * np.abs(b) ** 2))
-    if eb < 0.02 * ea:
+    # Who takes part: a proof mass counts only if both its suspension is deflected (relative coordinate) and it
+    # moves in space (relative coordinate plus C's motion, at first order since Po = Co at rest).  When B is
+    # much stiffer than A, the mode "A swings, C and B counter-swing" deflects only A's springs, and the mode
+    # "B swings against C, A stays put" moves only B in space; either test alone would call one of them common.
+    amp, part = {}, {}
+    for p in ("A", "B"):
+        idx, cidx = li.pm[p, cls]
+        rel_ = pos[idx]
+        abs_ = rel_ + pos[cidx]
+        wt = li.w[idx]
+        amp[p] = rel_
+        part[p] = min(float(np.sum(wt * np.abs(rel_) ** 2)), float(np.sum(wt * np.abs(abs_) ** 2)))
+    if part["B"] < 0.02 * part["A"]:
         rel_word = "A"
-    elif ea < 0.02 * eb:
+    elif part["A"] < 0.02 * part["B"]:
         rel_word = "B"
     else:
-        rel_word = "common" if np.real(np.vdot(b, a)) > 0 else "differential"
+        rel_word = "common" if np.real(np.vdot(amp["B"], amp["A"])) > 0 else "differential"
     detail = ""
-    if len(qs) == 2:
-        e2 = np.array([sum(w[i] * abs(pos[i]) ** 2 for i, k in enumerate(keys) if k[1] in ("A", "B") and k[2] == q)
-                       for q in qs])
+    if cls in li.axis:
+        e2 = np.array([e[m].sum() for m in li.axis[cls]])
         if e2.max() > 0.9 * e2.sum():
-            ax = qs[int(np.argmax(e2))][-1]
+            ax = CLASSES[cls][int(np.argmax(e2))][-1]
             detail = f" about {ax}" if cls == "rocking" else f" {ax}"
     return f"{rel_word} {cls}{detail}", "elastic", energy
 
@@ -209,6 +243,15 @@ def modes_at_rest(lin, *, zero_tol_hz: float = 1e-4, rigid_threshold: float = 1e
 
 
 # ---------------------------------------------------------------------------------------------- spin
+def _clean(A, rtol: float = 1e-20):
+    """``A`` with entries below ``rtol·max|A|`` set to 0.  Such entries (products of the 1e-6 m CM offsets,
+    ~1e-28 … 1e-39 against a 1e5 scale) are invisible to any backward-stable eigen-solver, but they make
+    LAPACK's balancing pick extreme scalings and return eigenvectors with residuals of 1e-4 ‖A‖."""
+    A = np.array(A, float)
+    A[np.abs(A) < rtol * np.abs(A).max()] = 0.0
+    return A
+
+
 def _clusters(vals, tol):
     order = np.argsort(vals.imag)
     groups, cur = [], [order[0]]
@@ -228,10 +271,11 @@ def modes_at_spin(lin, frame: str = "body", *, rigid_threshold: float = 1e-3,
     sensor sees; ``"inertial"``: W).  One mode per eigenvalue with Im λ > 0 plus half the eigenvalues at 0,
     ascending in frequency (nv modes in all).  Near-repeated eigenvalues (within ``cluster_rtol·max|λ|``)
     share a Schur invariant-subspace basis."""
-    A = lin.frame(frame)
+    A = _clean(lin.frame(frame))
     n = lin.num_dof
-    vals = sla.eigvals(A)
+    vals, V = sla.eig(A)
     scale = float(np.abs(vals).max()) or 1.0
+    scale_A = float(np.abs(A).max()) or 1.0
     tol = cluster_rtol * scale
     zero = np.abs(vals) <= tol
     out = []
@@ -247,25 +291,33 @@ def modes_at_spin(lin, frame: str = "body", *, rigid_threshold: float = 1e-3,
     for g in (_clusters(vals[pos], tol) if len(pos) else []):
         idx = pos[g]
         lam = complex(np.mean(vals[idx]))
-        E = sla.null_space(A - lam * np.eye(A.shape[0]), rcond=1e-9)     # geometric eigenvectors
-        if E.shape[1] == 0:
-            w_, V = sla.eig(A)
-            E = V[:, [int(np.argmin(np.abs(w_ - lam)))]]
-        E = E[:, :len(idx)]
-        if E.shape[1] > 1:
-            E = _align_to_C(lin, E, rows=[i for i, k in enumerate(lin.keys[:n]) if k[1] == "C"])
-        U = E
-        if E.shape[1] < len(idx):
-            # Defective cluster (e.g. a rigid translation seen from the spinning frame): complete the
-            # geometric eigenvectors with the rest of the Schur invariant subspace (generalised vectors).
-            _, Z, sdim = sla.schur(A.astype(complex), output="complex", sort=lambda x: abs(x - lam) <= 2 * tol)
-            S = Z[:, :sdim]
-            R = S - E @ np.linalg.lstsq(E, S, rcond=None)[0]
-            Q, sv, _ = np.linalg.svd(R, full_matrices=False)
-            U = np.column_stack([E, Q[:, :len(idx) - E.shape[1]]])
+        Vc = V[:, idx]
+        bad = np.linalg.norm(A @ Vc - Vc * vals[idx], axis=0) > 1e-8 * scale_A * np.linalg.norm(Vc, axis=0)
+        if bad.any():                                    # guard: recompute inaccurate eigenvectors
+            Vc = sla.null_space(A - lam * np.eye(A.shape[0]), rcond=1e-9)[:, :len(idx)]
+        r = Vc.shape[1]
+        if len(idx) == 1 or Vc.shape[1] < len(idx):
+            U = Vc
+        else:
+            Uc, sv, _ = np.linalg.svd(Vc / np.linalg.norm(Vc, axis=0), full_matrices=False)
+            r = int(np.sum(sv > 1e-6 * sv[0]))
+            E = _align_to_C(lin, Uc[:, :r], rows=[i for i, k in enumerate(lin.keys[:n]) if k[1] == "C"])
+            U = E
+            if r < len(idx):
+                # Defective cluster (e.g. a rigid translation seen from the spinning frame, a 2×2 Jordan block):
+                # complete the eigenvectors with the rest of the Schur invariant subspace (generalised vectors).
+                _, Z, sdim = sla.schur(A.astype(complex), output="complex",
+                                       sort=lambda x: abs(x - lam) <= 2 * tol)
+                S = Z[:, :sdim]
+                R = S - E @ np.linalg.lstsq(E, S, rcond=None)[0]
+                Q, _, _ = np.linalg.svd(R, full_matrices=False)
+                U = np.column_stack([E, Q[:, :len(idx) - r]])
+        n_eig = U.shape[1] if len(idx) == 1 or Vc.shape[1] < len(idx) else r
         for j in range(U.shape[1]):
             z = _normalise(U[:, j], n)
-            label, kind, energy = label_shape(lin, z, rigid_threshold=rigid_threshold)
+            # A generalised (Jordan-chain) vector q belongs to the mode of the eigenvector (A − λI) q.
+            ref = z if j < n_eig else _normalise((A - lam * np.eye(A.shape[0])) @ U[:, j], n)
+            label, kind, energy = label_shape(lin, ref, rigid_threshold=rigid_threshold)
             out.append(Mode(float(lam.imag / (2 * np.pi)), label, kind, lam, z, energy, frame, list(lin.names)))
     out.sort(key=lambda m: m.frequency_hz)
     return out

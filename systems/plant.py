@@ -80,6 +80,7 @@ class DetectorPlant:
     detectors: List[DetectorHandles]
     rigid: bool = False
     proof_mass_joint: str = "rpy"
+    proof_masses: Tuple[str, ...] = PROOF_MASSES
 
     @property
     def bodies(self):
@@ -97,7 +98,7 @@ class DetectorPlant:
         """Every floating joint's block in the state, detector by detector, C then A then B."""
         out = []
         for i, det in enumerate(self.detectors):
-            for name in ("C",) + (() if self.rigid else PROOF_MASSES):
+            for name in ("C",) + (() if self.rigid else tuple(self.proof_masses)):
                 j = det.joints[name]
                 out.append(JointBlock(detector=i, body=name,
                                       kind="quaternion" if j.num_positions() == 7 else "rpy",
@@ -119,12 +120,13 @@ def _spatial_inertia(b: RigidBodyConfig):
 
 
 def add_detector(plant, cfg: DetectorConfig, name: str = "detector", *, rigid: bool = False,
-                 proof_mass_joint: str = "rpy") -> DetectorHandles:
+                 proof_mass_joint: str = "rpy", proof_masses: Sequence[str] = PROOF_MASSES) -> DetectorHandles:
     """Add one detector (bodies C, A, B; joints; four bushings) to an un-finalized ``plant``.
 
     ``name`` names the model instance (bodies are ``C``, ``A``, ``B`` inside it).  ``rigid``: weld A and B to C
     at their rest pose instead of springs (rigid package).  ``proof_mass_joint``: ``"rpy"`` or
-    ``"quaternion"`` for the A–C and B–C floating joints.
+    ``"quaternion"`` for the A–C and B–C floating joints.  ``proof_masses``: which of A, B to include (a
+    lone spring–mass pair C + A for tests).
     """
     from pydrake.math import RigidTransform
     from pydrake.multibody.tree import (FixedOffsetFrame, LinearBushingRollPitchYaw, QuaternionFloatingJoint,
@@ -132,12 +134,14 @@ def add_detector(plant, cfg: DetectorConfig, name: str = "detector", *, rigid: b
 
     if proof_mass_joint not in ("rpy", "quaternion"):
         raise ValueError(f"proof_mass_joint: must be 'rpy' or 'quaternion', got {proof_mass_joint!r}")
+    if not proof_masses or any(p not in PROOF_MASSES for p in proof_masses):
+        raise ValueError(f"proof_masses: must be a non-empty subset of {PROOF_MASSES}, got {proof_masses}")
     mi = plant.AddModelInstance(name)
-    bodies = {n: plant.AddRigidBody(n, mi, _spatial_inertia(getattr(cfg, n))) for n in ("C", "A", "B")}
+    bodies = {n: plant.AddRigidBody(n, mi, _spatial_inertia(getattr(cfg, n))) for n in ("C",) + tuple(proof_masses)}
     C = bodies["C"]
     joints = {"C": plant.AddJoint(QuaternionFloatingJoint("C_floating", plant.world_frame(), C.body_frame()))}
     bushings = {}
-    for p in PROOF_MASSES:
+    for p in proof_masses:
         P = bodies[p]
         if rigid:
             joints[p] = plant.AddJoint(WeldJoint(f"{p}_weld", C.body_frame(), P.body_frame(), RigidTransform()))
@@ -160,12 +164,14 @@ def add_detector(plant, cfg: DetectorConfig, name: str = "detector", *, rigid: b
 
 
 def build_detector_plant(detector_cfg: DetectorConfig, builder=None, *, copies: int = 1, rigid: bool = False,
-                         proof_mass_joint: str = "rpy", finalize: bool = True) -> DetectorPlant:
+                         proof_mass_joint: str = "rpy", proof_masses: Sequence[str] = PROOF_MASSES,
+                         finalize: bool = True) -> DetectorPlant:
     """Build the continuous (time_step = 0), gravity-free MultibodyPlant of the detector.
 
     ``builder``: a :class:`DiagramBuilder` to add the plant to (else a stand-alone plant).  ``copies``: number
     of independent detectors in the one plant (model instances ``detector``, ``detector_1``, …; for
-    benchmarks).  ``rigid``: weld A and B to C.  ``finalize``: call ``plant.Finalize()``.
+    benchmarks).  ``rigid``: weld A and B to C.  ``proof_masses``: subset of ("A", "B") to include.
+    ``finalize``: call ``plant.Finalize()``.
     The configuration is validated first (:class:`~eptest_drake.config.ConfigError` naming the field).
     Returns a :class:`DetectorPlant`.
     """
@@ -175,7 +181,7 @@ def build_detector_plant(detector_cfg: DetectorConfig, builder=None, *, copies: 
 
     for n in ("A", "B", "C"):
         validate_rigid_body(f"detector.{n}", getattr(detector_cfg, n))
-    for n in ("A", "B"):
+    for n in proof_masses:
         validate_suspension(f"detector.suspension_{n}", getattr(detector_cfg, f"suspension_{n}"))
     if int(copies) < 1:
         raise ValueError(f"copies: must be >= 1, got {copies}")
@@ -185,11 +191,11 @@ def build_detector_plant(detector_cfg: DetectorConfig, builder=None, *, copies: 
     plant.set_name("detector_plant")
     plant.mutable_gravity_field().set_gravity_vector(np.zeros(3))
     dets = [add_detector(plant, detector_cfg, "detector" if i == 0 else f"detector_{i}", rigid=rigid,
-                         proof_mass_joint=proof_mass_joint) for i in range(int(copies))]
+                         proof_mass_joint=proof_mass_joint, proof_masses=proof_masses) for i in range(int(copies))]
     if finalize:
         plant.Finalize()
     return DetectorPlant(plant=plant, config=detector_cfg, detectors=dets, rigid=rigid,
-                         proof_mass_joint=proof_mass_joint)
+                         proof_mass_joint=proof_mass_joint, proof_masses=tuple(proof_masses))
 
 
 # ---------------------------------------------------------------------------------------------- states
