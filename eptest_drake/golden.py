@@ -14,38 +14,29 @@ Each entry: ``name``, ``unit``, ``ours`` (the stored value), ``drift_rel`` (allo
 import json
 from pathlib import Path
 
-__all__ = ["headline_numbers", "write_golden", "compare_to_golden", "DEFAULT_PATH"]
+__all__ = ["headline_numbers", "headline_from_results", "compute_results", "write_golden", "compare_to_golden",
+           "DEFAULT_PATH"]
 
 DEFAULT_PATH = Path(__file__).resolve().parent.parent / "tests" / "data" / "golden_headline.json"
 
 
-def _gravity_numbers(cfg):
-    from .capsule import capsule_lumps
-    from .gravity import capsule_field, differential_P1, proof_mass_gravity
-    from .requirements import derive_requirements
-
-    g = cfg.gravity
-    lumps = capsule_lumps(g.capsule)
-    T = capsule_field(g, lumps)
-    og = proof_mass_gravity(g, g.proof_mass, "gravity.proof_mass", lumps, T)
-    a = proof_mass_gravity(g, g.pair_A, "gravity.pair_A", lumps, T)
-    b = proof_mass_gravity(g, g.pair_B, "gravity.pair_B", lumps, T)
-    p1 = og.P1_accel_y_g()
-    req = derive_requirements(g, T)
+def _gravity_numbers(res):
+    grav, req = res["gravity"], res["similarity"]["requirements"]
+    p1 = [r["P1_accel_g"] for r in grav["orders"]]
     src = "eptest-drake gravity / similarity on the embedded default"
     return [
-        dict(name="monopole P1 accel at worst location", unit="g", ours=float(p1[0]), drift_rel=1e-9,
+        dict(name="monopole P1 accel at worst location", unit="g", ours=p1[0], drift_rel=1e-9,
              paper=None, paper_check=None, paper_tol=None, source=src),
-        dict(name="hexadecapole P1 accel, 1 kg equal-moment cylinder", unit="g", ours=float(p1[4]),
+        dict(name="hexadecapole P1 accel, 1 kg equal-moment cylinder", unit="g", ours=p1[4],
              drift_rel=1e-9, paper=1e-16, paper_check="below", paper_tol=None,
              source="paper 'Similarity analysis': hexadecapole of a 1 kg proof mass < 1e-16 g"),
         dict(name="differential A-B P1 accel (dumbbell vs hollow cylinder)", unit="g",
-             ours=differential_P1(a, b)[0], drift_rel=1e-9, paper=None, paper_check=None, paper_tol=None,
+             ours=grav["differential_P1_accel_g"], drift_rel=1e-9, paper=None, paper_check=None, paper_tol=None,
              source=src),
         dict(name="largest proof-mass size (bounding diameter)", unit="m",
              ours=req["max_size"]["limiting"]["max_size_m"], drift_rel=1e-9, paper=0.10, paper_check="rel",
              paper_tol=0.6, source="paper Conclusions (a): 'smaller than a characteristic size of about 10 cm'; "
-             "ours 14.8 cm is within the 'about' (see docs/gravity.md)"),
+             "ours is within the 'about' (see docs/gravity.md)"),
         dict(name="tolerable delta L / L", unit="1", ours=req["delta_L_over_L"]["tolerance"], drift_rel=1e-6,
              paper=1e-4, paper_check="above", paper_tol=None,
              source="paper Conclusions (b): 1e-4 is sufficient, so our computed limit must be looser"),
@@ -55,17 +46,12 @@ def _gravity_numbers(cfg):
     ]
 
 
-def _modes_numbers(cfg):
-    import tempfile
-
-    from .analysis.modes_command import run
-
-    with tempfile.TemporaryDirectory() as tmp:
-        res = run(cfg, Path(tmp))
+def _modes_numbers(res):
+    modes = res["modes"]
     by_label = {}
-    for m in res["modes"]:
+    for m in modes["modes"]:
         by_label.setdefault(m["label"], m["frequency_hz"])
-    pre = res["precession"]
+    pre = modes["precession"]
     return [
         dict(name="differential torsion mode", unit="Hz", ours=by_label["differential torsion"], drift_rel=1e-6,
              paper=2.999, paper_check="rel", paper_tol=1e-3, source="paper 'Numerical cases', Figure 9"),
@@ -78,19 +64,41 @@ def _modes_numbers(cfg):
     ]
 
 
-#: The groups of headline numbers, each a function of the configuration.
-GROUPS = [_gravity_numbers, _modes_numbers]
+#: The groups of headline numbers: each takes the analyses' JSON results ({"gravity": .., "similarity": ..,
+#: "modes": ..}) and returns its rows.  The report builds its paper-vs-ours table from the same functions.
+GROUPS = {"gravity": _gravity_numbers, "modes": _modes_numbers}
+
+#: The commands whose results the headline numbers need, in the order they run.
+NEEDS = ("gravity", "similarity", "modes")
+
+
+def headline_from_results(results: dict) -> list[dict]:
+    """Headline rows from already computed results (the JSON dicts the commands return)."""
+    out = []
+    for group in GROUPS.values():
+        out.extend(group(results))
+    return out
+
+
+def compute_results(cfg, out_dir) -> dict:
+    """Run the commands in :data:`NEEDS` on ``cfg`` into ``out_dir``; their JSON results by name."""
+    from .analysis.modes_command import run as run_modes
+    from .gravity_command import run as run_gravity
+    from .similarity_command import run as run_similarity
+
+    runners = {"gravity": run_gravity, "similarity": run_similarity, "modes": run_modes}
+    return {name: runners[name](cfg, Path(out_dir)) for name in NEEDS}
 
 
 def headline_numbers(cfg=None) -> list[dict]:
     """Recompute every headline number on ``cfg`` (default: the embedded default)."""
+    import tempfile
+
     from .config import default_config
 
     cfg = default_config() if cfg is None else cfg
-    out = []
-    for group in GROUPS:
-        out.extend(group(cfg))
-    return out
+    with tempfile.TemporaryDirectory() as tmp:
+        return headline_from_results(compute_results(cfg, tmp))
 
 
 def write_golden(path=DEFAULT_PATH, cfg=None) -> list[dict]:
