@@ -132,7 +132,7 @@ def test_offset_pivot_matches_rigid_pin_model(cfg, signB):
         s.spring_stiffness_N_per_m = [1e5 * v for v in s.spring_stiffness_N_per_m]
     f = np.array(torsion_frequencies(det))
     ref = _pin_model(det, d, signB * d)
-    np.testing.assert_allclose(f, ref, rtol=1e-6)
+    np.testing.assert_allclose(f, ref, rtol=1e-7)          # reached: 2e-9 (finite-stiffness residual ∝ 1/k)
     if signB > 0:
         k, I, m = det.suspension_A.torsion_stiffness_Nm_per_rad[0], det.A.inertia_kg_m2[0], det.A.mass_kg
         assert f[0] == pytest.approx(np.sqrt(k / (I + m * d * d)) / TWO_PI, rel=1e-6)
@@ -207,7 +207,7 @@ def test_autodiff_matches_finite_differences(cfg):
     J = drake_jacobian(dp.plant, ctx)
     Jfd = finite_difference_jacobian(dp.plant, x, rel_step=1e-5)
     scale = np.maximum(1.0, np.abs(J).max(axis=1, keepdims=True))
-    assert np.max(np.abs(J - Jfd) / scale) < 1e-7
+    assert np.max(np.abs(J - Jfd) / scale) < 1e-9          # reached: 3e-12
 
 
 def test_no_growing_mode_at_spin(spin_lin):
