@@ -45,13 +45,13 @@ from eptest_drake.config import Config, ConfigError, dump_config, load_config, v
 
 __all__ = [
     "SweepError", "SWEEP_PARAMETERS", "METRIC_VERSION", "Case", "Sweep", "grid_sweep", "monte_carlo_sweep",
-    "case_seed", "apply_overrides", "effective_config", "config_hash", "package_mass_properties",
+    "cm_offset_sweep", "case_seed", "apply_overrides", "effective_config", "config_hash", "package_mass_properties",
     "differential_displacement", "lockin_fit", "rigid_band_peak", "evaluate_case", "run_case", "run_case_task",
     "run_cases", "run_sweeps", "tolerance_from_grid", "power_law_fit", "bisect_tolerance", "bench_sweep",
     "check_workers",
 ]
 
-METRIC_VERSION = "sweeps-metric-1"
+METRIC_VERSION = "sweeps-metric-2"
 DEG = math.pi / 180.0
 
 
@@ -64,8 +64,6 @@ SWEEP_PARAMETERS: Dict[str, str] = {
     "rate_error_deg_s": "magnitude of the release angular-rate error perpendicular to Cx [deg/s] "
                         "(keeps the base direction, or Cy if the base error is zero)",
     "rate_error_direction_deg": "direction of that error in the Cy-Cz plane, from Cy towards Cz [deg]",
-    "cm_offset_A_m": "magnitude of proof mass A's CM offset along sweep.cm_offset_direction [m]",
-    "cm_offset_B_m": "magnitude of proof mass B's CM offset along sweep.cm_offset_direction [m]",
     "cm_offset_A_x_m": "A's CM offset, x component in A [m]",
     "cm_offset_A_y_m": "A's CM offset, y component in A [m]",
     "cm_offset_A_z_m": "A's CM offset, z component in A [m]",
@@ -151,6 +149,31 @@ def grid_sweep(name: str, axes: Dict[str, Sequence[float]], *, seed: int, base: 
     return Sweep(name=name, kind="grid", cases=cases, axes=axes)
 
 
+def cm_offset_sweep(name: str, body: str, magnitudes: Sequence[float], directions: Sequence[Sequence[float]], *,
+                    seed: int, base: Optional[dict] = None) -> Sweep:
+    """CM offset of proof mass ``body`` (``"A"`` or ``"B"``) = magnitude × unit direction (in the body's
+    frame), for every direction (outer loop) and magnitude (inner loop); the three components are set, so the
+    body's configured offset is replaced; the other body keeps its own."""
+    if body not in ("A", "B"):
+        raise SweepError(f"sweep.cm_offset_body: must be A or B, got {body!r}")
+    mags = [_check_value("cm_offset_m", m) for m in magnitudes]
+    if any(m < 0 for m in mags):
+        raise SweepError(f"sweep.cm_offset_m: every value must be >= 0, got {list(magnitudes)}")
+    combos = []
+    for i, d in enumerate(directions):
+        u = np.asarray([_check_value(f"cm_offset_directions[{i}]", c) for c in d], float)
+        if u.shape != (3,) or not np.linalg.norm(u) > 0:
+            raise SweepError(f"sweep.cm_offset_directions[{i}]: must be a non-zero 3-vector, got {list(d)}")
+        u = u / np.linalg.norm(u)
+        for m in mags:
+            ov = dict(base or {})
+            ov.update({f"cm_offset_{body}_{c}_m": float(m * u[j]) for j, c in enumerate("xyz")})
+            combos.append(ov)
+    cases = [Case(name, i, ov, case_seed(seed, name, i)) for i, ov in enumerate(combos)]
+    return Sweep(name=name, kind="grid", cases=cases,
+                 axes={"cm_offset_direction": [list(map(float, d)) for d in directions], "cm_offset_m": mags})
+
+
 def monte_carlo_sweep(name: str, n: int, *, seed: int, rate_sigma_deg_s: float, cm_sigma_m: float,
                       inertia_halfwidth: float, base: Optional[dict] = None) -> Sweep:
     """``n`` seeded draws; case i uses only its own generator (seeded by :func:`case_seed`), so a draw does not
@@ -205,7 +228,6 @@ def apply_overrides(cfg: Config, overrides: dict) -> Config:
     for k, v in list(ov.items()):
         if not isinstance(v, (list, tuple, str, bool)):
             ov[k] = _check_value(k, v)
-    sw = cfg.sweep
     # dotted paths first, so named parameters act on the overridden base
     for k, v in ov.items():
         if "." in k:
@@ -232,14 +254,9 @@ def apply_overrides(cfg: Config, overrides: dict) -> Config:
         if "rate_error_direction_deg" in ov:
             ang = ov["rate_error_direction_deg"] * DEG
         rel.rate_error_rad_s = [wx, mag * math.cos(ang), mag * math.sin(ang)]
-    u = np.asarray(sw.cm_offset_direction, float)
-    u = u / np.linalg.norm(u)
     for b in ("A", "B"):
         body = getattr(cfg.detector, b)
-        mag_key = f"cm_offset_{b}_m"
         comp_keys = [f"cm_offset_{b}_{c}_m" for c in "xyz"]
-        if mag_key in ov:
-            body.p_BoBcm_B_m = [float(ov[mag_key] * c) for c in u]
         for j, ck in enumerate(comp_keys):
             if ck in ov:
                 p = list(body.p_BoBcm_B_m)
@@ -253,7 +270,7 @@ def apply_overrides(cfg: Config, overrides: dict) -> Config:
         I[0] = I[0] * s
         cfg.detector.C.inertia_kg_m2 = I
     try:
-        validate(cfg)
+        _validate_case(cfg)
     except SweepError:
         raise
     except ConfigError as e:
@@ -268,8 +285,14 @@ def effective_config(config_yaml: str, overrides: dict, seed: int) -> Config:
     if cfg.sweep.duration_s > 0:
         cfg.simulation.duration_s = float(cfg.sweep.duration_s)
     cfg.sensor.noise_seed = int(seed)
-    validate(cfg)
+    _validate_case(cfg)
     return cfg
+
+
+def _validate_case(cfg: Config) -> None:
+    """:func:`validate` for a case's config: the sweep's grid of inertia factors is checked against the base
+    case's inertia (in the driver), not against a case whose I_x has already been scaled."""
+    validate(dataclasses.replace(cfg, sweep=dataclasses.replace(cfg.sweep, inertia_scale_Cx=[1.0])))
 
 
 def config_hash(cfg: Config) -> str:
@@ -385,15 +408,25 @@ def rigid_band_peak(t, y, corner_hz: float) -> float:
     """max |y| after a zero-phase 8th-order Butterworth low-pass at ``corner_hz`` (forward and backward, so
     the gain is 1/(1 + (f/f_c)^16)): the rigid-body band below the elastic modes, with their release transient
     removed (default corner 1 Hz: the 3 Hz torsion modes are attenuated ~4e7 times, f_s = 0.3 Hz and
-    2 f_s pass unchanged to 1e-3)."""
+    2 f_s pass unchanged to 1e-3).
+
+    The record is padded by 3/f_c seconds on each side before filtering: with zeros before release (the proof
+    masses are held at y = 0 until then, so this is the physical past) and with the mirror image of the end
+    after it (no jump).  What remains at the start is the genuine low-frequency content of oscillations
+    switched on at release (≈ 3e-14 m for the paper's case; the precession response is 100× larger from
+    about 0.5 deg/s on)."""
     from scipy.signal import butter, sosfiltfilt
 
     t = np.asarray(t, float)
+    y = np.asarray(y, float)
     fs = 1.0 / float(np.median(np.diff(t)))
     if corner_hz >= 0.5 * fs:
         return float(np.max(np.abs(y)))
     sos = butter(8, corner_hz, fs=fs, output="sos")
-    return float(np.max(np.abs(sosfiltfilt(sos, np.asarray(y, float)))))
+    n = int(min(math.ceil(3.0 * fs / corner_hz), y.size - 1))
+    x = np.concatenate([np.zeros(n), y, y[-2:-n - 2:-1]])
+    lp = sosfiltfilt(sos, x, padlen=0)[n:n + y.size]
+    return float(np.max(np.abs(lp)))
 
 
 def evaluate_case(cfg: Config) -> dict:
@@ -403,9 +436,9 @@ def evaluate_case(cfg: Config) -> dict:
     ``phase_fs_rad``, ``passed``, ``end_of_scale_m``, the case's physical parameters (``rate_error_deg_s``,
     ``rate_error_direction_deg``, ``rate_error_rad_s`` (in C), ``cm_offset_A_m``/``cm_offset_B_m`` (vectors),
     ``cm_offset_diff_m`` = |p_A − p_B|, ``inertia_C_x``, ``package`` (ratio, λ)), ``duration_s``,
-    ``n_samples`` and ``wall_s`` (not part of determinism comparisons).
+    ``n_samples`` and ``runner`` (which simulation produced it).  Nothing in it depends on timing or on the
+    process, so equal configurations give bit-identical dicts.
     """
-    t0 = time.perf_counter()
     t, dy = differential_displacement(cfg)
     pk = package_mass_properties(cfg)
     f_s = cfg.release.spin_rate_hz
@@ -430,8 +463,7 @@ def evaluate_case(cfg: Config) -> dict:
         "cm_offset_diff_m": float(np.linalg.norm(np.subtract(pa, pb))),
         "inertia_C_x": float(cfg.detector.C.inertia_kg_m2[0]),
         "package": {k: pk[k] for k in ("I_x", "I_t", "ratio", "lambda_rad_s", "lambda_over_spin")},
-        "duration_s": float(cfg.simulation.duration_s), "n_samples": int(t.size),
-        "wall_s": time.perf_counter() - t0,
+        "duration_s": float(cfg.simulation.duration_s), "n_samples": int(t.size), "runner": _runner_name(),
     }
 
 
@@ -441,8 +473,11 @@ def run_case(config_yaml: str, overrides: Optional[dict] = None, seed: int = 0) 
 
 
 def run_case_task(payload: dict) -> dict:
-    """The Dask task: ``payload`` = {"config_yaml", "overrides", "seed"} (plain data only)."""
-    return run_case(payload["config_yaml"], payload["overrides"], payload["seed"])
+    """The Dask task: ``payload`` = {"config_yaml", "overrides", "seed"} (plain data only); returns
+    {"result": :func:`run_case`'s dict, "wall_s": its wall time on the worker}."""
+    t0 = time.perf_counter()
+    res = run_case(payload["config_yaml"], payload["overrides"], payload["seed"])
+    return {"result": res, "wall_s": time.perf_counter() - t0}
 
 
 # ---------------------------------------------------------------------------------------------- engine
@@ -466,9 +501,9 @@ def _read_store(path: Path, h: str) -> Optional[dict]:
         rec = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None                       # missing or half-written: run again
-    if not isinstance(rec, dict) or rec.get("hash") != h or "result" not in rec:
+    if not isinstance(rec, dict) or rec.get("hash") != h or not isinstance(rec.get("result"), dict):
         return None
-    return rec["result"]
+    return rec
 
 
 def _write_store(path: Path, rec: dict) -> None:
@@ -516,7 +551,8 @@ def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int]
               progress: Optional[Callable[[str], None]] = _stderr_progress, client=None,
               label: str = "sweep") -> List[dict]:
     """Evaluate ``cases`` (with the base configuration ``config_yaml``) on Dask; return one record per case in
-    the order given: {"sweep", "index", "seed", "hash", "overrides", "result"}.
+    the order given: {"sweep", "index", "seed", "hash", "overrides", "result", "wall_s"} (``wall_s``: the
+    case's wall time on its worker when it ran, kept in the store; ``result`` is :func:`evaluate_case`'s dict).
 
     ``store``: directory of finished cases (``<hash>.json``); cases found there are not run again, and each
     case is written there as soon as it finishes, so an interrupted call resumes.  ``workers``: local cluster
@@ -536,14 +572,15 @@ def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int]
     for c in cases:
         cfg = effective_config(config_yaml, c.overrides, c.seed)
         recs.append({"sweep": c.sweep, "index": c.index, "seed": c.seed, "hash": config_hash(cfg),
-                     "overrides": dict(c.overrides), "result": None})
+                     "overrides": dict(c.overrides), "result": None, "wall_s": None})
     total = len(recs)
     todo = []
     for i, r in enumerate(recs):
         if store is not None:
-            res = _read_store(store / f"{r['hash']}.json", r["hash"])
-            if res is not None:
-                r["result"] = res
+            old = _read_store(store / f"{r['hash']}.json", r["hash"])
+            if old is not None:
+                r["result"] = old["result"]
+                r["wall_s"] = old.get("wall_s")
                 continue
         todo.append(i)
     done = total - len(todo)
@@ -568,13 +605,13 @@ def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int]
             i = futs[f]
             r = recs[i]
             try:
-                res = f.result()
+                out = f.result()
             except Exception as e:                               # noqa: BLE001 - reported after the others
                 errors.append((r, e))
                 progress(f"{label}: case {r['sweep']}[{r['index']}] failed: {type(e).__name__}: {e}")
                 continue
-            res = json.loads(json.dumps(res))                    # the same plain data whether stored or fresh
-            r["result"] = res
+            r["result"] = json.loads(json.dumps(out["result"]))  # the same plain data whether stored or fresh
+            r["wall_s"] = float(out["wall_s"])
             if store is not None:
                 _write_store(store / f"{r['hash']}.json", r)
             done += 1
@@ -622,8 +659,9 @@ def tolerance_from_grid(values, peaks, end_of_scale: float) -> dict:
     (``None`` if the smallest already fails); ``first_failing``: the next grid value (``None`` if every case
     passes: then ``bounded`` is False and ``max_tolerable`` is only a lower bound); ``interpolated``: where
     the worst-case peak crosses the end-of-scale, by log-log interpolation between those two grid values;
-    ``extrapolated``: if unbounded, the crossing of a power law fitted to the worst-case peaks over the upper
-    half of the grid (an indication only, far outside the simulated range)."""
+    ``extrapolated``: if unbounded, where ``floor + c·v^p`` reaches the end-of-scale, with ``floor`` the
+    worst peak at v = 0 (if the grid has 0, else 0) and the power law fitted to the excess over the upper half
+    of the positive grid (``extrapolation_fit``; an indication only, outside the simulated range)."""
     v = np.asarray(values, float)
     pk = np.asarray(peaks, float)
     grid = np.unique(v)
@@ -642,11 +680,14 @@ def tolerance_from_grid(values, peaks, end_of_scale: float) -> dict:
         else:
             out["interpolated"] = float(x0 + (end_of_scale - y0) / (y1 - y0) * (x1 - x0))
     elif n_ok == len(grid):
+        # fit the part that grows with the value: the excess over the value-0 case if the grid has one
+        floor = float(worst[0]) if grid[0] == 0 else 0.0
         pos = grid > 0
         upper = grid[pos][len(grid[pos]) // 2:]
-        fit = power_law_fit(upper, [worst[grid == g][0] for g in upper])
-        if math.isfinite(fit["exponent"]) and fit["exponent"] > 0:
-            out["extrapolated"] = float((end_of_scale / fit["coefficient"]) ** (1.0 / fit["exponent"]))
+        fit = power_law_fit(upper, [worst[grid == g][0] - floor for g in upper])
+        fit["floor_m"] = floor
+        if math.isfinite(fit["exponent"]) and fit["exponent"] > 0 and end_of_scale > floor:
+            out["extrapolated"] = float(((end_of_scale - floor) / fit["coefficient"]) ** (1.0 / fit["exponent"]))
         out["extrapolation_fit"] = fit
     return out
 
@@ -700,7 +741,7 @@ def bench_sweep(cfg: Config, *, workers: Optional[int] = None, n_cases: Optional
             recs = run_cases(text, sw.cases, client=cl.client, progress=progress, label=f"bench {n} worker(s)")
             t2 = time.perf_counter()
         times[n] = (t1 - t0, t2 - t1)
-        results[n] = [{k: v for k, v in r["result"].items() if k != "wall_s"} for r in recs]
+        results[n] = [r["result"] for r in recs]
     t_one, t_n = times[1][1], times[workers][1]
     return {"one_worker_s": t_one, "n_workers_s": t_n, "workers": workers, "cases": n_cases,
             "case_duration_s": float(duration_s), "cores": os.cpu_count(),

@@ -190,6 +190,10 @@ class SensorConfig:
     white_noise_m_per_rthz: float = 0.0
     flicker_corner_hz: float = 0.0
     noise_seed: int = 1
+    # ``accel_omega0_rad_s``: ω0 of the accelerometer transfer function a = ω0² y used for the sensor's
+    # differential-acceleration output [rad/s]; 0: derived from the suspension's static compliance
+    # (eptest_drake.systems.capacitive_sensor.static_compliance).
+    accel_omega0_rad_s: float = 0.0
 
 
 @dataclass
@@ -206,6 +210,18 @@ class SimulationConfig:
     include_capsule_gravity: bool = True
     include_earth_gradient: bool = True
     altitude_m: float = 40000.0
+    # Added for the free-fall Diagram (docs/simulation.md):
+    # ``fixed_step``: integrate with fixed steps of ``max_step_s`` (else error control at ``accuracy``);
+    # ``release_springs``: "relaxed" (the paper: springs unstretched at release, transients undamped) or
+    # "equilibrium" (proof masses released in their quasi-static spinning equilibrium, as after a damping phase);
+    # ``capsule_accel_W_m_s2``: constant acceleration of the capsule relative to W (drag) [m/s²];
+    # ``gravity_extra_orders``/``gravity_lattice_m``: extra Taylor orders held about each expansion centre and
+    # the centre lattice step [m] of the capsule-gravity system.
+    fixed_step: bool = True
+    release_springs: str = "relaxed"
+    capsule_accel_W_m_s2: list[float] = _vec(0.0, 0.0, 0.0)
+    gravity_extra_orders: int = 3
+    gravity_lattice_m: float = 0.01
 
 
 @dataclass
@@ -238,8 +254,8 @@ class SweepConfig:
     ``duration_s``: fall simulated per case (0: ``simulation.duration_s``).  Grids: ``rate_error_deg_s``
     (magnitude of the release angular-rate error perpendicular to the spin axis [deg/s]) ×
     ``rate_error_direction_deg`` (its direction in the Cy–Cz plane, from Cy towards Cz [deg]);
-    ``cm_offset_m`` (magnitude of the CM offset of proof mass ``cm_offset_body`` along
-    ``cm_offset_direction``, in its own frame [m]); ``inertia_scale_Cx`` (factor on the case's I_x, i.e. on the
+    ``cm_offset_m`` × ``cm_offset_directions`` (magnitude [m] and direction, in the body's own frame, of the
+    CM offset of proof mass ``cm_offset_body``; the other body keeps its configured offset); ``inertia_scale_Cx`` (factor on the case's I_x, i.e. on the
     package's inertia ratio).  Monte Carlo: ``mc_cases`` draws with per-axis Gaussian rate errors
     (σ = ``mc_rate_error_sigma_deg_s``), per-component Gaussian CM offsets of A and B
     (σ = ``mc_cm_offset_sigma_m``) and a uniform factor on C's I_x in 1 ± ``mc_inertia_scale_halfwidth``.
@@ -250,9 +266,10 @@ class SweepConfig:
     duration_s: float = 0.0
     rate_error_deg_s: list[float] = _vec(0.0, 0.03, 0.1, 0.3, 1.0, 3.0)
     rate_error_direction_deg: list[float] = _vec(0.0, 45.0, 90.0)
-    cm_offset_m: list[float] = _vec(1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 2e-2, 5e-2)
+    cm_offset_m: list[float] = _vec(1e-6, 1e-5, 1e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1)
     cm_offset_body: str = "A"
-    cm_offset_direction: list[float] = _vec(1.0, 0.0, 1.0)
+    cm_offset_directions: list[list[float]] = field(
+        default_factory=lambda: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
     inertia_scale_Cx: list[float] = _vec(0.5, 0.59, 0.7, 0.85, 1.0, 1.2, 1.5, 2.0)
     mc_cases: int = 12
     mc_rate_error_sigma_deg_s: float = 0.1
@@ -526,9 +543,12 @@ def validate(cfg: Config) -> None:
             raise ConfigError(f"sweep.rate_error_direction_deg: every value must be finite, got {sw.rate_error_direction_deg}")
     if sw.cm_offset_body not in ("A", "B"):
         raise ConfigError(f"sweep.cm_offset_body: must be A or B, got {sw.cm_offset_body!r}")
-    _vector("sweep.cm_offset_direction", sw.cm_offset_direction)
-    if math.hypot(*sw.cm_offset_direction) == 0:
-        raise ConfigError("sweep.cm_offset_direction: must not be the zero vector")
+    if not sw.cm_offset_directions:
+        raise ConfigError("sweep.cm_offset_directions: must hold at least one direction")
+    for i, u in enumerate(sw.cm_offset_directions):
+        _vector(f"sweep.cm_offset_directions[{i}]", u)
+        if math.hypot(*u) == 0:
+            raise ConfigError(f"sweep.cm_offset_directions[{i}]: must not be the zero vector")
     Ic = cfg.detector.C.inertia_kg_m2
     for v in sw.inertia_scale_Cx:
         _positive("sweep.inertia_scale_Cx", v)

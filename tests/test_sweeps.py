@@ -1,0 +1,349 @@
+"""Release-tolerance sweeps (analysis/sweeps.py, analysis/sweep_command.py).
+
+Fast tests use 2-3 s falls and coarse grids; every number is checked against something computed
+independently: the suspension's static compliance (a 6x6 stiffness matrix built here from the attachment
+points), Drake's own package inertia, single in-process simulations with a bisection, an uninterrupted run.
+"""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from eptest_drake.analysis import sweep_command as SC
+from eptest_drake.analysis import sweeps as S
+from eptest_drake.config import dump_config, load_config
+
+SHORT = "sweep: {duration_s: 3.0}\n"
+
+
+def base_text(extra: str = "", short: str = SHORT) -> str:
+    return dump_config(load_config(text=short + extra))
+
+
+def suspension_compliance(s) -> np.ndarray:
+    """6x6 compliance (force/torque at the proof-mass origin -> translation/rotation) of two bushings at the
+    attachment points plus the proof mass's torsion springs; built here, independently of Drake."""
+    K6 = np.zeros((6, 6))
+    kd = np.diag(s.spring_stiffness_N_per_m)
+    for p in s.attachment_points_m:
+        r = np.asarray(p, float)
+        rx = np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
+        B = np.hstack([np.eye(3), -rx])
+        K6 += B.T @ kd @ B
+    K6[3:, 3:] += np.diag(s.torsion_stiffness_Nm_per_rad)
+    return np.linalg.inv(K6)
+
+
+ZERO_CM = {f"cm_offset_{b}_{c}_m": 0.0 for b in "AB" for c in "xyz"}
+
+
+# ---------------------------------------------------------------------------------------------- bad input
+def test_negative_workers_is_a_one_line_error_naming_the_field():
+    with pytest.raises(S.SweepError) as e:
+        S.run_cases(base_text(), [], workers=-1)
+    msg = str(e.value)
+    assert msg.startswith("workers:") and "-1" in msg and "\n" not in msg
+    with pytest.raises(S.SweepError, match=r"^workers: must be >= 1, got 0$"):
+        SC.run(load_config(text=SHORT), "/nonexistent-never-created", workers=0)
+
+
+def test_unknown_sweep_parameter_is_a_one_line_error_naming_it():
+    with pytest.raises(S.SweepError) as e:
+        S.grid_sweep("x", {"spin_wobble_deg": [1.0]}, seed=1)
+    assert "'spin_wobble_deg'" in str(e.value) and "\n" not in str(e.value)
+    with pytest.raises(S.SweepError, match=r"'detector\.Q\.mass_kg'.*detector\.Q does not exist"):
+        S.apply_overrides(load_config(), {"detector.Q.mass_kg": 2.0})
+    with pytest.raises(S.SweepError, match="'rate_error_deg_s'.*finite"):
+        S.grid_sweep("x", {"rate_error_deg_s": [float("nan")]}, seed=1)
+    with pytest.raises(S.SweepError, match="inertia_scale_Cx"):
+        S.apply_overrides(load_config(), {"inertia_scale_Cx": -1.0})
+
+
+def test_cli_reports_bad_sweep_input_on_one_line(tmp_path, capsys):
+    from eptest_drake.cli import main
+
+    assert main(["--out", str(tmp_path), "sweep", "--workers", "-2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error:") and "--workers" in err and len(err.splitlines()) == 1
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("sweep: {cm_offset_m: [1e-6, -1e-3]}\n")
+    assert main(["--config", str(bad), "--out", str(tmp_path), "sweep"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "sweep.cm_offset_m" in err and len(err.splitlines()) == 1
+    bad.write_text("sweep: {rate_eror_deg_s: [1]}\n")
+    assert main(["--config", str(bad), "--out", str(tmp_path), "sweep"]) == 2
+    assert "sweep.rate_eror_deg_s: unknown key" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------------------- pieces
+def test_overrides_set_the_physical_quantities():
+    cfg = S.apply_overrides(load_config(), {"rate_error_deg_s": 2.0, "rate_error_direction_deg": 90.0,
+                                            "cm_offset_B_y_m": 3e-6, "inertia_scale_Cx": 1.5,
+                                            "budget.end_of_scale_m": 2e-7})
+    w = cfg.release.rate_error_rad_s
+    assert w[0] == 0.0 and abs(w[1]) < 1e-16 * abs(w[2]) and w[2] == pytest.approx(2.0 * math.pi / 180, rel=1e-15)
+    assert cfg.detector.B.p_BoBcm_B_m == [0.0, 3e-6, 0.0]
+    assert cfg.detector.A.p_BoBcm_B_m == [1e-6, 0.0, 1e-6]            # untouched
+    assert cfg.detector.C.inertia_kg_m2[0] == pytest.approx(0.95 * 1.5)
+    assert cfg.budget.end_of_scale_m == 2e-7
+    assert load_config().detector.C.inertia_kg_m2[0] == 0.95             # the base is not modified
+
+
+def test_package_mass_properties_match_drake():
+    from eptest_drake.systems.plant import build_detector_plant, package_inertia
+
+    cfg = S.apply_overrides(load_config(), {"cm_offset_A_y_m": 2e-3, "cm_offset_B_z_m": -1e-3,
+                                            "inertia_scale_Cx": 0.7})
+    mine = S.package_mass_properties(cfg)
+    drake = package_inertia(build_detector_plant(cfg.detector))
+    np.testing.assert_allclose(mine["I_C"], drake.I_SScm_C, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(mine["p_CoScm_C_m"], drake.p_CoScm_C_m, rtol=0, atol=1e-15)
+    assert mine["mass_kg"] == pytest.approx(drake.mass_kg, rel=1e-15)
+
+
+def test_lockin_recovers_a_line_beside_drift_and_nuisance_lines():
+    t = np.arange(0, 28.0, 0.01)
+    fs, lam = 0.3, 0.085
+    y = (3e-12 * np.cos(2 * np.pi * fs * t - 0.7) + 5e-10 * np.sin(2 * np.pi * lam * t + 0.2)
+         + 2e-11 * np.cos(2 * np.pi * 2 * lam * t) + 1e-10 + 4e-12 * t - 1e-13 * t ** 2)
+    fit = S.lockin_fit(t, y, fs, nuisance_hz=(lam, 2 * lam))
+    assert fit["amplitude"] == pytest.approx(3e-12, rel=1e-7)
+    assert fit["phase_rad"] == pytest.approx(0.7, abs=1e-6)
+    # without the nuisance lines the λ line leaks into the f_s estimate: the fit model matters
+    bare = S.lockin_fit(t, y, fs)
+    assert abs(bare["amplitude"] - 3e-12) > 1e-13
+    # a nuisance line within one bin (1/T) of f_s cannot be separated and is dropped
+    assert S.lockin_fit(t, y, fs, nuisance_hz=(fs + 0.5 / 28,))["nuisance_used_hz"] == []
+
+
+def test_rigid_band_keeps_the_slow_line_and_removes_the_elastic_ones():
+    """Elastic lines as released from rest (zero value and slope at t = 0, no mean), at the paper case's
+    relative sizes (3 Hz torsion ~0.2x, 42 Hz translation ~3x the precession-related part)."""
+    for T in (3.0, 28.0):
+        t = np.arange(0, T, 0.01)
+        slow = 1e-12 * np.sin(2 * np.pi * 0.3 * t)
+        f3 = np.cos(2 * np.pi * 3.0 * t) - np.cos(2 * np.pi * 3.5 * t)
+        f42 = np.cos(2 * np.pi * 42.0 * t) - np.cos(2 * np.pi * 43.0 * t)
+        assert S.rigid_band_peak(t, slow + 2e-13 * f3 + 3e-12 * f42, 1.0) == pytest.approx(1e-12, rel=0.03)
+        assert S.rigid_band_peak(t, f42, 1.0) < 1e-3
+        # what is left of the 3 Hz lines is their switch-on at release (a documented floor)
+        assert S.rigid_band_peak(t, f3, 1.0) < 0.1
+    assert S.rigid_band_peak(t, slow, 60.0) == np.max(np.abs(slow))   # corner above Nyquist: no filtering
+
+
+def test_tolerance_from_grid_on_a_known_power_law():
+    grid = np.array([1.0, 3.0, 10.0, 30.0, 100.0, 300.0])
+    peaks = 1e-9 * grid ** 1.5                     # 1e-6 at v = 100, 5.2e-6 at 300
+    tol = S.tolerance_from_grid(np.repeat(grid, 2), np.repeat(peaks, 2) * np.tile([1.0, 0.5], 6), 1.5e-6)
+    assert tol["max_tolerable"] == 100.0 and tol["first_failing"] == 300.0 and tol["bounded"]
+    tol = S.tolerance_from_grid(grid, peaks, 2e-6)
+    assert tol["interpolated"] == pytest.approx(100 * 2 ** (1 / 1.5), rel=1e-12)
+    tol = S.tolerance_from_grid(np.r_[0.0, grid[:4]], np.r_[5e-8, 5e-8 + peaks[:4]], 1e-6)
+    assert not tol["bounded"] and tol["max_tolerable"] == 30.0
+    assert tol["extrapolated"] == pytest.approx((0.95e-6 / 1e-9) ** (1 / 1.5), rel=1e-9)
+
+
+def test_case_seeds_and_monte_carlo_draws_are_deterministic_per_case():
+    a = S.monte_carlo_sweep("mc", 5, seed=7, rate_sigma_deg_s=0.1, cm_sigma_m=1e-5, inertia_halfwidth=0.1)
+    b = S.monte_carlo_sweep("mc", 3, seed=7, rate_sigma_deg_s=0.1, cm_sigma_m=1e-5, inertia_halfwidth=0.1)
+    c = S.monte_carlo_sweep("mc", 3, seed=8, rate_sigma_deg_s=0.1, cm_sigma_m=1e-5, inertia_halfwidth=0.1)
+    assert [x.overrides for x in a.cases[:3]] == [x.overrides for x in b.cases]   # independent of n
+    assert all(x.overrides != y.overrides for x, y in zip(b.cases, c.cases))
+    assert len({x.seed for x in a.cases}) == 5
+    assert S.case_seed(7, "mc", 2) == a.cases[2].seed != S.case_seed(7, "other", 2)
+
+
+# ---------------------------------------------------------------------------------------------- physics
+def test_sensitive_axis_cm_offset_gives_twice_the_static_centrifugal_deflection():
+    """A CM offset δ_y of A along the sensitive axis meets, at release, the centrifugal force m ω_s² δ_y that
+    the unstretched springs do not yet balance: an undamped step, so the peak is twice the static deflection
+    m ω_s² δ_y c_yy (c_yy from the 6x6 suspension stiffness built above)."""
+    cfg = load_config()
+    d = 1e-4
+    r = S.run_case(base_text(), {**ZERO_CM, "cm_offset_A_y_m": d, "rate_error_deg_s": 0.0}, 1)
+    c_yy = suspension_compliance(cfg.detector.suspension_A)[1, 1]
+    ws = 2 * math.pi * cfg.release.spin_rate_hz
+    assert r["peak_m"] == pytest.approx(2 * cfg.detector.A.mass_kg * ws ** 2 * d * c_yy, rel=0.03)
+
+
+def test_identical_proof_masses_without_offsets_give_no_differential_signal():
+    ref = S.run_case(base_text(), {"rate_error_deg_s": 1.0}, 1)["peak_m"]
+    none = S.run_case(base_text(), {**ZERO_CM, "rate_error_deg_s": 1.0}, 1)["peak_m"]
+    assert ref > 1e-11 and none < 1e-6 * ref
+
+
+# ---------------------------------------------------------------------------------------------- boundary
+def test_rate_error_boundary_agrees_with_bisection_on_single_simulations():
+    """A's CM offset along x only: the response grows with the rate error (no centrifugal step at zero
+    rate); the end-of-scale is put inside the grid; the sweep's pass/fail boundary must bracket the
+    boundary found by bisection on single in-process simulations, to the grid's resolution."""
+    extra = ("detector: {A: {p_BoBcm_B_m: [1.0e-4, 0.0, 0.0]}}\n"
+             "budget: {end_of_scale_m: 2.5e-10}\n")
+    text = base_text(extra)
+    grid = [0.25, 0.5, 1.0, 2.0]
+    sw = S.grid_sweep("rate", {"rate_error_deg_s": grid}, seed=3)
+    recs = S.run_cases(text, sw.cases, workers=2, progress=None)
+    res = [r["result"] for r in recs]
+    tol = S.tolerance_from_grid(grid, [r["peak_m"] for r in res], 2.5e-10)
+    assert tol["bounded"] and tol["max_tolerable"] in grid[:-1]      # the end-of-scale is crossed in the grid
+    bis = S.bisect_tolerance(text, "rate_error_deg_s", 0.0, 4.0, tol=0.02)
+    assert tol["max_tolerable"] <= bis["last_pass"] < bis["first_fail"] <= tol["first_failing"]
+    # the interpolated crossing is within the bisection's bracket to the grid's resolution
+    assert abs(tol["interpolated"] - bis["first_fail"]) < tol["first_failing"] - tol["max_tolerable"]
+    # measured scaling with the rate error (x offset): linear, as (ω_s + λ) ω_⊥ δ_x predicts
+    assert S.power_law_fit(grid, [r["peak_m"] for r in res])["exponent"] == pytest.approx(1.0, abs=0.15)
+
+
+# ---------------------------------------------------------------------------------------------- engine
+def _small_sweeps():
+    return [S.grid_sweep("rate", {"rate_error_deg_s": [0.0, 0.3], "rate_error_direction_deg": [0.0, 90.0]},
+                         seed=11),
+            S.monte_carlo_sweep("mc", 3, seed=11, rate_sigma_deg_s=0.2, cm_sigma_m=1e-5, inertia_halfwidth=0.1)]
+
+
+@pytest.fixture(scope="module")
+def one_worker_run(tmp_path_factory):
+    store = tmp_path_factory.mktemp("store1")
+    out = S.run_sweeps(base_text(), _small_sweeps(), workers=1, store=store, progress=None)
+    return store, out
+
+
+def _strip(out):
+    return json.dumps({k: [{kk: r[kk] for kk in ("index", "seed", "hash", "overrides", "result")} for r in v]
+                       for k, v in out.items()}, sort_keys=True)
+
+
+def test_results_bit_identical_with_one_and_two_workers(one_worker_run):
+    _, one = one_worker_run
+    two = S.run_sweeps(base_text(), _small_sweeps(), workers=2, progress=None)
+    assert _strip(one) == _strip(two)
+    peaks = [r["result"]["peak_m"] for v in one.values() for r in v]
+    assert len(set(peaks)) == len(peaks) == 6                      # distinct cases, not a trivial equality
+    # and identical to the same case run in this process, outside Dask
+    r = one["mc"][1]
+    assert S.run_case(base_text(), r["overrides"], r["seed"]) == r["result"]
+
+
+def test_resume_runs_only_missing_cases_and_gives_the_same_results(one_worker_run, tmp_path):
+    _, ref = one_worker_run
+    sweeps = _small_sweeps()
+    cases = [c for s in sweeps for c in s.cases]
+    msgs = []
+    # "interrupted" run: a case raises (unknown integrator) after the others were stored
+    bad = S.Case("rate", 99, {"simulation.integrator": "no_such_integrator"}, 5)
+    with pytest.raises(RuntimeError, match=r"1 of 4 sweep cases failed.*rate\[99\]"):
+        S.run_cases(base_text(), cases[:3] + [bad], workers=2, store=tmp_path, progress=msgs.append)
+    assert len(list(tmp_path.glob("*.json"))) == 3
+    msgs.clear()
+    out = S.run_sweeps(base_text(), sweeps, workers=2, store=tmp_path, progress=msgs.append)
+    assert msgs[0].startswith("sweep: 3/6 cases done (3 from the store), 3 to run")
+    assert _strip(out) == _strip(ref)
+    # a finished store is reused as it is: nothing runs, no cluster is started
+    msgs.clear()
+    again = S.run_sweeps(base_text(), sweeps, workers=2, store=tmp_path, progress=msgs.append)
+    assert msgs == ["sweep: 6/6 cases done (6 from the store), 0 to run"] and _strip(again) == _strip(ref)
+
+
+def test_store_records_are_what_a_resume_returns(tmp_path):
+    sw = S.grid_sweep("rate", {"rate_error_deg_s": [0.2]}, seed=1)
+    (rec,) = S.run_cases(base_text(), sw.cases, workers=1, store=tmp_path, progress=None)
+    f = tmp_path / f"{rec['hash']}.json"
+    d = json.loads(f.read_text())
+    d["result"]["peak_m"] = -1.0                                   # a marker only the store can return
+    f.write_text(json.dumps(d))
+    (again,) = S.run_cases(base_text(), sw.cases, workers=1, store=tmp_path, progress=None)
+    assert again["result"]["peak_m"] == -1.0
+    # a different effective configuration has a different key
+    other = S.grid_sweep("rate", {"rate_error_deg_s": [0.2]}, seed=1, base={"budget.end_of_scale_m": 1e-7})
+    h2 = S.config_hash(S.effective_config(base_text(), other.cases[0].overrides, other.cases[0].seed))
+    assert h2 != rec["hash"]
+    f.write_text("{ half written")                                 # a torn file is simply run again
+    (fresh,) = S.run_cases(base_text(), sw.cases, workers=1, store=tmp_path, progress=None)
+    assert fresh["result"] == rec["result"]
+
+
+_KILL_SCRIPT = """
+import sys
+from eptest_drake.analysis import sweeps as S
+if __name__ == "__main__":
+    text = open(sys.argv[1]).read()
+    sw = S.grid_sweep("rate", {"rate_error_deg_s": [0.1, 0.4, 0.8, 1.2, 1.6, 2.0]}, seed=5)
+    S.run_cases(text, sw.cases, workers=1, store=sys.argv[2], progress=None)
+"""
+
+
+def test_killed_sweep_subprocess_resumes_to_the_uninterrupted_result(tmp_path):
+    text = base_text()
+    (tmp_path / "cfg.yaml").write_text(text)
+    (tmp_path / "run.py").write_text(_KILL_SCRIPT)
+    store = tmp_path / "store"
+    p = subprocess.Popen([sys.executable, str(tmp_path / "run.py"), str(tmp_path / "cfg.yaml"), str(store)],
+                         start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        t0 = time.time()
+        while time.time() - t0 < 120 and not list(store.glob("*.json")) and p.poll() is None:
+            time.sleep(0.05)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)                        # the process group this test started
+        p.wait()
+    n_stored = len(list(store.glob("*.json")))
+    assert 1 <= n_stored < 6
+    sw = S.grid_sweep("rate", {"rate_error_deg_s": [0.1, 0.4, 0.8, 1.2, 1.6, 2.0]}, seed=5)
+    msgs = []
+    out = S.run_cases(text, sw.cases, workers=2, store=store, progress=msgs.append)
+    assert msgs[0].startswith(f"sweep: {n_stored}/6 cases done ({n_stored} from the store)")
+    ref = [S.run_case(text, c.overrides, c.seed) for c in sw.cases]
+    assert [r["result"] for r in out] == ref
+
+
+# ---------------------------------------------------------------------------------------------- command
+def test_sweep_command_writes_outputs_and_finds_the_cm_tolerance(tmp_path):
+    cfg = load_config(text=textwrap.dedent("""
+        sweep:
+          duration_s: 2.0
+          rate_error_deg_s: [0.0, 0.5]
+          rate_error_direction_deg: [0.0]
+          cm_offset_m: [1.0e-4, 1.0e-2]
+          cm_offset_directions: [[0.0, 1.0, 0.0]]
+          inertia_scale_Cx: [1.0]
+          mc_cases: 2
+        """))
+    msgs = []
+    res = SC.run(cfg, tmp_path, workers=2, progress=msgs.append)
+    for f in ("sweep_rate_error.png", "sweep_cm_offset.png", "sweeps.json", "sweeps.csv"):
+        assert (tmp_path / f).stat().st_size > 500
+    assert json.loads((tmp_path / "sweeps.json").read_text()) == json.loads(json.dumps(res))
+    assert res["rate_error"]["paper_deg_s"] == 0.1 and res["rate_error"]["max_tolerable_deg_s"] == 0.5
+    assert not res["rate_error"]["bounded"] and len(res["rate_error"]["cases"]) == 2
+    assert res["monte_carlo"]["n"] == 2 and 0 <= res["monte_carlo"]["pass_fraction"] <= 1
+    # the y-offset crossing, against the step response 2 m ω_s² δ c_yy of the suspension built here
+    c_yy = suspension_compliance(cfg.detector.suspension_A)[1, 1]
+    ws = 2 * math.pi * cfg.release.spin_rate_hz
+    expect = cfg.budget.end_of_scale_m / (2 * ws ** 2 * c_yy)
+    cm = res["cm_offset"]
+    assert cm["bounded"] and cm["max_tolerable_m"] == 1e-4
+    assert cm["interpolated_m"] == pytest.approx(expect, rel=0.05)
+    rows = (tmp_path / "sweeps.csv").read_text().strip().splitlines()
+    assert len(rows) == 1 + 2 + 2 + 1 + 2
+    msgs.clear()
+    again = SC.run(cfg, tmp_path, workers=2, progress=msgs.append)
+    assert msgs == ["sweep: 7/7 cases done (7 from the store), 0 to run"]
+    assert json.dumps(again["rate_error"]["cases"]) == json.dumps(res["rate_error"]["cases"])
+
+
+def test_bench_reports_parallel_efficiency():
+    b = S.bench_sweep(load_config(), workers=2, n_cases=4, duration_s=1.0, progress=None)
+    assert b["workers"] == 2 and b["identical_results"]
+    assert b["one_worker_s"] > 0 and b["n_workers_s"] > 0
+    assert b["parallel_efficiency"] == pytest.approx(b["one_worker_s"] / (2 * b["n_workers_s"]))
+    assert 0.2 < b["parallel_efficiency"] < 1.3
