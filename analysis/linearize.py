@@ -210,17 +210,27 @@ def minimal_names(dp) -> List[str]:
     return [(f"d{d}." if multi else "") + f"{b}.{q}" for d, b, q in minimal_keys(dp)]
 
 
-def linearize_detector(dp, x0, *, jacobian: Optional[np.ndarray] = None) -> LinearizedDetector:
+def linearize_detector(dp, x0, *, jacobian: Optional[np.ndarray] = None, system=None) -> LinearizedDetector:
     """Linearise the detector plant ``dp`` (a :class:`~eptest_drake.systems.plant.DetectorPlant`) about the
     plant state ``x0`` (e.g. from :func:`~eptest_drake.systems.plant.steady_spin_state`, spin phase 0).
 
     The spin rate and axis are read from detector 0's C angular velocity ``w_WC_W`` in ``x0``.  ``jacobian``:
-    an already computed ``∂ẋ/∂x`` (else Drake's AutoDiff one).  Returns a :class:`LinearizedDetector`.
+    an already computed ``∂ẋ/∂x`` (else Drake's AutoDiff one).  ``system``: a Diagram holding ``dp.plant``
+    (built with ``build_detector_plant(cfg, builder)``) whose continuous state is the plant's; the Jacobian is
+    then taken of the whole Diagram (every system in it must support AutoDiffXd).
+    Returns a :class:`LinearizedDetector`.
     """
     plant = dp.plant
     ctx = plant.CreateDefaultContext()
     x0 = np.asarray(x0, float)
     plant.SetPositionsAndVelocities(ctx, x0)
+    if jacobian is None and system is not None:
+        root = system.CreateDefaultContext()
+        plant.SetPositionsAndVelocities(plant.GetMyMutableContextFromRoot(root), x0)
+        if root.num_continuous_states() != x0.size:
+            raise ValueError(f"system: its continuous state has {root.num_continuous_states()} entries, the "
+                             f"plant's {x0.size}; linearise a Diagram whose only continuous state is the plant's")
+        jacobian = drake_jacobian(system, root)
     Ax = drake_jacobian(plant, ctx) if jacobian is None else np.asarray(jacobian, float)
     xdot0 = plant.EvalTimeDerivatives(ctx).CopyToVector()
     T, Tp, Tpd = tangent_map(dp, x0, xdot0)

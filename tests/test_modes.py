@@ -210,6 +210,19 @@ def test_autodiff_matches_finite_differences(cfg):
     assert np.max(np.abs(J - Jfd) / scale) < 1e-9          # reached: 3e-12
 
 
+def test_diagram_linearisation_equals_plant(cfg):
+    """The plant inside a Diagram (builder given to the builder): the Diagram's Jacobian is the plant's."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    b = DiagramBuilder()
+    dp = build_detector_plant(cfg.detector, b)
+    diagram = b.Build()
+    x = release_state(dp, cfg.release)
+    ld = linearize_detector(dp, x, system=diagram)
+    lp = linearize_detector(dp, x)
+    np.testing.assert_array_equal(ld.A_x, lp.A_x)
+
+
 def test_no_growing_mode_at_spin(spin_lin):
     """No eigenvalue of the spinning-frame linearisation has a positive real part.  The rigid translations seen
     from the spinning frame form 2×2 Jordan blocks at ±i ω_s, whose eigenvalues round-off splits by
