@@ -17,7 +17,6 @@ p-th harmonic of f_s, i.e. the combination ``q λ − (p − 1) f_s`` lands on f
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Dict, List, Optional, Sequence, Tuple

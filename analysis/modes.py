@@ -23,7 +23,7 @@ Labels are read from each shape, never from a table:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, List, Sequence
 
 import numpy as np
 import scipy.linalg as sla

@@ -20,7 +20,7 @@ rates come from the rigid-package plant (A and B welded to C) and from the elast
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Optional, Sequence
+from typing import Sequence
 
 import numpy as np
 

@@ -23,9 +23,8 @@ plant and its context convert to AutoDiffXd for :mod:`eptest_drake.analysis.line
 
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass, field
-from typing import Dict, List, Optional, Sequence, Tuple
+from dataclasses import dataclass
+from typing import Dict, List, Sequence, Tuple
 
 import numpy as np
 

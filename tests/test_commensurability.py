@@ -1,6 +1,5 @@
 """Lines, distances to f_s / 2 f_s in resolution bins, flags, exact rational relations, the default verdict."""
 
-import copy
 import dataclasses
 
 import numpy as np
