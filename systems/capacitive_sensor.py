@@ -1,0 +1,255 @@
+"""The capacitive pickups of the differential accelerometer as a Drake LeafSystem (paper "Introduction": "The
+displacement of each sensing mass along the sensitive axis is detected by capacitive pickups which are parts of
+a measurement bridge"; "Equations of motion": "A rotation of the proof mass causes a variation of the distance
+between the sensing mass and the external case that changes the output capacitance"; DESIGN.md §4 "Sensor").
+
+Geometry (documented choice; the paper gives none).  Each proof mass P carries a sensed surface point E at
+``lever_arm`` from its pivot line (the line through its two spring attachment points, parallel to x), on the
+side of P's centre (:func:`electrode_point`).  Two electrodes fixed to C face E across gaps ``g0 ∓ y_P`` along
+the sensitive axis Cy, where the *gap change* is the displacement of E relative to C along Cy:
+
+    y_P = ĉ_y · (p_CoPo_C + (R_CP − I) p_PoE_P)          [m]   (rest pose: R_CP = I, Po = Co)
+
+computed straight from P's joint coordinates (the state of the A–C and B–C floating joints), with R_CP − I
+formed without cancellation, so y_P keeps full relative precision even at 1e-18 m.  The capacitances
+(parallel plates, area A) and the bridge:
+
+    C_P± = ε0 A / (g0 ∓ y_P),        b_P = (C_P+ − C_P−)/(C_P+ + C_P−) = y_P / g0   (an exact identity).
+
+The bridge output is evaluated in the cancellation-free form y_P/g0 (+ readout noise); the identity is tested
+against the capacitances.  The equivalent differential acceleration uses the accelerometer's transfer function
+below resonance, a_diff = ω0² (y_A − y_B)_measured, with ω0² the inverse static compliance of the electrode
+reading to an acceleration of the proof mass along Cy (:func:`static_compliance`; frequency-dependent
+corrections are applied by the estimator, :mod:`eptest_drake.analysis.simulate`).
+
+Readout noise (optional, fixed seed): a displacement noise n_P(t) added to each reading with one-sided PSD
+``S(f) = w² (1 + f_c / f)`` (white level w [m/√Hz], 1/f corner f_c [Hz]), generated once on the output sample
+grid and held piecewise constant (:func:`readout_noise`), so the outputs stay a pure function of (t, x).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from eptest_drake.constants import EPSILON_0
+
+from .multipole_gravity import _AutoDiffXd, _LeafSystem_, _TemplateSystem
+
+__all__ = ["CapacitiveSensor_", "CapacitiveSensor", "electrode_point", "pivot_point", "suspension_stiffness",
+           "static_compliance", "readout_noise", "rotation_minus_identity", "SENSOR_OUTPUTS"]
+
+#: Output port names and sizes.
+SENSOR_OUTPUTS = {"gap_changes": 3, "capacitances": 4, "bridge": 2, "measured_displacement": 3,
+                  "differential_acceleration": 1}
+
+
+# ============================================================================================ geometry
+def pivot_point(attachment_points) -> np.ndarray:
+    """The pivot: midpoint of a proof mass's two spring attachment points, from Po in P [m] (3,)."""
+    p = np.asarray(attachment_points, dtype=float).reshape(-1, 3)
+    return p.mean(axis=0)
+
+
+def electrode_point(attachment_points, lever_arm_m: float) -> np.ndarray:
+    """The sensed point E of a proof mass, p_PoE_P (3,) [m]: at ``lever_arm_m`` from the pivot point towards the
+    proof mass's centre Po (or along −z when the pivot passes through Po)."""
+    piv = pivot_point(attachment_points)
+    d = -piv
+    nd = np.linalg.norm(d)
+    u = d / nd if nd > 1e-12 else np.array([0.0, 0.0, -1.0])
+    return piv + float(lever_arm_m) * u
+
+
+def suspension_stiffness(susp) -> np.ndarray:
+    """6×6 stiffness of a proof mass's suspension for a small motion (dp, dθ) of P about Po relative to C, in C
+    [N/m, N/rad; N m/m, N m/rad]: each spring's (kx, ky, kz) at its attachment point r (the point moves by
+    dp + dθ × r) plus the torsional stiffness (the same model as
+    :func:`eptest_drake.config.validate_suspension` and the plant's bushings at small motion)."""
+    K6 = np.zeros((6, 6))
+    kdiag = np.diag(np.asarray(susp.spring_stiffness_N_per_m, float))
+    for p in susp.attachment_points_m:
+        r = np.asarray(p, float)
+        Bm = np.hstack([np.eye(3), -np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])])
+        K6 += Bm.T @ kdiag @ Bm
+    K6[3:, 3:] += np.diag(np.asarray(susp.torsion_stiffness_Nm_per_rad, float))
+    return K6
+
+
+def static_compliance(susp, mass_kg: float, p_PoPcm_P, p_PoE_P, axis_C=(0.0, 1.0, 0.0)) -> float:
+    """Static reading y_E per unit acceleration of the proof mass along ``axis_C`` [m per m/s² = s²], with C
+    held fixed: solve K δ = (f, p_cm × f) for f = m·axis, then y_E = axis · (δp + δθ × p_PoE).  Its inverse is
+    the accelerometer's ω0² below resonance."""
+    a = np.asarray(axis_C, float).reshape(3)
+    f = float(mass_kg) * a
+    c = np.asarray(p_PoPcm_P, float).reshape(3)
+    Q = np.concatenate([f, np.cross(c, f)])
+    d = np.linalg.solve(suspension_stiffness(susp), Q)
+    return float(a @ (d[:3] + np.cross(d[3:], np.asarray(p_PoE_P, float))))
+
+
+def readout_noise(n_samples: int, sample_rate_hz: float, white_m_per_rthz: float, corner_hz: float,
+                  seed: int, channels: int = 2) -> np.ndarray:
+    """Readout noise samples (n_samples, channels) [m] with one-sided PSD w² (1 + f_c/f), reproducible from
+    ``seed`` (each channel its own stream).  White: per-sample σ = w √(fs/2); the 1/f part is shaped in the
+    frequency domain (the DC bin gets the lowest nonzero bin's gain).  All zeros when w = 0."""
+    n = int(n_samples)
+    out = np.zeros((n, channels))
+    if white_m_per_rthz <= 0 or n == 0:
+        return out
+    fs = float(sample_rate_hz)
+    sigma = float(white_m_per_rthz) * np.sqrt(fs / 2.0)
+    for ch in range(channels):
+        rng = np.random.default_rng([int(seed), ch])
+        x = rng.standard_normal(n) * sigma
+        if corner_hz > 0:
+            X = np.fft.rfft(x)
+            f = np.fft.rfftfreq(n, 1.0 / fs)
+            f[0] = f[1] if n > 1 else 1.0
+            X *= np.sqrt(1.0 + corner_hz / f)
+            x = np.fft.irfft(X, n)
+        out[:, ch] = x
+    return out
+
+
+# ============================================================================================ rotations
+def _sin(a):
+    if isinstance(a, float):
+        return np.sin(a)
+    from pydrake.math import sin
+    return sin(a)
+
+
+def _cos(a):
+    if isinstance(a, float):
+        return np.cos(a)
+    from pydrake.math import cos
+    return cos(a)
+
+
+def rotation_minus_identity(kind: str, q) -> np.ndarray:
+    """R − I (3, 3) of a floating joint's orientation coordinates without cancellation for small rotations.
+
+    ``kind``: ``"rpy"`` (q = roll, pitch, yaw; R = Rz(y) Ry(p) Rx(r), Drake's RollPitchYaw) or
+    ``"quaternion"`` (q = w, x, y, z, unit).  Diagonal terms use cos a − 1 = −2 sin²(a/2).
+    """
+    if kind == "quaternion":
+        w, x, y, z = q
+        return 2.0 * np.array([[-(y * y + z * z), x * y - w * z, x * z + w * y],
+                               [x * y + w * z, -(x * x + z * z), y * z - w * x],
+                               [x * z - w * y, y * z + w * x, -(x * x + y * y)]])
+    r, p, yw = q
+    sr, cr, sp, cp, sy, cy = _sin(r), _cos(r), _sin(p), _cos(p), _sin(yw), _cos(yw)
+    hr, hp, hy = _sin(0.5 * r), _sin(0.5 * p), _sin(0.5 * yw)
+    mr, mp, my = -2.0 * hr * hr, -2.0 * hp * hp, -2.0 * hy * hy              # cos − 1
+    return np.array([
+        [my + mp + my * mp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + my + mr + my * mr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, mp + mr + mp * mr]])
+
+
+# ============================================================================================ system
+@_TemplateSystem.define("CapacitiveSensor_", T_list=(float, _AutoDiffXd))
+def CapacitiveSensor_(T):
+    """Capacitive pickups on A and B (TemplateSystem: float, AutoDiffXd).
+
+    Construction: ``CapacitiveSensor(blocks, electrodes_P, gap_m, area_m2, omega0_sq, noise=None,
+    noise_rate_hz=1.0, axis_C=(0, 1, 0))``: ``blocks`` two ``(kind, q_index)`` pairs (A, B) — the joint's
+    orientation kind (``"rpy"``/``"quaternion"``) and the offset of its coordinates in the plant state (the
+    orientation coordinates, then p_CoPo_C); ``electrodes_P`` two p_PoE_P (3,) [m]; ``omega0_sq`` [1/s²];
+    ``noise``: (n, 2) readout-noise samples [m] on a grid of ``noise_rate_hz`` (held constant per sample).
+
+    Input port ``plant_state``: the plant's state x = [q; v].  Output ports (all in C, SI):
+
+    - ``gap_changes`` (3): y_A, y_B, y_A − y_B [m] (physical, noise-free);
+    - ``capacitances`` (4): C_A+, C_A−, C_B+, C_B− [F];
+    - ``bridge`` (2): b_A, b_B = (C+ − C−)/(C+ + C−) with readout noise [1];
+    - ``measured_displacement`` (3): g0 b_A, g0 b_B and their difference [m];
+    - ``differential_acceleration`` (1): ω0² (measured y_A − y_B) [m/s²].
+    """
+
+    class Impl(_LeafSystem_[T]):
+        def _construct(self, blocks, electrodes_P, gap_m, area_m2, omega0_sq, noise=None, noise_rate_hz=1.0,
+                       axis_C=(0.0, 1.0, 0.0), num_states=None, converter=None):
+            _LeafSystem_[T].__init__(self, converter)
+            self._blocks = [(str(k), int(i)) for k, i in blocks]
+            self._E = [np.asarray(e, float).reshape(3) for e in electrodes_P]
+            self._g0 = float(gap_m)
+            self._area = float(area_m2)
+            self._w0sq = float(omega0_sq)
+            self._noise = None if noise is None else np.asarray(noise, float).reshape(-1, 2)
+            self._rate = float(noise_rate_hz)
+            a = np.asarray(axis_C, float).reshape(3)
+            self._axis = a / np.linalg.norm(a)
+            self._nx = int(num_states)
+            self._x = self.DeclareVectorInputPort("plant_state", self._nx)
+            for name, size in SENSOR_OUTPUTS.items():
+                self.DeclareVectorOutputPort(name, size, getattr(self, "_calc_" + name),
+                                             prerequisites_of_calc={self.all_input_ports_ticket(),
+                                                                    self.time_ticket()})
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other._blocks, other._E, other._g0, other._area, other._w0sq, other._noise,
+                            other._rate, other._axis, other._nx, converter=converter)
+
+        @property
+        def gap_m(self):
+            return self._g0
+
+        @property
+        def omega0_sq(self):
+            return self._w0sq
+
+        def gaps(self, x):
+            """(y_A, y_B) [m] from the plant state x."""
+            out = []
+            for (kind, i0), E in zip(self._blocks, self._E):
+                nrot = 4 if kind == "quaternion" else 3
+                q = x[i0:i0 + nrot]
+                p = x[i0 + nrot:i0 + nrot + 3]
+                D = rotation_minus_identity(kind, q)
+                out.append(self._axis @ (p + D @ E))
+            return out
+
+        def noise_at(self, t):
+            if self._noise is None or not len(self._noise):
+                return 0.0, 0.0
+            tv = t if isinstance(t, float) else t.value()
+            k = min(max(int(np.floor(tv * self._rate + 1e-9)), 0), len(self._noise) - 1)
+            return self._noise[k, 0], self._noise[k, 1]
+
+        def _y(self, context):
+            x = self._x.Eval(context)
+            return self.gaps(x)
+
+        def _meas(self, context):
+            yA, yB = self._y(context)
+            nA, nB = self.noise_at(context.get_time())
+            return yA + nA, yB + nB
+
+        def _calc_gap_changes(self, context, out):
+            yA, yB = self._y(context)
+            out.SetFromVector(np.array([yA, yB, yA - yB]))
+
+        def _calc_capacitances(self, context, out):
+            yA, yB = self._y(context)
+            e = EPSILON_0 * self._area
+            g = self._g0
+            out.SetFromVector(np.array([e / (g - yA), e / (g + yA), e / (g - yB), e / (g + yB)]))
+
+        def _calc_bridge(self, context, out):
+            mA, mB = self._meas(context)
+            out.SetFromVector(np.array([mA / self._g0, mB / self._g0]))
+
+        def _calc_measured_displacement(self, context, out):
+            mA, mB = self._meas(context)
+            bA, bB = mA / self._g0, mB / self._g0
+            out.SetFromVector(np.array([self._g0 * bA, self._g0 * bB, self._g0 * (bA - bB)]))
+
+        def _calc_differential_acceleration(self, context, out):
+            mA, mB = self._meas(context)
+            out.SetFromVector(np.array([self._w0sq * (mA - mB)]))
+
+    return Impl
+
+
+CapacitiveSensor = CapacitiveSensor_[None]

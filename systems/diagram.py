@@ -1,0 +1,371 @@
+"""The free-fall Diagram: detector plant + capsule gravity + EP violation + Earth's gravity gradient + sensor
+(paper "Detector Dynamics", Figures 10-12; DESIGN.md §4).
+
+    capsule pose ──► MultipoleGravity ─┐
+    plant body_poses ─┬────────────────┤
+                      ├► EarthGravityGradient ─┤► ExternallyAppliedSpatialForceMultiplexer ─► plant
+    EpViolation ──────┼────────────────┘
+    plant state ──────┴► CapacitiveSensor ─► gap_changes, capacitances, bridge, measured_displacement,
+                                             differential_acceleration
+
+Frames (DESIGN.md §3): W falls freely with the detector (no uniform g); at release C is aligned with W (Cx = Wx
+horizontal spin axis, Cz = Wz up) and the package CM is at Wo (:func:`eptest_drake.systems.plant.release_state`).
+The capsule K keeps R_WK = I (its axis Kz vertical) and is placed so that Wo — the detector at release — sits at
+``gravity.p_KB_K_m`` in K (the paper's worst location, 0.5 m below the equator and 0.1 m off axis).  The capsule
+stays at rest relative to W during the fall unless ``simulation.capsule_accel_W_m_s2`` gives it a constant
+(drag) acceleration.
+
+Gravity integrals of the bodies: A and B are the proof-mass shapes ``gravity.pair_A``/``pair_B``
+(:func:`eptest_drake.shapes.body_from_config`), scaled to the plant masses and rigidly moved so their CM is the
+plant's CM offset (``detector.A/B.p_BoBcm_B_m``): gravity and inertia then describe the same mass distribution at
+orders 0 and 1 (the plant's moments of inertia come from the paper's numerical case and are not the shapes').
+C is a uniform solid ellipsoid with C's mass, CM and principal inertia (all orders in closed form).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Dict, List, Optional
+
+import numpy as np
+
+from eptest_drake.config import Config, ConfigError
+
+__all__ = ["FallDiagram", "build_fall_diagram", "gravity_bodies", "ellipsoid_integrals", "equilibrate_proof_masses",
+           "OUTPUT_PORTS"]
+
+#: Diagram output ports (name → source).
+OUTPUT_PORTS = ("gap_changes", "capacitances", "bridge", "measured_displacement", "differential_acceleration",
+                "plant_state", "gravity_per_order", "body_poses")
+
+
+def _check_sim(cfg: Config) -> None:
+    s = cfg.simulation
+    if s.release_springs not in ("relaxed", "equilibrium"):
+        raise ConfigError(f"simulation.release_springs: must be relaxed or equilibrium, got {s.release_springs!r}")
+    if len(s.capsule_accel_W_m_s2) != 3 or not all(np.isfinite(s.capsule_accel_W_m_s2)):
+        raise ConfigError(f"simulation.capsule_accel_W_m_s2: must be 3 finite numbers, got {s.capsule_accel_W_m_s2}")
+    if s.gravity_extra_orders < 0:
+        raise ConfigError(f"simulation.gravity_extra_orders: must be >= 0, got {s.gravity_extra_orders}")
+    if not s.gravity_lattice_m > 0:
+        raise ConfigError(f"simulation.gravity_lattice_m: must be > 0, got {s.gravity_lattice_m}")
+    if s.integrator not in _integrators():
+        raise ConfigError(f"simulation.integrator: must be one of {', '.join(_integrators())}, got {s.integrator!r}")
+    if cfg.sensor.accel_omega0_rad_s < 0:
+        raise ConfigError(f"sensor.accel_omega0_rad_s: must be >= 0, got {cfg.sensor.accel_omega0_rad_s}")
+
+
+def _integrators():
+    from pydrake.systems.analysis import GetIntegrationSchemes
+
+    return tuple(GetIntegrationSchemes())
+
+
+def ellipsoid_integrals(mass_kg: float, p_BoBcm_B, inertia_principal, order: int):
+    """Inertia integrals about Bo (in B) of a uniform solid ellipsoid with the given mass, CM offset and central
+    principal moments (Ix, Iy, Iz) along B's axes: semi-axes a_i = √(5 S_ii / m), S = ½ tr(I) 1 − I."""
+    from eptest_drake.shapes import sphere, stretched
+
+    I = np.asarray(inertia_principal, float)
+    S = 0.5 * I.sum() - I
+    if np.any(S <= 0):
+        raise ConfigError(f"detector inertia {I.tolist()}: no ellipsoid has these moments (need Ix < Iy + Iz ...)")
+    a = np.sqrt(5.0 * S / mass_kg)
+    unit = sphere(mass_kg / float(np.prod(a)), 1.0, order)
+    J = stretched(unit, a)
+    return J.translated(np.asarray(p_BoBcm_B, float))
+
+
+def gravity_bodies(cfg: Config, order: int) -> Dict[str, object]:
+    """The gravity inertia integrals (to ``order``) of A, B and C about their plant body origins, in their body
+    frames, as used in the Diagram (see the module docstring).  Returns ``{"A": J, "B": J, "C": J}``."""
+    from eptest_drake.shapes import body_from_config
+
+    out = {}
+    for name, pm in (("A", cfg.gravity.pair_A), ("B", cfg.gravity.pair_B)):
+        rb = getattr(cfg.detector, name)
+        J = body_from_config(pm, order, name=f"gravity.pair_{name}")
+        J = J.scaled_density(float(rb.mass_kg) / J.mass)
+        J = J.translated(np.asarray(rb.p_BoBcm_B_m, float) - J.com)
+        out[name] = J
+    C = cfg.detector.C
+    out["C"] = ellipsoid_integrals(C.mass_kg, C.p_BoBcm_B_m, C.inertia_kg_m2, order)
+    return out
+
+
+@dataclass
+class FallDiagram:
+    """The built free-fall Diagram and handles into it.
+
+    ``diagram``: the Drake Diagram (float); ``detector``: the :class:`~eptest_drake.systems.plant.DetectorPlant`
+    (``.plant`` is the MultibodyPlant in the Diagram); ``gravity``, ``ep``, ``earth``, ``sensor``,
+    ``capsule_source``: the LeafSystems (``gravity``/``earth``/``capsule_source`` are None when switched off);
+    ``outputs``: Diagram output-port names → their OutputPort; ``g_local``: local gravity at the release
+    altitude [m/s²]; ``omega0_sq``: the sensor's ω0² [1/s²]; ``static_compliance``: the electrode reading per
+    unit acceleration along Cy for A and B [s²]; ``electrodes``: p_PoE_P for A, B [m];
+    ``gravity_integrals``: the bodies' InertiaIntegrals; ``cfg``: the configuration it was built from.
+    """
+    diagram: object
+    detector: object
+    gravity: Optional[object]
+    ep: object
+    earth: Optional[object]
+    sensor: object
+    capsule_source: Optional[object]
+    outputs: Dict[str, object]
+    g_local: float
+    omega0_sq: float
+    static_compliance: Dict[str, float]
+    electrodes: Dict[str, np.ndarray]
+    gravity_integrals: Dict[str, object]
+    cfg: Config
+    body_indices: Dict[str, object] = field(default_factory=dict)
+
+    @property
+    def plant(self):
+        return self.detector.plant
+
+    def plant_context(self, root_context):
+        """The plant's sub-context of a Diagram context."""
+        return self.plant.GetMyContextFromRoot(root_context)
+
+    def release_context(self, *, springs: Optional[str] = None, eta: Optional[float] = None, context=None,
+                        release=None):
+        """A Diagram context holding the release state.
+
+        The plant state is :func:`~eptest_drake.systems.plant.release_state` for ``release`` (default
+        ``cfg.release``: spin 2π·0.3 rad/s about Cx, angular-rate error ω_y = 1e-2 rad/s in C, zero nutation,
+        package CM at Wo at rest); ``springs`` (default ``cfg.simulation.release_springs``): ``"relaxed"`` keeps
+        the proof masses at their rest pose in C (springs unstretched, the paper's case) and ``"equilibrium"``
+        moves them to their quasi-static equilibrium (:func:`equilibrate_proof_masses`).  ``eta`` overrides the
+        EP violation held in the context (default ``cfg.simulation.eta``).
+        """
+        from .plant import release_state
+
+        ctx = self.diagram.CreateDefaultContext() if context is None else context
+        ctx.SetTime(0.0)
+        x0 = release_state(self.detector, self.cfg.release if release is None else release)
+        self.plant.SetPositionsAndVelocities(self.plant.GetMyMutableContextFromRoot(ctx), x0)
+        if eta is not None:
+            self.ep.set_eta(self.ep.GetMyMutableContextFromRoot(ctx), float(eta))
+        springs = self.cfg.simulation.release_springs if springs is None else springs
+        if springs == "equilibrium":
+            equilibrate_proof_masses(self, ctx)
+        elif springs != "relaxed":
+            raise ConfigError(f"springs: must be relaxed or equilibrium, got {springs!r}")
+        return ctx
+
+    def state(self, root_context) -> np.ndarray:
+        """The plant state x = [q; v] in a Diagram context."""
+        return np.array(self.plant.GetPositionsAndVelocities(self.plant_context(root_context)))
+
+    def relative_blocks(self):
+        """JointBlocks of A and B (relative to C)."""
+        return [b for b in self.detector.joint_blocks() if b.detector == 0 and b.body in ("A", "B")]
+
+
+def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, include_capsule_gravity=None,
+                       include_earth_gradient=None, proof_mass_joint: str = "rpy", lumps=None) -> FallDiagram:
+    """Assemble plant + MultipoleGravity + EpViolation + EarthGravityGradient + CapacitiveSensor into one Diagram.
+
+    Options default to ``cfg.simulation`` (``gravity_order``, ``include_capsule_gravity``,
+    ``include_earth_gradient``); ``proof_mass_joint``: the A–C/B–C joint type (``"rpy"``/``"quaternion"``);
+    ``lumps``: capsule lumps to use instead of ``capsule_lumps(cfg.gravity.capsule)``.  The Diagram has no
+    input ports; its output ports are :data:`OUTPUT_PORTS` (``gravity_per_order`` only with capsule gravity).
+    Every LeafSystem is a TemplateSystem, so ``diagram.ToAutoDiffXd()`` works (linearisation).
+    Raises :class:`~eptest_drake.config.ConfigError` naming a bad field.
+    """
+    from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
+    from pydrake.systems.framework import DiagramBuilder
+
+    from eptest_drake.capsule import capsule_lumps, check_inside
+    from eptest_drake.multipole import check_convergence
+    from eptest_drake.shapes import bounding_radius
+
+    from .capacitive_sensor import CapacitiveSensor, electrode_point, readout_noise, static_compliance
+    from .earth_gradient import EarthGravityGradient, second_moments_about_origin, tidal_tensor
+    from .ep_violation import EpViolation, local_gravity
+    from .multipole_gravity import CapsuleField, CapsulePoseSource, MultipoleGravity
+    from .plant import build_detector_plant
+
+    _check_sim(cfg)
+    sim = cfg.simulation
+    n = int(sim.gravity_order if gravity_order is None else gravity_order)
+    use_grav = bool(sim.include_capsule_gravity if include_capsule_gravity is None else include_capsule_gravity)
+    use_earth = bool(sim.include_earth_gradient if include_earth_gradient is None else include_earth_gradient)
+
+    builder = DiagramBuilder()
+    dp = build_detector_plant(cfg.detector, builder, proof_mass_joint=proof_mass_joint)
+    plant = dp.plant
+    bodies = dp.bodies
+    idx = {k: bodies[k].index() for k in ("A", "B", "C")}
+    sources = []
+
+    gravity = capsule_src = None
+    J = gravity_bodies(cfg, n)
+    if use_grav:
+        lumps = capsule_lumps(cfg.gravity.capsule) if lumps is None else lumps
+        p0 = np.asarray(cfg.gravity.p_KB_K_m, float)
+        check_inside(cfg.gravity.capsule, p0, max(bounding_radius(cfg.gravity.pair_A, "gravity.pair_A"),
+                                                  bounding_radius(cfg.gravity.pair_B, "gravity.pair_B")))
+        for name, pm in (("pair_A", cfg.gravity.pair_A), ("pair_B", cfg.gravity.pair_B)):
+            check_convergence(lumps.p_KL_K, p0, bounding_radius(pm, f"gravity.{name}"), field="gravity.p_KB_K_m")
+        fld = CapsuleField(lumps.p_KL_K, lumps.mass_kg, n + 1, extra_orders=sim.gravity_extra_orders,
+                           lattice_m=sim.gravity_lattice_m, anchor_K=p0)
+        gravity = builder.AddSystem(MultipoleGravity(fld, [(idx[k], k, J[k]) for k in ("A", "B", "C")], n))
+        gravity.set_name("multipole_gravity")
+        capsule_src = builder.AddSystem(CapsulePoseSource(np.eye(3), -p0, np.zeros(3),
+                                                          np.asarray(sim.capsule_accel_W_m_s2, float)))
+        capsule_src.set_name("capsule_pose")
+        builder.Connect(plant.get_body_poses_output_port(), gravity.GetInputPort("body_poses"))
+        builder.Connect(capsule_src.get_output_port(0), gravity.GetInputPort("capsule_pose"))
+        sources.append(gravity.GetOutputPort("spatial_forces"))
+
+    g_loc = local_gravity(sim.altitude_m)
+    A = cfg.detector.A
+    ep = builder.AddSystem(EpViolation(idx["A"], A.mass_kg, A.p_BoBcm_B_m, float(sim.eta), g_loc))
+    ep.set_name("ep_violation")
+    sources.append(ep.GetOutputPort("spatial_forces"))
+
+    earth = None
+    if use_earth:
+        eb = []
+        for k in ("A", "B", "C"):
+            rb = getattr(cfg.detector, k)
+            S = second_moments_about_origin(rb.mass_kg, rb.p_BoBcm_B_m, np.diag(rb.inertia_kg_m2))
+            eb.append((idx[k], rb.mass_kg, rb.p_BoBcm_B_m, S))
+        earth = builder.AddSystem(EarthGravityGradient(tidal_tensor(sim.altitude_m), eb))
+        earth.set_name("earth_gravity_gradient")
+        builder.Connect(plant.get_body_poses_output_port(), earth.GetInputPort("body_poses"))
+        sources.append(earth.GetOutputPort("spatial_forces"))
+
+    mux = builder.AddSystem(ExternallyAppliedSpatialForceMultiplexer(len(sources)))
+    mux.set_name("force_multiplexer")
+    for i, s in enumerate(sources):
+        builder.Connect(s, mux.get_input_port(i))
+    builder.Connect(mux.get_output_port(0), plant.get_applied_spatial_force_input_port())
+
+    # sensor
+    sc = cfg.sensor
+    electrodes, comp = {}, {}
+    for k in ("A", "B"):
+        susp = getattr(cfg.detector, f"suspension_{k}")
+        electrodes[k] = electrode_point(susp.attachment_points_m, sc.lever_arm_m)
+        rb = getattr(cfg.detector, k)
+        comp[k] = static_compliance(susp, rb.mass_kg, rb.p_BoBcm_B_m, electrodes[k])
+    w0sq = sc.accel_omega0_rad_s ** 2 if sc.accel_omega0_rad_s > 0 else 1.0 / comp["A"]
+    blocks = {b.body: b for b in dp.joint_blocks() if b.detector == 0}
+    for k in ("A", "B"):
+        j = dp.joints[k]
+        if j.frame_on_parent().body().name() != "C" or j.frame_on_child().body().name() != k:
+            raise RuntimeError(f"plant: joint {j.name()} does not join C to {k}")
+    nsamp = int(np.ceil(sim.duration_s * sim.sample_rate_hz)) + 2
+    noise = readout_noise(nsamp, sim.sample_rate_hz, sc.white_noise_m_per_rthz, sc.flicker_corner_hz, sc.noise_seed)
+    sensor = builder.AddSystem(CapacitiveSensor(
+        [(blocks[k].kind, blocks[k].q_start) for k in ("A", "B")], [electrodes["A"], electrodes["B"]],
+        sc.gap_m, sc.electrode_area_m2, w0sq, noise if sc.white_noise_m_per_rthz > 0 else None,
+        sim.sample_rate_hz, num_states=plant.num_multibody_states()))
+    sensor.set_name("capacitive_sensor")
+    builder.Connect(plant.get_state_output_port(), sensor.get_input_port(0))
+
+    outputs = {}
+    for name in ("gap_changes", "capacitances", "bridge", "measured_displacement", "differential_acceleration"):
+        builder.ExportOutput(sensor.GetOutputPort(name), name)
+    builder.ExportOutput(plant.get_state_output_port(), "plant_state")
+    builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
+    if gravity is not None:
+        builder.ExportOutput(gravity.GetOutputPort("per_order"), "gravity_per_order")
+    diagram = builder.Build()
+    diagram.set_name("free_fall")
+    for i in range(diagram.num_output_ports()):
+        p = diagram.get_output_port(i)
+        outputs[p.get_name()] = p
+    return FallDiagram(diagram=diagram, detector=dp, gravity=gravity, ep=ep, earth=earth, sensor=sensor,
+                       capsule_source=capsule_src, outputs=outputs, g_local=g_loc, omega0_sq=w0sq,
+                       static_compliance=comp, electrodes=electrodes, gravity_integrals=J, cfg=cfg,
+                       body_indices=idx)
+
+
+def _rel_indices(fd: FallDiagram):
+    """For A and B: position indices of the 6 minimal unknowns in x and of the 6 relative velocities."""
+    plant = fd.plant
+    nq = plant.num_positions()
+    out = []
+    for b in fd.relative_blocks():
+        if b.kind == "rpy":
+            qi = list(range(b.q_start, b.q_start + 6))
+        else:                                   # quaternion: vector part (x, y, z) and p; w from the norm
+            qi = list(range(b.q_start + 1, b.q_start + 4)) + list(range(b.q_start + 4, b.q_start + 7))
+        vi = list(range(nq + b.v_start, nq + b.v_start + 6))
+        out.append((b, qi, vi))
+    return out
+
+
+def equilibrate_proof_masses(fd: FallDiagram, context, *, iterations: int = 3, dt: float = 1e-5) -> dict:
+    """Move A and B (relative to C) to their quasi-static equilibrium at the context's state, in place.
+
+    Unknowns: the 12 relative coordinates and the 12 relative velocities of A and B; equations: the relative
+    accelerations v̇_rel = 0 and their rate of change along the flow d/dt v̇_rel = 0 (central difference over
+    ±``dt`` along ẋ).  A slowly driven oscillator released like this keeps only a transient of relative size
+    (ω_drive/ω_mode)² of its quasi-static response (released from rest at its static deflection it would keep
+    ω_drive/ω_mode; unstretched, 1).  Newton with a finite-difference Jacobian (the relative dynamics are
+    linear at this scale).  Returns ``{"residual_accel", "residual_jerk", "iterations"}``.
+    """
+    plant = fd.plant
+    pctx = plant.GetMyMutableContextFromRoot(context)
+    dctx = context
+    idx = _rel_indices(fd)
+    qcols = [i for _, qi, _ in idx for i in qi]
+    vcols = [i for _, _, vi in idx for i in vi]
+    quat = [(b.q_start, b.q_start + 1) for b, _, _ in idx if b.kind == "quaternion"]
+    x0 = np.array(plant.GetPositionsAndVelocities(pctx))
+    t0 = context.get_time()
+
+    def setx(x, t):
+        x = x.copy()
+        for w_i, v_i in quat:
+            v = x[v_i:v_i + 3]
+            x[w_i] = np.sqrt(max(0.0, 1.0 - v @ v))
+        context.SetTime(t)
+        plant.SetPositionsAndVelocities(pctx, x)
+        return x
+
+    def xdot(x, t):
+        setx(x, t)
+        return fd.diagram.EvalTimeDerivatives(dctx).CopyToVector()
+
+    def residual(u):
+        x = x0.copy()
+        x[qcols] = u[:12]
+        x[vcols] = u[12:]
+        x = setx(x, t0)
+        xd = xdot(x, t0)
+        a0 = xd[vcols]
+        ap = xdot(x + dt * xd, t0 + dt)[vcols]
+        am = xdot(x - dt * xd, t0 - dt)[vcols]
+        return np.concatenate([a0, (ap - am) / (2 * dt)])
+
+    u = np.concatenate([x0[qcols], x0[vcols]])
+    r = residual(u)
+    it = 0
+    for it in range(1, iterations + 1):
+        Jm = np.zeros((24, 24))
+        for j in range(24):
+            h = 1e-8
+            up, um = u.copy(), u.copy()
+            up[j] += h
+            um[j] -= h
+            Jm[:, j] = (residual(up) - residual(um)) / (2 * h)
+        u = u - np.linalg.solve(Jm, r)
+        r_new = residual(u)
+        done = np.linalg.norm(r_new) >= 0.5 * np.linalg.norm(r)
+        r = r_new
+        if done:
+            break
+    x = x0.copy()
+    x[qcols] = u[:12]
+    x[vcols] = u[12:]
+    setx(x, t0)
+    return {"residual_accel": float(np.abs(r[:12]).max()), "residual_jerk": float(np.abs(r[12:]).max()),
+            "iterations": it}

@@ -1,0 +1,90 @@
+"""The Equivalence-Principle violation as a force on one proof mass (paper "Introduction": the experiment measures
+the differential acceleration Δg = η g of two falling bodies; DESIGN.md §4 "Other sources").
+
+In W (falling freely with the detector, Earth's uniform g absent), a violation η shows as an extra acceleration
+``η g`` of one proof mass along the local vertical, downwards (−Wz; Wz is up, the capsule's symmetry axis Kz):
+
+    F_Bcm_W = −η m g ẑ_W,       applied at the body's CM Bcm (so it exerts no torque about the CM).
+
+``g`` is the local gravity at the release altitude, ``GM_E/(R_E + h)²`` (:func:`local_gravity`), the common
+acceleration the Eötvös ratio η = Δg/g refers to.  Seen from the spinning body the force turns at the spin
+frequency: that is the signal.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from eptest_drake.constants import EARTH_GM, EARTH_RADIUS
+
+from .multipole_gravity import (_AbstractValue, _AutoDiffXd, _BasicVector_, _EASF_, _LeafSystem_, _TemplateSystem,
+                                make_spatial_force)
+
+__all__ = ["EpViolation_", "EpViolation", "local_gravity"]
+
+
+def local_gravity(altitude_m: float) -> float:
+    """Magnitude of Earth's gravity at ``altitude_m`` above the equatorial radius, spherical Earth:
+    ``GM_E / (R_E + h)²`` [m/s²] (IERS 2010 GM_E and a_E; 9.677 m/s² at 40 km)."""
+    r = EARTH_RADIUS + float(altitude_m)
+    return EARTH_GM / (r * r)
+
+
+@_TemplateSystem.define("EpViolation_", T_list=(float, _AutoDiffXd))
+def EpViolation_(T):
+    """A differential force ``η m g`` along W's downward vertical on one body (TemplateSystem: float, AutoDiffXd).
+
+    Construction: ``EpViolation(body_index, mass_kg, p_BoBcm_B, eta, g_m_s2, down_W=(0, 0, -1))``;
+    ``p_BoBcm_B`` (3,) the body's CM from its origin, in B [m]; ``eta`` is held as a numeric parameter
+    (index 0, one element) so it can be changed in a Context (and differentiated).
+
+    No input port.  Output port ``spatial_forces``: ``List[ExternallyAppliedSpatialForce_[T]]`` with one entry,
+    the force ``F_Bcm_W = η m g down_W`` [N] applied at Bcm, zero torque.  It depends on the parameter only, so
+    Drake computes it once per parameter change, not at every derivative evaluation.
+    """
+
+    class Impl(_LeafSystem_[T]):
+        def _construct(self, body_index, mass_kg: float, p_BoBcm_B, eta: float, g_m_s2: float,
+                       down_W=(0.0, 0.0, -1.0), converter=None):
+            _LeafSystem_[T].__init__(self, converter)
+            self._body_index = body_index
+            self._m = float(mass_kg)
+            self._p = np.asarray(p_BoBcm_B, dtype=float).reshape(3)
+            self._g = float(g_m_s2)
+            d = np.asarray(down_W, dtype=float).reshape(3)
+            self._down = d / np.linalg.norm(d)
+            self._eta0 = float(eta)
+            self._eta_index = self.DeclareNumericParameter(_BasicVector_[T]([self._eta0]))
+            self.DeclareAbstractOutputPort(
+                "spatial_forces", lambda: _AbstractValue.Make([_EASF_[T]()]), self._calc,
+                prerequisites_of_calc={self.all_parameters_ticket()})
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other._body_index, other._m, other._p, other._eta0, other._g, other._down,
+                            converter=converter)
+
+        @property
+        def g_m_s2(self) -> float:
+            return self._g
+
+        def eta(self, context):
+            """The η held in ``context``."""
+            return context.get_numeric_parameter(self._eta_index).GetAtIndex(0)
+
+        def set_eta(self, context, eta: float) -> None:
+            """Set η in ``context`` (this system's context)."""
+            context.get_mutable_numeric_parameter(self._eta_index).SetAtIndex(0, eta)
+
+        def force_W(self, eta):
+            """The force F_Bcm_W [N] for a given η, (3,)."""
+            return eta * self._m * self._g * self._down
+
+        def _calc(self, context, output):
+            eta = self.eta(context)
+            f = self.force_W(eta)
+            output.set_value([make_spatial_force(T, self._body_index, self._p, np.zeros(3), f)])
+
+    return Impl
+
+
+EpViolation = EpViolation_[None]
