@@ -529,6 +529,9 @@ def validate(cfg: Config) -> None:
     if m.combination_order < 1:
         raise ConfigError(f"modes.combination_order: must be >= 1, got {m.combination_order}")
     _positive("modes.flag_within_bins", m.flag_within_bins)
+    if m.rational_max_denominator < 1:
+        raise ConfigError(f"modes.rational_max_denominator: must be >= 1, got {m.rational_max_denominator}")
+    _positive("modes.rational_rtol", m.rational_rtol)
     _positive("budget.eta_goal", cfg.budget.eta_goal)
     _positive("budget.end_of_scale_m", cfg.budget.end_of_scale_m)
 

@@ -167,10 +167,16 @@ def run(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda m: N
     m = results["modes"]
     page.table(["frequency [Hz]", "label"], [[fmt(r["frequency_hz"], 6), r["label"]] for r in m["modes"]])
     pre = m["precession"]
+    c = m["commensurability"]
     page.p(f"Package: {pre['spinner']} spinner, {pre['direction']} precession; body-frame precession "
-           f"λ = {fmt(pre['body_frame_hz'], 6)} Hz, inertial nutation {fmt(pre['inertial_nutation_hz'], 6)} Hz. "
-           f"Commensurability with f_s: {'no line' if m['commensurability']['ok'] else 'a line'} within the flag "
-           f"window; closest line {fmt(m['commensurability']['closest_bins'])} bins from f_s or 2 f_s.")
+           f"λ = {fmt(pre['body_frame_hz'], 6)} Hz, inertial nutation {fmt(pre['inertial_nutation_hz'], 6)} Hz.")
+    page.p(f"The paper's condition (no elastic mode, no harmonic of λ and no f_s ± nλ within "
+           f"{fmt(c['flag_within_bins'])} bins of {fmt(c['bin_hz'])} Hz from f_s or 2 f_s): "
+           f"{'holds' if c['paper_condition'] else 'FAILS'}; closest such line {c['paper_closest_line']['name']} "
+           f"at {fmt(c['paper_closest_bins'])} bins.  The strict check over all {c['num_lines']} lines up to "
+           f"combination order {c['combination_order']} flags {len(c['flagged'])}: closest "
+           f"{c['closest_line']['name']} at {fmt(c['closest_bins'])} bins — difference tones of gyroscopically "
+           f"split elastic pairs, which reach y_A − y_B only through second-order mixing of the two modes.")
     page.image("modes/fig9_modes.png", "Figure 9: natural frequencies with labels, f_s marked")
 
     page.h(1, "Effective configuration")
