@@ -31,7 +31,7 @@ def order_rows(og) -> list[dict]:
     """Per-order summary of an :class:`~eptest_drake.gravity.OrderedGravity` as JSON-able dicts.
 
     ``force_amplitude_N`` / ``torque_amplitude_Nm``: max over the spin turn of the vector magnitude;
-    ``P1_accel_g``: P1 amplitude of the acceleration along the sensitive axis y [g];
+    ``P1_accel_g`` / ``P1_accel_m_s2``: P1 amplitude of the acceleration along the sensitive axis y [g], [m/s²];
     ``force_y_harmonics_N``: P0…P8 amplitudes of F_y.
     """
     fh = og.force_harmonics()
@@ -47,6 +47,7 @@ def order_rows(og) -> list[dict]:
             "accel_amplitude_g": float(np.linalg.norm(og.force_B[:, k], axis=1).max() / og.mass_kg
                                        / STANDARD_GRAVITY),
             "P1_accel_g": float(p1[k]),
+            "P1_accel_m_s2": float(p1[k] * STANDARD_GRAVITY),
             "force_y_harmonics_N": [float(v) for v in fh[:, k, 1]],
             "torque_x_harmonics_Nm": [float(v) for v in th[:, k, 0]],
         })
