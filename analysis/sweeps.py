@@ -46,12 +46,12 @@ from eptest_drake.config import Config, ConfigError, dump_config, load_config, v
 __all__ = [
     "SweepError", "SWEEP_PARAMETERS", "METRIC_VERSION", "Case", "Sweep", "grid_sweep", "monte_carlo_sweep",
     "cm_offset_sweep", "case_seed", "apply_overrides", "effective_config", "config_hash", "package_mass_properties",
-    "differential_displacement", "lockin_fit", "rigid_band_peak", "evaluate_case", "run_case", "run_case_task",
+    "differential_displacement", "plant_differential_displacement", "lockin_fit", "rigid_band_peak", "evaluate_case", "run_case", "run_case_task",
     "run_cases", "run_sweeps", "tolerance_from_grid", "power_law_fit", "bisect_tolerance", "bench_sweep",
     "check_workers",
 ]
 
-METRIC_VERSION = "sweeps-metric-2"
+METRIC_VERSION = "sweeps-metric-3"
 DEG = math.pi / 180.0
 
 
@@ -279,11 +279,20 @@ def apply_overrides(cfg: Config, overrides: dict) -> Config:
 
 
 def effective_config(config_yaml: str, overrides: dict, seed: int) -> Config:
-    """The configuration a case runs: the base YAML, its overrides, the fall duration ``sweep.duration_s``
-    (when > 0) and the case seed as the sensor-noise seed."""
+    """The configuration a case runs: the base YAML, its overrides, then the sweep's simulation settings
+    (``sweep.duration_s`` when > 0, ``sweep.integrator``/``step_s`` when set, the two gravity flags) and the
+    case seed as the sensor-noise seed."""
     cfg = apply_overrides(load_config(text=config_yaml), overrides)
-    if cfg.sweep.duration_s > 0:
-        cfg.simulation.duration_s = float(cfg.sweep.duration_s)
+    sw, sim = cfg.sweep, cfg.simulation
+    if sw.duration_s > 0:
+        sim.duration_s = float(sw.duration_s)
+    if sw.integrator:
+        if sw.integrator not in _integration_schemes():
+            raise SweepError(f"sweep.integrator: must be one of {', '.join(_integration_schemes())}, "
+                             f"got {sw.integrator!r}")
+        sim.integrator, sim.max_step_s, sim.fixed_step = sw.integrator, float(sw.step_s), True
+    sim.include_capsule_gravity = bool(sw.include_capsule_gravity)
+    sim.include_earth_gradient = bool(sw.include_earth_gradient)
     cfg.sensor.noise_seed = int(seed)
     _validate_case(cfg)
     return cfg
@@ -330,17 +339,35 @@ def package_mass_properties(cfg: Config) -> dict:
             "ratio": Ix / It, "lambda_rad_s": float(lam), "lambda_over_spin": float(lam / ws)}
 
 
+def _integration_schemes():
+    from pydrake.systems.analysis import GetIntegrationSchemes
+
+    return tuple(GetIntegrationSchemes())
+
+
 def _runner_name() -> str:
-    return "own-simulator-1"
+    return "analysis.simulate.run_fall/gap_changes"
 
 
 def differential_displacement(cfg: Config):
-    """Simulate the free fall of ``cfg`` and return ``(t [s], y_A − y_B [m])`` sampled at
-    ``simulation.sample_rate_hz``: the Cy component of the positions of A's and B's origins in C (the proof
-    masses' relative displacement along the sensitive axis; zero at release).
+    """Simulate the free fall of ``cfg`` with the project's runner
+    (:func:`eptest_drake.analysis.simulate.run_fall`: the full free-fall Diagram, the sensor's noise-free
+    ``gap_changes``) and return ``(t [s], y_A − y_B [m])`` sampled at ``simulation.sample_rate_hz``:
+    y_P is the displacement along Cy, relative to C, of proof mass P's sensed point (the electrode point at
+    ``sensor.lever_arm_m`` from its pivot line, see :mod:`eptest_drake.systems.capacitive_sensor`)."""
+    from eptest_drake.analysis.simulate import run_fall
 
-    The detector plant of :mod:`eptest_drake.systems.plant` (no capsule gravity) is integrated by a Drake
-    :class:`Simulator` with ``simulation.integrator``, ``accuracy`` and ``max_step_s``.
+    rec = run_fall(cfg, progress=None, record_states=False)
+    return np.asarray(rec.t, float).copy(), np.asarray(rec.dy, float).copy()
+
+
+def plant_differential_displacement(cfg: Config, point: str = "electrode"):
+    """Independent reference for :func:`differential_displacement`: the bare detector plant of
+    :mod:`eptest_drake.systems.plant` (no gravity, no sensor system) in a Drake :class:`Simulator` with
+    ``simulation.integrator`` and ``max_step_s`` (fixed steps if ``simulation.fixed_step``, else error control
+    at ``accuracy``), returning ``(t, y_A − y_B)`` of each proof mass's ``point``: ``"origin"`` (Po) or
+    ``"electrode"`` (the point at ``sensor.lever_arm_m`` from the pivot line towards Po, computed here from
+    the attachment points), from the logged joint states with R_CP from roll-pitch-yaw.
     """
     from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
     from pydrake.systems.framework import DiagramBuilder
@@ -359,21 +386,34 @@ def differential_displacement(cfg: Config):
     sim = Simulator(diagram)
     ctx = sim.get_mutable_context()
     plant.SetPositionsAndVelocities(plant.GetMyMutableContextFromRoot(ctx), release_state(dp, cfg.release))
-    ResetIntegratorFromFlags(sim, sim_cfg.integrator, sim_cfg.max_step_s)
-    integ = sim.get_mutable_integrator()
-    if sim_cfg.integrator != "runge_kutta2":       # the only fixed-step choice among Drake's integrators here
-        integ.set_target_accuracy(sim_cfg.accuracy)
+    integ = ResetIntegratorFromFlags(sim, sim_cfg.integrator, sim_cfg.max_step_s)
+    fixed_only = sim_cfg.integrator in ("explicit_euler", "runge_kutta2", "semi_explicit_euler")
+    if not fixed_only:
+        integ.set_fixed_step_mode(bool(sim_cfg.fixed_step))
+        if not sim_cfg.fixed_step:
+            integ.set_target_accuracy(sim_cfg.accuracy)
     sim.Initialize()
     sim.AdvanceTo(sim_cfg.duration_s)
     L = log.FindLog(diagram.GetMyContextFromRoot(ctx))
     X, t = L.data(), L.sample_times()
-    rows = {}
+    from pydrake.math import RollPitchYaw
+
+    y = {}
     for blk in dp.joint_blocks():
-        if blk.detector == 0 and blk.body in ("A", "B"):
-            p0 = blk.q_start + (4 if blk.kind == "quaternion" else 3)
-            rows[blk.body] = p0 + 1                # y component of p_CoPo_C
-    dy = X[rows["A"]] - X[rows["B"]]
-    return np.asarray(t, float).copy(), np.asarray(dy - dy[0], float).copy()
+        if blk.detector != 0 or blk.body not in ("A", "B"):
+            continue
+        if blk.kind != "rpy":
+            raise ValueError("plant_differential_displacement: needs roll-pitch-yaw proof-mass joints")
+        pts = np.asarray(getattr(cfg.detector, f"suspension_{blk.body}").attachment_points_m, float)
+        piv = pts.mean(axis=0)
+        u = -piv / np.linalg.norm(piv) if np.linalg.norm(piv) > 1e-12 else np.array([0.0, 0.0, -1.0])
+        p_E = piv + cfg.sensor.lever_arm_m * u if point == "electrode" else np.zeros(3)
+        q = X[blk.q_start:blk.q_start + 6]
+        rot = np.array([RollPitchYaw(q[:3, i]).ToRotationMatrix().matrix()[1] @ p_E - p_E[1]
+                        for i in range(q.shape[1])])
+        y[blk.body] = q[4] + rot
+    dy = y["A"] - y["B"]
+    return np.asarray(t, float).copy(), np.asarray(dy, float).copy()
 
 
 def lockin_fit(t, y, f_hz: float, nuisance_hz: Sequence[float] = (), poly_order: int = 2) -> dict:
@@ -549,7 +589,7 @@ class _Cluster:
 def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int] = None,
               scheduler: Optional[str] = None, store: Optional[os.PathLike] = None,
               progress: Optional[Callable[[str], None]] = _stderr_progress, client=None,
-              label: str = "sweep") -> List[dict]:
+              label: str = "sweep", task: Callable[[dict], dict] = None) -> List[dict]:
     """Evaluate ``cases`` (with the base configuration ``config_yaml``) on Dask; return one record per case in
     the order given: {"sweep", "index", "seed", "hash", "overrides", "result", "wall_s"} (``wall_s``: the
     case's wall time on its worker when it ran, kept in the store; ``result`` is :func:`evaluate_case`'s dict).
@@ -559,8 +599,9 @@ def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int]
     size (default: cores); ``scheduler``: address of an existing scheduler; ``client``: an existing
     ``distributed.Client`` (neither is started nor closed here).  If a case raises, the other cases still
     finish and are stored, then the first error is raised.  Progress (cases done / total) goes to
-    ``progress``.
+    ``progress``.  ``task``: the function run per case (default :func:`run_case_task`; tests wrap it).
     """
+    task = task or run_case_task
     workers = check_workers(workers)
     if scheduler is not None and not isinstance(scheduler, str):
         raise SweepError(f"scheduler: must be an address string such as tcp://host:8786, got {scheduler!r}")
@@ -599,7 +640,7 @@ def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int]
         for i in todo:
             r = recs[i]
             payload = {"config_yaml": config_yaml, "overrides": r["overrides"], "seed": r["seed"]}
-            f = client.submit(run_case_task, payload, key=f"eptest-case-{r['hash']}-{i}", pure=False)
+            f = client.submit(task, payload, key=f"eptest-case-{r['hash']}-{i}", pure=False)
             futs[f] = i
         for f in as_completed(futs):
             i = futs[f]
@@ -610,7 +651,7 @@ def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int]
                 errors.append((r, e))
                 progress(f"{label}: case {r['sweep']}[{r['index']}] failed: {type(e).__name__}: {e}")
                 continue
-            r["result"] = json.loads(json.dumps(out["result"]))  # the same plain data whether stored or fresh
+            r["result"] = json.loads(json.dumps(out["result"], sort_keys=True))  # as a stored record reads
             r["wall_s"] = float(out["wall_s"])
             if store is not None:
                 _write_store(store / f"{r['hash']}.json", r)

@@ -261,6 +261,10 @@ class SweepConfig:
     (σ = ``mc_cm_offset_sigma_m``) and a uniform factor on C's I_x in 1 ± ``mc_inertia_scale_halfwidth``.
     ``rigid_band_hz``: low-pass corner separating the rigid-body (precession) band from the elastic modes.
     ``store_dir``: where finished cases are kept for resuming ("" : ``<out>/sweep_store``).
+    Each case's simulation settings: ``integrator`` with fixed steps of ``step_s`` (a converged choice for the
+    42 Hz release transient, see docs/sweeps.md; "" keeps ``simulation.integrator``/``max_step_s``/
+    ``fixed_step``); ``include_capsule_gravity``/``include_earth_gradient`` replace the ``simulation`` flags
+    (off by default: they change y_A − y_B by ~1e-5 of its peak and cost 3-6x the run time).
     """
     seed: int = 20240501
     duration_s: float = 0.0
@@ -277,6 +281,10 @@ class SweepConfig:
     mc_inertia_scale_halfwidth: float = 0.1
     rigid_band_hz: float = 1.0
     store_dir: str = ""
+    integrator: str = "runge_kutta5"
+    step_s: float = 0.001
+    include_capsule_gravity: bool = False
+    include_earth_gradient: bool = False
 
 
 @dataclass
@@ -565,6 +573,8 @@ def validate(cfg: Config) -> None:
     if not (0 <= sw.mc_inertia_scale_halfwidth < 1):
         raise ConfigError(f"sweep.mc_inertia_scale_halfwidth: must be in [0, 1), got {sw.mc_inertia_scale_halfwidth}")
     _positive("sweep.rigid_band_hz", sw.rigid_band_hz)
+    if sw.integrator:
+        _positive("sweep.step_s", sw.step_s)
 
 
 def replace(obj, **changes):

@@ -43,6 +43,16 @@ def suspension_compliance(s) -> np.ndarray:
     return np.linalg.inv(K6)
 
 
+def electrode_compliance_y(cfg, body="A") -> float:
+    """y displacement of the sensed (electrode) point E per unit force along Cy at the proof mass's origin
+    [m/N]; E at sensor.lever_arm_m from the pivot line (midpoint of the attachment points) towards Po."""
+    s = getattr(cfg.detector, f"suspension_{body}")
+    piv = np.mean(s.attachment_points_m, axis=0)
+    p_E = piv + cfg.sensor.lever_arm_m * (-piv / np.linalg.norm(piv))
+    u = suspension_compliance(s) @ np.array([0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    return float(u[1] + np.cross(u[3:], p_E)[1])
+
+
 ZERO_CM = {f"cm_offset_{b}_{c}_m": 0.0 for b in "AB" for c in "xyz"}
 
 
@@ -170,9 +180,20 @@ def test_sensitive_axis_cm_offset_gives_twice_the_static_centrifugal_deflection(
     cfg = load_config()
     d = 1e-4
     r = S.run_case(base_text(), {**ZERO_CM, "cm_offset_A_y_m": d, "rate_error_deg_s": 0.0}, 1)
-    c_yy = suspension_compliance(cfg.detector.suspension_A)[1, 1]
     ws = 2 * math.pi * cfg.release.spin_rate_hz
-    assert r["peak_m"] == pytest.approx(2 * cfg.detector.A.mass_kg * ws ** 2 * d * c_yy, rel=0.03)
+    expect = 2 * cfg.detector.A.mass_kg * ws ** 2 * d * electrode_compliance_y(cfg)
+    assert r["peak_m"] == pytest.approx(expect, rel=0.03)
+
+
+def test_project_runner_matches_the_bare_plant():
+    """The sweep's runner (the full free-fall Diagram with its sensor, gravity off) against this module's own
+    Drake simulation of the bare plant with the sensed point computed from the joint states."""
+    cfg = S.effective_config(base_text(), {"rate_error_deg_s": 1.0, "cm_offset_A_y_m": 1e-5}, 1)
+    t, a = S.differential_displacement(cfg)
+    t2, b = S.plant_differential_displacement(cfg)
+    np.testing.assert_array_equal(t, t2)
+    assert np.abs(a).max() > 1e-10
+    assert np.abs(a - b).max() < 1e-6 * np.abs(a).max()
 
 
 def test_identical_proof_masses_without_offsets_give_no_differential_signal():
@@ -238,10 +259,16 @@ def test_resume_runs_only_missing_cases_and_gives_the_same_results(one_worker_ru
     sweeps = _small_sweeps()
     cases = [c for s in sweeps for c in s.cases]
     msgs = []
-    # "interrupted" run: a case raises (unknown integrator) after the others were stored
-    bad = S.Case("rate", 99, {"simulation.integrator": "no_such_integrator"}, 5)
-    with pytest.raises(RuntimeError, match=r"1 of 4 sweep cases failed.*rate\[99\]"):
-        S.run_cases(base_text(), cases[:3] + [bad], workers=2, store=tmp_path, progress=msgs.append)
+    # "interrupted" run: the fourth case raises on its worker; the three others finish and are stored
+    doomed = cases[3].seed
+
+    def task(payload):                     # pickled by value: a crash in one case only
+        if payload["seed"] == doomed:
+            raise RuntimeError("simulated crash")
+        return S.run_case_task(payload)
+
+    with pytest.raises(RuntimeError, match=r"1 of 4 sweep cases failed.*simulated crash"):
+        S.run_cases(base_text(), cases[:4], workers=2, store=tmp_path, progress=msgs.append, task=task)
     assert len(list(tmp_path.glob("*.json"))) == 3
     msgs.clear()
     out = S.run_sweeps(base_text(), sweeps, workers=2, store=tmp_path, progress=msgs.append)
@@ -326,10 +353,9 @@ def test_sweep_command_writes_outputs_and_finds_the_cm_tolerance(tmp_path):
     assert res["rate_error"]["paper_deg_s"] == 0.1 and res["rate_error"]["max_tolerable_deg_s"] == 0.5
     assert not res["rate_error"]["bounded"] and len(res["rate_error"]["cases"]) == 2
     assert res["monte_carlo"]["n"] == 2 and 0 <= res["monte_carlo"]["pass_fraction"] <= 1
-    # the y-offset crossing, against the step response 2 m ω_s² δ c_yy of the suspension built here
-    c_yy = suspension_compliance(cfg.detector.suspension_A)[1, 1]
+    # the y-offset crossing, against the step response 2 m ω_s² δ c_Ey of the suspension built here
     ws = 2 * math.pi * cfg.release.spin_rate_hz
-    expect = cfg.budget.end_of_scale_m / (2 * ws ** 2 * c_yy)
+    expect = cfg.budget.end_of_scale_m / (2 * ws ** 2 * electrode_compliance_y(cfg))
     cm = res["cm_offset"]
     assert cm["bounded"] and cm["max_tolerable_m"] == 1e-4
     assert cm["interpolated_m"] == pytest.approx(expect, rel=0.05)
