@@ -122,7 +122,6 @@ def run_fall(cfg, *, fd=None, duration_s: Optional[float] = None, eta: Optional[
         h = dt / math.ceil(dt / h - 1e-9)          # equal steps that land on every sample
     simulator = Simulator(fd.diagram, ctx)
     integ = configure_integrator(simulator, name, h, fixed_step=fixed, accuracy=acc)
-    simulator.set_publish_every_time_step(False)
     simulator.Initialize()
     n = int(math.floor(T * fs + 1e-9)) + 1
     t = np.arange(n) * dt
@@ -217,3 +216,187 @@ def step_convergence(cfg, step_s: float, *, duration_s: Optional[float] = None, 
     d = a.dy - b.dy
     return {"coarse": a, "fine": b, "max_abs_change_m": float(np.abs(d).max()),
             "rms_change_m": float(np.sqrt(np.mean(d * d)))}
+
+
+# ============================================================================================ EP estimate
+def accelerometer_response(cfg, f_hz, *, electrodes=None, spinning: bool = True) -> Dict[str, complex]:
+    """Linear response of the sensor reading y_A − y_B [m] to an acceleration of A along Cy and along Cz
+    [per m/s², i.e. s²] at frequency ``f_hz``, from Drake's linearisation of the detector plant.
+
+    The force ``m_A a`` acts at A's CM.  ``spinning``: linearise about the steady spin and use the spinning-frame
+    Jacobian ``A_body`` (what the body-fixed sensor sees: centrifugal and gyroscopic terms included); else at
+    rest.  ``H(iω) = c (iω I − A)⁻¹ b`` with ``b`` the plant's velocity response to the force (finite
+    difference of its time derivatives through the applied-force input) and ``c`` the electrode reading in
+    minimal coordinates.  Returns ``{"y": H_y, "z": H_z}`` (complex; the imaginary parts are the phase lag the
+    gyroscopic coupling adds, ~1e-4 of the real part at f_s).
+    """
+    from pydrake.multibody.math import SpatialForce
+    from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+
+    from eptest_drake.analysis.linearize import linearize_detector
+    from eptest_drake.systems.capacitive_sensor import electrode_point
+    from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
+
+    dp = build_detector_plant(cfg.detector)
+    plant = dp.plant
+    ws = 2 * np.pi * cfg.release.spin_rate_hz if spinning else 0.0
+    x0 = steady_spin_state(dp, ws)
+    lin = linearize_detector(dp, x0)
+    A = lin.A_body if spinning else lin.A
+    nv = plant.num_velocities()
+    if electrodes is None:
+        electrodes = {k: electrode_point(getattr(cfg.detector, f"suspension_{k}").attachment_points_m,
+                                         cfg.sensor.lever_arm_m) for k in ("A", "B")}
+    c = np.zeros(2 * nv)
+    for i, (d, body, qty) in enumerate(lin.keys[:nv]):
+        if d != 0 or body not in ("A", "B"):
+            continue
+        sgn = 1.0 if body == "A" else -1.0
+        E = np.asarray(electrodes[body], float)
+        ax = "xyz".index(qty[-1])
+        if qty.startswith("p_"):
+            c[i] = sgn * (1.0 if ax == 1 else 0.0)
+        else:                                    # ĉ_y · (dθ × E) = dθ · (E × ĉ_y)
+            c[i] = sgn * np.cross(E, [0.0, 1.0, 0.0])[ax]
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(ctx, x0)
+    port = plant.get_applied_spatial_force_input_port()
+    bodyA = dp.bodies["A"]
+    p_cm = np.asarray(cfg.detector.A.p_BoBcm_B_m, float)
+    m = float(cfg.detector.A.mass_kg)
+
+    def vdot(f_W):
+        F = ExternallyAppliedSpatialForce()
+        F.body_index = bodyA.index()
+        F.p_BoBq_B = p_cm
+        F.F_Bq_W = SpatialForce(np.zeros(3), np.asarray(f_W, float))
+        port.FixValue(ctx, [F])
+        return plant.EvalTimeDerivatives(ctx).CopyToVector()[plant.num_positions():]
+
+    out = {}
+    eps = 1e-3
+    # In the spinning frame a uniform translation of the whole package in W is a mode at exactly ±i ω_s, so
+    # (iω − A) is singular at the spin frequency; the relative reading does not couple to that mode, and the
+    # response is evaluated as the mean at ω (1 ± 1e-3) (smooth there: error O(1e-6) relative).
+    w0 = 2 * np.pi * float(f_hz)
+    ws_ = (w0 * (1 - 1e-3), w0 * (1 + 1e-3)) if spinning and w0 > 0 else (w0,)
+    for name, axis in (("y", [0.0, 1.0, 0.0]), ("z", [0.0, 0.0, 1.0])):
+        bv = (vdot(eps * m * np.asarray(axis)) - vdot(-eps * m * np.asarray(axis))) / (2 * eps)
+        b = np.concatenate([np.zeros(nv), bv])
+        out[name] = complex(np.mean([c @ np.linalg.solve(1j * w * np.eye(2 * nv) - A, b) for w in ws_]))
+    return out
+
+
+def combination_lines(f_s: float, lam: float, *, order: int = 4, around_hz: Optional[float] = None,
+                      halfwidth_hz: float = np.inf) -> list:
+    """Frequencies |n f_s + m λ| (|n| + |m| ≤ order, m ≠ 0) with names, optionally only those within
+    ``halfwidth_hz`` of ``around_hz``; sorted by frequency.  Returns ``[(name, f_hz), …]``."""
+    out = {}
+    for m_ in range(1, order + 1):
+        for n_ in range(-(order - m_), order - m_ + 1):
+            f = abs(n_ * f_s + m_ * lam)
+            if around_hz is not None and abs(f - around_hz) > halfwidth_hz:
+                continue
+            if f < 1e-9:
+                continue
+            s = (f"{n_}f_s" if abs(n_) > 1 else ("f_s" if n_ == 1 else ("-f_s" if n_ == -1 else "")))
+            s += (f"+{m_}λ" if s else f"{m_}λ") if m_ > 1 else ("+λ" if s else "λ")
+            if n_ * f_s + m_ * lam < 0:
+                s = f"-({s})"
+            out.setdefault(round(f, 12), (s, f))
+    return sorted(out.values(), key=lambda p: p[1])
+
+
+@dataclass
+class EtaEstimate:
+    """The EP estimate from one fall.  ``eta``: estimated η; ``sigma``: its uncertainty (the local residual
+    floor at f_s, see :func:`estimate_eta`); ``sigma_formal``: the least-squares sandwich value; ``response``:
+    the accelerometer response used [s²]; ``lines``: the nuisance lines fitted (``[(f_hz, amplitude_m,
+    fixed)]``); ``precession_hz``: λ refined from the record; ``residual_floor_m``: the residual's amplitude
+    floor near f_s; ``fit``: the :class:`~eptest_drake.analysis.spectra.LineFit`."""
+    eta: float
+    sigma: float
+    sigma_formal: float
+    response: complex
+    lines: list
+    precession_hz: float
+    residual_floor_m: float
+    fit: object = None
+
+    def to_dict(self) -> dict:
+        return {"eta": self.eta, "sigma": self.sigma, "sigma_formal": self.sigma_formal,
+                "response_s2": [self.response.real, self.response.imag], "precession_hz": self.precession_hz,
+                "residual_floor_m": self.residual_floor_m,
+                "nuisance_lines": [{"frequency_hz": f, "amplitude_m": a, "frequency_fixed": fx}
+                                   for f, a, fx in self.lines]}
+
+
+def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_hz: float, *,
+                 signal: Optional[np.ndarray] = None, win: str = "hann2", n_strong: int = 10,
+                 comb_order: int = 4, comb_halfwidth_bins: float = 12.0, poly: int = 2,
+                 min_rel: float = 1e-7) -> EtaEstimate:
+    """Least-squares estimate of η from y_A − y_B in one fall, fitting the nuisance lines with it.
+
+    Model (weights: the window ``win``):  ``y(t) = η s(t) + Σ_k (a_k cos + b_k sin)(2π f_k t) + P(t)`` with
+
+    - ``s(t)``: the EP template (:func:`ep_template`: g·down_W seen in C through the accelerometer response
+      ``response`` at f_s — the signal at f_s with the exact spin phase and the nutation of the spin axis);
+    - the ``n_strong`` strongest spectral lines away from f_s (frequencies fitted, variable projection), λ
+      among them (its refined value sets the combination lines);
+    - every combination |n f_s + m λ| (order ≤ ``comb_order``, m ≠ 0) within ``comb_halfwidth_bins`` of f_s
+      (frequencies fixed from f_s and the refined λ): the lines that could leak into f_s;
+    - a Legendre polynomial of degree ``poly`` (slow drifts).
+
+    ``signal``: the record to use (default ``rec.measured[:, 2]``, the bridge reading with readout noise).
+    Uncertainty: ``sigma`` is the residual's amplitude floor around f_s (:func:`~eptest_drake.analysis.spectra.
+    local_floor`, ±8 bins) divided by √2 |s| (the per-quadrature error of a line fit in white noise at that
+    floor); the formal sandwich value is kept as ``sigma_formal`` (it counts residual power anywhere in the band,
+    including far lines the window rejects).
+    """
+    from .spectra import amplitude_spectrum, find_peaks, local_floor, refine_lines
+
+    t = rec.t
+    y = rec.measured[:, 2] if signal is None else np.asarray(signal, float)
+    T = t[-1] - t[0]
+    fs = (t.size - 1) / T
+    bin_hz = 1.0 / T
+    s = ep_template(rec, response["y"].real, response["z"].real)
+    f, A = amplitude_spectrum(y, fs, win="nuttall")
+    pk = find_peaks(f, A, min_rel=min_rel, max_peaks=4 * n_strong, win="nuttall", n_samples=t.size,
+                    min_separation_hz=1.5 * bin_hz)
+    strong = [p.frequency_hz for p in pk if abs(p.frequency_hz - f_s) > 1.5 * bin_hz
+              and abs(p.frequency_hz - 2 * f_s) > 0.5 * bin_hz and p.frequency_hz > 0.5 * bin_hz][:n_strong]
+    # λ: the strong line nearest to the predicted precession (within 2 bins), else the prediction (fixed)
+    near = [x for x in strong if abs(x - lam_hz) < 2 * bin_hz]
+    if near:
+        lam0 = min(near, key=lambda x: abs(x - lam_hz))
+        strong.remove(lam0)
+    else:
+        lam0 = lam_hz
+    freqs = [lam0] + strong
+    fixed = [not near] + [False] * len(strong)
+    fit1 = refine_lines(t, y, freqs, fixed=fixed, templates=[s], poly=poly, win=win)
+    lam = float(fit1.frequencies_hz[0])
+    comb = [fc for _, fc in combination_lines(f_s, lam, order=comb_order, around_hz=f_s,
+                                              halfwidth_hz=comb_halfwidth_bins * bin_hz)
+            if abs(fc - f_s) > 0.25 * bin_hz and all(abs(fc - x) > 0.25 * bin_hz for x in fit1.frequencies_hz)]
+    fr = list(fit1.frequencies_hz) + comb
+    fx = [True] * len(fr)
+    fx[0] = not near                                 # keep λ free in the final fit too
+    fit = refine_lines(t, y, fr, fixed=fx, templates=[s], poly=poly, win=win)
+    eta = float(fit.templates[0])
+    smag = float(np.sqrt(np.sum(window_weights(win, t.size) * s * s) / np.sum(window_weights(win, t.size))) *
+                 np.sqrt(2.0))
+    floor = local_floor(t, fit.residual, f_s, halfwidth_bins=8.0, win=win)
+    sigma = floor / np.sqrt(2.0) / max(smag, 1e-300)
+    lines = [(float(a), float(b), bool(c)) for a, b, c in zip(fit.frequencies_hz, fit.amplitudes, fx)]
+    return EtaEstimate(eta=eta, sigma=float(sigma), sigma_formal=float(fit.template_sigma[0]),
+                       response=response["y"], lines=lines, precession_hz=float(fit.frequencies_hz[0]),
+                       residual_floor_m=floor, fit=fit)
+
+
+def window_weights(win: str, n: int) -> np.ndarray:
+    """The window used as least-squares weights (:func:`eptest_drake.analysis.spectra.window`)."""
+    from .spectra import window
+
+    return window(win, n)

@@ -204,7 +204,7 @@ class SimulationConfig:
     eta: float = 0.0
     integrator: str = "runge_kutta3"
     accuracy: float = 1e-10
-    max_step_s: float = 0.005
+    max_step_s: float = 0.002
     sample_rate_hz: float = 100.0
     gravity_order: int = 4
     include_capsule_gravity: bool = True
@@ -218,7 +218,7 @@ class SimulationConfig:
     # ``gravity_extra_orders``/``gravity_lattice_m``: extra Taylor orders held about each expansion centre and
     # the centre lattice step [m] of the capsule-gravity system.
     fixed_step: bool = True
-    release_springs: str = "relaxed"
+    release_springs: str = "equilibrium"
     capsule_accel_W_m_s2: list[float] = _vec(0.0, 0.0, 0.0)
     gravity_extra_orders: int = 3
     gravity_lattice_m: float = 0.01

@@ -215,8 +215,15 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
                            lattice_m=sim.gravity_lattice_m, anchor_K=p0)
         gravity = builder.AddSystem(MultipoleGravity(fld, [(idx[k], k, J[k]) for k in ("A", "B", "C")], n))
         gravity.set_name("multipole_gravity")
-        capsule_src = builder.AddSystem(CapsulePoseSource(np.eye(3), -p0, np.zeros(3),
-                                                          np.asarray(sim.capsule_accel_W_m_s2, float)))
+        a_K = np.asarray(sim.capsule_accel_W_m_s2, float)
+        if np.any(a_K != 0):
+            capsule_src = builder.AddSystem(CapsulePoseSource(np.eye(3), -p0, np.zeros(3), a_K))
+        else:                                   # at rest in W: a constant (C++) source, no Python per step
+            from pydrake.math import RigidTransform
+            from pydrake.systems.primitives import ConstantVectorSource
+
+            from .multipole_gravity import pose_to_vector12
+            capsule_src = builder.AddSystem(ConstantVectorSource(pose_to_vector12(RigidTransform(-p0))))
         capsule_src.set_name("capsule_pose")
         builder.Connect(plant.get_body_poses_output_port(), gravity.GetInputPort("body_poses"))
         builder.Connect(capsule_src.get_output_port(0), gravity.GetInputPort("capsule_pose"))
@@ -302,15 +309,17 @@ def _rel_indices(fd: FallDiagram):
     return out
 
 
-def equilibrate_proof_masses(fd: FallDiagram, context, *, iterations: int = 3, dt: float = 1e-5) -> dict:
+def equilibrate_proof_masses(fd: FallDiagram, context, *, iterations: int = 3, dt: float = 2e-3) -> dict:
     """Move A and B (relative to C) to their quasi-static equilibrium at the context's state, in place.
 
     Unknowns: the 12 relative coordinates and the 12 relative velocities of A and B; equations: the relative
-    accelerations v̇_rel = 0 and their rate of change along the flow d/dt v̇_rel = 0 (central difference over
-    ±``dt`` along ẋ).  A slowly driven oscillator released like this keeps only a transient of relative size
-    (ω_drive/ω_mode)² of its quasi-static response (released from rest at its static deflection it would keep
-    ω_drive/ω_mode; unstretched, 1).  Newton with a finite-difference Jacobian (the relative dynamics are
-    linear at this scale).  Returns ``{"residual_accel", "residual_jerk", "iterations"}``.
+    accelerations v̇_rel = 0 and their rate of change along the flow d/dt v̇_rel = 0 (4th-order stencil at
+    ±``dt``, ±2 ``dt`` along ẋ: truncation ~ dt⁴ ω_s⁵, rounding ~ 3e-13/dt — Drake's bushing torques carry
+    ~1e-16 rad of rounding, 3e-13 rad/s² of relative acceleration).  A slowly driven oscillator released like
+    this keeps a transient of relative size (ω_drive/ω_mode)² of its quasi-static response (released from rest at
+    its static deflection it would keep ω_drive/ω_mode; unstretched, 1): ≈ 8e-4 for the 3 Hz torsion driven at
+    the 0.085 Hz precession.  Newton with a finite-difference Jacobian (the relative dynamics are linear at this
+    scale).  Returns ``{"residual_accel", "residual_jerk", "iterations"}``.
     """
     plant = fd.plant
     pctx = plant.GetMyMutableContextFromRoot(context)
@@ -342,9 +351,10 @@ def equilibrate_proof_masses(fd: FallDiagram, context, *, iterations: int = 3, d
         x = setx(x, t0)
         xd = xdot(x, t0)
         a0 = xd[vcols]
-        ap = xdot(x + dt * xd, t0 + dt)[vcols]
-        am = xdot(x - dt * xd, t0 - dt)[vcols]
-        return np.concatenate([a0, (ap - am) / (2 * dt)])
+        # d/dt a = ∇a·ẋ + ∂a/∂t: the derivative of a along the line (x + s ẋ, t0 + s), 4th-order stencil
+        a = {k: xdot(x + k * dt * xd, t0 + k * dt)[vcols] for k in (-2, -1, 1, 2)}
+        jerk = (a[-2] - 8 * a[-1] + 8 * a[1] - a[2]) / (12 * dt)
+        return np.concatenate([a0, jerk])
 
     u = np.concatenate([x0[qcols], x0[vcols]])
     r = residual(u)

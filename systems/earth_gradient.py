@@ -68,12 +68,36 @@ def EarthGravityGradient_(T):
             self._mc = np.array([b[1] * b[2] for b in self._bodies])
             self._S = np.array([b[3] for b in self._bodies])
             self._zero = np.zeros(3)
+            self._precompute()
             self._poses = self.DeclareAbstractInputPort("body_poses", _AbstractValue.Make([_RigidTransform_[T]()]))
             self.DeclareAbstractOutputPort(
                 "spatial_forces", lambda: _AbstractValue.Make([_EASF_[T]()]), self._calc)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._G, other._bodies, converter=converter)
+
+        def _precompute(self):
+            """Tensors of the float path: with r = vec(R_WB) (row-major, r[3b+i] = R_bi),
+            τ_a = r·Tq[a]·r + r·(Tp[a] p)  and  F = m Γ p + Fr r."""
+            G = self._G
+            eps = np.zeros((3, 3, 3))
+            eps[0, 1, 2] = eps[1, 2, 0] = eps[2, 0, 1] = 1.0
+            eps[0, 2, 1] = eps[2, 1, 0] = eps[1, 0, 2] = -1.0
+            nb = len(self._bodies)
+            Tq = np.zeros((nb, 3, 9, 9))
+            Tp = np.zeros((nb, 3 * 9, 3))
+            Fr = np.zeros((nb, 3, 9))
+            for k, (_, m, c, S) in enumerate(self._bodies):
+                mc = m * c
+                # ε_abc (R S Rᵀ Γ)_bc = Σ ε_abc R_bi S_ij R_kj Γ_kc  →  Tq[a, (b,i), (k,j)]
+                Tq[k] = np.einsum("abc,ij,kc->abikj", eps, S, G).reshape(3, 9, 9)
+                # ((R mc) × (Γ p))_a = ε_abc R_bi mc_i Γ_cl p_l  →  Tp[(a,(b,i)), l]
+                Tp[k] = np.einsum("abc,i,cl->abil", eps, mc, G).reshape(27, 3)
+                # Γ R mc = Γ_ab R_bi mc_i  →  Fr[a, (b,i)]
+                Fr[k] = np.einsum("ab,i->abi", G, mc).reshape(3, 9)
+            self._Tq = Tq.reshape(nb, 27, 9)
+            self._Tp = Tp
+            self._Fr = Fr
 
         def wrench_W(self, R_WB, p_WBo, body: int):
             """(τ_Bo_W, F_Bo_W) on body number ``body`` (position in the list) at pose (R_WB, p_WBo)."""
@@ -91,18 +115,15 @@ def EarthGravityGradient_(T):
 
         def _calc(self, context, output):
             poses = self._poses.Eval(context)
-            if T is float:                                    # vectorised over bodies
+            if T is float:                                    # vectorised over bodies, bilinear forms precomputed
                 M = np.array([poses[i].GetAsMatrix34() for i in self._ind])          # (B, 3, 4)
-                R, p = M[:, :, :3], M[:, :, 3]
-                G = self._G
-                mc = (R @ self._mc[:, :, None])[:, :, 0]                           # (B, 3) m R c
-                Gp = p @ G                                                           # Γ p (Γ symmetric)
-                f = self._m[:, None] * Gp + mc @ G
-                SG = R @ self._S @ np.swapaxes(R, 1, 2) @ G                          # (B, 3, 3)
-                tau = np.empty_like(f)
-                tau[:, 0] = mc[:, 1] * Gp[:, 2] - mc[:, 2] * Gp[:, 1] + SG[:, 1, 2] - SG[:, 2, 1]
-                tau[:, 1] = mc[:, 2] * Gp[:, 0] - mc[:, 0] * Gp[:, 2] + SG[:, 2, 0] - SG[:, 0, 2]
-                tau[:, 2] = mc[:, 0] * Gp[:, 1] - mc[:, 1] * Gp[:, 0] + SG[:, 0, 1] - SG[:, 1, 0]
+                r = M[:, :, :3].reshape(-1, 9, 1)                                    # vec(R_WB), row-major
+                p = M[:, :, 3]
+                # torque: quadratic in R (S part) + bilinear in (R, p) (dipole part); force: linear in (R, p)
+                quad = (self._Tq @ r).reshape(-1, 3, 9) @ r                          # (B, 3, 1)
+                Pp = np.einsum("bij,bj->bi", self._Tp, p).reshape(-1, 3, 9) @ r      # (B, 3, 1)
+                tau = (quad + Pp)[:, :, 0]
+                f = self._m[:, None] * (p @ self._G) + (self._Fr @ r)[:, :, 0]
                 output.set_value([make_spatial_force(T, b[0], self._zero, tau[i], f[i])
                                   for i, b in enumerate(self._bodies)])
                 return
