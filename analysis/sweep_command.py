@@ -89,14 +89,15 @@ def summarize(cfg: Config, results: dict) -> dict:
     rc = _cases(results["rate_error"])
     if rc:
         T = rc[0]["duration_s"]
-    rates = [c["rate_error_deg_s"] for c in rc]
+    rates = [c["overrides"].get("rate_error_deg_s", c["rate_error_deg_s"]) for c in rc]   # the grid's own values
     tol = S.tolerance_from_grid(rates, [c["peak_m"] for c in rc], eos)
     tol_rb = S.tolerance_from_grid(rates, [c["peak_rigid_band_m"] for c in rc], eos)
-    zero = [c for c in rc if c["rate_error_deg_s"] == 0.0]
+    zero = [c for v, c in zip(rates, rc) if v == 0.0]
     rb0 = zero[0]["peak_rigid_band_m"] if zero else 0.0
-    pos = [c for c in rc if c["rate_error_deg_s"] > 0]
-    excess = [max(c["peak_rigid_band_m"] - rb0, 0.0) for c in pos]
-    scaling = S.power_law_fit([c["rate_error_deg_s"] for c in pos], excess)
+    pos = [(v, c) for v, c in zip(rates, rc) if v > 0]
+    excess = [max(c["peak_rigid_band_m"] - rb0, 0.0) for _, c in pos]
+    scaling = S.power_law_fit([v for v, _ in pos], excess)
+    tol_eta = S.tolerance_from_grid(rates, [c["eta_equivalent_fs"] for c in rc], float(cfg.budget.eta_goal))
     at_paper = _interp_loglog(tol["grid"], tol["worst_peak_m"], PAPER_RATE_TOLERANCE_DEG_S)
     at_paper_rb = _interp_loglog(tol_rb["grid"], tol_rb["worst_peak_m"], PAPER_RATE_TOLERANCE_DEG_S)
     # CM-offset tolerance at each rate, from the linearity of the response in the CM offset
@@ -116,6 +117,14 @@ def summarize(cfg: Config, results: dict) -> dict:
             "exponent": scaling["exponent"], "coefficient_m": scaling["coefficient"],
             "max_tolerable_deg_s": tol_rb["max_tolerable"], "bounded": tol_rb["bounded"],
             "extrapolated_deg_s": tol_rb["extrapolated"]},
+        "signal_frequency": {
+            "what": "amplitude of y_A - y_B at f_s as an EP-like acceleration, eta_equivalent = omega0^2 A / g, "
+                    "against budget.eta_goal (a second criterion, not the end-of-scale one)",
+            "eta_goal": float(cfg.budget.eta_goal),
+            "max_eta_equivalent": max(c["eta_equivalent_fs"] for c in rc) if rc else None,
+            "max_tolerable_deg_s": tol_eta["max_tolerable"], "bounded": tol_eta["bounded"],
+            "interpolated_deg_s": tol_eta["interpolated"]},
+        "release_springs": rc[0]["release_springs"] if rc else None,
         "cm_offset_tolerance_at_rate": cm_at_rate,
         "tolerance": tol, "cases": rc,
     }
@@ -228,12 +237,18 @@ def _plots(out: Path, summary: dict) -> None:
     eos = summary["end_of_scale_m"]
     r = summary["rate_error"]
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    dirs = sorted({c["rate_error_direction_deg"] for c in r["cases"] if c["rate_error_deg_s"] > 0})
-    zero = [c for c in r["cases"] if c["rate_error_deg_s"] == 0]
+
+    def mag(c):
+        return c["overrides"].get("rate_error_deg_s", c["rate_error_deg_s"])
+
+    def ang(c):
+        return c["overrides"].get("rate_error_direction_deg", c["rate_error_direction_deg"])
+
+    dirs = sorted({ang(c) for c in r["cases"] if mag(c) > 0})
+    zero = [c for c in r["cases"] if mag(c) == 0]
     for k, d in enumerate(dirs):
-        cs = zero + sorted([c for c in r["cases"] if c["rate_error_deg_s"] > 0
-                            and c["rate_error_direction_deg"] == d], key=lambda c: c["rate_error_deg_s"])
-        x = [c["rate_error_deg_s"] for c in cs]
+        cs = zero + sorted([c for c in r["cases"] if mag(c) > 0 and ang(c) == d], key=mag)
+        x = [mag(c) for c in cs]
         ax.plot(x, [c["peak_m"] for c in cs], "o-", color=f"C{k}", label=f"peak, direction {d:g}° from Cy")
         ax.plot(x, [c["peak_rigid_band_m"] for c in cs], "s--", color=f"C{k}", alpha=0.6,
                 label=f"rigid band (<{summary.get('rigid_band_hz', 1.0):g} Hz), {d:g}°")
@@ -243,7 +258,8 @@ def _plots(out: Path, summary: dict) -> None:
     ax.set_yscale("log")
     ax.set_xlabel("release angular-rate error ⊥ spin axis [deg/s]")
     ax.set_ylabel("|y_A − y_B| [m]")
-    ax.set_title(f"Release rate error: peak differential displacement ({summary['duration_s']:g} s fall)")
+    ax.set_title(f"Release rate error: peak |y_A − y_B| ({summary['duration_s']:g} s fall, "
+                 f"{r.get('release_springs')} release)", fontsize=10)
     ax.legend(fontsize=7, loc="center right")
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
@@ -267,7 +283,8 @@ def _plots(out: Path, summary: dict) -> None:
     ax.axvline(1e-6, color="k", ls=":", label="paper's CM offsets (1e-6 m)")
     ax.set_xlabel(f"CM offset of proof mass {c['body']} [m]")
     ax.set_ylabel("|y_A − y_B| [m]")
-    ax.set_title(f"CM offset: peak differential displacement ({summary['duration_s']:g} s fall)")
+    ax.set_title(f"CM offset: peak |y_A − y_B| ({summary['duration_s']:g} s fall, "
+                 f"{r.get('release_springs')} release)", fontsize=10)
     ax.legend(fontsize=6.5)
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()

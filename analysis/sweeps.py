@@ -6,13 +6,18 @@ the Cy–Cz plane, from Cy towards Cz), the CM offsets of the proof masses A and
 or per component), and the package inertia ratio (``inertia_scale_Cx``, a factor on the case's I_x).  Any
 scalar configuration field can also be overridden by its dotted path (``"budget.end_of_scale_m"``).
 
-Per case (:func:`evaluate_case`), from the differential displacement ``y_A − y_B`` [m] (Cy component of the
-proof-mass origins' positions in C, i.e. the proof masses' relative displacement along the sensitive axis):
-``peak_m`` = max |y_A − y_B| over the fall; ``peak_rigid_band_m`` = the same after a zero-phase low-pass at
-``sweep.rigid_band_hz`` (the precession-related part, below the elastic modes); ``amplitude_fs_m`` = the
-amplitude at the spin frequency f_s from a least-squares fit (sinusoid at f_s + quadratic drift + sinusoids at
-the body-frame precession lines λ, 2λ unless those lie within one resolution bin 1/T of f_s);
-``passed`` = ``peak_m <= budget.end_of_scale_m``.
+Per case (:func:`evaluate_case`), from the differential displacement ``y_A − y_B`` [m] logged by the project's
+free-fall runner (:func:`eptest_drake.analysis.simulate.run_fall`: the sensor's noise-free gap changes, i.e. the
+displacement along Cy, relative to the case C, of each proof mass's sensed point): ``peak_m`` = max |y_A − y_B|
+over the fall (the static centrifugal deflection included: it uses up the range as well);
+``peak_rigid_band_m`` = the same after a zero-phase low-pass at ``sweep.rigid_band_hz`` (the
+precession-related part, below the elastic modes); ``amplitude_fs_m`` = the amplitude at the spin frequency
+f_s from the project's windowed least-squares line fit (f_s + quadratic drift + the predicted precession
+lines λ, 2λ and the strongest detected lines below the rigid-band corner as nuisance lines, except those
+within ``modes.flag_within_bins`` bins of f_s) and ``eta_equivalent_fs`` = ω0² A / g; ``passed`` =
+``peak_m <= budget.end_of_scale_m``.  The release follows ``simulation.release_springs`` (``equilibrium``:
+proof masses released in their spinning equilibrium; ``relaxed``: springs unstretched, the paper's
+conservative case with undamped transients).
 
 Engine (:func:`run_cases`): tasks carry the base YAML text, the case's overrides dict and its seed, never
 pydrake objects; each finished case is written as ``<store>/<hash>.json`` where the hash is that of the case's
@@ -46,12 +51,12 @@ from eptest_drake.config import Config, ConfigError, dump_config, load_config, v
 __all__ = [
     "SweepError", "SWEEP_PARAMETERS", "METRIC_VERSION", "Case", "Sweep", "grid_sweep", "monte_carlo_sweep",
     "cm_offset_sweep", "case_seed", "apply_overrides", "effective_config", "config_hash", "package_mass_properties",
-    "differential_displacement", "plant_differential_displacement", "lockin_fit", "rigid_band_peak", "evaluate_case", "run_case", "run_case_task",
+    "differential_displacement", "plant_differential_displacement", "lockin_fit", "detected_lines", "rigid_band_peak", "evaluate_case", "run_case", "run_case_task",
     "run_cases", "run_sweeps", "tolerance_from_grid", "power_law_fit", "bisect_tolerance", "bench_sweep",
     "check_workers",
 ]
 
-METRIC_VERSION = "sweeps-metric-3"
+METRIC_VERSION = "sweeps-metric-4"
 DEG = math.pi / 180.0
 
 
@@ -358,7 +363,12 @@ def differential_displacement(cfg: Config):
     from eptest_drake.analysis.simulate import run_fall
 
     rec = run_fall(cfg, progress=None, record_states=False)
+    _LAST_RECORD_INFO.update(omega0_sq=float(rec.omega0_sq), g_local=float(rec.g_local), springs=str(rec.springs))
     return np.asarray(rec.t, float).copy(), np.asarray(rec.dy, float).copy()
+
+
+#: ω0², local g and the release mode of the last :func:`differential_displacement` in this process
+_LAST_RECORD_INFO: Dict[str, object] = {}
 
 
 def plant_differential_displacement(cfg: Config, point: str = "electrode"):
@@ -367,7 +377,8 @@ def plant_differential_displacement(cfg: Config, point: str = "electrode"):
     ``simulation.integrator`` and ``max_step_s`` (fixed steps if ``simulation.fixed_step``, else error control
     at ``accuracy``), returning ``(t, y_A − y_B)`` of each proof mass's ``point``: ``"origin"`` (Po) or
     ``"electrode"`` (the point at ``sensor.lever_arm_m`` from the pivot line towards Po, computed here from
-    the attachment points), from the logged joint states with R_CP from roll-pitch-yaw.
+    the attachment points), from the logged joint states with R_CP from roll-pitch-yaw.  Relaxed release only
+    (the proof masses at rest in C, springs unstretched).
     """
     from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
     from pydrake.systems.framework import DiagramBuilder
@@ -376,6 +387,10 @@ def plant_differential_displacement(cfg: Config, point: str = "electrode"):
     from eptest_drake.systems.plant import build_detector_plant, release_state
 
     sim_cfg = cfg.simulation
+    if sim_cfg.release_springs != "relaxed":
+        raise ValueError("plant_differential_displacement: only the relaxed release (springs unstretched, "
+                         f"systems.plant.release_state) is modelled, got simulation.release_springs="
+                         f"{sim_cfg.release_springs!r}")
     b = DiagramBuilder()
     dp = build_detector_plant(cfg.detector, b)
     plant = dp.plant
@@ -416,32 +431,43 @@ def plant_differential_displacement(cfg: Config, point: str = "electrode"):
     return np.asarray(t, float).copy(), np.asarray(dy, float).copy()
 
 
-def lockin_fit(t, y, f_hz: float, nuisance_hz: Sequence[float] = (), poly_order: int = 2) -> dict:
-    """Least-squares fit ``y ≈ a cos 2πft + b sin 2πft + Σ_k c_k τ^k + Σ_j (cosine, sine at nuisance_hz[j])``
-    with τ = 2t/T − 1 ∈ [−1, 1].  Nuisance lines within one resolution bin (1/T) of f, or at ≤ 0 Hz, are
-    dropped (they cannot be separated from f in the record).  Returns ``amplitude`` (√(a²+b²), units of y),
-    ``phase_rad`` (y ≈ A cos(2πft − phase)), ``nuisance_used_hz`` and ``residual_rms``."""
+def lockin_fit(t, y, f_hz: float, nuisance_hz: Sequence[float] = (), *, poly_order: int = 2,
+               exclude_bins: float = 2.0, win: str = "hann2") -> dict:
+    """Amplitude of the line at ``f_hz`` by the project's weighted least-squares line fit
+    (:func:`eptest_drake.analysis.spectra.fit_lines`, window ``win``): a sinusoid at f, a Legendre drift of
+    degree ``poly_order`` and sinusoids at the ``nuisance_hz`` lines, except those within ``exclude_bins``
+    resolution bins (1/T) of f (commensurate: they cannot be told apart from f in the record), at ≤ 0 Hz or
+    within one bin of a line already kept.  Returns ``amplitude`` (units of y), ``amplitude_sigma`` (formal),
+    ``phase_rad`` (y ≈ A cos(2πft + φ)), ``nuisance_used_hz`` and ``residual_rms``."""
+    from eptest_drake.analysis.spectra import fit_lines
+
     t = np.asarray(t, float)
     y = np.asarray(y, float)
     T = float(t[-1] - t[0]) if t.size > 1 else 1.0
-    tau = 2.0 * (t - t[0]) / T - 1.0
-    cols = [np.cos(2 * np.pi * f_hz * t), np.sin(2 * np.pi * f_hz * t)]
-    cols += [tau ** k for k in range(poly_order + 1)]
     used = []
     for g in nuisance_hz:
         g = abs(float(g))
-        if g <= 0 or abs(g - f_hz) < 1.0 / T or any(abs(g - u) < 1.0 / T for u in used):
+        if g <= 0 or abs(g - f_hz) * T < exclude_bins or any(abs(g - u) * T < 1.0 for u in used):
             continue
         used.append(g)
-        cols += [np.cos(2 * np.pi * g * t), np.sin(2 * np.pi * g * t)]
-    A = np.column_stack(cols)
-    # QR (LAPACK dgeqrf) on a tall, thin matrix: deterministic, well conditioned with τ in [-1, 1]
-    Q, R = np.linalg.qr(A)
-    coef = np.linalg.solve(R, Q.T @ y)
-    res = y - A @ coef
-    a, b = float(coef[0]), float(coef[1])
-    return {"amplitude": math.hypot(a, b), "phase_rad": math.atan2(b, a), "nuisance_used_hz": used,
-            "residual_rms": float(np.sqrt(np.mean(res ** 2)))}
+    fit = fit_lines(t, y, [float(f_hz)] + used, poly=poly_order, win=win)
+    return {"amplitude": float(fit.amplitudes[0]), "amplitude_sigma": float(fit.amplitude_sigma[0]),
+            "phase_rad": float(fit.phases_rad[0]), "nuisance_used_hz": [float(u) for u in used],
+            "residual_rms": float(np.sqrt(np.mean(fit.residual ** 2)))}
+
+
+def detected_lines(t, y, max_hz: float, *, max_lines: int = 6, min_rel: float = 1e-4) -> List[float]:
+    """Frequencies [Hz] of the strongest spectral lines of ``y`` below ``max_hz`` (the project's
+    :func:`~eptest_drake.analysis.spectra.find_peaks` on a hann2 spectrum, interpolated between bins),
+    strongest first: the nuisance lines of the f_s fit beside the predicted precession lines."""
+    from eptest_drake.analysis.spectra import amplitude_spectrum, find_peaks
+
+    t = np.asarray(t, float)
+    fs = (t.size - 1) / float(t[-1] - t[0])
+    f, A = amplitude_spectrum(np.asarray(y, float), fs, win="hann2", pad=8)
+    sel = f <= max_hz
+    peaks = find_peaks(f[sel], A[sel], min_rel=min_rel, max_peaks=max_lines)
+    return [float(p.frequency_hz) for p in peaks]
 
 
 def rigid_band_peak(t, y, corner_hz: float) -> float:
@@ -450,9 +476,9 @@ def rigid_band_peak(t, y, corner_hz: float) -> float:
     removed (default corner 1 Hz: the 3 Hz torsion modes are attenuated ~4e7 times, f_s = 0.3 Hz and
     2 f_s pass unchanged to 1e-3).
 
-    The record is padded by 3/f_c seconds on each side before filtering: with zeros before release (the proof
-    masses are held at y = 0 until then, so this is the physical past) and with the mirror image of the end
-    after it (no jump).  What remains at the start is the genuine low-frequency content of oscillations
+    The record is padded by 3/f_c seconds on each side before filtering: with its value at release before it
+    (the proof masses are held there until release, so this is the physical past) and with the mirror image
+    of the end after it (no jump).  What remains at the start is the genuine low-frequency content of oscillations
     switched on at release (≈ 3e-14 m for the paper's case; the precession response is 100× larger from
     about 0.5 deg/s on)."""
     from scipy.signal import butter, sosfiltfilt
@@ -464,7 +490,7 @@ def rigid_band_peak(t, y, corner_hz: float) -> float:
         return float(np.max(np.abs(y)))
     sos = butter(8, corner_hz, fs=fs, output="sos")
     n = int(min(math.ceil(3.0 * fs / corner_hz), y.size - 1))
-    x = np.concatenate([np.zeros(n), y, y[-2:-n - 2:-1]])
+    x = np.concatenate([np.full(n, y[0]), y, y[-2:-n - 2:-1]])
     lp = sosfiltfilt(sos, x, padlen=0)[n:n + y.size]
     return float(np.max(np.abs(lp)))
 
@@ -472,18 +498,22 @@ def rigid_band_peak(t, y, corner_hz: float) -> float:
 def evaluate_case(cfg: Config) -> dict:
     """Run one free fall of the effective configuration ``cfg`` and reduce it (see the module docstring).
 
-    Returns plain floats/bools: ``peak_m``, ``peak_time_s``, ``peak_rigid_band_m``, ``amplitude_fs_m``,
-    ``phase_fs_rad``, ``passed``, ``end_of_scale_m``, the case's physical parameters (``rate_error_deg_s``,
+    Returns plain floats/bools: ``peak_m``, ``peak_time_s``, ``peak_rigid_band_m``, ``amplitude_fs_m`` (and
+    its formal σ, phase), ``eta_equivalent_fs`` (that amplitude as an EP-like differential acceleration in
+    units of the local g: ω0² A / g, beside ``eta_goal``), ``passed``, ``release_springs``, ``end_of_scale_m``, the case's physical parameters (``rate_error_deg_s``,
     ``rate_error_direction_deg``, ``rate_error_rad_s`` (in C), ``cm_offset_A_m``/``cm_offset_B_m`` (vectors),
     ``cm_offset_diff_m`` = |p_A − p_B|, ``inertia_C_x``, ``package`` (ratio, λ)), ``duration_s``,
     ``n_samples`` and ``runner`` (which simulation produced it).  Nothing in it depends on timing or on the
     process, so equal configurations give bit-identical dicts.
     """
     t, dy = differential_displacement(cfg)
+    info = dict(_LAST_RECORD_INFO)
     pk = package_mass_properties(cfg)
     f_s = cfg.release.spin_rate_hz
     lam_hz = abs(pk["lambda_rad_s"]) / (2 * math.pi)
-    fit = lockin_fit(t, dy, f_s, nuisance_hz=(lam_hz, 2 * lam_hz))
+    lines = [lam_hz, 2 * lam_hz] + detected_lines(t, dy, cfg.sweep.rigid_band_hz)
+    fit = lockin_fit(t, dy, f_s, nuisance_hz=lines, exclude_bins=cfg.modes.flag_within_bins)
+    eta_fs = fit["amplitude"] * info["omega0_sq"] / info["g_local"]
     i = int(np.argmax(np.abs(dy)))
     peak = float(abs(dy[i]))
     w = [float(v) for v in cfg.release.rate_error_rad_s]
@@ -493,8 +523,10 @@ def evaluate_case(cfg: Config) -> dict:
     return {
         "peak_m": peak, "peak_time_s": float(t[i]),
         "peak_rigid_band_m": rigid_band_peak(t, dy, cfg.sweep.rigid_band_hz),
-        "amplitude_fs_m": fit["amplitude"], "phase_fs_rad": fit["phase_rad"],
+        "amplitude_fs_m": fit["amplitude"], "amplitude_fs_sigma_m": fit["amplitude_sigma"],
+        "phase_fs_rad": fit["phase_rad"], "eta_equivalent_fs": eta_fs, "eta_goal": float(cfg.budget.eta_goal),
         "fit_nuisance_hz": fit["nuisance_used_hz"], "fit_residual_rms_m": fit["residual_rms"],
+        "release_springs": info["springs"], "omega0_sq": info["omega0_sq"], "g_local_m_s2": info["g_local"],
         "end_of_scale_m": eos, "passed": bool(peak <= eos),
         "rate_error_rad_s": w,
         "rate_error_deg_s": math.hypot(w[1], w[2]) / DEG,

@@ -220,7 +220,7 @@ class SimulationConfig:
     fixed_step: bool = True
     release_springs: str = "equilibrium"
     capsule_accel_W_m_s2: list[float] = _vec(0.0, 0.0, 0.0)
-    gravity_extra_orders: int = 3
+    gravity_extra_orders: int = 5
     gravity_lattice_m: float = 0.01
 
 
@@ -241,9 +241,11 @@ class ModesConfig:
 
 @dataclass
 class BudgetConfig:
-    """Error budget: the goal [η] and the detector end-of-scale [m]."""
+    """Error budget: the goal [η] (paper: 5e-15), the detector end-of-scale [m], and the window of the plain
+    lock-in used for the line-leakage table (one of analysis.spectra.WINDOWS)."""
     eta_goal: float = 5e-15
     end_of_scale_m: float = 1e-6
+    leakage_window: str = "hann"
 
 
 @dataclass
@@ -268,7 +270,7 @@ class SweepConfig:
     """
     seed: int = 20240501
     duration_s: float = 0.0
-    rate_error_deg_s: list[float] = _vec(0.0, 0.03, 0.1, 0.3, 1.0, 3.0)
+    rate_error_deg_s: list[float] = _vec(0.0, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
     rate_error_direction_deg: list[float] = _vec(0.0, 45.0, 90.0)
     cm_offset_m: list[float] = _vec(1e-6, 1e-5, 1e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1)
     cm_offset_body: str = "A"
@@ -542,6 +544,9 @@ def validate(cfg: Config) -> None:
     _positive("modes.rational_rtol", m.rational_rtol)
     _positive("budget.eta_goal", cfg.budget.eta_goal)
     _positive("budget.end_of_scale_m", cfg.budget.end_of_scale_m)
+    if cfg.budget.leakage_window not in ("rect", "hann", "hann2", "blackman", "blackmanharris", "nuttall",
+                                         "flattop"):
+        raise ConfigError(f"budget.leakage_window: unknown window {cfg.budget.leakage_window!r}")
 
     sw = cfg.sweep
     _nonnegative("sweep.duration_s", sw.duration_s)

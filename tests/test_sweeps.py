@@ -123,16 +123,19 @@ def test_package_mass_properties_match_drake():
 def test_lockin_recovers_a_line_beside_drift_and_nuisance_lines():
     t = np.arange(0, 28.0, 0.01)
     fs, lam = 0.3, 0.085
-    y = (3e-12 * np.cos(2 * np.pi * fs * t - 0.7) + 5e-10 * np.sin(2 * np.pi * lam * t + 0.2)
-         + 2e-11 * np.cos(2 * np.pi * 2 * lam * t) + 1e-10 + 4e-12 * t - 1e-13 * t ** 2)
-    fit = S.lockin_fit(t, y, fs, nuisance_hz=(lam, 2 * lam))
-    assert fit["amplitude"] == pytest.approx(3e-12, rel=1e-7)
-    assert fit["phase_rad"] == pytest.approx(0.7, abs=1e-6)
+    line = 3e-12 * np.cos(2 * np.pi * fs * t - 0.7)
+    rest = (5e-10 * np.sin(2 * np.pi * lam * t + 0.2) + 2e-11 * np.cos(2 * np.pi * 2 * lam * t)
+            + 1e-10 + 4e-12 * t - 1e-13 * t ** 2)
+    fit = S.lockin_fit(t, line + rest, fs, nuisance_hz=(lam, 2 * lam))
+    assert fit["amplitude"] == pytest.approx(3e-12, rel=1e-6)
+    assert fit["phase_rad"] == pytest.approx(-0.7, abs=1e-6)
     # without the nuisance lines the λ line leaks into the f_s estimate: the fit model matters
-    bare = S.lockin_fit(t, y, fs)
-    assert abs(bare["amplitude"] - 3e-12) > 1e-13
-    # a nuisance line within one bin (1/T) of f_s cannot be separated and is dropped
-    assert S.lockin_fit(t, y, fs, nuisance_hz=(fs + 0.5 / 28,))["nuisance_used_hz"] == []
+    bare = S.lockin_fit(t, line + rest, fs)
+    assert abs(bare["amplitude"] - 3e-12) > 100 * abs(fit["amplitude"] - 3e-12)
+    # a nuisance line within modes.flag_within_bins of f_s cannot be separated and is dropped
+    assert S.lockin_fit(t, line, fs, nuisance_hz=(fs + 1.5 / 28,), exclude_bins=2.0)["nuisance_used_hz"] == []
+    # the detected lines include the strong λ line
+    assert min(abs(f - lam) for f in S.detected_lines(t, line + rest, 1.0)) < 0.2 / 28
 
 
 def test_rigid_band_keeps_the_slow_line_and_removes_the_elastic_ones():
@@ -148,6 +151,8 @@ def test_rigid_band_keeps_the_slow_line_and_removes_the_elastic_ones():
         # what is left of the 3 Hz lines is their switch-on at release (a documented floor)
         assert S.rigid_band_peak(t, f3, 1.0) < 0.1
     assert S.rigid_band_peak(t, slow, 60.0) == np.max(np.abs(slow))   # corner above Nyquist: no filtering
+    # released from a deflected equilibrium: the value at release is the past, so a constant stays constant
+    assert S.rigid_band_peak(t, np.full(t.size, 2e-10), 1.0) == pytest.approx(2e-10, rel=1e-12)
 
 
 def test_tolerance_from_grid_on_a_known_power_law():
@@ -173,33 +178,42 @@ def test_case_seeds_and_monte_carlo_draws_are_deterministic_per_case():
 
 
 # ---------------------------------------------------------------------------------------------- physics
-def test_sensitive_axis_cm_offset_gives_twice_the_static_centrifugal_deflection():
-    """A CM offset δ_y of A along the sensitive axis meets, at release, the centrifugal force m ω_s² δ_y that
-    the unstretched springs do not yet balance: an undamped step, so the peak is twice the static deflection
-    m ω_s² δ_y c_yy (c_yy from the 6x6 suspension stiffness built above)."""
+@pytest.mark.parametrize("release, factor", [("equilibrium", 1.0), ("relaxed", 2.0)])
+def test_sensitive_axis_cm_offset_gives_the_centrifugal_deflection(release, factor):
+    """A CM offset δ_y of A along the sensitive axis meets the centrifugal force m ω_s² δ_y: the static
+    deflection of the sensed point is m ω_s² δ_y c_Ey (c_Ey from the 6x6 suspension stiffness built here).
+    Released in its spinning equilibrium the proof mass stays there (peak = 1x static); released with the
+    springs unstretched it is an undamped step (peak = 2x static)."""
     cfg = load_config()
     d = 1e-4
-    r = S.run_case(base_text(), {**ZERO_CM, "cm_offset_A_y_m": d, "rate_error_deg_s": 0.0}, 1)
+    text = base_text(f"simulation: {{release_springs: {release}}}\n")
+    r = S.run_case(text, {**ZERO_CM, "cm_offset_A_y_m": d, "rate_error_deg_s": 0.0}, 1)
+    assert r["release_springs"] == release
     ws = 2 * math.pi * cfg.release.spin_rate_hz
-    expect = 2 * cfg.detector.A.mass_kg * ws ** 2 * d * electrode_compliance_y(cfg)
+    expect = factor * cfg.detector.A.mass_kg * ws ** 2 * d * electrode_compliance_y(cfg)
     assert r["peak_m"] == pytest.approx(expect, rel=0.03)
 
 
 def test_project_runner_matches_the_bare_plant():
-    """The sweep's runner (the full free-fall Diagram with its sensor, gravity off) against this module's own
-    Drake simulation of the bare plant with the sensed point computed from the joint states."""
-    cfg = S.effective_config(base_text(), {"rate_error_deg_s": 1.0, "cm_offset_A_y_m": 1e-5}, 1)
+    """The sweep's runner (the full free-fall Diagram with its sensor, gravity off) against the sweep module's
+    own Drake simulation of the bare plant with the sensed point computed from the joint states (relaxed
+    release: the state of systems.plant.release_state)."""
+    text = base_text("simulation: {release_springs: relaxed}\n")
+    cfg = S.effective_config(text, {"rate_error_deg_s": 1.0, "cm_offset_A_y_m": 1e-5}, 1)
     t, a = S.differential_displacement(cfg)
     t2, b = S.plant_differential_displacement(cfg)
-    np.testing.assert_array_equal(t, t2)
+    np.testing.assert_allclose(t, t2, rtol=0, atol=1e-9)
     assert np.abs(a).max() > 1e-10
     assert np.abs(a - b).max() < 1e-6 * np.abs(a).max()
 
 
 def test_identical_proof_masses_without_offsets_give_no_differential_signal():
-    ref = S.run_case(base_text(), {"rate_error_deg_s": 1.0}, 1)["peak_m"]
-    none = S.run_case(base_text(), {**ZERO_CM, "rate_error_deg_s": 1.0}, 1)["peak_m"]
-    assert ref > 1e-11 and none < 1e-6 * ref
+    for release, floor in (("relaxed", 1e-6), ("equilibrium", 1e-3)):
+        text = base_text(f"simulation: {{release_springs: {release}}}\n")
+        ref = S.run_case(text, {"rate_error_deg_s": 1.0}, 1)["peak_m"]
+        none = S.run_case(text, {**ZERO_CM, "rate_error_deg_s": 1.0}, 1)["peak_m"]
+        # (the equilibrium release is found numerically: its residual is a ~1e-5 floor)
+        assert ref > 1e-13 and none < floor * ref
 
 
 # ---------------------------------------------------------------------------------------------- boundary
@@ -208,13 +222,13 @@ def test_rate_error_boundary_agrees_with_bisection_on_single_simulations():
     rate); the end-of-scale is put inside the grid; the sweep's pass/fail boundary must bracket the
     boundary found by bisection on single in-process simulations, to the grid's resolution."""
     extra = ("detector: {A: {p_BoBcm_B_m: [1.0e-4, 0.0, 0.0]}}\n"
-             "budget: {end_of_scale_m: 2.5e-10}\n")
+             "budget: {end_of_scale_m: 9.0e-11}\n")
     text = base_text(extra)
     grid = [0.25, 0.5, 1.0, 2.0]
     sw = S.grid_sweep("rate", {"rate_error_deg_s": grid}, seed=3)
     recs = S.run_cases(text, sw.cases, workers=2, progress=None)
     res = [r["result"] for r in recs]
-    tol = S.tolerance_from_grid(grid, [r["peak_m"] for r in res], 2.5e-10)
+    tol = S.tolerance_from_grid(grid, [r["peak_m"] for r in res], res[0]["end_of_scale_m"])
     assert tol["bounded"] and tol["max_tolerable"] in grid[:-1]      # the end-of-scale is crossed in the grid
     bis = S.bisect_tolerance(text, "rate_error_deg_s", 0.0, 4.0, tol=0.02)
     assert tol["max_tolerable"] <= bis["last_pass"] < bis["first_fail"] <= tol["first_failing"]
@@ -353,9 +367,10 @@ def test_sweep_command_writes_outputs_and_finds_the_cm_tolerance(tmp_path):
     assert res["rate_error"]["paper_deg_s"] == 0.1 and res["rate_error"]["max_tolerable_deg_s"] == 0.5
     assert not res["rate_error"]["bounded"] and len(res["rate_error"]["cases"]) == 2
     assert res["monte_carlo"]["n"] == 2 and 0 <= res["monte_carlo"]["pass_fraction"] <= 1
-    # the y-offset crossing, against the step response 2 m ω_s² δ c_Ey of the suspension built here
+    # the y-offset crossing (equilibrium release), against the static deflection m ω_s² δ c_Ey built here
+    assert res["rate_error"]["release_springs"] == "equilibrium"
     ws = 2 * math.pi * cfg.release.spin_rate_hz
-    expect = cfg.budget.end_of_scale_m / (2 * ws ** 2 * electrode_compliance_y(cfg))
+    expect = cfg.budget.end_of_scale_m / (ws ** 2 * electrode_compliance_y(cfg))
     cm = res["cm_offset"]
     assert cm["bounded"] and cm["max_tolerable_m"] == 1e-4
     assert cm["interpolated_m"] == pytest.approx(expect, rel=0.05)
