@@ -111,6 +111,11 @@ def summarize(cfg: Config, results: dict) -> dict:
         "extrapolated_deg_s": tol["extrapolated"], "paper_deg_s": PAPER_RATE_TOLERANCE_DEG_S,
         "worst_peak_at_paper_m": at_paper, "worst_rigid_band_peak_at_paper_m": at_paper_rb,
         "margin_at_paper": (eos / at_paper) if at_paper else None,
+        "end_of_scale_reproducing_paper": (
+            {"m": at_paper, "g": at_paper * rc[0]["omega0_sq"] / rc[0]["g_local_m_s2"],
+             "what": "the end-of-scale for which the paper's 0.1 deg/s would be the boundary (the worst peak "
+                     "there), in m and as omega0^2 y / g"} if at_paper and rc else None),
+        "end_of_scale_g": eos * rc[0]["omega0_sq"] / rc[0]["g_local_m_s2"] if rc else None,
         "precession_related": {
             "what": "peak of the rigid-band (< sweep.rigid_band_hz) part of y_A - y_B, minus its value at "
                     "zero rate error, fitted as c * rate^p",

@@ -194,6 +194,21 @@ def test_sensitive_axis_cm_offset_gives_the_centrifugal_deflection(release, fact
     assert r["peak_m"] == pytest.approx(expect, rel=0.03)
 
 
+def test_precession_response_is_linear_in_rate_and_offset_as_the_rigid_body_predicts():
+    """With a CM offset δ_x of A along the spin axis and a transverse rate error ω_⊥, the case's points see
+    in C a transverse acceleration δ ω_⊥ (ω_s − λ) = δ ω_⊥ ω_nut (ω_nut = I_x ω_s / I_t, the inertial
+    nutation rate) turning at λ; the suspension answers quasi-statically (λ ≪ ω0), so the differential
+    displacement is δ ω_⊥ ω_nut / ω0² with ω0² = 1/(m c_Ey): linear in the rate error, not quadratic."""
+    cfg = load_config()
+    for d, rate in ((1e-4, 0.25), (1e-3, 0.25), (1e-4, 2.0)):
+        r = S.run_case(base_text(), {**ZERO_CM, "cm_offset_A_x_m": d, "rate_error_deg_s": rate}, 1)
+        pk = S.package_mass_properties(S.apply_overrides(cfg, {**ZERO_CM, "cm_offset_A_x_m": d}))
+        w_nut = pk["I_x"] / pk["I_t"] * 2 * math.pi * cfg.release.spin_rate_hz
+        omega0_sq = 1.0 / (cfg.detector.A.mass_kg * electrode_compliance_y(cfg))
+        assert r["omega0_sq"] == pytest.approx(omega0_sq, rel=1e-6)      # the sensor's ω0², same suspension
+        assert r["peak_m"] == pytest.approx(d * math.radians(rate) * w_nut / omega0_sq, rel=0.01)
+
+
 def test_project_runner_matches_the_bare_plant():
     """The sweep's runner (the full free-fall Diagram with its sensor, gravity off) against the sweep module's
     own Drake simulation of the bare plant with the sensed point computed from the joint states (relaxed
