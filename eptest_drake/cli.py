@@ -60,6 +60,12 @@ def _cmd_simulate(cfg, out, args):
     return run(cfg, out, progress=_progress)
 
 
+def _cmd_budget(cfg, out, args):
+    from .analysis.budget_command import run
+
+    return run(cfg, out, progress=_progress)
+
+
 def _cmd_sweep(cfg, out, args):
     from .analysis.sweep_command import run
 
@@ -119,6 +125,7 @@ def _parser() -> argparse.ArgumentParser:
     sim = sub.add_parser("simulate", help="free fall of the full Diagram, spectra, EP estimate (Figures 10-12)")
     sim.add_argument("--duration", type=float, metavar="S", help="fall duration [s] (default 28)")
     sim.add_argument("--eta", type=float, metavar="X", help="injected EP violation η (default 0)")
+    sub.add_parser("budget", help="error budget at the signal frequency (each term in g and as η)")
     for name, helptext in (("sweep", "release-tolerance sweeps on Dask (grid and Monte Carlo)"),
                            ("report", "the main job: every analysis on the configuration, one HTML/Markdown report")):
         sp = sub.add_parser(name, help=helptext)
@@ -132,7 +139,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 _COMMANDS = {"config": _cmd_config, "gravity": _cmd_gravity, "similarity": _cmd_similarity,
-             "modes": _cmd_modes, "simulate": _cmd_simulate, "sweep": _cmd_sweep, "report": _cmd_report,
+             "modes": _cmd_modes, "simulate": _cmd_simulate, "budget": _cmd_budget, "sweep": _cmd_sweep, "report": _cmd_report,
              "golden": _cmd_golden, "bench": _cmd_bench}
 
 

@@ -1,0 +1,88 @@
+"""Error budget: leakage and noise formulas against closed forms / Monte Carlo; the budget's terms end to end."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from eptest_drake.analysis.budget import (
+    earth_gradient_estimate, g_local, leakage_factor, noise_sigma_amplitude,
+)
+from eptest_drake.config import default_config
+from eptest_drake.constants import EARTH_GM, EARTH_RADIUS
+
+
+def test_leakage_factor_closed_forms():
+    T = 28.0
+    assert leakage_factor(0.0, T) == pytest.approx(1.0, rel=1e-12)
+    # rectangular window: |sinc(Δf T)| (continuous limit); zeros at integer bins
+    for d in (0.37, 1.5, 2.5, 6.25):
+        assert leakage_factor(d / T, T, "rect", n=20001) == pytest.approx(abs(np.sinc(d)), abs=2e-4)
+    assert leakage_factor(3.0 / T, T, "rect", n=20001) < 1e-4
+    # Hann: |sinc(d)| / |1 − d²| in the continuous limit; first zero at 2 bins
+    for d in (0.5, 2.5, 6.0):
+        assert leakage_factor(d / T, T, "hann", n=20001) == pytest.approx(abs(np.sinc(d) / (1 - d**2)), rel=2e-3,
+                                                                           abs=1e-7)
+    v = leakage_factor(np.array([0.0, 10 / T]), T)
+    assert v.shape == (2,) and v[0] == pytest.approx(1.0)
+
+
+def test_noise_sigma_matches_monte_carlo():
+    rng = np.random.default_rng(7)
+    fs, T, asd, f = 20.0, 28.0, 3e-12, 0.3
+    from eptest_drake.analysis.spectra import window
+
+    n = int(T * fs) + 1
+    t = np.arange(n) / fs
+    w = window("hann2", n)
+    X = np.stack([np.cos(2 * np.pi * f * t), np.sin(2 * np.pi * f * t), np.ones(n)], axis=1)
+    sigma_sample = asd * np.sqrt(fs / 2)  # white noise of one-sided ASD asd sampled at fs
+    est = []
+    for _ in range(600):
+        y = rng.normal(0.0, sigma_sample, n)
+        coef = np.linalg.lstsq(X * np.sqrt(w)[:, None], y * np.sqrt(w), rcond=None)[0]
+        est.append(coef[0])
+    assert np.std(est) == pytest.approx(noise_sigma_amplitude(asd, fs, T, "hann2"), rel=0.08)
+
+
+def test_earth_gradient_numbers():
+    cfg = default_config()
+    r = EARTH_RADIUS + 40000.0
+    e = earth_gradient_estimate(cfg, 1.29, 1.80)
+    assert e["gradient_1_per_s2"] == pytest.approx(EARTH_GM / r**3, rel=1e-14)
+    assert e["cm_separation_m"] == pytest.approx(np.sqrt(2) * 1e-6)
+    assert np.tan(e["nutation_angle_rad"]) == pytest.approx(1.80 * 1e-2 / (1.29 * 2 * np.pi * 0.3), rel=1e-12)
+    assert g_local(0.0) == pytest.approx(EARTH_GM / EARTH_RADIUS**2)
+
+
+@pytest.mark.slow
+def test_budget_end_to_end_earth_term_scales_with_cm_separation():
+    from eptest_drake.analysis.budget import error_budget
+
+    cfg = default_config()
+    b1 = error_budget(cfg, {"differential_P1_accel_g": 0.0})
+    det = dataclasses.replace(cfg.detector, A=dataclasses.replace(cfg.detector.A, p_BoBcm_B_m=[2e-6, 0.0, 2e-6]))
+    b2 = error_budget(dataclasses.replace(cfg, detector=det), {"differential_P1_accel_g": 0.0})
+    e1, e2 = b1["terms"][3]["eta_equiv"], b2["terms"][3]["eta_equiv"]
+    assert e2 / e1 == pytest.approx(2.0, rel=0.05)
+    cf = b1["earth_gradient_closed_form"]["eta_equiv"]
+    assert cf / 3 < abs(e1) < cf * 3
+    assert b1["total_linear_eta"] < b1["goal_eta"]
+
+
+def test_budget_short_fall_is_consistent():
+    from eptest_drake.analysis.budget import error_budget
+
+    cfg = default_config()
+    cfg = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, duration_s=8.0),
+                              sensor=dataclasses.replace(cfg.sensor, white_noise_m_per_rthz=1e-15))
+    b = error_budget(cfg, {"differential_P1_accel_g": 1e-16})
+    t = b["terms"]
+    assert t[0]["eta_equiv"] == pytest.approx(1e-16 * 9.80665 / b["g_local_m_s2"], rel=1e-12)
+    sig = noise_sigma_amplitude(1e-15, cfg.simulation.sample_rate_hz, 8.0) / b["response_y_m_per_m_s2"] / b["g_local_m_s2"]
+    assert t[4]["sigma_eta"] == pytest.approx(sig, rel=1e-12)
+    syst = max(abs(t[0]["eta_equiv"]), abs(t[1]["eta_equiv"])) + abs(t[2]["eta_equiv"]) + abs(t[3]["eta_equiv"])
+    assert b["total_linear_eta"] == pytest.approx(syst + sig, rel=1e-12)
+    assert b["ok"] == (b["total_linear_eta"] < b["goal_eta"])
+    for row in b["leakage"]:
+        assert 0 <= row["leakage_factor"] <= 1
