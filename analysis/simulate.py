@@ -19,7 +19,7 @@ import math
 import sys
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Dict, Optional
+from typing import Callable, Dict, Optional, Sequence
 
 import numpy as np
 
@@ -141,7 +141,13 @@ def run_fall(cfg, *, fd=None, duration_s: Optional[float] = None, eta: Optional[
     next_report = 0.1
     for i in range(n):
         if i:
-            simulator.AdvanceTo(t[i])
+            if fixed:
+                # a hair short of the sample period: exactly dt/h equal steps, never an extra sliver step
+                # (the sample then falls 1e-10 dt early; the actual times are recorded)
+                simulator.AdvanceTo(ctx.get_time() + dt * (1.0 - 1e-10))
+                t[i] = ctx.get_time()
+            else:
+                simulator.AdvanceTo(t[i])
         gap[i] = ports["gap_changes"].Eval(ctx)
         meas[i] = ports["measured_displacement"].Eval(ctx)
         caps[i] = ports["capacitances"].Eval(ctx)
@@ -312,8 +318,9 @@ class EtaEstimate:
     """The EP estimate from one fall.  ``eta``: estimated η; ``sigma``: its uncertainty (the local residual
     floor at f_s, see :func:`estimate_eta`); ``sigma_formal``: the least-squares sandwich value; ``response``:
     the accelerometer response used [s²]; ``lines``: the nuisance lines fitted (``[(f_hz, amplitude_m,
-    fixed)]``); ``precession_hz``: λ refined from the record; ``residual_floor_m``: the residual's amplitude
-    floor near f_s; ``fit``: the :class:`~eptest_drake.analysis.spectra.LineFit`."""
+    tied)]``); ``named_lines``: ``[(name, f_hz, amplitude_m, amplitude_sigma_m, kind)]`` with kind
+    ``lambda``/``comb``/``fixed``/``elastic``/``extra``; ``precession_hz``: λ refined from the record;
+    ``residual_floor_m``: the residual's amplitude floor near f_s; ``fit``: the final LineFit."""
     eta: float
     sigma: float
     sigma_formal: float
@@ -322,6 +329,7 @@ class EtaEstimate:
     precession_hz: float
     residual_floor_m: float
     fit: object = None
+    named_lines: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return {"eta": self.eta, "sigma": self.sigma, "sigma_formal": self.sigma_formal,
@@ -332,67 +340,129 @@ class EtaEstimate:
 
 
 def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_hz: float, *,
-                 signal: Optional[np.ndarray] = None, win: str = "hann2", n_strong: int = 10,
-                 comb_order: int = 4, comb_halfwidth_bins: float = 12.0, poly: int = 2,
-                 min_rel: float = 1e-7) -> EtaEstimate:
-    """Least-squares estimate of η from y_A − y_B in one fall, fitting the nuisance lines with it.
+                 elastic: Sequence = (), signal: Optional[np.ndarray] = None, win: str = "hann2",
+                 comb_order: int = 4, poly: int = 2, extra_rel: float = 1e-6,
+                 band_hz: Optional[float] = None, resolve: float = 1.0) -> EtaEstimate:
+    """Least-squares estimate of η from y_A − y_B in one fall, fitting the known lines with it.
 
     Model (weights: the window ``win``):  ``y(t) = η s(t) + Σ_k (a_k cos + b_k sin)(2π f_k t) + P(t)`` with
 
     - ``s(t)``: the EP template (:func:`ep_template`: g·down_W seen in C through the accelerometer response
       ``response`` at f_s — the signal at f_s with the exact spin phase and the nutation of the spin axis);
-    - the ``n_strong`` strongest spectral lines away from f_s (frequencies fitted, variable projection), λ
-      among them (its refined value sets the combination lines);
-    - every combination |n f_s + m λ| (order ≤ ``comb_order``, m ≠ 0) within ``comb_halfwidth_bins`` of f_s
-      (frequencies fixed from f_s and the refined λ): the lines that could leak into f_s;
+    - the precession λ (frequency fitted from ``lam_hz``, the linear prediction) and every combination
+      |n f_s + m λ| (|n| + |m| ≤ ``comb_order``, m ≠ 0) up to ``band_hz`` (default 2 f_s + 12/T), at
+      frequencies tied to f_s and the fitted λ — the rigid-body lines, among them those next to f_s;
+    - 2 f_s (Earth's gradient on the CM offsets) and the ``elastic`` mode lines ``[(label, f_hz)]`` at spin
+      (frequencies fitted when the line is clearly present);
+    - every other spectral peak above ``extra_rel`` × the strongest and clear of the lines above ("unexplained",
+      frequency fitted);
     - a Legendre polynomial of degree ``poly`` (slow drifts).
 
-    ``signal``: the record to use (default ``rec.measured[:, 2]``, the bridge reading with readout noise).
-    Uncertainty: ``sigma`` is the residual's amplitude floor around f_s (:func:`~eptest_drake.analysis.spectra.
-    local_floor`, ±8 bins) divided by √2 |s| (the per-quadrature error of a line fit in white noise at that
-    floor); the formal sandwich value is kept as ``sigma_formal`` (it counts residual power anywhere in the band,
-    including far lines the window rejects).
+    Lines closer than ``resolve``/T to f_s or to a line already in the model (listed in that order: λ, then the
+    combinations by order, 2 f_s, the elastic modes) are left out: they cannot be told apart in one record and
+    would make the fit degenerate (for the 28 s fall the nearest kept to f_s are 3λ and 4λ, 1.3 and 1.4 bins
+    away).  ``signal``: the record to
+    fit (default ``rec.measured[:, 2]``, the bridge reading with its readout noise).  Uncertainty: ``sigma`` is
+    the residual's amplitude floor around f_s (:func:`~eptest_drake.analysis.spectra.local_floor`, ±8 bins)
+    divided by √2 |s|, the per-quadrature error of a line fit at that floor; the formal sandwich value is kept
+    as ``sigma_formal`` (it counts residual power anywhere, including far lines the window rejects).
     """
-    from .spectra import amplitude_spectrum, find_peaks, local_floor, refine_lines
+    from .spectra import amplitude_spectrum, find_peaks, fit_lines, local_floor, refine_lines
 
     t = rec.t
     y = rec.measured[:, 2] if signal is None else np.asarray(signal, float)
     T = t[-1] - t[0]
     fs = (t.size - 1) / T
-    bin_hz = 1.0 / T
+    b = 1.0 / T
+    band = 2 * f_s + 12 * b if band_hz is None else float(band_hz)
     s = ep_template(rec, response["y"].real, response["z"].real)
+
+    # lines as (name, kind, n, m, f): frequency |n f_s + m λ| for λ and its combinations, f otherwise
+    lines = [("λ", "lambda", 0, 1, lam_hz)]
+    for n_, m_ in _combination_coefficients(comb_order):
+        fc = abs(n_ * f_s + m_ * lam_hz)
+        if fc <= band and (n_, m_) != (0, 1):
+            lines.append((_comb_name(n_, m_), "comb", n_, m_, fc))
+    lines.append(("2f_s", "fixed", 2, 0, 2 * f_s))
+    for lab, fe in elastic:
+        lines.append((f"f[{lab}]", "elastic", 0, 0, float(fe)))
+    kept = []
+    for ln in lines:                       # drop unresolved lines: within `resolve` bins of f_s or of a kept line
+        if ln[4] < 0.5 * b or abs(ln[4] - f_s) < resolve * b or any(abs(ln[4] - o[4]) < resolve * b for o in kept):
+            continue
+        kept.append(ln)
+    lines = kept
     f, A = amplitude_spectrum(y, fs, win="nuttall")
-    pk = find_peaks(f, A, min_rel=min_rel, max_peaks=4 * n_strong, win="nuttall", n_samples=t.size,
-                    min_separation_hz=1.5 * bin_hz)
-    strong = [p.frequency_hz for p in pk if abs(p.frequency_hz - f_s) > 1.5 * bin_hz
-              and abs(p.frequency_hz - 2 * f_s) > 0.5 * bin_hz and p.frequency_hz > 0.5 * bin_hz][:n_strong]
-    # λ: the strong line nearest to the predicted precession (within 2 bins), else the prediction (fixed)
-    near = [x for x in strong if abs(x - lam_hz) < 2 * bin_hz]
-    if near:
-        lam0 = min(near, key=lambda x: abs(x - lam_hz))
-        strong.remove(lam0)
-    else:
-        lam0 = lam_hz
-    freqs = [lam0] + strong
-    fixed = [not near] + [False] * len(strong)
-    fit1 = refine_lines(t, y, freqs, fixed=fixed, templates=[s], poly=poly, win=win)
-    lam = float(fit1.frequencies_hz[0])
-    comb = [fc for _, fc in combination_lines(f_s, lam, order=comb_order, around_hz=f_s,
-                                              halfwidth_hz=comb_halfwidth_bins * bin_hz)
-            if abs(fc - f_s) > 0.25 * bin_hz and all(abs(fc - x) > 0.25 * bin_hz for x in fit1.frequencies_hz)]
-    fr = list(fit1.frequencies_hz) + comb
-    fx = [True] * len(fr)
-    fx[0] = not near                                 # keep λ free in the final fit too
-    fit = refine_lines(t, y, fr, fixed=fx, templates=[s], poly=poly, win=win)
+    pk = find_peaks(f, A, min_rel=extra_rel, max_peaks=60, win="nuttall", n_samples=t.size,
+                    min_separation_hz=1.5 * b, fmin=0.5 * b)
+    for p in pk:
+        if abs(p.frequency_hz - f_s) > 1.5 * b and all(abs(p.frequency_hz - ln[4]) > 1.5 * b for ln in lines):
+            lines.append((f"unexplained {p.frequency_hz:.4f} Hz", "extra", 0, 0, p.frequency_hz))
+    fit0 = fit_lines(t, y, [ln[4] for ln in lines], templates=[s], poly=poly, win=win)
+    big = max(fit0.amplitudes.max(), 1e-300)
+    # parameters: λ, and the frequency of every clearly present elastic/unexplained line
+    free = [i for i, ln in enumerate(lines) if ln[1] in ("elastic", "extra")
+            and fit0.amplitudes[i] > max(1e-7 * big, 30 * fit0.amplitude_sigma[i])]
+
+    def freqs_of(p):
+        out = []
+        for i, (_, kind, n_, m_, f0) in enumerate(lines):
+            if kind in ("lambda", "comb"):
+                out.append(abs(n_ * f_s + m_ * p[0]))
+            elif i in free:
+                out.append(p[1 + free.index(i)])
+            else:
+                out.append(f0)
+        return out
+
+    sw = np.sqrt(window_weights(win, t.size))
+    scale = max(np.abs(y).max(), 1e-300)
+
+    def resid(p):
+        return fit_lines(t, y, freqs_of(p), templates=[s], poly=poly, win=win).residual * sw / scale
+
+    from scipy.optimize import least_squares
+
+    p0 = np.array([lam_hz] + [lines[i][4] for i in free])
+    sol = least_squares(resid, p0, bounds=(p0 - b, p0 + b), x_scale=np.full(p0.size, 0.01 * b),
+                        xtol=1e-15, ftol=1e-15, gtol=1e-15, diff_step=1e-9, max_nfev=30 * (p0.size + 1))
+    lam = float(sol.x[0])
+    final = [(ln[0], fr, ln[1]) for ln, fr in zip(lines, freqs_of(sol.x))]
+    fit = fit_lines(t, y, [ln[1] for ln in final], templates=[s], poly=poly, win=win)
     eta = float(fit.templates[0])
-    smag = float(np.sqrt(np.sum(window_weights(win, t.size) * s * s) / np.sum(window_weights(win, t.size))) *
-                 np.sqrt(2.0))
+    wts = window_weights(win, t.size)
+    smag = float(np.sqrt(2.0 * np.sum(wts * s * s) / np.sum(wts)))
     floor = local_floor(t, fit.residual, f_s, halfwidth_bins=8.0, win=win)
     sigma = floor / np.sqrt(2.0) / max(smag, 1e-300)
-    lines = [(float(a), float(b), bool(c)) for a, b, c in zip(fit.frequencies_hz, fit.amplitudes, fx)]
-    return EtaEstimate(eta=eta, sigma=float(sigma), sigma_formal=float(fit.template_sigma[0]),
-                       response=response["y"], lines=lines, precession_hz=float(fit.frequencies_hz[0]),
-                       residual_floor_m=floor, fit=fit)
+    out_lines = [(name, float(fr), float(a), float(sa), kind)
+                 for (name, fr, kind), a, sa in zip(final, fit.amplitudes, fit.amplitude_sigma)]
+    est = EtaEstimate(eta=eta, sigma=float(sigma), sigma_formal=float(fit.template_sigma[0]),
+                      response=response["y"], lines=[(l[1], l[2], l[4] == "comb") for l in out_lines],
+                      precession_hz=lam, residual_floor_m=floor, fit=fit)
+    est.named_lines = out_lines
+    return est
+
+
+def _combination_coefficients(order: int):
+    """(n, m) with m ≥ 1, |n| + m ≤ order, one of each ± pair: the lines |n f_s + m λ|."""
+    return [(n_, m_) for m_ in range(1, order + 1) for n_ in range(-(order - m_), order - m_ + 1)]
+
+
+def _comb_name(n_: int, m_: int) -> str:
+    a = "" if n_ == 0 else (("" if abs(n_) == 1 else str(abs(n_))) + "f_s")
+    if n_ < 0:
+        a = "-" + a
+    bpart = ("" if m_ == 1 else str(m_)) + "λ"
+    if not a:
+        return bpart
+    return f"{bpart}{'+' if n_ > 0 else ''}{a}" if n_ < 0 else f"{a}+{bpart}"
+
+
+def fit_component(t, f_hz, fit, j):
+    """The fitted sinusoid j of a :class:`~eptest_drake.analysis.spectra.LineFit` as a time series (n,)."""
+    a, b = fit.quadratures[j]
+    ph = 2 * np.pi * f_hz * np.asarray(t, float)
+    return a * np.cos(ph) + b * np.sin(ph)
 
 
 def window_weights(win: str, n: int) -> np.ndarray:

@@ -26,7 +26,7 @@ from .simulate import print_to_stderr
 
 __all__ = ["run", "bench", "identify_lines", "candidate_lines", "REPORT_REL"]
 
-#: Peaks reported: at least this fraction of the strongest line (and clear of its side lobes).
+#: Lines reported: at least this fraction of the strongest fitted line (and 3 σ).
 REPORT_REL = 1e-4
 
 
@@ -89,7 +89,10 @@ def analyse_record(cfg, rec, *, modes=None, response=None, progress: Optional[Ca
 
     ``modes``: the result of :func:`eptest_drake.analysis.modes_command.analyse` (computed if None);
     ``response``: :func:`~eptest_drake.analysis.simulate.accelerometer_response` at f_s (computed if None).
-    Returns ``{"f", "A", "peaks", "estimate", "lam_linear_hz", "elastic", "response"}``.
+    ``peaks``: the fitted lines (:func:`~eptest_drake.analysis.simulate.estimate_eta`'s model) at least
+    :data:`REPORT_REL` of the strongest and 3 σ, each labelled with the linear-analysis line it is
+    (``label``, ``linear_frequency_hz``, ``rel_frequency_diff``); ``signal``: the fitted f_s line (the EP fit).
+    Returns ``{"f", "A", "peaks", "signal", "estimate", "lam_linear_hz", "elastic", "response", "modes"}``.
     """
     from .modes_command import analyse
     from .simulate import accelerometer_response, estimate_eta
@@ -104,29 +107,45 @@ def analyse_record(cfg, rec, *, modes=None, response=None, progress: Optional[Ca
     elastic = [(m.label, m.frequency_hz) for m in modes["spin"] if m.kind == "elastic"]
     if response is None:
         response = accelerometer_response(cfg, f_s)
-    est = estimate_eta(rec, response, f_s, lam)
+    est = estimate_eta(rec, response, f_s, lam, elastic=elastic)
     T = rec.t[-1] - rec.t[0]
     fs = (rec.t.size - 1) / T
-    f, A, pk = _spectrum_peaks(rec, fs)
-    # refine every reported peak (and the EP template) jointly by least squares
-    freqs = [p.frequency_hz for p in pk]
-    from .simulate import ep_template
-
-    s = ep_template(rec, response["y"].real, response["z"].real)
-    peaks = []
-    if freqs:
-        fit = refine_lines(rec.t, rec.measured[:, 2], freqs, templates=[s], poly=2)
-        for i, p in enumerate(pk):
-            peaks.append({"frequency_hz": float(fit.frequencies_hz[i]), "amplitude_m": float(fit.amplitudes[i]),
-                          "spectrum_amplitude_m": p.amplitude,
-                          "frequency_sigma_hz": float(fit.frequency_sigma_hz[i]),
-                          "amplitude_sigma_m": float(fit.amplitude_sigma[i])})
+    f, A, _ = _spectrum_peaks(rec, fs)
+    lin_f = {}
+    for name, kind_n in _linear_frequencies(f_s, lam, elastic).items():
+        lin_f[name] = kind_n
     cands = candidate_lines(f_s, lam, elastic)
-    for p, lab in zip(peaks, identify_lines(peaks, cands, T)):
-        p.update(lab)
+    big = max(a for _, _, a, _, _ in est.named_lines)
+    peaks = []
+    for name, fr, amp, sig, kind in est.named_lines:
+        if amp < REPORT_REL * big or amp < 3.0 * sig:
+            continue
+        if kind == "extra":
+            lab = identify_lines([{"frequency_hz": fr}], cands, T)[0]
+            name, lf = lab["label"], lab["linear_frequency_hz"]
+        else:
+            lf = lin_f.get(name)
+        peaks.append({"frequency_hz": fr, "amplitude_m": amp, "amplitude_sigma_m": sig, "label": name,
+                      "kind": kind, "linear_frequency_hz": lf,
+                      "rel_frequency_diff": (fr / lf - 1.0) if lf else None})
+    amp_fs = abs(est.eta) * abs(response["y"]) * rec.g_local
+    signal = {"frequency_hz": f_s, "amplitude_m": amp_fs,
+              "amplitude_sigma_m": est.sigma * abs(response["y"]) * rec.g_local, "label": "f_s (EP signal fit)"}
     peaks.sort(key=lambda p: p["frequency_hz"])
-    return {"f": f, "A": A, "peaks": peaks, "estimate": est, "lam_linear_hz": lam, "elastic": elastic,
-            "response": response, "modes": modes}
+    return {"f": f, "A": A, "peaks": peaks, "signal": signal, "estimate": est, "lam_linear_hz": lam,
+            "elastic": elastic, "response": response, "modes": modes}
+
+
+def _linear_frequencies(f_s, lam, elastic) -> dict:
+    """Line name → frequency from the linear analysis (λ from the linearised detector, elastic modes at spin)."""
+    from .simulate import _combination_coefficients, _comb_name
+
+    out = {"2f_s": 2 * f_s}
+    for n_, m_ in _combination_coefficients(4):
+        out[_comb_name(n_, m_)] = abs(n_ * f_s + m_ * lam)
+    for lab, fe in elastic:
+        out[f"f[{lab}]"] = float(fe)
+    return out
 
 
 def _figures(cfg, rec, ana, out: pathlib.Path) -> None:
@@ -230,6 +249,7 @@ def run(cfg, out_dir, progress: Callable[[str], None] = print_to_stderr) -> dict
                                                                     rec.accel[i])])
     result = {
         "peaks": ana["peaks"],
+        "signal_line": ana["signal"],
         "eta_estimate": est.eta,
         "eta_uncertainty": est.sigma,
         "eta_injected": rec.eta,

@@ -18,9 +18,10 @@ at every evaluation (Taylor shift of a polynomial, d = p − c):
     A_p[β] = Σ_{γ ≥ β} C[γ] Π_i binom(γ_i, β_i) d_i^(γ_i − β_i),          |β| ≤ n + 1,
 
 which is exact for the degree-N polynomial; the neglected terms are O((|d|/r)^(N+1−|β|)) relative (r: distance
-to the nearest lump), 1e-20 for |d| = 1e-5 m and the default ``extra = 3``.  A body that strays further than
-half a lattice step from its centre simply uses the next lattice point (computed once, cached; the cache is a
-memo of a pure function of the lattice index).
+to the nearest lump): ≈ 1e-11 of the order-4 term at the largest |d| (half a 1 cm lattice step) with the default
+``extra = 5``, nothing at the 1e-5 m the detector drifts.  A body that strays further than half a lattice step
+from its centre simply uses the next lattice point (computed once, cached; the cache is a memo of a pure
+function of the lattice index).
 
 The body's inertia integrals (constant in B, from :mod:`eptest_drake.shapes` or from the rigid-body
 configuration) are rotated into K at every evaluation through a *moment-matching point set*: signed weights
@@ -222,13 +223,13 @@ class CapsuleField:
 
     ``p_KL_K``: (N, 3) lump positions [m]; ``mass_kg``: (N,); ``order``: the highest coefficient order the
     wrench needs (max gravity order n + 1); ``extra_orders``: how many more the centres hold for the exact shift
-    (default 3); ``lattice_m``: lattice step [m]; ``anchor_K``: a lattice point (the detector's release
+    (default 5); ``lattice_m``: lattice step [m]; ``anchor_K``: a lattice point (the detector's release
     position, so that the first centre is exactly there).
 
     :meth:`coefficients_at` gives the coefficients about any point p (frame K) to ``order``.
     """
 
-    def __init__(self, p_KL_K, mass_kg, order: int, *, extra_orders: int = 3, lattice_m: float = 0.01,
+    def __init__(self, p_KL_K, mass_kg, order: int, *, extra_orders: int = 5, lattice_m: float = 0.01,
                  anchor_K=(0.0, 0.0, 0.0)):
         self.p_KL_K = np.ascontiguousarray(p_KL_K, dtype=float).reshape(-1, 3)
         self.mass_kg = np.ascontiguousarray(mass_kg, dtype=float).reshape(-1)
@@ -550,14 +551,15 @@ def _lazy_drake():
     from pydrake.math import RigidTransform_
     from pydrake.multibody.math import SpatialForce_
     from pydrake.multibody.plant import ExternallyAppliedSpatialForce_
+    from pydrake.multibody.tree import BodyIndex
     from pydrake.systems.framework import BasicVector_, LeafSystem_
     from pydrake.systems.scalar_conversion import TemplateSystem
     return (AutoDiffXd, AbstractValue, RigidTransform_, SpatialForce_, ExternallyAppliedSpatialForce_,
-            BasicVector_, LeafSystem_, TemplateSystem)
+            BasicVector_, LeafSystem_, TemplateSystem, BodyIndex)
 
 
 (_AutoDiffXd, _AbstractValue, _RigidTransform_, _SpatialForce_, _EASF_, _BasicVector_, _LeafSystem_,
- _TemplateSystem) = _lazy_drake()
+ _TemplateSystem, _BodyIndex) = _lazy_drake()
 
 
 _CLASSES: Dict[object, tuple] = {}
@@ -576,7 +578,7 @@ def make_spatial_force(T, body_index, p_BoBq_B, tau_W, f_W):
     ``tau_W`` (about Bq) and force ``f_W``, both expressed in W."""
     E, S = _force_classes(T)
     F = E()
-    F.body_index = body_index
+    F.body_index = body_index if isinstance(body_index, _BodyIndex) else _BodyIndex(int(body_index))
     F.p_BoBq_B = p_BoBq_B
     F.F_Bq_W = S(tau_W, f_W)
     return F

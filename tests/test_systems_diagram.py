@@ -1,0 +1,112 @@
+"""The free-fall Diagram: assembly, release state, equilibrium release, linearisation (AutoDiff through every
+LeafSystem) against finite differences and against the gravity gradients it must contain."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from eptest_drake.config import ConfigError, default_config
+from eptest_drake.systems.diagram import OUTPUT_PORTS, build_fall_diagram, equilibrate_proof_masses
+
+
+@pytest.fixture(scope="module")
+def fd():
+    return build_fall_diagram(default_config())
+
+
+def test_ports_and_sizes(fd):
+    names = set(fd.outputs)
+    assert names == set(OUTPUT_PORTS)
+    assert fd.outputs["gap_changes"].size() == 3 and fd.outputs["capacitances"].size() == 4
+    assert fd.outputs["gravity_per_order"].size() == 3 * 5 * 6
+    assert fd.diagram.num_input_ports() == 0
+    assert fd.omega0_sq == pytest.approx(1.0 / fd.static_compliance["A"])
+
+
+def test_release_state_package_cm_at_rest_at_origin(fd):
+    ctx = fd.release_context(springs="relaxed")
+    plant, pc = fd.plant, fd.plant_context(ctx)
+    assert np.abs(plant.CalcCenterOfMassPositionInWorld(pc)).max() < 1e-20
+    assert np.abs(plant.CalcCenterOfMassTranslationalVelocityInWorld(pc)).max() < 1e-20
+    w = plant.GetVelocities(pc)[:3]
+    assert np.allclose(w, [2 * np.pi * 0.3, 1e-2, 0.0], rtol=1e-15)
+    assert np.all(np.asarray(fd.outputs["gap_changes"].Eval(ctx)) == 0)   # springs unstretched
+
+
+def test_bad_config_names_the_field():
+    cfg = default_config()
+    bad = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, release_springs="loose"))
+    with pytest.raises(ConfigError, match="simulation.release_springs"):
+        build_fall_diagram(bad)
+    bad = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, integrator="rk9"))
+    with pytest.raises(ConfigError, match="simulation.integrator"):
+        build_fall_diagram(bad)
+
+
+def test_equilibrium_release_zero_relative_acceleration_and_closed_form_rocking(fd):
+    ctx = fd.release_context(springs="relaxed")
+    info = equilibrate_proof_masses(fd, ctx)
+    assert info["residual_accel"] < 1e-12          # Drake's rounding floor of the relative accelerations ~3e-13
+    assert info["residual_jerk"] < 1e-9
+    x = fd.state(ctx)
+    # the proof masses must turn with the precessing package: torque I_A ω̇ about Cz at release, with
+    # ω̇_z = ω_x ω_y (I_x − I_t)/I_t (Euler, axisymmetric package); it bends the suspension by I_A ω̇_z/κ_z,
+    # κ_z = kθ_z + Σ k_y x_i² (the springs at x = ±0.05 m resist a yaw)
+    cfg = fd.cfg
+    pk = dict(I_x=1.29, I_t=1.80)
+    wdot = 2 * np.pi * 0.3 * 1e-2 * (pk["I_x"] - pk["I_t"]) / pk["I_t"]
+    s = cfg.detector.suspension_A
+    kz = s.torsion_stiffness_Nm_per_rad[2] + sum(s.spring_stiffness_N_per_m[1] * p[0] ** 2
+                                                 for p in s.attachment_points_m)
+    yaw_A = x[7 + 2]
+    assert abs(yaw_A) == pytest.approx(0.17 * abs(wdot) / kz, rel=0.02)
+
+
+def test_whole_diagram_linearises_and_contains_the_gravity_gradients():
+    """Drake's AutoDiff Jacobian of the full Diagram (every LeafSystem converted) agrees with central finite
+    differences, and its block ∂v̇_C/∂p_WC is the tidal tensor plus the capsule's force gradient on C over m_C:
+    shifting the detector by δp changes the force on each body by (∂F_i/∂p) δp, and at that instant (springs
+    unchanged) C's acceleration by (∂F_C/∂p) δp / m_C.  ∂F_C/∂p comes from the standalone engine, every order,
+    by central differences (for the big case C its orders 2-4 change it by several per cent over m_C Γ)."""
+    from pydrake.systems.framework import InputPortSelection, OutputPortSelection
+    from pydrake.systems.primitives import FirstOrderTaylorApproximation
+
+    from eptest_drake.capsule import capsule_lumps
+    from eptest_drake.multipole import potential_derivatives, wrench_by_order
+    from eptest_drake.systems.earth_gradient import tidal_tensor
+
+    cfg = default_config()
+    for earth in (True, False):
+        fd = build_fall_diagram(cfg, include_earth_gradient=earth)
+        ctx = fd.release_context(springs="relaxed", eta=1e-10)
+        lin = FirstOrderTaylorApproximation(fd.diagram, ctx, InputPortSelection.kNoInput,
+                                            OutputPortSelection.kNoOutput)
+        A = np.array(lin.A())
+        x0 = fd.state(ctx)
+        pc = fd.plant.GetMyMutableContextFromRoot(ctx)
+        J = np.zeros_like(A)
+        for i in range(x0.size):
+            h = 1e-6 * max(1.0, abs(x0[i]))
+            xp, xm = x0.copy(), x0.copy()
+            xp[i] += h
+            xm[i] -= h
+            fd.plant.SetPositionsAndVelocities(pc, xp)
+            fp = fd.diagram.EvalTimeDerivatives(ctx).CopyToVector()
+            fd.plant.SetPositionsAndVelocities(pc, xm)
+            fm = fd.diagram.EvalTimeDerivatives(ctx).CopyToVector()
+            J[:, i] = (fp - fm) / (2 * h)
+        assert np.abs(A - J).max() < 1e-9 * np.abs(A).max()
+        nq = fd.plant.num_positions()
+        block = A[nq + 3:nq + 6, 4:7]                    # ∂(v̇_WCo)/∂(p_WCo)
+        lumps = capsule_lumps(cfg.gravity.capsule)
+        p0 = np.asarray(cfg.gravity.p_KB_K_m, float)
+
+        def F_C(p):
+            return wrench_by_order(potential_derivatives(lumps.p_KL_K, lumps.mass_kg, p, 5),
+                                   fd.gravity_integrals["C"].truncated(4).J, 4)[0].sum(0)
+
+        Gk = np.stack([(F_C(p0 + 1e-4 * e) - F_C(p0 - 1e-4 * e)) / 2e-4 for e in np.eye(3)], axis=1)
+        Gk /= cfg.detector.C.mass_kg
+        GE = tidal_tensor(cfg.simulation.altitude_m) if earth else np.zeros((3, 3))
+        assert np.abs(block - (Gk + GE)).max() < 1e-6 * np.abs(Gk + GE).max(), earth
