@@ -199,16 +199,27 @@ def ep_template(rec: FallRecord, response_y: float, response_z: float = 0.0, dow
 
 
 def torque_free_invariants(fd, X) -> Dict[str, np.ndarray]:
-    """Energy (kinetic + spring potential) [J] and angular momentum about the package CM in W [kg m²/s],
-    (n,) and (n, 3), of the plant states X (n, nx) — for the torque-free conservation checks."""
+    """Energy [J] and angular momentum about the package CM in W [kg m²/s], (n,) and (n, 3), of plant states
+    X (n, nx) — for the torque-free conservation checks.  Energy = kinetic + the bushings' spring energy
+    ½ Σ k p² + ½ Σ kθ rpy² (p, rpy: each bushing's frame on P relative to its frame on C; Drake does not
+    implement LinearBushingRollPitchYaw::CalcPotentialEnergy)."""
+    from pydrake.math import RollPitchYaw
+
     plant = fd.plant
     ctx = plant.CreateDefaultContext()
     E = np.zeros(X.shape[0])
     L = np.zeros((X.shape[0], 3))
-    mi = [b.index() for b in fd.detector.bodies.values()]
+    bushings = [b for bs in fd.detector.bushings.values() for b in bs]
     for i, x in enumerate(X):
         plant.SetPositionsAndVelocities(ctx, x)
-        E[i] = plant.CalcKineticEnergy(ctx) + plant.CalcPotentialEnergy(ctx)
+        U = 0.0
+        for b in bushings:
+            X_AC = b.frameC().CalcPose(ctx, b.frameA())
+            p = X_AC.translation()
+            rpy = RollPitchYaw(X_AC.rotation()).vector()
+            U += 0.5 * (np.asarray(b.force_stiffness_constants()) @ (p * p) +
+                        np.asarray(b.torque_stiffness_constants()) @ (rpy * rpy))
+        E[i] = plant.CalcKineticEnergy(ctx) + U
         p_cm = plant.CalcCenterOfMassPositionInWorld(ctx)
         L[i] = plant.CalcSpatialMomentumInWorldAboutPoint(ctx, p_cm).rotational()
     return {"energy_J": E, "angular_momentum": L}

@@ -33,6 +33,53 @@ __all__ = ["window", "amplitude_spectrum", "find_peaks", "fit_lines", "LineFit",
 WINDOWS = ("rect", "hann", "hann2", "blackman", "blackmanharris", "nuttall", "flattop")
 
 
+class _BlasThreads:
+    """Context manager running numpy's OpenBLAS single-threaded (restored afterwards).  The fits here are
+    small (≤ 3000 × 250); on a shared, loaded machine a multi-threaded OpenBLAS spends 20-50× longer
+    synchronising its threads than computing.  A no-op when the library or its symbols are not found."""
+
+    _lib = None
+    _tried = False
+
+    def __init__(self, n: int = 1):
+        self.n = n
+        self.old = None
+
+    @classmethod
+    def _load(cls):
+        if not cls._tried:
+            cls._tried = True
+            try:
+                import ctypes
+                import glob
+                import os
+
+                import numpy as _np
+
+                d = os.path.join(os.path.dirname(os.path.dirname(_np.__file__)), "numpy.libs")
+                for path in glob.glob(os.path.join(d, "libscipy_openblas64_*.so")):
+                    lib = ctypes.CDLL(path)
+                    lib.scipy_openblas_get_num_threads64_.restype = ctypes.c_int
+                    lib.scipy_openblas_set_num_threads64_.argtypes = [ctypes.c_int]
+                    cls._lib = lib
+                    break
+            except Exception:          # pragma: no cover - other BLAS builds: leave threading alone
+                cls._lib = None
+        return cls._lib
+
+    def __enter__(self):
+        lib = self._load()
+        if lib is not None:
+            self.old = lib.scipy_openblas_get_num_threads64_()
+            lib.scipy_openblas_set_num_threads64_(self.n)
+        return self
+
+    def __exit__(self, *exc):
+        if self.old is not None:
+            self._lib.scipy_openblas_set_num_threads64_(self.old)
+        return False
+
+
 def window(name: str, n: int) -> np.ndarray:
     """The window ``name`` (see :data:`WINDOWS`) on n samples (periodic-free, symmetric, zero-ended for the
     cosine-sum windows that vanish at the ends), shape (n,)."""
@@ -194,6 +241,11 @@ def fit_lines(t, y, freqs: Sequence[float], *, templates: Sequence[np.ndarray] =
     """Weighted least-squares fit of sinusoids at the given ``freqs`` [Hz], a Legendre polynomial of degree
     ``poly`` in time (−1: none) and the given ``templates`` (each (n,)) to ``y`` (n,); weights: the window
     ``win``.  Returns a :class:`LineFit` (see the module docstring for the covariance)."""
+    with _BlasThreads(1):
+        return _fit_lines(t, y, freqs, templates, poly, win)
+
+
+def _fit_lines(t, y, freqs, templates, poly, win) -> LineFit:
     t = np.asarray(t, float)
     y = np.asarray(y, float)
     freqs = np.asarray(list(freqs), float)
@@ -203,13 +255,21 @@ def fit_lines(t, y, freqs: Sequence[float], *, templates: Sequence[np.ndarray] =
     Xw = X * sw[:, None]
     scale = np.linalg.norm(Xw, axis=0)
     scale[scale == 0] = 1.0
-    Q, R = np.linalg.qr(Xw / scale)
-    coef = np.linalg.solve(R, Q.T @ (y * sw)) / scale
+    Xs = Xw / scale
+    # Normal equations of the column-scaled problem with iterative refinement on the full-precision residual:
+    # each pass reduces the error by ~cond(XᵀWX)·ε, so three passes reach the accuracy of a QR solve without its
+    # cost (a multi-threaded LAPACK QR is slow on a loaded machine; this needs two matrix products per pass).
+    Gm = Xs.T @ Xs
+    Gi = np.linalg.inv(Gm)
+    ys = y * sw
+    c = Gi @ (Xs.T @ ys)
+    for _ in range(3):
+        c = c + Gi @ (Xs.T @ (ys - Xs @ c))
+    coef = c / scale
     r = y - X @ coef
     n, p = t.size, X.shape[1]
     sigma2 = float(np.sum(w * r * r) / np.sum(w)) * n / max(1.0, n - p)    # weighted residual variance
-    Rinv = np.linalg.inv(R) / scale[:, None]                             # (XᵀWX)⁻¹ = Rinv Rinvᵀ
-    XtWX_inv = Rinv @ Rinv.T
+    XtWX_inv = Gi / np.outer(scale, scale)                               # (XᵀWX)⁻¹
     meat = (X * w[:, None]).T @ (X * w[:, None])
     cov = sigma2 * XtWX_inv @ meat @ XtWX_inv
     k = freqs.size

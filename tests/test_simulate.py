@@ -1,0 +1,220 @@
+"""The free fall: invariants, symmetry, the simulated lines against the linear analysis and closed forms, integrator
+convergence, end-to-end EP recovery, the simulate command and its benchmark.
+
+Fast tests use short falls; the 28 s falls the issue asks for are marked slow (``pytest -m slow``).
+"""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from eptest_drake.analysis.simulate import (accelerometer_response, ep_template, estimate_eta, run_fall,
+                                            torque_free_invariants)
+from eptest_drake.config import default_config
+from eptest_drake.systems.diagram import build_fall_diagram
+
+
+def _sim(cfg, **kw):
+    return dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, **kw))
+
+
+def _torque_free(duration):
+    cfg = _sim(default_config(), include_capsule_gravity=False, include_earth_gradient=False, eta=0.0,
+               release_springs="relaxed")
+    fd = build_fall_diagram(cfg)
+    rec = run_fall(cfg, fd=fd, duration_s=duration, progress=None)
+    inv = torque_free_invariants(fd, rec.x[::50])
+    E, L = inv["energy_J"], inv["angular_momentum"]
+    return (np.abs(E - E[0]).max() / E[0], np.linalg.norm(L - L[0], axis=1).max() / np.linalg.norm(L[0]), rec)
+
+
+def test_torque_free_invariants_short():
+    dE, dL, rec = _torque_free(5.0)
+    assert dE < 1e-10 and dL < 1e-10
+    assert np.abs(rec.dy).max() > 1e-13            # the springs did stretch: the invariants are not trivial
+
+
+@pytest.mark.slow
+def test_torque_free_invariants_28s():
+    dE, dL, _ = _torque_free(28.0)
+    assert dE < 1e-10 and dL < 1e-10
+
+
+def test_identical_proof_masses_give_zero_differential():
+    """No CM offsets, A identical to B (inertia, suspension, gravity shape): y_A − y_B is zero to rounding with
+    every force source on, although y_A and y_B themselves are not."""
+    cfg = default_config()
+    det = cfg.detector
+    det = dataclasses.replace(det, A=dataclasses.replace(det.A, p_BoBcm_B_m=[0.0, 0.0, 0.0]),
+                              B=dataclasses.replace(det.A, p_BoBcm_B_m=[0.0, 0.0, 0.0]),
+                              C=dataclasses.replace(det.C, p_BoBcm_B_m=[0.0, 0.0, 0.0]))
+    cfg = dataclasses.replace(cfg, detector=det, gravity=dataclasses.replace(cfg.gravity, pair_B=cfg.gravity.pair_A))
+    cfg = _sim(cfg, eta=0.0, release_springs="relaxed")
+    rec = run_fall(cfg, duration_s=2.0, progress=None)
+    assert np.abs(rec.gap[:, 0]).max() > 1e-15                   # A does move (capsule gravity, precession)
+    assert np.abs(rec.dy).max() <= 1e-30
+
+
+def test_ep_template_amplitude_and_phase():
+    cfg = default_config()
+    fd = build_fall_diagram(cfg, include_capsule_gravity=False, include_earth_gradient=False)
+    rec = run_fall(cfg, fd=fd, duration_s=3.0, progress=None, springs="relaxed")
+    s = ep_template(rec, 2.0, 0.0)
+    # at release C = W: the EP acceleration g·(−ẑ_W) in C is −g (0, sin φ, cos φ), φ the spin angle
+    phi = 2 * np.pi * 0.3 * rec.t
+    assert np.abs(s - 2.0 * (-rec.g_local) * np.sin(phi)).max() < 2e-2 * 2.0 * rec.g_local   # nutation ≲ 1e-2
+    H = accelerometer_response(cfg, 0.3)
+    assert abs(H["y"].imag) < 1e-3 * abs(H["y"].real) and abs(H["z"]) < 1e-3 * abs(H["y"])
+    # below the 3 Hz torsion the response is the static compliance, lifted by the torsion's dynamic factor
+    assert H["y"].real == pytest.approx(fd.static_compliance["A"], rel=2e-2)
+    assert H["y"].real > fd.static_compliance["A"]
+
+
+def test_simulate_command_writes_everything(tmp_path):
+    from eptest_drake.analysis.simulate_command import run
+
+    cfg = _sim(default_config(), duration_s=4.0)
+    msgs = []
+    res = run(cfg, tmp_path, progress=msgs.append)
+    for f in ("fig10_dy_time.png", "fig11_spectrum.png", "fig12_zoom.png", "fall.npz", "fall.csv", "peaks.json"):
+        assert (tmp_path / f).stat().st_size > 0
+    js = json.loads((tmp_path / "peaks.json").read_text())
+    for k in ("peaks", "eta_estimate", "eta_uncertainty", "wall_time_s"):
+        assert k in js and k in res
+    assert all({"frequency_hz", "amplitude_m", "label"} <= set(p) for p in js["peaks"])
+    assert any("simulate: t =" in m for m in msgs)
+    d = np.load(tmp_path / "fall.npz")
+    assert d["gap_changes"].shape == (401, 3) and d["plant_state"].shape[0] == 401
+
+
+# ---------------------------------------------------------------------------------------------- 28 s falls
+@pytest.fixture(scope="module")
+def falls():
+    """The default 28 s fall (all release errors, capsule gravity, Earth gradient) for η = 0, 1e-13, 1e-14 and
+    η = 0 at half the step, and the linear analysis."""
+    from eptest_drake.analysis.modes_command import analyse
+
+    cfg = default_config()
+    fd = build_fall_diagram(cfg)
+    ctx0 = fd.release_context()
+    out = {"cfg": cfg, "fd": fd, "modes": analyse(cfg), "H": accelerometer_response(cfg, 0.3)}
+    for key, eta, h in (("0", 0.0, None), ("1e-13", 1e-13, None), ("1e-14", 1e-14, None),
+                        ("0_half", 0.0, cfg.simulation.max_step_s / 2)):
+        c = fd.diagram.CreateDefaultContext()
+        c.SetTimeStateAndParametersFrom(ctx0)
+        fd.ep.set_eta(fd.ep.GetMyMutableContextFromRoot(c), eta)
+        out[key] = run_fall(cfg, fd=fd, context=c, step_s=h, progress=None)
+    return out
+
+
+def _analyse(falls, key):
+    from eptest_drake.analysis.simulate_command import analyse_record
+
+    return analyse_record(falls["cfg"], falls[key], modes=falls["modes"], response=falls["H"])
+
+
+@pytest.mark.slow
+def test_eta_recovery_end_to_end(falls):
+    e13 = _analyse(falls, "1e-13")["estimate"].eta
+    e14 = _analyse(falls, "1e-14")["estimate"].eta
+    e0 = _analyse(falls, "0")["estimate"].eta
+    assert abs(e13 - 1e-13) < 0.01 * 1e-13
+    assert abs(e14 - 1e-14) < 0.05 * 1e-14
+    assert abs(e0) < 1e-15
+
+
+@pytest.mark.slow
+def test_eta_floor_is_the_capsule_gravity_systematic(falls):
+    """With η = 0 the estimate is the capsule's differential (A − B) acceleration at f_s: its W-fixed part along
+    −Wz over g, from the gravity system at the release pose averaged over one spin turn (a prediction that does
+    not use the fall)."""
+    from pydrake.math import RotationMatrix
+
+    fd = falls["fd"]
+    ctx = fd.release_context()
+    pc = fd.plant.GetMyMutableContextFromRoot(ctx)
+    gctx = fd.gravity.GetMyContextFromRoot(ctx)
+    x0 = fd.state(ctx)
+    acc = []
+    for phi in np.linspace(0, 2 * np.pi, 16, endpoint=False):
+        x = x0.copy()
+        q = RotationMatrix.MakeXRotation(phi).ToQuaternion()
+        x[:4] = [q.w(), q.x(), q.y(), q.z()]
+        fd.plant.SetPositionsAndVelocities(pc, x)
+        F = fd.gravity.GetOutputPort("spatial_forces").Eval(gctx)
+        acc.append(F[0].F_Bq_W.translational() / 1.0 - F[1].F_Bq_W.translational() / 1.0)
+    eta_pred = -np.mean(acc, axis=0)[2] / fd.g_local
+    e0 = _analyse(falls, "0")["estimate"].eta
+    assert abs(eta_pred) > 1e-16                    # a real systematic (the hexadecapoles of the two shapes)
+    assert abs(e0 - eta_pred) < 5e-17
+
+
+@pytest.mark.slow
+def test_halving_the_step_changes_lines_by_less_than_one_percent(falls):
+    a, b = _analyse(falls, "0"), _analyse(falls, "0_half")
+    la = {p["label"]: p for p in a["peaks"]}
+    lb = {p["label"]: p for p in b["peaks"]}
+    assert set(la) == set(lb)
+    smallest = min(p["amplitude_m"] for p in a["peaks"])
+    for k in la:
+        assert abs(la[k]["amplitude_m"] - lb[k]["amplitude_m"]) < 0.01 * smallest, k
+    # the signal band (below the first elastic mode) of y_A − y_B, sample by sample
+    d = falls["0"].dy - falls["0_half"].dy
+    D = np.fft.rfft(d)
+    f = np.fft.rfftfreq(d.size, 0.01)
+    D[f > 1.5] = 0
+    assert np.abs(np.fft.irfft(D, d.size)).max() < 0.01 * smallest
+    assert abs(a["estimate"].eta - b["estimate"].eta) < 5e-17
+
+
+@pytest.mark.slow
+def test_precession_line_amplitude_closed_form(falls):
+    """x_CMA makes A's CM feel a body-frame acceleration x ω_s ω_⊥ (I_x/I_t) cos λt along Cy (torque-free
+    axisymmetric package, ω_⊥ = ω_y at release); the suspension turns it into y_E through the static compliance
+    1/(2 k_y) + l d/κ_x, lifted by the pendulum's dynamic factor 1/(1 − (λ/f_p)²) on its part."""
+    cfg, fd = falls["cfg"], falls["fd"]
+    a = _analyse(falls, "0")
+    lam = [p for p in a["peaks"] if p["label"] == "λ"][0]
+    from eptest_drake.systems.plant import package_inertia
+
+    pk = package_inertia(fd.detector)
+    ws, wperp = 2 * np.pi * cfg.release.spin_rate_hz, cfg.release.rate_error_rad_s[1]
+    x = cfg.detector.A.p_BoBcm_B_m[0]
+    s = cfg.detector.suspension_A
+    ky, kx = s.spring_stiffness_N_per_m[1], s.torsion_stiffness_Nm_per_rad[0]
+    d, l = s.attachment_points_m[0][2], cfg.sensor.lever_arm_m
+    f_p = np.sqrt(kx / (cfg.detector.A.inertia_kg_m2[0] + d * d)) / (2 * np.pi)
+    comp = 1 / (2 * ky) + l * d / kx / (1 - (lam["frequency_hz"] / f_p) ** 2)
+    closed = x * ws * wperp * pk.I_spin / pk.I_t * comp
+    assert lam["amplitude_m"] == pytest.approx(closed, rel=1e-3)
+
+
+@pytest.mark.slow
+def test_simulated_lines_match_linear_analysis():
+    """The paper's release (springs unstretched) rings every elastic mode; λ and each clearly excited mode (at
+    spin, spinning frame) must match the linear analysis to 1e-3 in frequency.  RK5 at 1 ms: the 42 Hz lines
+    are integrated accurately enough that their frequencies are not shifted."""
+    from eptest_drake.analysis.modes_command import analyse
+    from eptest_drake.analysis.simulate_command import analyse_record
+
+    cfg = _sim(default_config(), release_springs="relaxed", integrator="runge_kutta5", max_step_s=0.001)
+    rec = run_fall(cfg, progress=None)
+    a = analyse_record(cfg, rec, modes=analyse(cfg))
+    got = {p["label"]: p for p in a["peaks"]}
+    assert "λ" in got and abs(got["λ"]["rel_frequency_diff"]) < 1e-3
+    elastic = [p for p in a["peaks"] if p["kind"] == "elastic"]
+    labels = {p["label"] for p in elastic}
+    assert {"f[differential torsion]", "f[differential lateral translation]"} <= labels
+    for p in elastic:
+        assert abs(p["rel_frequency_diff"]) < 1e-3, p
+
+
+@pytest.mark.slow
+def test_bench_full_diagram_faster_than_real_time():
+    from eptest_drake.analysis.simulate_command import bench
+
+    r = bench(default_config(), progress=lambda m: None)
+    assert r["full_diagram_s"] < 28.0 and r["real_time_factor"] > 1.0
+    assert r["bare_plant_s"] < r["full_diagram_s"]
