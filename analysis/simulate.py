@@ -395,8 +395,8 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
         if fc <= band and (n_, m_) != (0, 1):
             lines.append((_comb_name(n_, m_), "comb", n_, m_, fc))
     lines.append(("2f_s", "fixed", 2, 0, 2 * f_s))
-    for lab, fe in elastic:
-        lines.append((f"f[{lab}]", "elastic", 0, 0, float(fe)))
+    for name, fe in zip(elastic_names(elastic), (f for _, f in elastic)):
+        lines.append((name, "elastic", 0, 0, float(fe)))
     kept = []
     for ln in lines:                       # drop unresolved lines: within `resolve` bins of f_s or of a kept line
         if ln[4] < 0.5 * b or abs(ln[4] - f_s) < resolve * b or any(abs(ln[4] - o[4]) < resolve * b for o in kept):
@@ -452,6 +452,13 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
                       precession_hz=lam, residual_floor_m=floor, fit=fit)
     est.named_lines = out_lines
     return est
+
+
+def elastic_names(elastic) -> list:
+    """Line names ``f[label]`` of the elastic modes ``[(label, f_hz)]``, with the frequency added where a label
+    repeats (a split pair: ``f[common rocking 14.411 Hz]``)."""
+    labels = [lab for lab, _ in elastic]
+    return [f"f[{lab}]" if labels.count(lab) == 1 else f"f[{lab} {f:.3f} Hz]" for lab, f in elastic]
 
 
 def _combination_coefficients(order: int):

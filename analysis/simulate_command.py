@@ -40,10 +40,12 @@ def candidate_lines(f_s: float, lam_hz: float, elastic, *, order: int = 3) -> Li
     for name, f in combination_lines(f_s, lam_hz, order=order):
         n_ord = _order_of(name)
         out.append({"name": name, "frequency_hz": f, "order": n_ord})
-    for lab, f in elastic:
-        out.append({"name": f"f[{lab}]", "frequency_hz": f, "order": 1})
+    from .simulate import elastic_names
+
+    for name, (lab, f) in zip(elastic_names(elastic), elastic):
+        out.append({"name": name, "frequency_hz": f, "order": 1})
         for dn, df in (("+λ", lam_hz), ("-λ", -lam_hz), ("+f_s", f_s), ("-f_s", -f_s)):
-            out.append({"name": f"f[{lab}]{dn}", "frequency_hz": abs(f + df), "order": 2})
+            out.append({"name": f"{name}{dn}", "frequency_hz": abs(f + df), "order": 2})
     return out
 
 
@@ -143,8 +145,10 @@ def _linear_frequencies(f_s, lam, elastic) -> dict:
     out = {"2f_s": 2 * f_s}
     for n_, m_ in _combination_coefficients(4):
         out[_comb_name(n_, m_)] = abs(n_ * f_s + m_ * lam)
-    for lab, fe in elastic:
-        out[f"f[{lab}]"] = float(fe)
+    from .simulate import elastic_names
+
+    for name, (_, fe) in zip(elastic_names(elastic), elastic):
+        out[name] = float(fe)
     return out
 
 

@@ -20,9 +20,9 @@ def _sim(cfg, **kw):
     return dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, **kw))
 
 
-def _torque_free(duration):
+def _torque_free(duration, **kw):
     cfg = _sim(default_config(), include_capsule_gravity=False, include_earth_gradient=False, eta=0.0,
-               release_springs="relaxed")
+               release_springs="relaxed", **kw)
     fd = build_fall_diagram(cfg)
     rec = run_fall(cfg, fd=fd, duration_s=duration, progress=None)
     inv = torque_free_invariants(fd, rec.x[::50])
@@ -38,8 +38,18 @@ def test_torque_free_invariants_short():
 
 @pytest.mark.slow
 def test_torque_free_invariants_28s():
-    dE, dL, _ = _torque_free(28.0)
+    """RK5: the paper's unstretched release rings the 14 Hz rocking modes with ~1e-9 J, 4e-10 of the package's
+    2.3 J; the default RK3 at 2 ms damps them numerically (≈ 45 % in 28 s, 2.3e-10 of the energy), RK5 does
+    not (1e-4 of it).  The default equilibrium release does not ring them: there RK3 conserves to 1e-10 too."""
+    dE, dL, _ = _torque_free(28.0, integrator="runge_kutta5")
     assert dE < 1e-10 and dL < 1e-10
+    cfg = _sim(default_config(), include_capsule_gravity=False, include_earth_gradient=False, eta=0.0)
+    fd = build_fall_diagram(cfg)
+    rec = run_fall(cfg, fd=fd, progress=None)
+    inv = torque_free_invariants(fd, rec.x[::50])
+    E, L = inv["energy_J"], inv["angular_momentum"]
+    assert np.abs(E - E[0]).max() / E[0] < 1e-10
+    assert np.linalg.norm(L - L[0], axis=1).max() / np.linalg.norm(L[0]) < 1e-10
 
 
 def test_identical_proof_masses_give_zero_differential():
@@ -205,8 +215,8 @@ def test_simulated_lines_match_linear_analysis():
     got = {p["label"]: p for p in a["peaks"]}
     assert "λ" in got and abs(got["λ"]["rel_frequency_diff"]) < 1e-3
     elastic = [p for p in a["peaks"] if p["kind"] == "elastic"]
-    labels = {p["label"] for p in elastic}
-    assert {"f[differential torsion]", "f[differential lateral translation]"} <= labels
+    labels = " ".join(p["label"] for p in elastic)
+    assert "f[differential torsion]" in labels and "f[differential lateral translation" in labels
     for p in elastic:
         assert abs(p["rel_frequency_diff"]) < 1e-3, p
 
