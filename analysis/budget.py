@@ -4,22 +4,25 @@ Each term is given as a differential acceleration at f_s [m/s² and g] and as th
 is η g_local along W's vertical, so η_equiv = a / g_local):
 
 1. **capsule gravity**: the differential A − B P1 acceleration of the proof-mass pair from the gravity engine
-   (:mod:`eptest_drake.gravity`), and, independently, the shift of the in-Diagram EP estimate when the
-   MultipoleGravity system is switched on;
+   (:mod:`eptest_drake.gravity`), and, independently, the EP fit of the Diagram's response to the
+   MultipoleGravity system (the difference of falls with it on and off);
 2. **dynamics**: the EP estimate of a fall with η = 0 and no gravity sources (release errors and CM offsets
    only) — what the rigid-body and elastic lines leave in the f_s fit — and, line by line, what each spectral
    line of that fall would leak into a plain windowed lock-in at f_s for the record length and window;
-3. **Earth's gravity gradient**: the shift of the EP estimate when EarthGravityGradient is switched on, beside
-   an order-of-magnitude estimate: the tidal tensor (GM/r³)(3 ẑẑ − 1) acting on the A–B CM separation Δp_AB
-   gives P0 and 2 f_s in the spinning frame; the nutation half-angle θ of the spin axis mixes in sidebands
-   f_s ± λ at ~3 (GM/r³)|Δp_AB| θ (fitted as nuisance lines) and leaves ~3 (GM/r³)|Δp_AB| θ² at f_s itself;
+3. **Earth's gravity gradient**: the EP fit of the response to EarthGravityGradient (difference of falls), beside
+   a closed-form upper bound: the tidal tensor (GM/r³)(3 ẑẑ − 1) acting on the A–B CM separation Δp_AB gives
+   P0 and 2 f_s in the spinning frame (tested against its closed form 1.5 (GM/r³) z_CMA |H(2 f_s)|); it reaches
+   f_s only through the tilt of the spin axis out of the horizontal, at most the nutation half-angle θ, so the
+   f_s content is at most 3 (GM/r³)|Δp_AB| sin θ (how much of it lands on f_s itself rather than in the
+   f_s ± λ sidebands depends on the release attitude);
 4. **sensor noise**: σ_η of the windowed least-squares fit for white readout noise of ASD s [m/√Hz]:
    σ_a = sqrt(S f_s Σw²)/Σw for the amplitude (S = s², f_s the sample rate, w the window), converted
    through the accelerometer response; also the largest s that fits in what the goal leaves.
 
 Totals: the linear sum of the systematic terms' magnitudes (worst case) and the RSS with the noise, against
 ``budget.eta_goal`` (paper: 5e-15).  Terms from simulations use linear superposition: each source is a small
-perturbation, so its effect on the estimate is the difference of two falls.
+perturbation, so its response is the difference of two falls that are otherwise identical, and fitting that
+difference keeps the large dynamics lines (and the fit's own floor on them) out of the term.
 """
 
 import dataclasses
@@ -59,18 +62,18 @@ def noise_sigma_amplitude(asd: float, sample_rate_hz: float, T_s: float, win: st
 
 
 def earth_gradient_estimate(cfg, package_I_x: float, package_I_t: float) -> dict:
-    """Order-of-magnitude size of the Earth-gradient lines: sidebands f_s ± λ at 3 (GM/r³)|Δp_AB| sin θ and the
-    residue at f_s at 3 (GM/r³)|Δp_AB| sin²θ, with Δp_AB the CM separation of A and B and
-    tan θ = I_t |ω_⊥| / (I_x ω_s) the nutation half-angle of the spin axis [m/s²]."""
+    """Upper bound of the Earth-gradient content at f_s, 3 (GM/r³)|Δp_AB| sin θ [m/s²], with Δp_AB the CM
+    separation of A and B and tan θ = I_t |ω_⊥| / (I_x ω_s) the nutation half-angle of the spin axis; also the
+    2 f_s line's acceleration 1.5 (GM/r³)|Δp_⊥| (Δp_⊥: the part of Δp_AB across the spin axis)."""
     r = EARTH_RADIUS + cfg.simulation.altitude_m
     gm_r3 = EARTH_GM / r**3
     dp = np.asarray(cfg.detector.A.p_BoBcm_B_m) - np.asarray(cfg.detector.B.p_BoBcm_B_m)
     ws = 2 * np.pi * cfg.release.spin_rate_hz
     w_perp = float(np.hypot(cfg.release.rate_error_rad_s[1], cfg.release.rate_error_rad_s[2]))
     theta = float(np.arctan2(package_I_t * w_perp, package_I_x * ws))
-    a1 = 3.0 * gm_r3 * float(np.linalg.norm(dp)) * np.sin(theta)
+    bound = 3.0 * gm_r3 * float(np.linalg.norm(dp)) * np.sin(theta)
     return {"gradient_1_per_s2": gm_r3, "cm_separation_m": float(np.linalg.norm(dp)), "nutation_angle_rad": theta,
-            "sideband_accel_m_s2": a1, "accel_m_s2": a1 * np.sin(theta)}
+            "accel_m_s2": bound, "accel_2fs_m_s2": 1.5 * gm_r3 * float(np.hypot(dp[1], dp[2]))}
 
 
 def _term(name, accel_m_s2, gl, source, sigma_eta=None):
@@ -85,7 +88,7 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
     Returns {"terms": [...], "leakage": [...], "total_linear_eta", "total_rss_eta", "goal_eta", "ok", ...}.
     """
     from .modes_command import analyse
-    from .simulate import accelerometer_response, run_fall
+    from .simulate import accelerometer_response, estimate_eta, run_fall
     from .simulate_command import analyse_record
 
     sim = cfg.simulation
@@ -95,18 +98,27 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
     modes = analyse(cfg) if modes is None else modes
     response = accelerometer_response(cfg, f_s)
 
+    lam = float(modes["precession"]["linearized_elastic_detector"]["body_frame_hz"])
+    elastic = [(m.label, m.frequency_hz) for m in modes["spin"] if m.kind == "elastic"]
+
     def fall(label, capsule, earth):
         c = dataclasses.replace(cfg, simulation=dataclasses.replace(
             sim, eta=0.0, include_capsule_gravity=capsule, include_earth_gradient=earth))
         progress(f"budget: fall with {label}")
-        rec = run_fall(c, progress=None)
-        ana = analyse_record(c, rec, modes=modes, response=response)
-        return rec, ana
+        return run_fall(c, progress=None)
 
-    rec0, ana0 = fall("dynamics only", False, False)
-    _, ana_e = fall("Earth's gravity gradient", False, True)
-    _, ana_c = fall("capsule gravity", True, False)
-    e0, ee, ec = ana0["estimate"], ana_e["estimate"], ana_c["estimate"]
+    rec0 = fall("dynamics only", False, False)
+    ana0 = analyse_record(cfg, rec0, modes=modes, response=response)
+    e0 = ana0["estimate"]
+
+    def source_term(rec_on):
+        # superposition: the difference of the two falls is the source's response alone, free of the large
+        # dynamics lines; the same EP fit is applied to it
+        diff = rec_on.measured[:, 2] - rec0.measured[:, 2]
+        return estimate_eta(rec_on, response, f_s, lam, elastic=elastic, signal=diff)
+
+    ee = source_term(fall("Earth's gravity gradient", False, True))
+    ec = source_term(fall("capsule gravity", True, False))
 
     pre = modes["precession"]
     earth_cf = earth_gradient_estimate(cfg, pre["I_x_kg_m2"], pre["I_t_kg_m2"])
@@ -119,12 +131,12 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
     terms = [
         _term("capsule gravity (gravity engine, differential P1 of the pair)", a_grav, gl,
               "eptest-drake gravity: differential_P1_accel_g"),
-        _term("capsule gravity in the Diagram (shift of the EP fit, detector bodies)", (ec.eta - e0.eta) * gl, gl,
-              "fall with MultipoleGravity on minus fall without"),
+        _term("capsule gravity in the Diagram (EP fit of its response, detector bodies)", ec.eta * gl, gl,
+              "fall with MultipoleGravity on minus fall without, fitted", sigma_eta=float(ec.sigma)),
         _term("dynamics: release errors and CM offsets (EP fit of a fall with η = 0)", e0.eta * gl, gl,
               "fall with no gravity sources, η = 0", sigma_eta=float(e0.sigma)),
-        _term("Earth's gravity gradient (shift of the EP fit)", (ee.eta - e0.eta) * gl, gl,
-              "fall with EarthGravityGradient on minus fall without"),
+        _term("Earth's gravity gradient (EP fit of its response)", ee.eta * gl, gl,
+              "fall with EarthGravityGradient on minus fall without, fitted", sigma_eta=float(ee.sigma)),
         _term("sensor noise (1 σ)", sigma_noise_eta * gl, gl,
               f"white readout noise {s:g} m/√Hz, window hann2, T = {T:g} s", sigma_eta=float(sigma_noise_eta)),
     ]

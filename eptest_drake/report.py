@@ -119,6 +119,62 @@ def _requirements_table(page: Page, req: dict):
     page.p(f"Allocation per term: {fmt(req['allocation_g'])} g at the location {req['location_m']} m.")
 
 
+def _animation(cfg, out_dir: Path):
+    """animation.html from the simulate step's recorded states, or None (with the reason) if Meshcat fails."""
+    import numpy as np
+
+    from .analysis.animation import write_animation
+
+    data = np.load(out_dir / "simulate" / "fall.npz")
+    try:
+        return write_animation(cfg, data["t"], data["plant_state"], out_dir / "animation.html").name
+    except (RuntimeError, OSError) as e:  # Meshcat needs a free local port; the report stands without it
+        return f"not written: {' '.join(str(e).split())}"
+
+
+def _simulation_sections(page: Page, results: dict, animation):
+    sim = results["simulate"]
+    page.h(1, "The fall (Figures 10-12) and the EP estimate")
+    page.p(f"Duration {fmt(sim['duration_s'])} s, wall time {fmt(sim['wall_time_s'])} s. Injected η = "
+           f"{fmt(sim.get('eta_injected'))}; estimate {fmt(sim['eta_estimate'])} ± {fmt(sim['eta_uncertainty'])}.")
+    page.table(["frequency [Hz]", "amplitude of y_A − y_B [m]", "line", "linear prediction [Hz]"],
+               [[fmt(p["frequency_hz"], 7), fmt(p["amplitude_m"]), p["label"], fmt(p.get("linear_frequency_hz"), 7)]
+                for p in sim["peaks"]])
+    for fig, cap in (("fig10_dy_time.png", "Figure 10: y_A − y_B in the body frame against time"),
+                     ("fig11_spectrum.png", "Figure 11: amplitude spectrum of y_A − y_B"),
+                     ("fig12_zoom.png", "Figure 12: zoom around the spin frequency")):
+        page.image(f"simulate/{fig}", cap)
+    if animation and animation.endswith(".html"):
+        page.p(f"Animation of the fall (static Meshcat page, works offline): {animation}")
+    else:
+        page.p(f"Animation: {animation}")
+
+    b = results["budget"]
+    page.h(1, "Error budget at the signal frequency")
+    page.table(["term", "accel [g]", "equivalent η", "source"],
+               [[t["term"], fmt(t["accel_g"]), fmt(t["eta_equiv"]), t["source"]] for t in b["terms"]])
+    page.p(f"Total (linear sum of the systematic terms, the capsule counted once, plus 1 σ noise): "
+           f"{fmt(b['total_linear_eta'])}; RSS {fmt(b['total_rss_eta'])}; goal {fmt(b['goal_eta'])}: "
+           f"{'met' if b['ok'] else 'NOT met'}. Largest white readout noise that fits in what the goal leaves: "
+           f"{fmt(b['max_sensor_noise_m_per_rthz'])} m/√Hz. Closed-form upper bound of the Earth-gradient term: "
+           f"{fmt(b['earth_gradient_closed_form']['eta_equiv'])} (η).")
+    page.p(f"What each line of the η = 0 fall would leak into a plain {b['leakage_window']}-windowed lock-in at f_s "
+           f"over {fmt(b['record_length_s'])} s (the least-squares EP fit models these lines instead):")
+    page.table(["line", "frequency [Hz]", "amplitude [m]", "bins from f_s", "leakage factor", "leaked η"],
+               [[r["label"], fmt(r["frequency_hz"], 6), fmt(r["amplitude_m"]), fmt(r["bins_from_fs"]),
+                 fmt(r["leakage_factor"]), fmt(r["leaked_eta_equiv"])] for r in b["leakage"]])
+    page.image("budget/fig_budget.png", "Error budget: each term as an equivalent η against the goal")
+
+    sw = results["sweeps"]
+    page.h(1, "Release tolerances (sweeps)")
+    rate, cm = sw["rate_error"], sw["cm_offset"]
+    page.p(f"Largest tolerable release angular-rate error: {fmt(rate.get('max_tolerable_deg_s'))} deg/s "
+           f"(paper: about {fmt(rate.get('paper_deg_s'))} deg/s); largest tolerable CM offset: "
+           f"{fmt(cm.get('max_tolerable_m'))} m; {sw.get('n_cases', '?')} simulated falls.")
+    for fig in sorted((Path(sw["store"]).parent).glob("*.png")) if sw.get("store") else []:
+        page.image(f"sweeps/{fig.name}", fig.stem.replace("_", " "))
+
+
 def run(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda m: None) -> dict:
     """Run the analyses into sub-directories of ``out_dir`` and write report.html / report.md."""
     from .analysis.modes_command import run as run_modes
@@ -126,17 +182,30 @@ def run(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda m: N
     from .gravity_command import run as run_gravity
     from .similarity_command import run as run_similarity
 
+    from .analysis.budget_command import run as run_budget
+    from .analysis.simulate_command import run as run_simulate
+    from .analysis.sweep_command import run as run_sweep
+
     out_dir = Path(out_dir)
     t0 = time.perf_counter()
-    steps = [("gravity", run_gravity), ("similarity", run_similarity), ("modes", run_modes)]
+    steps = [
+        ("gravity", lambda c, d, r: run_gravity(c, d, progress=progress)),
+        ("similarity", lambda c, d, r: run_similarity(c, d, progress=progress)),
+        ("modes", lambda c, d, r: run_modes(c, d)),
+        ("simulate", lambda c, d, r: run_simulate(c, d, progress=progress)),
+        ("budget", lambda c, d, r: run_budget(c, d, progress=progress, gravity_result=r["gravity"])),
+        ("sweeps", lambda c, d, r: run_sweep(c, d, workers=workers, scheduler=scheduler, progress=progress)),
+    ]
     results, timing = {}, {}
     for i, (name, fn) in enumerate(steps, 1):
         progress(f"report step {i}/{len(steps)}: {name}")
         sub = out_dir / name
         sub.mkdir(parents=True, exist_ok=True)
         t = time.perf_counter()
-        results[name] = fn(cfg, sub, progress=progress) if name != "modes" else fn(cfg, sub)
+        results[name] = fn(cfg, sub, results)
         timing[name] = time.perf_counter() - t
+    progress("report: Meshcat animation of the fall")
+    animation = _animation(cfg, out_dir)
 
     page = Page("eptest-drake report: EP test in an Einstein elevator")
     page.p("Every number below is computed by this run on the configuration at the end of the page; the "
@@ -179,6 +248,8 @@ def run(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda m: N
            f"split elastic pairs, which reach y_A − y_B only through second-order mixing of the two modes.")
     page.image("modes/fig9_modes.png", "Figure 9: natural frequencies with labels, f_s marked")
 
+    _simulation_sections(page, results, animation)
+
     page.h(1, "Effective configuration")
     page.pre(dump_config(cfg))
     page.p("Wall time per step [s]: " + ", ".join(f"{k} {v:.1f}" for k, v in timing.items()))
@@ -187,7 +258,7 @@ def run(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda m: N
     (out_dir / "report.html").write_text(page.html(), encoding="utf-8")
     (out_dir / "config.yaml").write_text(dump_config(cfg), encoding="utf-8")
     summary = {"report_html": str(out_dir / "report.html"), "report_md": str(out_dir / "report.md"),
-               "wall_time_s": time.perf_counter() - t0, "step_wall_time_s": timing,
+               "wall_time_s": time.perf_counter() - t0, "step_wall_time_s": timing, "animation": animation,
                "headline": headline_from_results(results)}
     (out_dir / "report.json").write_text(json.dumps(summary, indent=1))
     progress(f"wrote {out_dir / 'report.html'} in {summary['wall_time_s']:.1f} s")

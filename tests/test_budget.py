@@ -55,19 +55,29 @@ def test_earth_gradient_numbers():
     assert g_local(0.0) == pytest.approx(EARTH_GM / EARTH_RADIUS**2)
 
 
-@pytest.mark.slow
-def test_budget_end_to_end_earth_term_scales_with_cm_separation():
-    from eptest_drake.analysis.budget import error_budget
+def test_earth_gradient_response_at_2fs_matches_closed_form():
+    # Superposition: the difference of two otherwise identical falls (gradient on / off) is the gradient's
+    # response alone.  The tidal tensor k (3ẑẑ − 1), k = GM/r³, on A's CM offset z_CMA seen in the spinning
+    # frame gives a_y = (3k/2) z_CMA sin 2φ: a 2 f_s line of amplitude 1.5 k z_CMA |H(2 f_s)| in y_A − y_B.
+    from eptest_drake.analysis.simulate import accelerometer_response, run_fall
 
     cfg = default_config()
-    b1 = error_budget(cfg, {"differential_P1_accel_g": 0.0})
-    det = dataclasses.replace(cfg.detector, A=dataclasses.replace(cfg.detector.A, p_BoBcm_B_m=[2e-6, 0.0, 2e-6]))
-    b2 = error_budget(dataclasses.replace(cfg, detector=det), {"differential_P1_accel_g": 0.0})
-    e1, e2 = b1["terms"][3]["eta_equiv"], b2["terms"][3]["eta_equiv"]
-    assert e2 / e1 == pytest.approx(2.0, rel=0.05)
-    cf = b1["earth_gradient_closed_form"]["eta_equiv"]
-    assert cf / 3 < abs(e1) < cf * 3
-    assert b1["total_linear_eta"] < b1["goal_eta"]
+    cfg = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, duration_s=8.0,
+                                                                   include_capsule_gravity=False))
+    on = run_fall(dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation,
+                                                                          include_earth_gradient=True)), progress=None)
+    off = run_fall(dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation,
+                                                                           include_earth_gradient=False)), progress=None)
+    d = on.dy - off.dy
+    t = on.t
+    f2 = 2 * cfg.release.spin_rate_hz
+    X = np.stack([np.cos(2 * np.pi * f2 * t), np.sin(2 * np.pi * f2 * t), np.ones_like(t), t], axis=1)
+    c = np.linalg.lstsq(X, d, rcond=None)[0]
+    amp = np.hypot(c[0], c[1])
+    k = earth_gradient_estimate(cfg, 1.29, 1.80)["gradient_1_per_s2"]
+    H = abs(accelerometer_response(cfg, f2)["y"])
+    expect = 1.5 * k * cfg.detector.A.p_BoBcm_B_m[2] * H
+    assert amp == pytest.approx(expect, rel=0.05)
 
 
 def test_budget_short_fall_is_consistent():
@@ -84,5 +94,6 @@ def test_budget_short_fall_is_consistent():
     syst = max(abs(t[0]["eta_equiv"]), abs(t[1]["eta_equiv"])) + abs(t[2]["eta_equiv"]) + abs(t[3]["eta_equiv"])
     assert b["total_linear_eta"] == pytest.approx(syst + sig, rel=1e-12)
     assert b["ok"] == (b["total_linear_eta"] < b["goal_eta"])
+    assert abs(t[3]["eta_equiv"]) <= b["earth_gradient_closed_form"]["eta_equiv"]  # the closed-form bound
     for row in b["leakage"]:
         assert 0 <= row["leakage_factor"] <= 1
