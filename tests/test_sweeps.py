@@ -403,3 +403,22 @@ def test_bench_reports_parallel_efficiency():
     assert b["one_worker_s"] > 0 and b["n_workers_s"] > 0
     assert b["parallel_efficiency"] == pytest.approx(b["one_worker_s"] / (2 * b["n_workers_s"]))
     assert 0.2 < b["parallel_efficiency"] < 1.3
+
+
+@pytest.mark.slow
+def test_paper_case_full_fall_precession_line_and_commensurate_inertia_ratio():
+    """28 s falls of the paper's case (equilibrium release): the peak at the paper's rate error follows the
+    rigid-body prediction, and the inertia ratio that puts 2λ on f_s (I_x/I_t = 0.5) raises the f_s amplitude
+    by orders of magnitude over the paper's ratio (0.717), where it is ~1 % of the EP goal."""
+    text = base_text(short="")
+    cfg = load_config()
+    sw = S.grid_sweep("inertia", {"inertia_scale_Cx": [0.59, 1.0]}, seed=2)
+    recs = S.run_cases(text, sw.cases, workers=2, progress=None)
+    commensurate, paper = (r["result"] for r in recs)
+    assert commensurate["duration_s"] == 28.0 and commensurate["package"]["ratio"] == pytest.approx(0.5, abs=1e-3)
+    assert commensurate["amplitude_fs_m"] > 1e3 * paper["amplitude_fs_m"]
+    assert commensurate["eta_equivalent_fs"] > cfg.budget.eta_goal > 10 * paper["eta_equivalent_fs"]
+    w_nut = paper["package"]["I_x"] / paper["package"]["I_t"] * 2 * math.pi * cfg.release.spin_rate_hz
+    d_x = cfg.detector.A.p_BoBcm_B_m[0]
+    omega_perp = math.hypot(*cfg.release.rate_error_rad_s[1:])
+    assert paper["peak_m"] == pytest.approx(d_x * omega_perp * w_nut / paper["omega0_sq"], rel=0.01)
