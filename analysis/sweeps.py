@@ -797,7 +797,8 @@ def bench_sweep(cfg: Config, *, workers: Optional[int] = None, n_cases: Optional
     """Parallel efficiency of the engine on this machine: the same small sweep (``n_cases`` rate-error cases
     of ``duration_s`` falls, no store) on a 1-worker and on an N-worker local cluster (N = ``workers`` or the
     number of cores), in this run.  Cluster start-up is timed separately (and a warm-up task imports pydrake
-    on every worker before the clock starts).  ``parallel_efficiency`` = t₁ / (N · t_N)."""
+    on every worker before the clock starts).  ``parallel_efficiency`` = t₁ / (N · t_N); the 1-minute load
+    average before each run is reported beside it (other processes compete for the same cores)."""
     workers = check_workers(workers) or (os.cpu_count() or 1)
     n_cases = n_cases or 4 * workers
     progress = progress or (lambda m: None)
@@ -805,8 +806,9 @@ def bench_sweep(cfg: Config, *, workers: Optional[int] = None, n_cases: Optional
     base = {"sweep.duration_s": float(duration_s)}
     sw = grid_sweep("bench", {"rate_error_deg_s": list(np.linspace(0.05, 0.5, n_cases))}, seed=cfg.sweep.seed,
                     base=base)
-    times, results = {}, {}
+    times, results, load = {}, {}, {}
     for n in (1, workers):
+        load[n] = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
         t0 = time.perf_counter()
         with _Cluster(n, None) as cl:
             cl.client.run(_warm_up)
@@ -820,7 +822,9 @@ def bench_sweep(cfg: Config, *, workers: Optional[int] = None, n_cases: Optional
             "case_duration_s": float(duration_s), "cores": os.cpu_count(),
             "startup_one_worker_s": times[1][0], "startup_n_workers_s": times[workers][0],
             "speedup": t_one / t_n, "parallel_efficiency": t_one / (workers * t_n),
-            "identical_results": results[1] == results[workers]}
+            "identical_results": results[1] == results[workers],
+            "load_average_before": {"one_worker": load[1], "n_workers": load[workers]},
+            "note": "other processes on the machine share the cores: read the efficiency with the load average"}
 
 
 def _warm_up():
