@@ -42,7 +42,7 @@ import time
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Dict, Iterable, List, Optional, Sequence
+from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
 
@@ -51,7 +51,8 @@ from eptest_drake.config import Config, ConfigError, dump_config, load_config, v
 __all__ = [
     "SweepError", "SWEEP_PARAMETERS", "METRIC_VERSION", "Case", "Sweep", "grid_sweep", "monte_carlo_sweep",
     "cm_offset_sweep", "case_seed", "apply_overrides", "effective_config", "config_hash", "package_mass_properties",
-    "differential_displacement", "plant_differential_displacement", "lockin_fit", "detected_lines", "rigid_band_peak", "evaluate_case", "run_case", "run_case_task",
+    "differential_displacement", "plant_differential_displacement", "lockin_fit", "detected_lines",
+    "rigid_band_peak", "evaluate_case", "run_case", "run_case_task",
     "run_cases", "run_sweeps", "tolerance_from_grid", "power_law_fit", "bisect_tolerance", "bench_sweep",
     "check_workers",
 ]
@@ -500,8 +501,8 @@ def evaluate_case(cfg: Config) -> dict:
 
     Returns plain floats/bools: ``peak_m``, ``peak_time_s``, ``peak_rigid_band_m``, ``amplitude_fs_m`` (and
     its formal σ, phase), ``eta_equivalent_fs`` (that amplitude as an EP-like differential acceleration in
-    units of the local g: ω0² A / g, beside ``eta_goal``), ``passed``, ``release_springs``, ``end_of_scale_m``, the case's physical parameters (``rate_error_deg_s``,
-    ``rate_error_direction_deg``, ``rate_error_rad_s`` (in C), ``cm_offset_A_m``/``cm_offset_B_m`` (vectors),
+    units of the local g: ω0² A / g, beside ``eta_goal``), ``passed``, ``release_springs``, ``end_of_scale_m``,
+    the case's physical parameters (``rate_error_deg_s``, ``rate_error_direction_deg``, ``rate_error_rad_s`` (in C), ``cm_offset_A_m``/``cm_offset_B_m`` (vectors),
     ``cm_offset_diff_m`` = |p_A − p_B|, ``inertia_C_x``, ``package`` (ratio, λ)), ``duration_s``,
     ``n_samples`` and ``runner`` (which simulation produced it).  Nothing in it depends on timing or on the
     process, so equal configurations give bit-identical dicts.
