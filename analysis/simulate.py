@@ -326,8 +326,10 @@ def combination_lines(f_s: float, lam: float, *, order: int = 4, around_hz: Opti
 
 @dataclass
 class EtaEstimate:
-    """The EP estimate from one fall.  ``eta``: estimated η; ``sigma``: its uncertainty (the local residual
-    floor at f_s, see :func:`estimate_eta`); ``sigma_formal``: the least-squares sandwich value; ``response``:
+    """The EP estimate from one fall.  ``eta``: estimated η; ``sigma``: its uncertainty (see
+    :func:`estimate_eta`), from ``sigma_floor`` (the residual's floor around f_s) and ``eta_quadrature`` (the
+    same fit for a horizontal Wy force, in quadrature with the EP signal: junk at f_s);
+    ``sigma_formal``: the least-squares sandwich value; ``response``:
     the accelerometer response used [s²]; ``lines``: the nuisance lines fitted (``[(f_hz, amplitude_m,
     tied)]``); ``named_lines``: ``[(name, f_hz, amplitude_m, amplitude_sigma_m, kind)]`` with kind
     ``lambda``/``comb``/``fixed``/``elastic``/``extra``; ``precession_hz``: λ refined from the record;
@@ -341,9 +343,12 @@ class EtaEstimate:
     residual_floor_m: float
     fit: object = None
     named_lines: list = field(default_factory=list)
+    eta_quadrature: float = 0.0
+    sigma_floor: float = 0.0
 
     def to_dict(self) -> dict:
         return {"eta": self.eta, "sigma": self.sigma, "sigma_formal": self.sigma_formal,
+                "sigma_floor": self.sigma_floor, "eta_quadrature": self.eta_quadrature,
                 "response_s2": [self.response.real, self.response.imag], "precession_hz": self.precession_hz,
                 "residual_floor_m": self.residual_floor_m,
                 "nuisance_lines": [{"frequency_hz": f, "amplitude_m": a, "frequency_fixed": fx}
@@ -373,10 +378,15 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
     combinations by order, 2 f_s, the elastic modes) are left out: they cannot be told apart in one record and
     would make the fit degenerate (for the 28 s fall the nearest kept to f_s are 3λ and 4λ, 1.3 and 1.4 bins
     away).  ``signal``: the record to
-    fit (default ``rec.measured[:, 2]``, the bridge reading with its readout noise).  Uncertainty: ``sigma`` is
-    the residual's amplitude floor around f_s (:func:`~eptest_drake.analysis.spectra.local_floor`, ±8 bins)
-    divided by √2 |s|, the per-quadrature error of a line fit at that floor; the formal sandwich value is kept
-    as ``sigma_formal`` (it counts residual power anywhere, including far lines the window rejects).
+    fit (default ``rec.measured[:, 2]``, the bridge reading with its readout noise).  A second template, the
+    response to a *horizontal* force (along Wy, in quadrature with the EP signal at f_s), is fitted too: no EP
+    violation puts anything there, so its coefficient ``eta_quadrature`` measures the coherent junk at f_s that
+    a line fit cannot separate from the signal (the spin-phase-locked rounding of the plant's relative poses,
+    ~1e-16; the capsule's horizontal differential pull).  Uncertainty: ``sigma = hypot(sigma_floor,
+    eta_quadrature)`` with ``sigma_floor`` the residual's amplitude floor around f_s
+    (:func:`~eptest_drake.analysis.spectra.local_floor`, ±8 bins) divided by √2 |s|, the per-quadrature error
+    of a line fit in noise at that floor; the formal sandwich value is kept as ``sigma_formal`` (it counts
+    residual power anywhere, including far lines the window rejects).
     """
     from .spectra import amplitude_spectrum, find_peaks, fit_lines, local_floor, refine_lines
 
@@ -387,6 +397,11 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
     b = 1.0 / T
     band = 2 * f_s + 12 * b if band_hz is None else float(band_hz)
     s = ep_template(rec, response["y"].real, response["z"].real)
+    # the same signal for a force along the horizontal Wy: in quadrature with the EP signal at f_s.  An EP
+    # violation cannot put anything there; what the fit finds there measures the coherent junk at f_s
+    # (numerical rounding that follows the spin phase, the capsule's horizontal differential pull)
+    sq = ep_template(rec, response["y"].real, response["z"].real, down_W=(0.0, 1.0, 0.0))
+    tmpl = [s, sq]
 
     # lines as (name, kind, n, m, f): frequency |n f_s + m λ| for λ and its combinations, f otherwise
     lines = [("λ", "lambda", 0, 1, lam_hz)]
@@ -409,7 +424,7 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
     for p in pk:
         if abs(p.frequency_hz - f_s) > 1.5 * b and all(abs(p.frequency_hz - ln[4]) > 1.5 * b for ln in lines):
             lines.append((f"unexplained {p.frequency_hz:.4f} Hz", "extra", 0, 0, p.frequency_hz))
-    fit0 = fit_lines(t, y, [ln[4] for ln in lines], templates=[s], poly=poly, win=win)
+    fit0 = fit_lines(t, y, [ln[4] for ln in lines], templates=tmpl, poly=poly, win=win)
     big = max(fit0.amplitudes.max(), 1e-300)
     # parameters: λ, and the frequency of every clearly present elastic/unexplained line
     free = [i for i, ln in enumerate(lines) if ln[1] in ("elastic", "extra")
@@ -430,7 +445,7 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
     scale = max(np.abs(y).max(), 1e-300)
 
     def resid(p):
-        return fit_lines(t, y, freqs_of(p), templates=[s], poly=poly, win=win).residual * sw / scale
+        return fit_lines(t, y, freqs_of(p), templates=tmpl, poly=poly, win=win).residual * sw / scale
 
     from scipy.optimize import least_squares
 
@@ -439,17 +454,20 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
                         xtol=1e-15, ftol=1e-15, gtol=1e-15, diff_step=1e-9, max_nfev=30 * (p0.size + 1))
     lam = float(sol.x[0])
     final = [(ln[0], fr, ln[1]) for ln, fr in zip(lines, freqs_of(sol.x))]
-    fit = fit_lines(t, y, [ln[1] for ln in final], templates=[s], poly=poly, win=win)
+    fit = fit_lines(t, y, [ln[1] for ln in final], templates=tmpl, poly=poly, win=win)
     eta = float(fit.templates[0])
+    eta_q = float(fit.templates[1])
     wts = window_weights(win, t.size)
     smag = float(np.sqrt(2.0 * np.sum(wts * s * s) / np.sum(wts)))
     floor = local_floor(t, fit.residual, f_s, halfwidth_bins=8.0, win=win)
-    sigma = floor / np.sqrt(2.0) / max(smag, 1e-300)
+    sigma_floor = floor / np.sqrt(2.0) / max(smag, 1e-300)
+    sigma = float(np.hypot(sigma_floor, eta_q))
     out_lines = [(name, float(fr), float(a), float(sa), kind)
                  for (name, fr, kind), a, sa in zip(final, fit.amplitudes, fit.amplitude_sigma)]
-    est = EtaEstimate(eta=eta, sigma=float(sigma), sigma_formal=float(fit.template_sigma[0]),
+    est = EtaEstimate(eta=eta, sigma=sigma, sigma_formal=float(fit.template_sigma[0]),
                       response=response["y"], lines=[(l[1], l[2], l[4] == "comb") for l in out_lines],
-                      precession_hz=lam, residual_floor_m=floor, fit=fit)
+                      precession_hz=lam, residual_floor_m=floor, fit=fit, eta_quadrature=eta_q,
+                      sigma_floor=float(sigma_floor))
     est.named_lines = out_lines
     return est
 

@@ -192,26 +192,36 @@ def _figures(cfg, rec, ana, out: pathlib.Path) -> None:
     fig.savefig(out / "fig11_spectrum.png", dpi=120)
     plt.close(fig)
 
+    from .simulate import combination_lines, ep_template
+    from .spectra import amplitude_spectrum
+
     fig, ax = plt.subplots(figsize=(11, 6), constrained_layout=True)
     sel = f <= 3 * f_s
-    ax.semilogy(f[sel], np.maximum(A[sel], 1e-30), lw=0.8)
+    ax.semilogy(f[sel], np.maximum(A[sel], 1e-30), lw=0.8, label="y_A − y_B (Nuttall window)")
+    # what is left once the fitted nuisance lines are removed, with the fitted f_s (EP) line put back
+    s_t = ep_template(rec, ana["response"]["y"].real, ana["response"]["z"].real)
+    fs_ = (rec.t.size - 1) / (rec.t[-1] - rec.t[0])
+    fr, Ar = amplitude_spectrum(est.fit.residual + est.eta * s_t, fs_, win="hann2")
+    rsel = fr <= 3 * f_s
+    ax.semilogy(fr[rsel], np.maximum(Ar[rsel], 1e-30), lw=0.8, color="tab:purple",
+                label="after removing the fitted lines (EP fit kept; sin⁴ window)")
     lam = est.precession_hz
-    from .simulate import combination_lines
-
+    top = A[sel].max() * 3
     for name, fc in combination_lines(f_s, lam, order=3):
         if fc <= 3 * f_s:
             ax.axvline(fc, color="0.8", lw=0.6, zorder=0)
-            ax.text(fc, ax.get_ylim()[0] if False else A[sel].max() * 3, name, fontsize=6, rotation=90, va="top",
-                    color="0.4")
+            ax.text(fc, top, name, fontsize=6, rotation=90, va="top", color="0.4")
     for k, ls in ((1, "--"), (2, ":")):
         ax.axvline(k * f_s, color="tab:red", ls=ls, lw=1)
     amp_s = abs(est.eta) * abs(ana["response"]["y"]) * rec.g_local
-    ax.plot([f_s], [max(amp_s, 1e-30)], "o", color="tab:red", label=f"fitted EP line: η = {est.eta:.3g} ± {est.sigma:.2g}")
-    ax.axhline(est.residual_floor_m, color="tab:orange", lw=0.8, label="residual floor at f_s")
+    ax.plot([f_s], [max(amp_s, 1e-30)], "o", color="tab:red",
+            label=f"fitted EP line: η = {est.eta:.3g} (floor {est.sigma:.2g})")
+    lo = max(1e-24, 0.1 * min(est.residual_floor_m, amp_s if amp_s > 0 else np.inf))
+    ax.set_ylim(lo, top * 3)
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("amplitude of y_A − y_B [m]")
     ax.set_title(f"Figure 12 — zoom around f_s = {f_s:g} Hz: λ = {lam:.5f} Hz and its combinations (grey)")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper right")
     ax.grid(alpha=0.3, which="both")
     fig.savefig(out / "fig12_zoom.png", dpi=120)
     plt.close(fig)

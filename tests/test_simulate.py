@@ -158,7 +158,8 @@ def test_eta_floor_is_the_capsule_gravity_systematic(falls):
     eta_pred = -np.mean(acc, axis=0)[2] / fd.g_local
     e0 = _analyse(falls, "0")["estimate"].eta
     assert abs(eta_pred) > 1e-16                    # a real systematic (the hexadecapoles of the two shapes)
-    assert abs(e0 - eta_pred) < 5e-17
+    # agreement to the numerical floor (±1e-16: spin-locked rounding of the plant's relative poses, see docs)
+    assert abs(e0 - eta_pred) < 1e-16
 
 
 @pytest.mark.slow
@@ -176,7 +177,7 @@ def test_halving_the_step_changes_lines_by_less_than_one_percent(falls):
     f = np.fft.rfftfreq(d.size, 0.01)
     D[f > 1.5] = 0
     assert np.abs(np.fft.irfft(D, d.size)).max() < 0.01 * smallest
-    assert abs(a["estimate"].eta - b["estimate"].eta) < 5e-17
+    assert abs(a["estimate"].eta - b["estimate"].eta) < 1e-16      # within the numerical floor
 
 
 @pytest.mark.slow
