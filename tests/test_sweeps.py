@@ -282,6 +282,19 @@ def test_results_bit_identical_with_one_and_two_workers(one_worker_run):
     assert S.run_case(base_text(), r["overrides"], r["seed"]) == r["result"]
 
 
+def test_existing_cluster_by_scheduler_address(one_worker_run):
+    import logging
+
+    from distributed import LocalCluster
+
+    _, one = one_worker_run
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                      silence_logs=logging.ERROR) as cl:
+        there = S.run_sweeps(base_text(), _small_sweeps(), scheduler=cl.scheduler_address, progress=None)
+        assert len(cl.scheduler_info["workers"]) == 2                    # the cluster outlives the sweep
+    assert _strip(there) == _strip(one)
+
+
 def test_resume_runs_only_missing_cases_and_gives_the_same_results(one_worker_run, tmp_path):
     _, ref = one_worker_run
     sweeps = _small_sweeps()
