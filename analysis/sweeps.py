@@ -50,7 +50,8 @@ from eptest_drake.config import Config, ConfigError, dump_config, load_config, v
 
 __all__ = [
     "SweepError", "SWEEP_PARAMETERS", "METRIC_VERSION", "Case", "Sweep", "grid_sweep", "monte_carlo_sweep",
-    "cm_offset_sweep", "case_seed", "apply_overrides", "effective_config", "config_hash", "package_mass_properties",
+    "cm_offset_sweep", "case_seed", "apply_overrides", "effective_config", "config_hash", "code_fingerprint",
+    "package_mass_properties",
     "differential_displacement", "plant_differential_displacement", "lockin_fit", "detected_lines",
     "rigid_band_peak", "evaluate_case", "run_case", "run_case_task",
     "run_cases", "run_sweeps", "tolerance_from_grid", "power_law_fit", "bisect_tolerance", "bench_sweep",
@@ -312,14 +313,38 @@ def _validate_case(cfg: Config) -> None:
 
 def config_hash(cfg: Config) -> str:
     """Hex SHA-256 (first 24 digits) of what determines a case's result: the effective configuration without
-    the sweep section (grid sizes do not change a case), the metric settings it uses, and
-    :data:`METRIC_VERSION`."""
+    the sweep section (grid sizes do not change a case), the metric settings it uses, :data:`METRIC_VERSION`
+    and :func:`code_fingerprint`."""
     from eptest_drake.config import SweepConfig
 
     core = dataclasses.replace(cfg, sweep=SweepConfig())
     text = dump_config(core) + "\n# " + METRIC_VERSION + f" rigid_band_hz={cfg.sweep.rigid_band_hz!r}" \
-        + f" runner={_runner_name()}\n"
+        + f" runner={_runner_name()} code={code_fingerprint()}\n"
     return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+_CODE_FINGERPRINT: List[str] = []
+
+
+def code_fingerprint() -> str:
+    """SHA-256 (16 hex digits) of the source of the code a case runs (this module, the free-fall runner, the
+    spectra and every module of ``eptest_drake.systems``), so a stored case computed by other code is not
+    reused."""
+    if not _CODE_FINGERPRINT:
+        import importlib.util
+
+        here = Path(__file__).resolve().parent
+        files = [here / "sweeps.py", here / "simulate.py", here / "spectra.py"]
+        spec = importlib.util.find_spec("eptest_drake.systems")
+        if spec is not None and spec.submodule_search_locations:
+            for loc in spec.submodule_search_locations:
+                files += sorted(Path(loc).glob("*.py"))
+        h = hashlib.sha256()
+        for f in files:
+            h.update(f.name.encode())
+            h.update(f.read_bytes() if f.exists() else b"")
+        _CODE_FINGERPRINT.append(h.hexdigest()[:16])
+    return _CODE_FINGERPRINT[0]
 
 
 # ---------------------------------------------------------------------------------------------- physics
