@@ -533,6 +533,8 @@ def validate(cfg: Config) -> None:
     _positive("simulation.sample_rate_hz", sim.sample_rate_hz)
     if sim.gravity_order < 0:
         raise ConfigError(f"simulation.gravity_order: must be >= 0, got {sim.gravity_order}")
+    if sim.release_springs not in ("relaxed", "equilibrium"):
+        raise ConfigError(f"simulation.release_springs: must be relaxed or equilibrium, got {sim.release_springs!r}")
 
     m = cfg.modes
     _positive("modes.record_length_s", m.record_length_s)

@@ -43,6 +43,9 @@ def test_dump_round_trips():
     ("detector: {suspension_B: {spring_stiffness_N_per_m: [0, 0, 0]}}", "detector.suspension_B.spring_stiffness_N_per_m"),
     ("detector: {suspension_A: {attachment_points_m: [[0, 0, 0], [0, 0, 0]]}}", "detector.suspension_A.attachment_points_m"),
     ("release: {spin_rate_hz: 0}", "release.spin_rate_hz"),
+    ("simulation: {release_springs: loose}", "simulation.release_springs"),
+    ("simulation: {duration_s: 0}", "simulation.duration_s"),
+    ("budget: {leakage_window: square}", "budget.leakage_window"),
     ("nonsense: 3", "nonsense"),
 ])
 def test_bad_input_is_one_line_naming_the_field(text, field):
