@@ -269,6 +269,8 @@ def run(cfg, out_dir, progress: Callable[[str], None] = print_to_stderr) -> dict
         "eta_injected": rec.eta,
         "eta_error": est.eta - rec.eta,
         "eta_uncertainty_formal": est.sigma_formal,
+        "peak_dy_m": float(np.abs(rec.dy).max()),
+        "release_rate_error_rad_s": float(np.hypot(cfg.release.rate_error_rad_s[1], cfg.release.rate_error_rad_s[2])),
         "precession_hz": {"simulated": est.precession_hz, "linear": ana["lam_linear_hz"],
                           "rel_diff": est.precession_hz / ana["lam_linear_hz"] - 1.0},
         "accelerometer_response_s2": {"y": [ana["response"]["y"].real, ana["response"]["y"].imag],

@@ -64,12 +64,39 @@ def _modes_numbers(res):
     ]
 
 
+def _simulate_numbers(res):
+    import math
+
+    sim = res["simulate"]
+    per_deg_s = sim["peak_dy_m"] / math.degrees(sim["release_rate_error_rad_s"])
+    rows = [
+        dict(name="EP estimate of a fall with eta = 0 (all release errors and gravity sources on)", unit="1",
+             ours=sim["eta_estimate"], drift_rel=1e-3, paper=None, paper_check=None, paper_tol=None,
+             source="eptest-drake simulate; the systematic floor of the design (see docs/budget.md)"),
+        dict(name="end of scale for which the paper's 0.1 deg/s is the rate-error limit", unit="m",
+             ours=0.1 * per_deg_s, drift_rel=1e-4, paper=None, paper_check=None, paper_tol=None,
+             source="paper 'Numerical cases' (rate errors below about 0.1 deg/s); ours: peak |y_A - y_B| of "
+             "the default fall per deg/s of rate error (linear, sweeps exponent 1.001) times 0.1 deg/s"),
+    ]
+    lam = [p for p in sim["peaks"] if p["label"] == "λ"]  # resolved only in records longer than ~1/λ
+    if lam:
+        rows[:0] = [
+            dict(name="simulated precession line frequency", unit="Hz", ours=lam[0]["frequency_hz"],
+                 drift_rel=1e-7, paper=None, paper_check=None, paper_tol=None,
+                 source="eptest-drake simulate (28 s fall), line λ"),
+            dict(name="simulated precession line amplitude in y_A - y_B", unit="m", ours=lam[0]["amplitude_m"],
+                 drift_rel=1e-4, paper=None, paper_check=None, paper_tol=None,
+                 source="eptest-drake simulate; x_CMA = 1e-6 m, omega_y = 1e-2 rad/s"),
+        ]
+    return rows
+
+
 #: The groups of headline numbers: each takes the analyses' JSON results ({"gravity": .., "similarity": ..,
 #: "modes": ..}) and returns its rows.  The report builds its paper-vs-ours table from the same functions.
-GROUPS = {"gravity": _gravity_numbers, "modes": _modes_numbers}
+GROUPS = {"gravity": _gravity_numbers, "modes": _modes_numbers, "simulate": _simulate_numbers}
 
 #: The commands whose results the headline numbers need, in the order they run.
-NEEDS = ("gravity", "similarity", "modes")
+NEEDS = ("gravity", "similarity", "modes", "simulate")
 
 
 def headline_from_results(results: dict) -> list[dict]:
@@ -83,11 +110,14 @@ def headline_from_results(results: dict) -> list[dict]:
 def compute_results(cfg, out_dir) -> dict:
     """Run the commands in :data:`NEEDS` on ``cfg`` into ``out_dir``; their JSON results by name."""
     from .analysis.modes_command import run as run_modes
+    from .analysis.simulate_command import run as run_simulate
     from .gravity_command import run as run_gravity
     from .similarity_command import run as run_similarity
 
-    runners = {"gravity": run_gravity, "similarity": run_similarity, "modes": run_modes}
-    return {name: runners[name](cfg, Path(out_dir)) for name in NEEDS}
+    runners = {"gravity": run_gravity, "similarity": run_similarity, "modes": run_modes,
+               "simulate": lambda c, d: run_simulate(c, d, progress=lambda m: None)}
+    res = {name: runners[name](cfg, Path(out_dir)) for name in NEEDS}
+    return res
 
 
 def headline_numbers(cfg=None) -> list[dict]:
