@@ -328,6 +328,22 @@ def _cross_sum(a, b):
                      np.sum(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])])
 
 
+def _stack_point_sets(point_sets: Sequence["MomentPointSet"]):
+    """The bodies' moment point sets stacked for batched evaluation, padded with zero-weight points:
+    ``rho`` (B, P, 3) [m], ``w`` (B, P) [kg], masses ``m`` (B,) [kg], first moments ``J1`` (B, 3) [kg m]."""
+    P = max(ps.points_B.shape[0] for ps in point_sets)
+    B = len(point_sets)
+    rho = np.zeros((B, P, 3))
+    w = np.zeros((B, P))
+    for i, ps in enumerate(point_sets):
+        k = ps.points_B.shape[0]
+        rho[i, :k] = ps.points_B
+        w[i, :k] = ps.weights_kg
+    m = np.array([ps.mass_kg for ps in point_sets])
+    J1 = np.array([ps.first_moments_B for ps in point_sets])
+    return rho, w, m, J1
+
+
 class _FloatBatch:
     """Vectorised float evaluation of :func:`body_wrench_K` for several bodies at once (same maths, the
     shift and the contraction batched over bodies; used by the float instantiation of the system)."""
@@ -335,16 +351,7 @@ class _FloatBatch:
     def __init__(self, field: "CapsuleField", point_sets: Sequence[MomentPointSet], n: int):
         self.field, self.n = field, n
         self.tb = _tables(n)
-        P = max(ps.points_B.shape[0] for ps in point_sets)
-        B = len(point_sets)
-        self.rho = np.zeros((B, P, 3))
-        self.w = np.zeros((B, P))
-        for i, ps in enumerate(point_sets):                    # pad with zero-weight points
-            k = ps.points_B.shape[0]
-            self.rho[i, :k] = ps.points_B
-            self.w[i, :k] = ps.weights_kg
-        self.m = np.array([ps.mass_kg for ps in point_sets])
-        self.J1 = np.array([ps.first_moments_B for ps in point_sets])
+        self.rho, self.w, self.m, self.J1 = _stack_point_sets(point_sets)
         N = field.expansion_order
         na = field.order + 1
         self.binom = _binom_table(field.order, N)
@@ -437,16 +444,7 @@ class _FastWrench:
     def __init__(self, field: "CapsuleField", point_sets: Sequence[MomentPointSet], n: int):
         self.field, self.n = field, n
         self.tb = _tables(n)
-        P = max(ps.points_B.shape[0] for ps in point_sets)
-        B = len(point_sets)
-        self.rho = np.zeros((B, P, 3))
-        self.w = np.zeros((B, P))
-        for i, ps in enumerate(point_sets):                    # pad with zero-weight points
-            k = ps.points_B.shape[0]
-            self.rho[i, :k] = ps.points_B
-            self.w[i, :k] = ps.weights_kg
-        self.m = np.array([ps.mass_kg for ps in point_sets])
-        self.J1 = np.array([ps.first_moments_B for ps in point_sets])
+        self.rho, self.w, self.m, self.J1 = _stack_point_sets(point_sets)
         e = self.tb.a_idx
         self.flat_alpha = (e[:, 0] * (n + 1) + e[:, 1]) * (n + 1) + e[:, 2]
         N = field.expansion_order
