@@ -15,9 +15,10 @@ is η g_local along W's vertical, so η_equiv = a / g_local):
    f_s only through the tilt of the spin axis out of the horizontal, at most the nutation half-angle θ, so the
    f_s content is at most 3 (GM/r³)|Δp_AB| sin θ (how much of it lands on f_s itself rather than in the
    f_s ± λ sidebands depends on the release attitude);
-4. **sensor noise**: σ_η of the windowed least-squares fit for white readout noise of ASD s [m/√Hz]:
-   σ_a = sqrt(S f_s Σw²)/Σw for the amplitude (S = s², f_s the sample rate, w the window), converted
-   through the accelerometer response; also the largest s that fits in what the goal leaves.
+4. **sensor noise**: σ_η of the windowed least-squares fit for white readout noise of ASD s [m/√Hz] on each
+   of the two electrode channels (the reading y_A − y_B carries √2 s):
+   σ_a = sqrt(S f_s Σw²)/Σw for the amplitude (S = 2 s², f_s the sample rate, w the window), converted
+   through the accelerometer response; also the largest per-channel s that fits in what the goal leaves.
 
 Totals: the linear sum of the systematic terms' magnitudes (worst case) and the RSS with the noise, against
 ``budget.eta_goal`` (paper: 5e-15).  Terms from simulations use linear superposition: each source is a small
@@ -35,8 +36,10 @@ __all__ = ["leakage_factor", "noise_sigma_amplitude", "earth_gradient_estimate",
 
 
 def g_local(altitude_m: float) -> float:
-    """Earth's gravity GM/(R+h)² at the release altitude [m/s²] (spherical Earth, IERS GM and radius)."""
-    return EARTH_GM / (EARTH_RADIUS + altitude_m) ** 2
+    """Earth's gravity GM/(R+h)² at the release altitude [m/s²] (the EpViolation system's own value)."""
+    from eptest_drake.systems.ep_violation import local_gravity
+
+    return local_gravity(altitude_m)
 
 
 def leakage_factor(delta_f_hz, T_s: float, win: str = "hann", n: int = 4096) -> np.ndarray:
@@ -108,7 +111,8 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
         return run_fall(c, progress=None)
 
     rec0 = fall("dynamics only", False, False)
-    ana0 = analyse_record(cfg, rec0, modes=modes, response=response)
+    # the dynamics term and its lines are read from the noise-free differential (the noise is its own term)
+    ana0 = analyse_record(cfg, dataclasses.replace(rec0, measured=rec0.gap), modes=modes, response=response)
     e0 = ana0["estimate"]
 
     def source_term(rec_on):
@@ -125,7 +129,7 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
     a_grav = gravity_result["differential_P1_accel_g"] * STANDARD_GRAVITY
     s = cfg.sensor.white_noise_m_per_rthz
     resp_y = abs(response["y"])  # [m per m/s²]
-    sig_amp = noise_sigma_amplitude(s, sim.sample_rate_hz, T) if s > 0 else 0.0
+    sig_amp = noise_sigma_amplitude(np.sqrt(2.0) * s, sim.sample_rate_hz, T) if s > 0 else 0.0
     sigma_noise_eta = sig_amp / resp_y / gl
 
     terms = [
@@ -138,7 +142,7 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
         _term("Earth's gravity gradient (EP fit of its response)", ee.eta * gl, gl,
               "fall with EarthGravityGradient on minus fall without, fitted", sigma_eta=float(ee.sigma)),
         _term("sensor noise (1 σ)", sigma_noise_eta * gl, gl,
-              f"white readout noise {s:g} m/√Hz, window hann2, T = {T:g} s", sigma_eta=float(sigma_noise_eta)),
+              f"white readout noise {s:g} m/√Hz per channel, window hann2, T = {T:g} s", sigma_eta=float(sigma_noise_eta)),
     ]
     # the Diagram's capsule term duplicates the engine's for the detector bodies: count the larger once
     systematic = [abs(terms[0]["eta_equiv"]) if abs(terms[0]["eta_equiv"]) > abs(terms[1]["eta_equiv"])
@@ -147,7 +151,8 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
     total_rss = float(np.sqrt(sum(v**2 for v in systematic) + sigma_noise_eta**2))
     goal = cfg.budget.eta_goal
     remaining = goal - sum(systematic)
-    s_max = (remaining * gl * resp_y / noise_sigma_amplitude(1.0, sim.sample_rate_hz, T)) if remaining > 0 else 0.0
+    s_max = (remaining * gl * resp_y / noise_sigma_amplitude(np.sqrt(2.0), sim.sample_rate_hz, T)
+             if remaining > 0 else 0.0)
 
     win = cfg.budget.leakage_window
     leak = []

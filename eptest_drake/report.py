@@ -132,7 +132,7 @@ def _animation(cfg, out_dir: Path):
         return f"not written: {' '.join(str(e).split())}"
 
 
-def _simulation_sections(page: Page, results: dict, animation):
+def _simulation_sections(page: Page, results: dict, animation, out_dir: Path):
     sim = results["simulate"]
     page.h(1, "The fall (Figures 10-12) and the EP estimate")
     page.p(f"Duration {fmt(sim['duration_s'])} s, wall time {fmt(sim['wall_time_s'])} s. Injected η = "
@@ -171,7 +171,7 @@ def _simulation_sections(page: Page, results: dict, animation):
     page.p(f"Largest tolerable release angular-rate error: {fmt(rate.get('max_tolerable_deg_s'))} deg/s "
            f"(paper: about {fmt(rate.get('paper_deg_s'))} deg/s); largest tolerable CM offset: "
            f"{fmt(cm.get('max_tolerable_m'))} m; {sw.get('n_cases', '?')} simulated falls.")
-    for fig in sorted((Path(sw["store"]).parent).glob("*.png")) if sw.get("store") else []:
+    for fig in sorted((out_dir / "sweeps").glob("*.png")):
         page.image(f"sweeps/{fig.name}", fig.stem.replace("_", " "))
 
 
@@ -208,9 +208,10 @@ def run(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda m: N
     animation = _animation(cfg, out_dir)
 
     page = Page("eptest-drake report: EP test in an Einstein elevator")
-    page.p("Every number below is computed by this run on the configuration at the end of the page; the "
-           "tests compare each against an independent closed form, brute-force computation, conservation law or "
-           "the paper's value (see docs/).")
+    page.p("Every number below is computed by this run on the configuration at the end of the page.  The "
+           "methods behind them are tested against closed forms, brute-force computations, conservation laws and "
+           "the paper's values (tests/ and docs/ say which); the headline numbers are also held in "
+           "tests/data/golden_headline.json.")
     page.h(1, "The paper's numbers against ours")
     _paper_table(page, results)
 
@@ -248,7 +249,7 @@ def run(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda m: N
            f"split elastic pairs, which reach y_A − y_B only through second-order mixing of the two modes.")
     page.image("modes/fig9_modes.png", "Figure 9: natural frequencies with labels, f_s marked")
 
-    _simulation_sections(page, results, animation)
+    _simulation_sections(page, results, animation, out_dir)
 
     page.h(1, "Effective configuration")
     page.pre(dump_config(cfg))

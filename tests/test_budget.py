@@ -89,10 +89,24 @@ def test_budget_short_fall_is_consistent():
     b = error_budget(cfg, {"differential_P1_accel_g": 1e-16})
     t = b["terms"]
     assert t[0]["eta_equiv"] == pytest.approx(1e-16 * 9.80665 / b["g_local_m_s2"], rel=1e-12)
-    sig = noise_sigma_amplitude(1e-15, cfg.simulation.sample_rate_hz, 8.0) / b["response_y_m_per_m_s2"] / b["g_local_m_s2"]
-    assert t[4]["sigma_eta"] == pytest.approx(sig, rel=1e-12)
+    # the noise term against a Monte Carlo of the sensor's own two-channel noise through the same fit
+    from eptest_drake.analysis.spectra import window
+    from eptest_drake.systems.capacitive_sensor import readout_noise
+
+    fs = cfg.simulation.sample_rate_hz
+    n = int(round(8.0 * fs)) + 1
+    tt = np.arange(n) / fs
+    w = window("hann2", n)
+    X = np.stack([np.cos(2 * np.pi * 0.3 * tt), np.sin(2 * np.pi * 0.3 * tt), np.ones(n)], axis=1)
+    amps = []
+    for seed in range(300):
+        nz = readout_noise(n, fs, 1e-15, 0.0, seed)
+        d = nz[:, 0] - nz[:, 1]
+        amps.append(np.linalg.lstsq(X * np.sqrt(w)[:, None], d * np.sqrt(w), rcond=None)[0][0])
+    sig = np.std(amps) / b["response_y_m_per_m_s2"] / b["g_local_m_s2"]
+    assert t[4]["sigma_eta"] == pytest.approx(sig, rel=0.12)
     syst = max(abs(t[0]["eta_equiv"]), abs(t[1]["eta_equiv"])) + abs(t[2]["eta_equiv"]) + abs(t[3]["eta_equiv"])
-    assert b["total_linear_eta"] == pytest.approx(syst + sig, rel=1e-12)
+    assert b["total_linear_eta"] == pytest.approx(syst + t[4]["sigma_eta"], rel=1e-12)
     assert b["ok"] == (b["total_linear_eta"] < b["goal_eta"])
     assert abs(t[3]["eta_equiv"]) <= b["earth_gradient_closed_form"]["eta_equiv"]  # the closed-form bound
     for row in b["leakage"]:
