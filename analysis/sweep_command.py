@@ -304,7 +304,10 @@ def run(cfg: Config, out_dir, workers: Optional[int] = None, scheduler: Optional
     """Run the default sweeps (:func:`build_default_sweeps`) on a local cluster of ``workers`` processes
     (default: cores) or on ``scheduler``; write the figures, ``sweeps.json`` and ``sweeps.csv`` to ``out_dir``
     and return the JSON dict (keys ``rate_error``, ``cm_offset``, ``inertia_ratio``, ``monte_carlo``, …)."""
+    from eptest_drake.config import validate_sweep_grid
+
     S.check_workers(workers)
+    validate_sweep_grid(cfg)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     store = Path(cfg.sweep.store_dir) if cfg.sweep.store_dir else out / "sweep_store"

@@ -485,14 +485,25 @@ def validate_suspension(name: str, s: SuspensionConfig) -> None:
                           f"along {np.round(free[:3] / np.linalg.norm(free[:3]), 3).tolist()}")
 
 
+def validate_sweep_grid(cfg: Config) -> None:
+    """The sweep's inertia grid against the detector it scales (checked by the commands that sweep, so that a
+    detector edit is not refused for a sweep default it never runs)."""
+    Ic = cfg.detector.C.inertia_kg_m2
+    for v in cfg.sweep.inertia_scale_Cx:
+        if v * Ic[0] > (Ic[1] + Ic[2]) * (1 + 1e-12):
+            raise ConfigError(f"sweep.inertia_scale_Cx: {v} makes C's I_x = {v * Ic[0]} exceed I_y + I_z = "
+                              f"{Ic[1] + Ic[2]} (triangle inequality)")
+
+
 def validate(cfg: Config) -> None:
     """Check the whole configuration; raise :class:`ConfigError` naming the first bad field."""
     g = cfg.gravity
     _vector("gravity.p_KB_K_m", g.p_KB_K_m)
     if g.max_order < 0:
         raise ConfigError(f"gravity.max_order: must be >= 0, got {g.max_order}")
-    if g.spin_angles < 8:
-        raise ConfigError(f"gravity.spin_angles: must be >= 8, got {g.spin_angles}")
+    need = 2 * max(9, g.max_order + 2)  # P0..P8 reported, and no aliasing of the orders' harmonics
+    if g.spin_angles < need:
+        raise ConfigError(f"gravity.spin_angles: must be >= {need} (2 x the highest harmonic), got {g.spin_angles}")
     c = g.capsule
     _positive("gravity.capsule.radius_m", c.radius_m)
     _positive("gravity.capsule.height_m", c.height_m)
@@ -509,6 +520,8 @@ def validate(cfg: Config) -> None:
         validate_proof_mass(f"gravity.{name}", getattr(g, name))
     _positive("gravity.allocation_g", g.allocation_g)
     _nonnegative("gravity.imperfection_rel", g.imperfection_rel)
+    if g.imperfection_rel >= 0.25:
+        raise ConfigError(f"gravity.imperfection_rel: must be a small relative error (< 0.25), got {g.imperfection_rel}")
 
     d = cfg.detector
     for name in ("A", "B", "C"):
@@ -567,12 +580,8 @@ def validate(cfg: Config) -> None:
         _vector(f"sweep.cm_offset_directions[{i}]", u)
         if math.hypot(*u) == 0:
             raise ConfigError(f"sweep.cm_offset_directions[{i}]: must not be the zero vector")
-    Ic = cfg.detector.C.inertia_kg_m2
     for v in sw.inertia_scale_Cx:
         _positive("sweep.inertia_scale_Cx", v)
-        if v * Ic[0] > (Ic[1] + Ic[2]) * (1 + 1e-12):
-            raise ConfigError(f"sweep.inertia_scale_Cx: {v} makes C's I_x = {v * Ic[0]} exceed I_y + I_z = "
-                              f"{Ic[1] + Ic[2]} (triangle inequality)")
     if sw.mc_cases < 0:
         raise ConfigError(f"sweep.mc_cases: must be >= 0, got {sw.mc_cases}")
     _nonnegative("sweep.mc_rate_error_sigma_deg_s", sw.mc_rate_error_sigma_deg_s)

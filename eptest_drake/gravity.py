@@ -81,9 +81,10 @@ def proof_mass_gravity(cfg: GravityConfig, pm: ProofMassConfig, field: str, lump
     """Validate the placement of ``pm`` (inside the capsule, series convergent; errors name ``field``), then
     compute its ordered gravity at ``cfg.p_KB_K_m``."""
     lumps = capsule_lumps(cfg.capsule) if lumps is None else lumps
-    r = bounding_radius(pm)
-    check_inside(cfg.capsule, cfg.p_KB_K_m, r)
-    check_convergence(lumps.p_KL_K, cfg.p_KB_K_m, r, field="gravity.p_KB_K_m")
+    r = bounding_radius(pm, field)
+    where = f"gravity.p_KB_K_m ({field})"
+    check_inside(cfg.capsule, cfg.p_KB_K_m, r, field=where)
+    check_convergence(lumps.p_KL_K, cfg.p_KB_K_m, r, field=where)
     T_K = capsule_field(cfg, lumps) if T_K is None else T_K
     J_B = body_from_config(pm, cfg.max_order)
     return ordered_gravity(T_K, J_B, cfg.spin_angles, cfg.max_order)

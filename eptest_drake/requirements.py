@@ -100,8 +100,8 @@ def imperfection_tolerance(g: GravityConfig, pm: ProofMassConfig, T_K, field: st
 
 
 def moment_mismatch_tolerance(g: GravityConfig, pm: ProofMassConfig, T_K, eps: float) -> dict:
-    """Tolerance on a relative mismatch of the second moments, δ = (J_xx − J_yy)/J_yy with J_yy = J_zz kept
-    (J_xx multiplied by 1 + δ).  The paper's ΔM/M enters its perturbed inertia as δI/I = ΔM/M + k ΔL/L
+    """Tolerance on a relative change δ of the second moment ∫x² dm (J_xx multiplied by 1 + δ, J_yy and J_zz
+    kept; for the equal-moment body this is the mismatch (J_xx − J_yy)/J_yy).  The paper's ΔM/M enters its perturbed inertia as δI/I = ΔM/M + k ΔL/L
     ("Minimizing the higher-order effects"), so its ΔM/M requirement is this one."""
     from .inertia import InertiaIntegrals
 
@@ -136,10 +136,21 @@ def pair_size_requirement(g: GravityConfig, T_K) -> dict:
             "size_A_m": 2 * bounding_radius(g.pair_A), "size_B_m": 2 * bounding_radius(g.pair_B)}
 
 
+def imperfection_amplitude(g: GravityConfig) -> float:
+    """The imperfection ε the requirements and Figure 6 evaluate at: ``gravity.imperfection_rel``, or the
+    paper's 1e-4 when that is zero."""
+    return g.imperfection_rel if g.imperfection_rel > 0 else 1e-4
+
+
 def derive_requirements(g: GravityConfig, T_K, pm: ProofMassConfig | None = None) -> dict:
     """All proof-mass requirements for ``pm`` (default: the configured proof mass) at the worst location."""
+    from .config import ConfigError
+
+    if g.max_order < 4:
+        raise ConfigError(f"gravity.max_order: the requirements need orders up to the hexadecapole (4), "
+                          f"got {g.max_order}")
     pm = g.proof_mass if pm is None else pm
-    eps = g.imperfection_rel if g.imperfection_rel > 0 else 1e-4
+    eps = imperfection_amplitude(g)
     size = size_requirement(g, pm, T_K)
     dL = imperfection_tolerance(g, pm, T_K, "delta_length_rel", eps)
     dR = imperfection_tolerance(g, pm, T_K, "delta_radius_rel", eps)

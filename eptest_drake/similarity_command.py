@@ -13,7 +13,7 @@ from .capsule import capsule_lumps
 from .config import Config
 from .figures import new_figure, save
 from .gravity import capsule_field, imperfect
-from .requirements import derive_requirements
+from .requirements import derive_requirements, imperfection_amplitude
 from .similarity import acceleration_ratios, measured_exponents, table1
 
 __all__ = ["run"]
@@ -42,7 +42,7 @@ def run(cfg: Config, out_dir, progress=lambda m: None) -> dict:
     progress("capsule field at the worst location")
     T_K = capsule_field(g, capsule_lumps(g.capsule))
     # every order present: the paper's imperfect body (ΔL/L and a density gradient about the geometric centre)
-    body = imperfect(g.proof_mass, g.imperfection_rel if g.imperfection_rel > 0 else 1e-4)
+    body = imperfect(g.proof_mass, imperfection_amplitude(g))
     progress("rescaled bodies at equal density")
     measured = measured_exponents(g, body, T_K)
     scales = np.geomspace(0.5, 2.0, 7)

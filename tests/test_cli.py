@@ -47,7 +47,10 @@ def test_similarity_json(capsys, tmp_path, small_cfg):
 
 @pytest.mark.parametrize("yaml_text, field", [
     ("gravity: {proof_mass: {mass_kg: -2}}", "gravity.proof_mass.mass_kg"),
-    ("gravity: {p_KB_K_m: [0.0, 0.72, 0.0]}", "gravity.p_KB_K_m"),
+    ("gravity: {p_KB_K_m: [0.0, 0.72, 0.0]}", "gravity.p_KB_K_m (gravity.proof_mass)"),
+    ("gravity: {pair_B: {radius_m: 0.7, equalize_second_moments: false}}", "gravity.p_KB_K_m (gravity.pair_B)"),
+    ("gravity: {spin_angles: 12}", "gravity.spin_angles"),
+    ("gravity: {imperfection_rel: 0.6}", "gravity.imperfection_rel"),
     ("gravity: {typo: 1}", "gravity.typo"),
     ("gravity: {max_order: -1}", "gravity.max_order"),
 ])
@@ -67,3 +70,11 @@ def test_bench_gravity_small_is_consistent():
     assert r["max_rel_diff_tensor_vs_per_element"] < 1e-12
     assert r["max_rel_diff_tensor_vs_brute_force"] < 1e-8
     assert r["ratio_vs_per_element"] > 0 and r["tensor_s"] > 0
+
+
+def test_similarity_below_the_hexadecapole_is_a_named_error(capsys, tmp_path):
+    f = tmp_path / "low.yaml"
+    f.write_text("gravity: {max_order: 1, spin_angles: 32, capsule: {n_nodes: 2000}}\n")
+    assert main(["--config", str(f), "--out", str(tmp_path), "similarity"]) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("error")]
+    assert err and err[0].startswith("error: gravity.max_order:")
