@@ -34,9 +34,9 @@ def _gravity_numbers(res):
              ours=grav["differential_P1_accel_g"], drift_rel=1e-9, paper=None, paper_check=None, paper_tol=None,
              source=src),
         dict(name="largest proof-mass size (bounding diameter)", unit="m",
-             ours=req["max_size"]["limiting"]["max_size_m"], drift_rel=1e-9, paper=0.10, paper_check="rel",
-             paper_tol=0.6, source="paper Conclusions (a): 'smaller than a characteristic size of about 10 cm'; "
-             "ours is within the 'about' (see docs/gravity.md)"),
+             ours=req["max_size"]["limiting"]["max_size_m"], drift_rel=1e-9, paper=0.10, paper_check=None,
+             paper_tol=None, source="paper Conclusions (a): 'smaller than a characteristic size of about 10 cm'; "
+             "ours is 1.5x larger: a documented difference (capsule model, size definition; docs/gravity.md)"),
         dict(name="tolerable delta L / L", unit="1", ours=req["delta_L_over_L"]["tolerance"], drift_rel=1e-6,
              paper=1e-4, paper_check="above", paper_tol=None,
              source="paper Conclusions (b): 1e-4 is sufficient, so our computed limit must be looser"),

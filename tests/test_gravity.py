@@ -103,3 +103,25 @@ def test_placement_errors_name_the_field(setup):
     bad = dataclasses.replace(g, p_KB_K_m=[0.0, 0.74, 0.0])
     with pytest.raises(ValueError, match=r"^gravity.p_KB_K_m"):
         proof_mass_gravity(bad, g.proof_mass, "gravity.proof_mass", lumps)
+
+
+def test_differential_pair_P1_against_brute_force_quadrature(setup):
+    # Both bodies are symmetric about their x axis, so in K their force does not depend on the spin angle and
+    # the P1 amplitude of (a_A − a_B)_y in the body frame is |Δa ⊥ x| at any angle.  Brute force: direct sums
+    # over Gauss-Legendre body nodes x every lump, no expansion.
+    g, lumps, _ = setup
+    R = rotations_about_x([0.0, 1.1])
+    acc = {}
+    for name in ("pair_A", "pair_B"):
+        pts, w = quadrature_from_config(getattr(g, name), 10)
+        F, _ = wrench_brute_force(lumps.p_KL_K, lumps.mass_kg, g.p_KB_K_m, pts, w, R)
+        acc[name] = F / w.sum()
+    d = acc["pair_A"] - acc["pair_B"]
+    brute = np.hypot(d[:, 1], d[:, 2]) / STANDARD_GRAVITY
+    assert brute[1] == pytest.approx(brute[0], rel=1e-6)  # axisymmetry: same at both angles
+    for order, rel in ((8, 1e-5), (4, 1e-3)):
+        gg = dataclasses.replace(g, max_order=order, spin_angles=max(g.spin_angles, 2 * (order + 2)))
+        T = capsule_field(gg, lumps)
+        a = proof_mass_gravity(gg, gg.pair_A, "gravity.pair_A", lumps, T)
+        b = proof_mass_gravity(gg, gg.pair_B, "gravity.pair_B", lumps, T)
+        assert differential_P1(a, b)[0] == pytest.approx(brute[0], rel=rel)

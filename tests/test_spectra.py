@@ -21,7 +21,7 @@ def test_amplitude_scaling_on_a_bin(win):
     f0 = 250 / 40.0                                # exactly on the grid of the padded spectrum
     f, A = amplitude_spectrum(3.7e-13 * np.cos(2 * np.pi * f0 * t + 0.4), FS, win=win, pad=8)
     i = np.argmin(abs(f - f0))
-    assert A[i] == pytest.approx(3.7e-13, rel=2e-3 if win != "rect" else 1e-3)
+    assert A[i] == pytest.approx(3.7e-13, rel=1e-6)
 
 
 def test_flattop_between_bins_and_peak_refinement():
