@@ -15,6 +15,8 @@ import time
 
 import numpy as np
 
+from eptest_drake.config import ConfigError
+
 __all__ = ["run", "bench", "analyse"]
 
 TWO_PI = 2.0 * np.pi
@@ -39,8 +41,19 @@ def analyse(cfg) -> dict:
     spin = modes_at_spin(lin, "body")
 
     formula = package_precession(dp, ws)
-    rigid = rigid_package_precession(cfg.detector, ws)
-    elastic = precession_from_linearization(lin)
+    if formula.spinner == "intermediate-axis":
+        raise ConfigError(f"detector.C.inertia_kg_m2: the package spins about its intermediate principal axis "
+                          f"(I_x = {formula.I_x:.4g} kg m^2 between the transverse moments): unstable, no precession")
+    try:
+        rigid = rigid_package_precession(cfg.detector, ws)
+        elastic = precession_from_linearization(lin)
+    except RuntimeError:
+        from eptest_drake.systems.plant import package_inertia
+
+        c = float(np.linalg.norm(package_inertia(dp).p_CoScm_C_m))
+        raise ConfigError(f"detector: no rigid-body precession mode could be told apart in the linearisation at "
+                          f"spin; the mode labels measure C's translation at Co, and the package CM is {c:.3g} m "
+                          f"from Co (keep it within a few cm, e.g. detector.C.p_BoBcm_B_m)") from None
     elastic_lines = [(m.label, m.frequency_hz) for m in spin if m.kind == "elastic"]
     comm = commensurability(f_s, elastic["body_frame_rad_s"] / TWO_PI, elastic_lines, cfg.modes,
                             exact_precession_hz=formula.body_frame_hz)
