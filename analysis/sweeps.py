@@ -313,11 +313,15 @@ def _validate_case(cfg: Config) -> None:
 
 def config_hash(cfg: Config) -> str:
     """Hex SHA-256 (first 24 digits) of what determines a case's result: the effective configuration without
-    the sweep section (grid sizes do not change a case), the metric settings it uses, :data:`METRIC_VERSION`
-    and :func:`code_fingerprint`."""
+    the sweep section (grid sizes do not change a case) and, without readout noise, without the case's noise
+    seed; the metric settings it uses, :data:`METRIC_VERSION` and :func:`code_fingerprint`."""
     from eptest_drake.config import SweepConfig
 
     core = dataclasses.replace(cfg, sweep=SweepConfig())
+    if cfg.sensor.white_noise_m_per_rthz == 0:
+        # without readout noise the case seed cannot change the result: leave it out, so the same physical
+        # case is reused whatever its position in a grid
+        core = dataclasses.replace(core, sensor=dataclasses.replace(cfg.sensor, noise_seed=0))
     text = dump_config(core) + "\n# " + METRIC_VERSION + f" rigid_band_hz={cfg.sweep.rigid_band_hz!r}" \
         + f" runner={_runner_name()} code={code_fingerprint()}\n"
     return hashlib.sha256(text.encode()).hexdigest()[:24]
@@ -327,18 +331,18 @@ _CODE_FINGERPRINT: List[str] = []
 
 
 def code_fingerprint() -> str:
-    """SHA-256 (16 hex digits) of the source of the code a case runs (this module, the free-fall runner, the
-    spectra and every module of ``eptest_drake.systems``), so a stored case computed by other code is not
-    reused."""
+    """SHA-256 (16 hex digits) of the source of the code a case runs (every module of ``eptest_drake``, its
+    ``systems`` and ``analysis``), so a stored case computed by other code is not reused."""
     if not _CODE_FINGERPRINT:
         import importlib.util
 
         here = Path(__file__).resolve().parent
-        files = [here / "sweeps.py", here / "simulate.py", here / "spectra.py"]
-        spec = importlib.util.find_spec("eptest_drake.systems")
-        if spec is not None and spec.submodule_search_locations:
-            for loc in spec.submodule_search_locations:
-                files += sorted(Path(loc).glob("*.py"))
+        files = sorted(here.glob("*.py"))  # every analysis module (the runner, spectra, this one)
+        for pkg in ("eptest_drake", "eptest_drake.systems"):  # the core (config, gravity engine) and systems
+            spec = importlib.util.find_spec(pkg)
+            if spec is not None and spec.submodule_search_locations:
+                for loc in spec.submodule_search_locations:
+                    files += sorted(Path(loc).glob("*.py"))
         h = hashlib.sha256()
         for f in files:
             h.update(f.name.encode())

@@ -434,3 +434,14 @@ def test_paper_case_full_fall_precession_line_and_commensurate_inertia_ratio():
     d_x = cfg.detector.A.p_BoBcm_B_m[0]
     omega_perp = math.hypot(*cfg.release.rate_error_rad_s[1:])
     assert paper["peak_m"] == pytest.approx(d_x * omega_perp * w_nut / paper["omega0_sq"], rel=0.01)
+
+
+def test_store_key_ignores_the_case_seed_without_noise_and_keeps_it_with_noise():
+    from eptest_drake.config import dump_config
+
+    base = dump_config(load_config())
+    a = S.effective_config(base, {"rate_error_deg_s": 0.3}, seed=1)
+    b = S.effective_config(base, {"rate_error_deg_s": 0.3}, seed=999)
+    assert a.sensor.noise_seed != b.sensor.noise_seed and S.config_hash(a) == S.config_hash(b)
+    noisy = dump_config(load_config(text="sensor: {white_noise_m_per_rthz: 1.0e-15}"))
+    assert S.config_hash(S.effective_config(noisy, {}, seed=1)) != S.config_hash(S.effective_config(noisy, {}, seed=2))
