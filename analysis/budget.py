@@ -15,10 +15,12 @@ is η g_local along W's vertical, so η_equiv = a / g_local):
    f_s only through the tilt of the spin axis out of the horizontal, at most the nutation half-angle θ, so the
    f_s content is at most 3 (GM/r³)|Δp_AB| sin θ (how much of it lands on f_s itself rather than in the
    f_s ± λ sidebands depends on the release attitude);
-4. **sensor noise**: σ_η of the windowed least-squares fit for white readout noise of ASD s [m/√Hz] on each
-   of the two electrode channels (the reading y_A − y_B carries √2 s):
-   σ_a = sqrt(S f_s Σw²)/Σw for the amplitude (S = 2 s², f_s the sample rate, w the window), converted
-   through the accelerometer response; also the largest per-channel s that fits in what the goal leaves.
+4. **sensor noise**: σ_η of the EP fit for readout noise of ASD s [m/√Hz] on each of the two electrode
+   channels (the reading y_A − y_B carries √2 s), by Monte Carlo of the sensor's noise through the estimator
+   on the η = 0 fall (:func:`~eptest_drake.analysis.simulate.noise_sigma_mc`); beside it the single-line
+   least-squares bound σ_a = sqrt(S f_s Σw²)/Σw (S = 2 s², f_s the sample rate, w the window) through the
+   accelerometer response.  The nuisance lines 1.1–1.4 bins from f_s (3λ, 4λ) make the fit's noise error
+   tens of times the single-line bound; also the largest per-channel s that fits in what the goal leaves.
 
 Totals: the linear sum of the systematic terms' magnitudes (worst case) and the RSS with the noise, against
 ``budget.eta_goal`` (paper: 5e-15).  Terms from simulations use linear superposition: each source is a small
@@ -91,7 +93,7 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
     Returns {"terms": [...], "leakage": [...], "total_linear_eta", "total_rss_eta", "goal_eta", "ok", ...}.
     """
     from .modes_command import analyse
-    from .simulate import accelerometer_response, estimate_eta, run_fall
+    from .simulate import accelerometer_response, estimate_eta, noise_sigma_mc, run_fall
     from .simulate_command import analyse_record
 
     sim = cfg.simulation
@@ -129,8 +131,14 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
     a_grav = gravity_result["differential_P1_accel_g"] * STANDARD_GRAVITY
     s = cfg.sensor.white_noise_m_per_rthz
     resp_y = abs(response["y"])  # [m per m/s²]
-    sig_amp = noise_sigma_amplitude(np.sqrt(2.0) * s, sim.sample_rate_hz, T) if s > 0 else 0.0
-    sigma_noise_eta = sig_amp / resp_y / gl
+    # the noise term through the estimator itself (Monte Carlo of the sensor's noise on the η = 0 fall); the
+    # single-line formula is its lower bound
+    s_ref = s if s > 0 else 1e-15
+    progress("budget: readout-noise Monte Carlo through the EP fit")
+    mc_ref = noise_sigma_mc(rec0, response, f_s, lam, s_ref, elastic=elastic,
+                            corner_hz=cfg.sensor.flicker_corner_hz, seed=cfg.sensor.noise_seed)
+    sigma_noise_eta = mc_ref if s > 0 else 0.0
+    naive_eta_per_asd = noise_sigma_amplitude(np.sqrt(2.0), sim.sample_rate_hz, T) / resp_y / gl
 
     terms = [
         _term("capsule gravity (gravity engine, differential P1 of the pair)", a_grav, gl,
@@ -151,8 +159,16 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
     total_rss = float(np.sqrt(sum(v**2 for v in systematic) + sigma_noise_eta**2))
     goal = cfg.budget.eta_goal
     remaining = goal - sum(systematic)
-    s_max = (remaining * gl * resp_y / noise_sigma_amplitude(np.sqrt(2.0), sim.sample_rate_hz, T)
-             if remaining > 0 else 0.0)
+    # the fit adapts its nuisance lines to what it sees, so σ_η is not linear in the ASD: find the noise that
+    # uses up what the goal leaves by a few fixed-point steps s ← s · remaining / σ_η(s)
+    s_max, sig_at_max = s_ref, mc_ref
+    if remaining > 0:
+        for _ in range(3):
+            s_max *= remaining / sig_at_max
+            sig_at_max = noise_sigma_mc(rec0, response, f_s, lam, s_max, elastic=elastic,
+                                        corner_hz=cfg.sensor.flicker_corner_hz, seed=cfg.sensor.noise_seed)
+    else:
+        s_max = 0.0
 
     win = cfg.budget.leakage_window
     leak = []
@@ -167,5 +183,6 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
         "earth_gradient_closed_form": {**earth_cf, "eta_equiv": earth_cf["accel_m_s2"] / gl},
         "total_linear_eta": total_lin, "total_rss_eta": total_rss, "goal_eta": goal, "ok": total_lin < goal,
         "max_sensor_noise_m_per_rthz": float(s_max), "g_local_m_s2": gl,
+        "noise_sigma_eta_at_max": float(sig_at_max), "noise_eta_per_asd_single_line": naive_eta_per_asd,
         "response_y_m_per_m_s2": resp_y,
     }

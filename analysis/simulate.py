@@ -421,7 +421,13 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
     f, A = amplitude_spectrum(y, fs, win="nuttall")
     pk = find_peaks(f, A, min_rel=extra_rel, max_peaks=60, win="nuttall", n_samples=t.size,
                     min_separation_hz=1.5 * b, fmin=0.5 * b)
+    # a peak is a line only well above the spectrum's broadband floor (the median over the band: readout noise
+    # when there is some, the numerical floor otherwise); noise peaks fitted as lines would absorb the noise
+    inband = (f > 0.5 * b) & (f < band)
+    broadband = float(np.median(A[inband])) if np.any(inband) else 0.0
     for p in pk:
+        if p.amplitude < 5.0 * broadband:
+            continue
         if abs(p.frequency_hz - f_s) > 1.5 * b and all(abs(p.frequency_hz - ln[4]) > 1.5 * b for ln in lines):
             lines.append((f"unexplained {p.frequency_hz:.4f} Hz", "extra", 0, 0, p.frequency_hz))
     fit0 = fit_lines(t, y, [ln[4] for ln in lines], templates=tmpl, poly=poly, win=win)
@@ -461,7 +467,9 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
     smag = float(np.sqrt(2.0 * np.sum(wts * s * s) / np.sum(wts)))
     floor = local_floor(t, fit.residual, f_s, halfwidth_bins=8.0, win=win)
     sigma_floor = floor / np.sqrt(2.0) / max(smag, 1e-300)
-    sigma = float(np.hypot(sigma_floor, eta_q))
+    # the local floor is read from the residual after the lines near f_s were fitted, which also removed part
+    # of any noise there: never report less than the fit's formal (sandwich) error
+    sigma = float(np.hypot(max(sigma_floor, float(fit.template_sigma[0])), eta_q))
     out_lines = [(name, float(fr), float(a), float(sa), kind)
                  for (name, fr, kind), a, sa in zip(final, fit.amplitudes, fit.amplitude_sigma)]
     est = EtaEstimate(eta=eta, sigma=sigma, sigma_formal=float(fit.template_sigma[0]),
@@ -470,6 +478,24 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
                       sigma_floor=float(sigma_floor))
     est.named_lines = out_lines
     return est
+
+
+def noise_sigma_mc(rec: "FallRecord", response, f_s: float, lam_hz: float, asd_m_per_rthz: float, *,
+                   elastic: Sequence = (), corner_hz: float = 0.0, n: int = 16, seed: int = 7919) -> float:
+    """Standard deviation of :func:`estimate_eta` over ``n`` readout-noise realisations of one-sided ASD
+    ``asd_m_per_rthz`` per electrode channel (1/f corner ``corner_hz``), added to the noise-free reading
+    ``rec.gap[:, 2]`` as the sensor adds it (channel A minus channel B).  This is the noise error of *this*
+    estimator, nuisance lines next to f_s included; the single-line formula of
+    :func:`eptest_drake.analysis.budget.noise_sigma_amplitude` is its lower bound."""
+    from eptest_drake.systems.capacitive_sensor import readout_noise
+
+    fs = (rec.t.size - 1) / (rec.t[-1] - rec.t[0])
+    etas = []
+    for k in range(int(n)):
+        N = readout_noise(rec.t.size, fs, asd_m_per_rthz, corner_hz, seed + k)
+        y = rec.gap[:, 2] + N[:, 0] - N[:, 1]
+        etas.append(estimate_eta(rec, response, f_s, lam_hz, elastic=elastic, signal=y).eta)
+    return float(np.std(etas, ddof=1))
 
 
 def elastic_names(elastic) -> list:

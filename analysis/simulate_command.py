@@ -261,11 +261,24 @@ def run(cfg, out_dir, progress: Callable[[str], None] = print_to_stderr) -> dict
             w.writerow([f"{rec.t[i]:.4f}"] + [f"{v:.10e}" for v in (*rec.gap[i], rec.measured[i, 2],
                                                                     *rec.capacitances[i], *rec.bridge[i],
                                                                     rec.accel[i])])
+    sigma = est.sigma
+    sigma_noise = None
+    if cfg.sensor.white_noise_m_per_rthz > 0:
+        # with readout noise the fit's own error estimates run low (its nuisance lines next to f_s absorb part of
+        # the noise): add the Monte Carlo scatter of the same estimator over noise realisations
+        from .simulate import noise_sigma_mc
+
+        progress("simulate: readout-noise Monte Carlo of the EP fit")
+        sigma_noise = noise_sigma_mc(rec, ana["response"], cfg.release.spin_rate_hz, ana["lam_linear_hz"],
+                                     cfg.sensor.white_noise_m_per_rthz, elastic=ana["elastic"],
+                                     corner_hz=cfg.sensor.flicker_corner_hz, seed=cfg.sensor.noise_seed + 1)
+        sigma = float(np.hypot(sigma, sigma_noise))
     result = {
         "peaks": ana["peaks"],
         "signal_line": ana["signal"],
         "eta_estimate": est.eta,
-        "eta_uncertainty": est.sigma,
+        "eta_uncertainty": sigma,
+        "eta_uncertainty_noise_mc": sigma_noise,
         "eta_injected": rec.eta,
         "eta_error": est.eta - rec.eta,
         "eta_uncertainty_formal": est.sigma_formal,

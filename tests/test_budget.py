@@ -89,7 +89,8 @@ def test_budget_short_fall_is_consistent():
     b = error_budget(cfg, {"differential_P1_accel_g": 1e-16})
     t = b["terms"]
     assert t[0]["eta_equiv"] == pytest.approx(1e-16 * 9.80665 / b["g_local_m_s2"], rel=1e-12)
-    # the noise term against a Monte Carlo of the sensor's own two-channel noise through the same fit
+    # the noise term: at least the single-line least-squares bound (a Monte Carlo of the sensor's own two-channel
+    # noise through a plain sinusoid fit), and linear in the ASD
     from eptest_drake.analysis.spectra import window
     from eptest_drake.systems.capacitive_sensor import readout_noise
 
@@ -103,11 +104,42 @@ def test_budget_short_fall_is_consistent():
         nz = readout_noise(n, fs, 1e-15, 0.0, seed)
         d = nz[:, 0] - nz[:, 1]
         amps.append(np.linalg.lstsq(X * np.sqrt(w)[:, None], d * np.sqrt(w), rcond=None)[0][0])
-    sig = np.std(amps) / b["response_y_m_per_m_s2"] / b["g_local_m_s2"]
-    assert t[4]["sigma_eta"] == pytest.approx(sig, rel=0.12)
+    single = np.std(amps) / b["response_y_m_per_m_s2"] / b["g_local_m_s2"]
+    assert b["noise_eta_per_asd_single_line"] * 1e-15 == pytest.approx(single, rel=0.12)
+    assert t[4]["sigma_eta"] >= 0.9 * single
+    # at the largest tolerable noise, the noise term uses up what the goal leaves
+    remaining = b["goal_eta"] - (b["total_linear_eta"] - t[4]["sigma_eta"])
+    if remaining > 0:
+        assert b["noise_sigma_eta_at_max"] == pytest.approx(remaining, rel=0.3)
+    else:  # an 8 s record cannot separate λ from f_s: the systematic terms alone exceed the goal
+        assert b["max_sensor_noise_m_per_rthz"] == 0.0
     syst = max(abs(t[0]["eta_equiv"]), abs(t[1]["eta_equiv"])) + abs(t[2]["eta_equiv"]) + abs(t[3]["eta_equiv"])
     assert b["total_linear_eta"] == pytest.approx(syst + t[4]["sigma_eta"], rel=1e-12)
     assert b["ok"] == (b["total_linear_eta"] < b["goal_eta"])
     assert abs(t[3]["eta_equiv"]) <= b["earth_gradient_closed_form"]["eta_equiv"]  # the closed-form bound
     for row in b["leakage"]:
         assert 0 <= row["leakage_factor"] <= 1
+
+
+def test_noise_monte_carlo_matches_falls_with_the_sensors_noise():
+    # independent: the scatter of the EP estimate over falls whose CapacitiveSensor adds its own seeded noise
+    from eptest_drake.analysis.modes_command import analyse
+    from eptest_drake.analysis.simulate import accelerometer_response, estimate_eta, noise_sigma_mc, run_fall
+
+    cfg = default_config()
+    sim = dataclasses.replace(cfg.simulation, duration_s=10.0, include_capsule_gravity=False,
+                              include_earth_gradient=False)
+    cfg = dataclasses.replace(cfg, simulation=sim)
+    modes = analyse(cfg)
+    lam = modes["precession"]["linearized_elastic_detector"]["body_frame_hz"]
+    elastic = [(m.label, m.frequency_hz) for m in modes["spin"] if m.kind == "elastic"]
+    H = accelerometer_response(cfg, 0.3)
+    asd = 1e-14
+    etas = []
+    for seed in range(1, 9):
+        c = dataclasses.replace(cfg, sensor=dataclasses.replace(cfg.sensor, white_noise_m_per_rthz=asd,
+                                                                 noise_seed=seed))
+        rec = run_fall(c, progress=None)
+        etas.append(estimate_eta(rec, H, 0.3, lam, elastic=elastic).eta)
+    mc = noise_sigma_mc(rec, H, 0.3, lam, asd, elastic=elastic, n=16)
+    assert np.std(etas, ddof=1) == pytest.approx(mc, rel=0.6)
