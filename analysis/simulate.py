@@ -520,13 +520,6 @@ def _comb_name(n_: int, m_: int) -> str:
     return f"{bpart}{'+' if n_ > 0 else ''}{a}" if n_ < 0 else f"{a}+{bpart}"
 
 
-def fit_component(t, f_hz, fit, j):
-    """The fitted sinusoid j of a :class:`~eptest_drake.analysis.spectra.LineFit` as a time series (n,)."""
-    a, b = fit.quadratures[j]
-    ph = 2 * np.pi * f_hz * np.asarray(t, float)
-    return a * np.cos(ph) + b * np.sin(ph)
-
-
 def window_weights(win: str, n: int) -> np.ndarray:
     """The window used as least-squares weights (:func:`eptest_drake.analysis.spectra.window`)."""
     from .spectra import window

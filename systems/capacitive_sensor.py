@@ -214,7 +214,7 @@ def CapacitiveSensor_(T):
             if self._noise is None or not len(self._noise):
                 return 0.0, 0.0
             tv = t if isinstance(t, float) else t.value()
-            k = min(max(int(np.floor(tv * self._rate + 1e-9)), 0), len(self._noise) - 1)
+            k = min(max(int(np.rint(tv * self._rate)), 0), len(self._noise) - 1)  # nearest sample
             return self._noise[k, 0], self._noise[k, 1]
 
         def _y(self, context):

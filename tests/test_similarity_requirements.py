@@ -89,3 +89,18 @@ def test_pair_scale_brings_the_differential_to_the_allocation(setup):
     a = proof_mass_gravity(gs, gs.pair_A, "gravity.pair_A", T_K=T)
     b = proof_mass_gravity(gs, gs.pair_B, "gravity.pair_B", T_K=T)
     assert differential_P1(a, b)[0] == pytest.approx(g.allocation_g, rel=1e-6)
+
+
+def test_cm_offset_along_the_spin_axis_off_the_mirror_plane(setup):
+    # Off the x = 0 plane the gradient couples an offset d along the spin axis into the sensitive axis:
+    # F = m Γ d e_x is fixed in K, so the body-frame P1 on y is m d |(Γ_yx, Γ_zx)|.
+    g, _ = setup
+    g2 = dataclasses.replace(g, p_KB_K_m=[0.1, 0.1, -0.5])
+    T = capsule_field(g2, capsule_lumps(g2.capsule))
+    G2 = T.tensor(2)
+    from eptest_drake.requirements import derive_requirements
+
+    cm = derive_requirements(g2, T)["cm_offset"]["per_axis"]
+    expect = 1e-6 * np.hypot(G2[1, 0], G2[2, 0]) / 9.80665
+    assert cm[0]["axis"] == "x" and cm[0]["P1_accel_g_per_um"] == pytest.approx(expect, rel=1e-9)
+    assert cm[0]["tolerance_m"] == pytest.approx(g2.allocation_g / expect * 1e-6, rel=1e-9)
