@@ -358,6 +358,7 @@ def _check_keys(text: str) -> None:
                 known = ", ".join(hints)
                 raise ConfigError(f"{where}: unknown key (known here: {known})")
             sub = hints[key]
+            _check_scalar(where, sub, value)
             if dataclasses.is_dataclass(sub):
                 walk(sub, value, where)
             elif typing.get_origin(sub) in (list, List) and isinstance(value, list):
@@ -367,6 +368,25 @@ def _check_keys(text: str) -> None:
                         walk(item, v, f"{where}[{i}]")
 
     walk(Config, data, "")
+
+
+def _check_scalar(where: str, hint, value) -> None:
+    """A one-line error naming the field when a scalar (or a list of scalars) has the wrong type."""
+    import typing
+
+    names = {float: "a number", int: "an integer", bool: "true or false", str: "a string"}
+    if hint in names:
+        ok = {float: lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
+              int: lambda v: isinstance(v, int) and not isinstance(v, bool),
+              bool: lambda v: isinstance(v, bool), str: lambda v: isinstance(v, str)}[hint]
+        if not ok(value):
+            raise ConfigError(f"{where}: must be {names[hint]}, got {value!r}")
+    elif typing.get_origin(hint) is list:
+        if not isinstance(value, list):
+            raise ConfigError(f"{where}: must be a list, got {value!r}")
+        (item,) = typing.get_args(hint)
+        for i, v in enumerate(value):
+            _check_scalar(f"{where}[{i}]", item, v)
 
 
 def dump_config(cfg: Config) -> str:

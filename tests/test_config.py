@@ -56,7 +56,13 @@ def test_bad_input_is_one_line_naming_the_field(text, field):
 
 
 def test_wrong_type_and_missing_file(tmp_path):
-    with pytest.raises(ConfigError, match="^config:"):
+    with pytest.raises(ConfigError, match="^gravity.max_order: must be an integer"):
         load_config(text="gravity: {max_order: many}")
+    with pytest.raises(ConfigError, match=r"^gravity.proof_mass.mass_kg: must be a number, got 'abc'"):
+        load_config(text="gravity: {proof_mass: {mass_kg: abc}}")
+    with pytest.raises(ConfigError, match=r"^gravity.p_KB_K_m\[1\]: must be a number"):
+        load_config(text="gravity: {p_KB_K_m: [0, x, 0]}")
+    with pytest.raises(ConfigError, match=r"^detector.suspension_A.attachment_points_m\[0\]: must be a list"):
+        load_config(text="detector: {suspension_A: {attachment_points_m: [1, 2]}}")
     with pytest.raises(ConfigError, match="config file"):
         load_config(tmp_path / "missing.yaml")
