@@ -54,11 +54,8 @@ def test_similarity_json(capsys, tmp_path, small_cfg):
     ("gravity: {typo: 1}", "gravity.typo"),
     ("gravity: {max_order: -1}", "gravity.max_order"),
 ])
-def test_bad_input_exits_2_with_one_line(capsys, tmp_path, yaml_text, field):
-    f = tmp_path / "bad.yaml"
-    f.write_text(yaml_text)
-    assert main(["--config", str(f), "--out", str(tmp_path), "gravity"]) == 2
-    err = [ln for ln in capsys.readouterr().err.strip().splitlines() if not ln.startswith("[eptest-drake]")]
+def test_bad_input_exits_2_with_one_line(cli_errors, yaml_text, field):
+    err = cli_errors(yaml_text, "gravity")
     assert len(err) == 1 and err[0].startswith(f"error: {field}:")  # one line, no traceback
 
 
@@ -72,9 +69,6 @@ def test_bench_gravity_small_is_consistent():
     assert r["ratio_vs_per_element"] > 0 and r["tensor_s"] > 0
 
 
-def test_similarity_below_the_hexadecapole_is_a_named_error(capsys, tmp_path):
-    f = tmp_path / "low.yaml"
-    f.write_text("gravity: {max_order: 1, spin_angles: 32, capsule: {n_nodes: 2000}}\n")
-    assert main(["--config", str(f), "--out", str(tmp_path), "similarity"]) == 2
-    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("error")]
-    assert err and err[0].startswith("error: gravity.max_order:")
+def test_similarity_below_the_hexadecapole_is_a_named_error(cli_errors):
+    err = cli_errors("gravity: {max_order: 1, spin_angles: 32, capsule: {n_nodes: 2000}}", "similarity")
+    assert len(err) == 1 and err[0].startswith("error: gravity.max_order:")

@@ -343,11 +343,6 @@ def test_bench_modes(cfg):
     ("detector: {C: {inertia_kg_m2: [1.2, 0.9, 1.46]}}", "detector.C.inertia_kg_m2"),
     ("detector: {C: {p_BoBcm_B_m: [0.0, 0.0, 0.5]}}", "detector"),
 ])
-def test_unusable_packages_give_one_line_errors(capsys, tmp_path, yaml_text, field):
-    from eptest_drake.cli import main
-
-    f = tmp_path / "bad.yaml"
-    f.write_text(yaml_text)
-    assert main(["--config", str(f), "--out", str(tmp_path), "modes"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
+def test_unusable_packages_give_one_line_errors(cli_errors, yaml_text, field):
+    err = cli_errors(yaml_text, "modes")
     assert len(err) == 1 and err[0].startswith(f"error: {field}:")
