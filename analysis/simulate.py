@@ -351,7 +351,7 @@ class EtaEstimate:
                 "sigma_floor": self.sigma_floor, "eta_quadrature": self.eta_quadrature,
                 "response_s2": [self.response.real, self.response.imag], "precession_hz": self.precession_hz,
                 "residual_floor_m": self.residual_floor_m,
-                "nuisance_lines": [{"frequency_hz": f, "amplitude_m": a, "frequency_fixed": fx}
+                "nuisance_lines": [{"frequency_hz": f, "amplitude_m": a, "combination_of_fs_and_lambda": fx}
                                    for f, a, fx in self.lines]}
 
 
