@@ -370,13 +370,24 @@ def _check_keys(text: str) -> None:
     walk(Config, data, "")
 
 
+def _is_number_text(v) -> bool:
+    """YAML 1.1 reads ``1e-6`` (no dot) as a string; Drake's loader converts it, so it counts as a number."""
+    if not isinstance(v, str):
+        return False
+    try:
+        float(v)
+    except ValueError:
+        return False
+    return True
+
+
 def _check_scalar(where: str, hint, value) -> None:
     """A one-line error naming the field when a scalar (or a list of scalars) has the wrong type."""
     import typing
 
     names = {float: "a number", int: "an integer", bool: "true or false", str: "a string"}
     if hint in names:
-        ok = {float: lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
+        ok = {float: lambda v: (isinstance(v, (int, float)) and not isinstance(v, bool)) or _is_number_text(v),
               int: lambda v: isinstance(v, int) and not isinstance(v, bool),
               bool: lambda v: isinstance(v, bool), str: lambda v: isinstance(v, str)}[hint]
         if not ok(value):

@@ -60,6 +60,7 @@ def test_wrong_type_and_missing_file(tmp_path):
         load_config(text="gravity: {max_order: many}")
     with pytest.raises(ConfigError, match=r"^gravity.proof_mass.mass_kg: must be a number, got 'abc'"):
         load_config(text="gravity: {proof_mass: {mass_kg: abc}}")
+    assert load_config(text="gravity: {allocation_g: 1e-16}").gravity.allocation_g == 1e-16  # YAML 1.1 text
     with pytest.raises(ConfigError, match=r"^gravity.p_KB_K_m\[1\]: must be a number"):
         load_config(text="gravity: {p_KB_K_m: [0, x, 0]}")
     with pytest.raises(ConfigError, match=r"^detector.suspension_A.attachment_points_m\[0\]: must be a list"):
