@@ -102,6 +102,14 @@ class _LabelIndex:
         self.cT = (body == "C") & np.char.startswith(qty.astype(str), "p")
         self.cR = (body == "C") & np.char.startswith(qty.astype(str), "theta")
         self.C_theta = np.array([np.where((body == "C") & (qty == f"theta_{a}"))[0] for a in "xyz"])  # 3 × ndet
+        self.C_p = np.array([np.where((body == "C") & (qty == f"p_{a}"))[0] for a in "xyz"])  # 3 × ndet
+        # package CM from Co in C [m] and package mass: rigid-body translation is measured at the package CM
+        # (a rotation about a CM away from Co moves Co, which is not a translation of the package)
+        cfg = lin.detector_config
+        bodies = [getattr(cfg, b) for b in lin.package_bodies] if cfg is not None else []
+        self.M = float(sum(b.mass_kg for b in bodies)) if bodies else 0.0
+        self.c = (sum(b.mass_kg * np.asarray(b.p_BoBcm_B_m, float) for b in bodies) / self.M) if bodies \
+            else np.zeros(3)
         where = {k: i for i, k in enumerate(keys)}
         self.pm = {}          # per proof mass and class: (indices, indices of C's same coordinate)
         for p in ("A", "B"):
@@ -141,7 +149,13 @@ def label_shape(lin, z: np.ndarray, *, rigid_threshold: float = 1e-3) -> tuple:
     energy["C rotation"] = float(e[li.cR].sum() / tot)
 
     if energy["relative"] < rigid_threshold:
-        if energy["C translation"] >= energy["C rotation"]:
+        th_all, p_all = pos[li.C_theta], pos[li.C_p]                        # 3 × ndet each
+        if li.M > 0:
+            d_cm = p_all + np.cross(th_all, li.c[:, None], axis=0)         # δp of each package CM
+            trans = li.M * float(np.sum(np.abs(d_cm) ** 2)) / tot
+        else:
+            trans = energy["C translation"]
+        if trans >= energy["C rotation"]:
             return "rigid-body translation", "rigid-body", energy
         if lin.spin_rate_rad_s == 0.0:
             return "rigid-body rotation", "rigid-body", energy

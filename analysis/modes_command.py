@@ -52,8 +52,8 @@ def analyse(cfg) -> dict:
 
         c = float(np.linalg.norm(package_inertia(dp).p_CoScm_C_m))
         raise ConfigError(f"detector: no rigid-body precession mode could be told apart in the linearisation at "
-                          f"spin; the mode labels measure C's translation at Co, and the package CM is {c:.3g} m "
-                          f"from Co (keep it within a few cm, e.g. detector.C.p_BoBcm_B_m)") from None
+                          f"spin; the package CM is {c:.3g} m from Co, where rigid and elastic shapes mix (tested "
+                          f"to 0.19 m; see detector.C.p_BoBcm_B_m)") from None
     elastic_lines = [(m.label, m.frequency_hz) for m in spin if m.kind == "elastic"]
     comm = commensurability(f_s, elastic["body_frame_rad_s"] / TWO_PI, elastic_lines, cfg.modes,
                             exact_precession_hz=formula.body_frame_hz)

@@ -346,3 +346,15 @@ def test_bench_modes(cfg):
 def test_unusable_packages_give_one_line_errors(cli_errors, yaml_text, field):
     err = cli_errors(yaml_text, "modes")
     assert len(err) == 1 and err[0].startswith(f"error: {field}:")
+
+
+def test_precession_found_with_the_package_cm_away_from_co():
+    # the rigid-body translation label is measured at the package CM: a rotation about a CM 0.19 m from Co
+    # is still the precession, at the formula's rate
+    from eptest_drake.analysis.modes_command import analyse
+    from eptest_drake.config import load_config
+
+    cfg = load_config(text="detector: {C: {p_BoBcm_B_m: [0.0, 0.0, 0.2]}}")
+    pre = analyse(cfg)["precession"]
+    assert pre["linearized_rigid_package"]["body_frame_hz"] == pytest.approx(pre["body_frame_hz"], rel=1e-6)
+    assert pre["linearized_elastic_detector"]["body_frame_hz"] == pytest.approx(pre["body_frame_hz"], rel=1e-3)
