@@ -168,9 +168,16 @@ def _simulation_sections(page: Page, results: dict, animation, out_dir: Path):
     sw = results["sweeps"]
     page.h(1, "Release tolerances (sweeps)")
     rate, cm = sw["rate_error"], sw["cm_offset"]
-    page.p(f"Largest tolerable release angular-rate error: {fmt(rate.get('max_tolerable_deg_s'))} deg/s "
-           f"(paper: about {fmt(rate.get('paper_deg_s'))} deg/s); largest tolerable CM offset: "
-           f"{fmt(cm.get('max_tolerable_m'))} m; {sw.get('n_cases', '?')} simulated falls.")
+    bound = "" if rate.get("bounded") else " or more (the top of the grid passes: not bounded)"
+    sig = rate.get("signal_frequency") or {}
+    eos = rate.get("end_of_scale_reproducing_paper") or {}
+    page.p(f"End-of-scale criterion (peak "
+           f"|y_A − y_B| against budget.end_of_scale_m): largest tolerable release angular-rate error "
+           f"{fmt(rate.get('max_tolerable_deg_s'))} deg/s{bound} (paper: about {fmt(rate.get('paper_deg_s'))} "
+           f"deg/s, which would be the limit for an end of scale of {fmt(eos.get('m'))} m).  Content at f_s "
+           f"against the η goal: {fmt(sig.get('interpolated_deg_s'))} deg/s (interpolated).  Largest tolerable CM "
+           f"offset: {fmt(cm.get('interpolated_m', cm.get('max_tolerable_m')))} m (interpolated; most sensitive "
+           f"along {cm.get('most_sensitive_direction')}).  {sw.get('n_cases', '?')} simulated falls.")
     for fig in sorted((out_dir / "sweeps").glob("*.png")):
         page.image(f"sweeps/{fig.name}", fig.stem.replace("_", " "))
 
