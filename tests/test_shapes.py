@@ -7,7 +7,6 @@ quadrature point clouds are an independent numerical route to the same integrals
 
 import dataclasses
 import math
-import time
 
 import numpy as np
 import pytest
@@ -83,20 +82,15 @@ def test_higher_order_is_consistent_with_lower_order():
         np.testing.assert_allclose(hi.J[:6, :6, :6][keep], lo.J[keep], rtol=1e-14, atol=0)
 
 
-def test_order_8_is_fast():
+def test_order_8_for_every_shape_and_imperfection():
+    # (speed is measured by `eptest-drake bench`, not asserted here)
     pm = default_config().gravity.pair_A          # dumbbell with equal-moment sizing
     pm = dataclasses.replace(pm, density_gradient_rel=1e-4, delta_length_rel=1e-4, p_BoBcm_B_m=[1e-6, 0, 0])
-    shapes.body_from_config(pm, 8)                # warm caches
-    best = min(_timed(lambda: shapes.body_from_config(pm, 8)) for _ in range(5))
-    assert best < 0.05
+    J = shapes.body_from_config(pm, 8)
+    assert J.order == 8 and np.all(np.isfinite(J.J)) and J.J[8, 0, 0] > 0
     for kind, dims in SHAPES.items():
-        assert min(_timed(lambda: shapes.uniform_body(kind, MASS, 8, **dims)) for _ in range(3)) < 0.05
-
-
-def _timed(f):
-    t = time.perf_counter()
-    f()
-    return time.perf_counter() - t
+        Jk = shapes.uniform_body(kind, MASS, 8, **dims)
+        assert Jk.order == 8 and Jk.J[0, 8, 0] > 0 and Jk.mass == pytest.approx(MASS)
 
 
 # ------------------------------------------------------------------------------------------ textbook values

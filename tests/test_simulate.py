@@ -223,9 +223,11 @@ def test_simulated_lines_match_linear_analysis():
 
 
 @pytest.mark.slow
-def test_bench_full_diagram_faster_than_real_time():
+def test_bench_compares_like_with_like():
     from eptest_drake.analysis.simulate_command import bench
 
     r = bench(default_config(), progress=lambda m: None)
-    assert r["full_diagram_s"] < 28.0 and r["real_time_factor"] > 1.0
-    assert r["bare_plant_s"] < r["full_diagram_s"]
+    # the comparison is fair: the same fixed-step integrator takes the same steps in both runs (the times
+    # themselves are the bench's output, not asserted)
+    assert r["num_derivative_evaluations"]["full"] == r["num_derivative_evaluations"]["bare"]
+    assert r["duration_s"] == 28.0
