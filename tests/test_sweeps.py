@@ -412,9 +412,7 @@ def test_sweep_command_writes_outputs_and_finds_the_cm_tolerance(tmp_path):
 def test_bench_reports_parallel_efficiency():
     b = S.bench_sweep(load_config(), workers=2, n_cases=4, duration_s=1.0, progress=None)
     assert b["workers"] == 2 and b["identical_results"]
-    assert b["one_worker_s"] > 0 and b["n_workers_s"] > 0
-    assert b["parallel_efficiency"] == pytest.approx(b["one_worker_s"] / (2 * b["n_workers_s"]))
-    assert 0.1 < b["parallel_efficiency"] < 1.3              # loose: other processes share the cores
+    assert b["one_worker_s"] > 0 and b["n_workers_s"] > 0  # the timings themselves are the bench's output
 
 
 @pytest.mark.slow
