@@ -261,7 +261,8 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
         electrodes[k] = electrode_point(susp.attachment_points_m, sc.lever_arm_m)
         rb = getattr(cfg.detector, k)
         comp[k] = static_compliance(susp, rb.mass_kg, rb.p_BoBcm_B_m, electrodes[k])
-    w0sq = sc.accel_omega0_rad_s ** 2 if sc.accel_omega0_rad_s > 0 else 1.0 / comp["A"]
+    # the accelerometer's ω0² below resonance: the inverse of the mean static compliance of the two readings
+    w0sq = sc.accel_omega0_rad_s ** 2 if sc.accel_omega0_rad_s > 0 else 2.0 / (comp["A"] + comp["B"])
     blocks = {b.body: b for b in dp.joint_blocks() if b.detector == 0}
     for k in ("A", "B"):
         j = dp.joints[k]

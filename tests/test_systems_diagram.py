@@ -21,7 +21,12 @@ def test_ports_and_sizes(fd):
     assert fd.outputs["gap_changes"].size() == 3 and fd.outputs["capacitances"].size() == 4
     assert fd.outputs["gravity_per_order"].size() == 3 * 5 * 6
     assert fd.diagram.num_input_ports() == 0
-    assert fd.omega0_sq == pytest.approx(1.0 / fd.static_compliance["A"])
+    # ω0² against an independent computation: Drake's linearised response of the reading to an acceleration
+    # of A along Cy, at rest and far below resonance, is the static compliance 1/ω0²
+    from eptest_drake.analysis.simulate import accelerometer_response
+
+    H = accelerometer_response(default_config(), 1e-3, spinning=False)["y"]
+    assert 1.0 / fd.omega0_sq == pytest.approx(H.real, rel=1e-4)
 
 
 def test_release_state_package_cm_at_rest_at_origin(fd):
