@@ -475,6 +475,22 @@ def validate_rigid_body(name: str, b: RigidBodyConfig) -> None:
     _vector(f"{name}.p_BoBcm_B_m", b.p_BoBcm_B_m)
 
 
+def suspension_stiffness(s: SuspensionConfig):
+    """6×6 stiffness of a proof mass's suspension for a small motion (dp, dθ) of P about Po relative to C, in C
+    [N/m, N/rad; N m/m, N m/rad]: each spring's (kx, ky, kz) at its attachment point r (the point moves by
+    dp + dθ × r) plus the torsional stiffness (the plant's bushings at small motion)."""
+    import numpy as np
+
+    K6 = np.zeros((6, 6))
+    kdiag = np.diag(np.asarray(s.spring_stiffness_N_per_m, float))
+    for p in s.attachment_points_m:
+        r = np.asarray(p, float)
+        Bm = np.hstack([np.eye(3), -np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])])
+        K6 += Bm.T @ kdiag @ Bm
+    K6[3:, 3:] += np.diag(np.asarray(s.torsion_stiffness_Nm_per_rad, float))
+    return K6
+
+
 def validate_suspension(name: str, s: SuspensionConfig) -> None:
     """Two distinct finite attachment points, non-negative stiffnesses, not all zero on any one proof mass."""
     if len(s.attachment_points_m) != 2:
@@ -495,18 +511,11 @@ def validate_suspension(name: str, s: SuspensionConfig) -> None:
                               f"got {s.torsion_stiffness_Nm_per_rad}")
     if not any(k > 0 for k in s.spring_stiffness_N_per_m):
         raise ConfigError(f"{name}.spring_stiffness_N_per_m: zero on every axis leaves the proof mass free")
-    # The 6x6 stiffness of the suspension for a small motion (dp, dθ) of P about Po: a zero eigenvalue is a
-    # motion no spring resists (e.g. zero torsion stiffness about the line through the attachment points).
+    # a zero eigenvalue of the small-motion stiffness is a motion no spring resists (e.g. zero torsion
+    # stiffness about the line through the attachment points)
     import numpy as np
 
-    K6 = np.zeros((6, 6))
-    kdiag = np.diag(np.asarray(s.spring_stiffness_N_per_m, float))
-    for p in s.attachment_points_m:
-        r = np.asarray(p, float)
-        Bm = np.hstack([np.eye(3), -np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])])
-        K6 += Bm.T @ kdiag @ Bm
-    K6[3:, 3:] += np.diag(np.asarray(s.torsion_stiffness_Nm_per_rad, float))
-    w, V = np.linalg.eigh(K6)
+    w, V = np.linalg.eigh(suspension_stiffness(s))
     if w[0] <= 1e-12 * max(w[-1], 1e-300):
         free = V[:, 0]
         if np.linalg.norm(free[3:]) >= np.linalg.norm(free[:3]):

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from eptest_drake.config import suspension_stiffness
 from eptest_drake.constants import EPSILON_0
 
 from .multipole_gravity import _AutoDiffXd, _LeafSystem_, _TemplateSystem
@@ -58,21 +59,6 @@ def electrode_point(attachment_points, lever_arm_m: float) -> np.ndarray:
     nd = np.linalg.norm(d)
     u = d / nd if nd > 1e-12 else np.array([0.0, 0.0, -1.0])
     return piv + float(lever_arm_m) * u
-
-
-def suspension_stiffness(susp) -> np.ndarray:
-    """6×6 stiffness of a proof mass's suspension for a small motion (dp, dθ) of P about Po relative to C, in C
-    [N/m, N/rad; N m/m, N m/rad]: each spring's (kx, ky, kz) at its attachment point r (the point moves by
-    dp + dθ × r) plus the torsional stiffness (the same model as
-    :func:`eptest_drake.config.validate_suspension` and the plant's bushings at small motion)."""
-    K6 = np.zeros((6, 6))
-    kdiag = np.diag(np.asarray(susp.spring_stiffness_N_per_m, float))
-    for p in susp.attachment_points_m:
-        r = np.asarray(p, float)
-        Bm = np.hstack([np.eye(3), -np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])])
-        K6 += Bm.T @ kdiag @ Bm
-    K6[3:, 3:] += np.diag(np.asarray(susp.torsion_stiffness_Nm_per_rad, float))
-    return K6
 
 
 def static_compliance(susp, mass_kg: float, p_PoPcm_P, p_PoE_P, axis_C=(0.0, 1.0, 0.0)) -> float:
