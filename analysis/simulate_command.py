@@ -76,16 +76,6 @@ def identify_lines(peaks, candidates, T: float) -> List[dict]:
     return out
 
 
-def _spectrum_peaks(rec, fs, *, win="nuttall", rel=REPORT_REL, max_peaks=30):
-    from .spectra import amplitude_spectrum, find_peaks
-
-    y = rec.measured[:, 2]
-    f, A = amplitude_spectrum(y, fs, win=win)
-    pk = find_peaks(f, A, min_rel=rel, max_peaks=max_peaks, win=win, n_samples=y.size,
-                    min_separation_hz=1.5 / (rec.t[-1] - rec.t[0]), fmin=0.5 / (rec.t[-1] - rec.t[0]))
-    return f, A, pk
-
-
 def analyse_record(cfg, rec, *, modes=None, response=None, progress: Optional[Callable] = None) -> dict:
     """Spectrum, identified peaks, EP estimate of a :class:`~eptest_drake.analysis.simulate.FallRecord`.
 
@@ -98,7 +88,7 @@ def analyse_record(cfg, rec, *, modes=None, response=None, progress: Optional[Ca
     """
     from .modes_command import analyse
     from .simulate import accelerometer_response, estimate_eta
-    from .spectra import refine_lines
+    from .spectra import amplitude_spectrum
 
     f_s = float(cfg.release.spin_rate_hz)
     if modes is None:
@@ -112,10 +102,8 @@ def analyse_record(cfg, rec, *, modes=None, response=None, progress: Optional[Ca
     est = estimate_eta(rec, response, f_s, lam, elastic=elastic)
     T = rec.t[-1] - rec.t[0]
     fs = (rec.t.size - 1) / T
-    f, A, _ = _spectrum_peaks(rec, fs)
-    lin_f = {}
-    for name, kind_n in _linear_frequencies(f_s, lam, elastic).items():
-        lin_f[name] = kind_n
+    f, A = amplitude_spectrum(rec.measured[:, 2], fs, win="nuttall")  # Figures 11/12 (lines: the fit's)
+    lin_f = _linear_frequencies(f_s, lam, elastic)
     cands = candidate_lines(f_s, lam, elastic)
     big = max(a for _, _, a, _, _ in est.named_lines)
     peaks = []
@@ -227,7 +215,7 @@ def _figures(cfg, rec, ana, out: pathlib.Path) -> None:
     plt.close(fig)
 
 
-def run(cfg, out_dir, progress: Callable[[str], None] = print_to_stderr) -> dict:
+def run(cfg, out_dir, progress: Callable[[str], None] = print_to_stderr, modes: Optional[dict] = None) -> dict:
     """Simulate the fall for ``cfg`` (``simulation.duration_s``, ``simulation.eta``), write the figures and data
     into ``out_dir`` and return the JSON-able summary::
 
@@ -245,7 +233,7 @@ def run(cfg, out_dir, progress: Callable[[str], None] = print_to_stderr) -> dict
     fd = build_fall_diagram(cfg)
     rec = run_fall(cfg, fd=fd, progress=progress, record_gravity=True)
     progress(f"simulate: fall done in {rec.wall_time_s:.1f} s of wall time; spectrum and EP fit")
-    ana = analyse_record(cfg, rec, progress=progress)
+    ana = analyse_record(cfg, rec, modes=modes, progress=progress)
     est = ana["estimate"]
     _figures(cfg, rec, ana, out)
     np.savez_compressed(out / "fall.npz", t=rec.t, gap_changes=rec.gap, measured_displacement=rec.measured,
