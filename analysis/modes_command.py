@@ -136,7 +136,7 @@ def _figure(res: dict, path: pathlib.Path, f_s: float) -> None:
     plt.close(fig)
 
 
-def run(cfg, out_dir: pathlib.Path) -> dict:
+def run(cfg, out_dir: pathlib.Path, analysis: dict | None = None) -> dict:
     """Compute modes, precession and commensurability for ``cfg`` (a :class:`~eptest_drake.config.Config`),
     write ``fig9_modes.png``, ``modes.json``, ``modes.csv`` and ``lines.csv`` in ``out_dir``, and return the
     JSON-able summary ``{"modes": [{"frequency_hz", "label"}, ...] (at rest), "modes_at_spin": [...],
@@ -144,7 +144,7 @@ def run(cfg, out_dir: pathlib.Path) -> dict:
     "commensurability": {"ok", "closest_bins", "paper_condition", ...}, "torsion_hz", "checks"}``."""
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    res = analyse(cfg)
+    res = analyse(cfg) if analysis is None else analysis
     summary = _summary(res)
     full = dict(summary)
     full["modes"] = [m.to_dict() for m in res["rest"]]

@@ -195,12 +195,16 @@ def run(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda m: N
 
     out_dir = Path(out_dir)
     t0 = time.perf_counter()
+    from .analysis.modes_command import analyse as analyse_modes
+
+    modes = analyse_modes(cfg)  # the linear analysis, once: modes, the simulation's line labels and the budget
     steps = [
         ("gravity", lambda c, d, r: run_gravity(c, d, progress=progress)),
         ("similarity", lambda c, d, r: run_similarity(c, d, progress=progress)),
-        ("modes", lambda c, d, r: run_modes(c, d)),
-        ("simulate", lambda c, d, r: run_simulate(c, d, progress=progress)),
-        ("budget", lambda c, d, r: run_budget(c, d, progress=progress, gravity_result=r["gravity"])),
+        ("modes", lambda c, d, r: run_modes(c, d, analysis=modes)),
+        ("simulate", lambda c, d, r: run_simulate(c, d, progress=progress, modes=modes)),
+        ("budget", lambda c, d, r: run_budget(c, d, progress=progress, gravity_result=r["gravity"],
+                                              modes=modes)),
         ("sweeps", lambda c, d, r: run_sweep(c, d, workers=workers, scheduler=scheduler, progress=progress)),
     ]
     results, timing = {}, {}
