@@ -166,7 +166,7 @@ def derive_requirements(g: GravityConfig, T_K, pm: ProofMassConfig | None = None
         pm_off = dataclasses.replace(pm, p_BoBcm_B_m=off)
         a = p1_accel_g(g, pm_off, T_K, orders=[1])
         # an offset along y or z stays fixed in the spinning body: the gradient then acts at P0/P2, not P1
-        has_p1 = a > 1e-12 * p1_accel_g(g, pm, T_K)[0]
+        has_p1 = a > 1e-12 * size["P1_by_order_g"][0]  # the perfect body's monopole P1
         cm.append({"axis": ax, "P1_accel_g_per_um": a,
                    "tolerance_m": float(g.allocation_g / a * 1e-6) if has_p1 else None})
     return {
