@@ -27,10 +27,12 @@ from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
+from eptest_drake.config import SPECTRAL_WINDOWS
+
 __all__ = ["window", "amplitude_spectrum", "find_peaks", "fit_lines", "LineFit", "refine_lines", "lockin",
            "Peak", "WINDOWS", "sidelobe_envelope", "local_floor"]
 
-WINDOWS = ("rect", "hann", "hann2", "blackman", "blackmanharris", "nuttall", "flattop")
+WINDOWS = SPECTRAL_WINDOWS
 
 
 class _BlasThreads:

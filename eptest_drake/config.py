@@ -24,6 +24,11 @@ __all__ = [
 ]
 
 
+#: The spectral windows :mod:`eptest_drake.analysis.spectra` implements (named here so the configuration can be
+#: validated without importing the analysis package).
+SPECTRAL_WINDOWS = ("rect", "hann", "hann2", "blackman", "blackmanharris", "nuttall", "flattop")
+
+
 class ConfigError(ValueError):
     """A configuration value that makes no physical sense; the message names the field."""
 
@@ -599,8 +604,7 @@ def validate(cfg: Config) -> None:
     _positive("modes.rational_rtol", m.rational_rtol)
     _positive("budget.eta_goal", cfg.budget.eta_goal)
     _positive("budget.end_of_scale_m", cfg.budget.end_of_scale_m)
-    if cfg.budget.leakage_window not in ("rect", "hann", "hann2", "blackman", "blackmanharris", "nuttall",
-                                         "flattop"):
+    if cfg.budget.leakage_window not in SPECTRAL_WINDOWS:
         raise ConfigError(f"budget.leakage_window: unknown window {cfg.budget.leakage_window!r}")
 
     sw = cfg.sweep
