@@ -32,14 +32,21 @@ import dataclasses
 
 import numpy as np
 
+from eptest_drake.capsule import capsule_lumps
 from eptest_drake.constants import EARTH_GM, EARTH_RADIUS, STANDARD_GRAVITY
+from eptest_drake.gravity import capsule_field, differential_P1, proof_mass_gravity
+from eptest_drake.systems.ep_violation import local_gravity
+
+from .fall_analysis import analyse_record
+from .linear_analysis import linear_analysis as analyse
+from .simulate import accelerometer_response, estimate_eta, noise_sigma_mc, run_fall
+from .spectra import window
 
 __all__ = ["leakage_factor", "noise_sigma_amplitude", "earth_gradient_estimate", "error_budget", "g_local"]
 
 
 def g_local(altitude_m: float) -> float:
     """Earth's gravity GM/(R+h)² at the release altitude [m/s²] (the EpViolation system's own value)."""
-    from eptest_drake.systems.ep_violation import local_gravity
 
     return local_gravity(altitude_m)
 
@@ -47,7 +54,6 @@ def g_local(altitude_m: float) -> float:
 def leakage_factor(delta_f_hz, T_s: float, win: str = "hann", n: int = 4096) -> np.ndarray:
     """Fraction of a line's amplitude that a lock-in at f with window ``win`` over ``T_s`` picks up from a line
     at f + Δf: |Σ w_k e^{i 2π Δf t_k}| / Σ w_k (1 at Δf = 0).  ``delta_f_hz``: scalar or (m,)."""
-    from .spectra import window
 
     w = window(win, n)
     t = np.linspace(0.0, T_s, n)
@@ -59,7 +65,6 @@ def leakage_factor(delta_f_hz, T_s: float, win: str = "hann", n: int = 4096) -> 
 def noise_sigma_amplitude(asd: float, sample_rate_hz: float, T_s: float, win: str = "hann2") -> float:
     """Standard error of one quadrature amplitude of a windowed least-squares sinusoid fit to white noise of
     one-sided ASD ``asd`` [unit/√Hz] sampled at ``sample_rate_hz`` over ``T_s``: sqrt(S fs Σw²)/Σw."""
-    from .spectra import window
 
     n = int(round(T_s * sample_rate_hz)) + 1
     w = window(win, n)
@@ -86,15 +91,22 @@ def _term(name, accel_m_s2, gl, source, sigma_eta=None):
             "eta_equiv": float(accel_m_s2 / gl), "sigma_eta": sigma_eta, "source": source}
 
 
+def pair_differential(cfg) -> dict:
+    """The gravity engine's differential A − B P1 of the configured pair, as the gravity command reports it."""
+    g = cfg.gravity
+    lumps = capsule_lumps(g.capsule)
+    T = capsule_field(g, lumps)
+    a = proof_mass_gravity(g, g.pair_A, "gravity.pair_A", lumps, T)
+    b = proof_mass_gravity(g, g.pair_B, "gravity.pair_B", lumps, T)
+    return {"differential_P1_accel_g": differential_P1(a, b)[0]}
+
+
 def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None) -> dict:
     """The budget on ``cfg``: runs three η = 0 falls (no gravity sources; + Earth gradient; + capsule gravity).
 
     ``gravity_result``: the JSON of ``eptest-drake gravity`` (for the differential P1 of the pair).
     Returns {"terms": [...], "leakage": [...], "total_linear_eta", "total_rss_eta", "goal_eta", "ok", ...}.
     """
-    from .modes_command import analyse
-    from .simulate import accelerometer_response, estimate_eta, noise_sigma_mc, run_fall
-    from .simulate_command import analyse_record
 
     sim = cfg.simulation
     gl = g_local(sim.altitude_m)

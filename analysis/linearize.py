@@ -26,6 +26,8 @@ from dataclasses import dataclass
 from typing import List, Optional
 
 import numpy as np
+from pydrake.systems.framework import InputPortSelection, OutputPortSelection
+from pydrake.systems.primitives import FirstOrderTaylorApproximation
 
 __all__ = [
     "LinearizedDetector", "drake_jacobian", "finite_difference_jacobian", "tangent_map", "linearize_detector",
@@ -43,8 +45,6 @@ def drake_jacobian(system, context) -> np.ndarray:
     """``∂ẋ/∂x`` (nx × nx) of a continuous ``system`` at ``context`` by Drake's AutoDiffXd
     ``FirstOrderTaylorApproximation`` (no input and no output port: the plant's first input port is abstract,
     and the steady spin is not an equilibrium, so ``Linearize`` would refuse it)."""
-    from pydrake.systems.framework import InputPortSelection, OutputPortSelection
-    from pydrake.systems.primitives import FirstOrderTaylorApproximation
 
     affine = FirstOrderTaylorApproximation(system, context, InputPortSelection.kNoInput,
                                            OutputPortSelection.kNoOutput)

@@ -22,11 +22,16 @@ Labels are read from each shape, never from a table:
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 from typing import Dict, List, Sequence
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.optimize as so
+
+from eptest_drake.analysis.linearize import linearize_detector
+from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
 
 __all__ = ["Mode", "modes_at_rest", "modes_at_spin", "stiffness_matrix", "label_shape", "torsion_pair",
            "pivot_geometry", "fit_pivot_offset", "GEOMETRY_FAMILIES", "PAPER_TORSION_HZ",
@@ -342,8 +347,6 @@ def detector_modes(detector_cfg, *, spin_rate_rad_s: float = 0.0, frame: str = "
                    proof_mass_joint: str = "rpy") -> List[Mode]:
     """Build the plant for ``detector_cfg``, linearise at rest (``spin_rate_rad_s = 0``) or at steady spin, and
     return its modes (a convenience wrapper around the functions above)."""
-    from eptest_drake.analysis.linearize import linearize_detector
-    from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
 
     dp = build_detector_plant(detector_cfg, proof_mass_joint=proof_mass_joint)
     lin = linearize_detector(dp, steady_spin_state(dp, spin_rate_rad_s))
@@ -381,7 +384,6 @@ GEOMETRY_FAMILIES = {
 def pivot_geometry(detector_cfg, offset_A_m, offset_B_m, half_separation_m: float = 0.05):
     """A copy of ``detector_cfg`` whose proof masses hang on two springs at ``±half_separation_m`` along x from
     the point ``offset_P_m`` (3-vector in P, from Po) — a pivot line parallel to x through that point."""
-    import copy
 
     d = copy.deepcopy(detector_cfg)
     for p, off in (("A", offset_A_m), ("B", offset_B_m)):
@@ -402,7 +404,6 @@ def fit_pivot_offset(detector_cfg, family: str, *, half_separation_m: float = 0.
     for separate d_A, d_B on the same side) that minimises the larger relative error of the two torsion
     frequencies against ``target`` (paper: 2.999, 3.486 Hz).  Returns ``{"family", "d_A_m", "d_B_m",
     "f_differential_hz", "f_common_hz", "max_rel_error"}``."""
-    import scipy.optimize as so
 
     if family == "independent":
         def fun(v):

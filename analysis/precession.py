@@ -23,6 +23,14 @@ from dataclasses import asdict, dataclass
 from typing import Sequence
 
 import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import QuaternionFloatingJoint, RotationalInertia, SpatialInertia
+from pydrake.systems.analysis import Simulator
+
+from eptest_drake.analysis.linearize import linearize_detector
+from eptest_drake.analysis.modes import modes_at_spin
+from eptest_drake.systems.plant import build_detector_plant, package_inertia, steady_spin_state
 
 __all__ = ["Precession", "precession_formula", "package_precession", "precession_from_linearization",
            "rigid_package_precession", "simulate_rigid_body_precession"]
@@ -83,7 +91,6 @@ def precession_formula(I_x: float, I_transverse: Sequence[float], spin_rate_rad_
 
 def package_precession(dp, spin_rate_rad_s: float, detector: int = 0) -> Precession:
     """:func:`precession_formula` with the package inertia about the common CM computed by the plant."""
-    from eptest_drake.systems.plant import package_inertia
 
     pi = package_inertia(dp, detector)
     return precession_formula(pi.I_spin, pi.I_transverse, spin_rate_rad_s)
@@ -106,7 +113,6 @@ def precession_from_linearization(lin) -> dict:
     λ from ``A_body``, the nutation rate from ``A_inertial`` (exact for an axisymmetric package), and the
     direction from the sense in which the mode's transverse body-frame angular velocity turns relative to the
     spin (opposite: prograde; same: retrograde)."""
-    from eptest_drake.analysis.modes import modes_at_spin
 
     body = [m for m in modes_at_spin(lin, "body") if m.label == "rigid-body precession"]
     inert = [m for m in modes_at_spin(lin, "inertial") if m.label == "rigid-body precession"]
@@ -129,8 +135,6 @@ def precession_from_linearization(lin) -> dict:
 def rigid_package_precession(detector_cfg, spin_rate_rad_s: float) -> dict:
     """Linearise the rigid package (A and B welded to C at their rest pose) at steady spin and read its
     precession (:func:`precession_from_linearization`); also returns the formula from the same plant."""
-    from eptest_drake.analysis.linearize import linearize_detector
-    from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
 
     dp = build_detector_plant(detector_cfg, rigid=True)
     lin = linearize_detector(dp, steady_spin_state(dp, spin_rate_rad_s))
@@ -148,10 +152,6 @@ def simulate_rigid_body_precession(I_x: float, I_t: float, spin_rate_rad_s: floa
 
     Returns ``{"body_frame_rad_s": |slope|, "sense": "opposite to spin"|"with spin", "residual_rad": max fit
     residual}``.  Euler's equations make this rate exactly λ for any amplitude."""
-    from pydrake.math import RigidTransform
-    from pydrake.multibody.plant import MultibodyPlant
-    from pydrake.multibody.tree import QuaternionFloatingJoint, RotationalInertia, SpatialInertia
-    from pydrake.systems.analysis import Simulator
 
     plant = MultibodyPlant(0.0)
     plant.mutable_gravity_field().set_gravity_vector(np.zeros(3))

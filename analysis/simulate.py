@@ -14,7 +14,6 @@ halving the step (:func:`step_convergence`).  The step is shortened if needed so
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import sys
 import time
@@ -22,6 +21,18 @@ from dataclasses import dataclass, field
 from typing import Callable, Dict, Optional, Sequence
 
 import numpy as np
+from pydrake.math import RollPitchYaw
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from scipy.optimize import least_squares
+
+from eptest_drake.analysis.linearize import linearize_detector
+from eptest_drake.systems.capacitive_sensor import electrode_point, readout_noise
+from eptest_drake.systems.diagram import build_fall_diagram
+from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
+
+from .spectra import amplitude_spectrum, find_peaks, fit_lines, local_floor, window
 
 __all__ = ["FallRecord", "run_fall", "print_to_stderr", "configure_integrator", "ep_template",
            "step_convergence", "torque_free_invariants"]
@@ -69,7 +80,6 @@ def configure_integrator(simulator, name: str, step_s: float, *, fixed_step: boo
                          accuracy: float = 1e-10):
     """Reset ``simulator``'s integrator to the Drake scheme ``name`` with maximum (or fixed) step ``step_s``;
     error-controlled at ``accuracy`` unless ``fixed_step``.  Returns the integrator."""
-    from pydrake.systems.analysis import ResetIntegratorFromFlags
 
     integ = ResetIntegratorFromFlags(simulator, name, float(step_s))
     if name in _FIXED_ONLY:
@@ -99,9 +109,7 @@ def run_fall(cfg, *, fd=None, duration_s: Optional[float] = None, eta: Optional[
     the initial state to start from (else ``fd.release_context``).  ``progress``: called with a line about
     every 10 % (None: silent).
     """
-    from pydrake.systems.analysis import Simulator
 
-    from eptest_drake.systems.diagram import build_fall_diagram
 
     sim = cfg.simulation
     T = float(sim.duration_s if duration_s is None else duration_s)
@@ -203,7 +211,6 @@ def torque_free_invariants(fd, X) -> Dict[str, np.ndarray]:
     X (n, nx) — for the torque-free conservation checks.  Energy = kinetic + the bushings' spring energy
     ½ Σ k p² + ½ Σ kθ rpy² (p, rpy: each bushing's frame on P relative to its frame on C; Drake does not
     implement LinearBushingRollPitchYaw::CalcPotentialEnergy)."""
-    from pydrake.math import RollPitchYaw
 
     plant = fd.plant
     ctx = plant.CreateDefaultContext()
@@ -247,12 +254,7 @@ def accelerometer_response(cfg, f_hz, *, electrodes=None, spinning: bool = True)
     minimal coordinates.  Returns ``{"y": H_y, "z": H_z}`` (complex; the imaginary parts are the phase lag the
     gyroscopic coupling adds, ~1e-4 of the real part at f_s).
     """
-    from pydrake.multibody.math import SpatialForce
-    from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 
-    from eptest_drake.analysis.linearize import linearize_detector
-    from eptest_drake.systems.capacitive_sensor import electrode_point
-    from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
 
     dp = build_detector_plant(cfg.detector)
     plant = dp.plant
@@ -388,7 +390,6 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
     of a line fit in noise at that floor; the formal sandwich value is kept as ``sigma_formal`` (it counts
     residual power anywhere, including far lines the window rejects).
     """
-    from .spectra import amplitude_spectrum, find_peaks, fit_lines, local_floor, refine_lines
 
     t = rec.t
     y = rec.measured[:, 2] if signal is None else np.asarray(signal, float)
@@ -453,7 +454,6 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
     def resid(p):
         return fit_lines(t, y, freqs_of(p), templates=tmpl, poly=poly, win=win).residual * sw / scale
 
-    from scipy.optimize import least_squares
 
     p0 = np.array([lam_hz] + [lines[i][4] for i in free])
     sol = least_squares(resid, p0, bounds=(p0 - b, p0 + b), x_scale=np.full(p0.size, 0.01 * b),
@@ -487,7 +487,6 @@ def noise_sigma_mc(rec: "FallRecord", response, f_s: float, lam_hz: float, asd_m
     ``rec.gap[:, 2]`` as the sensor adds it (channel A minus channel B).  This is the noise error of *this*
     estimator, nuisance lines next to f_s included; the single-line formula of
     :func:`eptest_drake.analysis.budget.noise_sigma_amplitude` is its lower bound."""
-    from eptest_drake.systems.capacitive_sensor import readout_noise
 
     fs = (rec.t.size - 1) / (rec.t[-1] - rec.t[0])
     etas = []
@@ -522,6 +521,5 @@ def _comb_name(n_: int, m_: int) -> str:
 
 def window_weights(win: str, n: int) -> np.ndarray:
     """The window used as least-squares weights (:func:`eptest_drake.analysis.spectra.window`)."""
-    from .spectra import window
 
     return window(win, n)

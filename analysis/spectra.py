@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Sequence
 
 import numpy as np
+from scipy.optimize import least_squares
 
 from eptest_drake.config import SPECTRAL_WINDOWS
 
@@ -298,7 +299,6 @@ def refine_lines(t, y, freqs: Sequence[float], *, templates: Sequence[np.ndarray
     frequencies, amplitudes by linear least squares at every step).  ``fixed[i]`` keeps line i's frequency;
     ``max_shift_hz`` bounds the move of each (default 1/T).  The returned fit's ``cov`` covers the linear
     coefficients; ``frequency_sigma_hz`` per line is estimated from the Gauss-Newton normal matrix."""
-    from scipy.optimize import least_squares
 
     t = np.asarray(t, float)
     y = np.asarray(y, float)

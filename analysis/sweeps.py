@@ -31,10 +31,13 @@ installed; the store is written by the client, so workers need no shared file sy
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import hashlib
+import importlib.util
 import itertools
 import json
+import logging
 import math
 import os
 import sys
@@ -45,8 +48,19 @@ from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
+import pydrake.systems.analysis  # noqa: F401
+from distributed import Client, LocalCluster, as_completed
+from pydrake.math import RollPitchYaw
+from pydrake.systems.analysis import GetIntegrationSchemes, ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import VectorLogSink
+from scipy.signal import butter, sosfiltfilt
 
-from eptest_drake.config import Config, ConfigError, dump_config, load_config, validate
+import eptest_drake.systems.plant  # noqa: F401
+from eptest_drake.analysis.simulate import run_fall
+from eptest_drake.analysis.spectra import amplitude_spectrum, find_peaks, fit_lines
+from eptest_drake.config import Config, ConfigError, SweepConfig, dump_config, load_config, validate
+from eptest_drake.systems.plant import build_detector_plant, release_state
 
 __all__ = [
     "SweepError", "SWEEP_PARAMETERS", "METRIC_VERSION", "Case", "Sweep", "grid_sweep", "monte_carlo_sweep",
@@ -226,7 +240,6 @@ def _config_field_path(cfg, path: str):
 def apply_overrides(cfg: Config, overrides: dict) -> Config:
     """A new :class:`Config` with the sweep parameters and dotted-path overrides applied (``cfg`` untouched);
     validated.  Raises :class:`SweepError` (one line, naming the parameter) for unknown names or bad values."""
-    import copy
 
     cfg = copy.deepcopy(cfg)
     for k in overrides:
@@ -315,7 +328,6 @@ def config_hash(cfg: Config) -> str:
     """Hex SHA-256 (first 24 digits) of what determines a case's result: the effective configuration without
     the sweep section (grid sizes do not change a case) and, without readout noise, without the case's noise
     seed; the metric settings it uses, :data:`METRIC_VERSION` and :func:`code_fingerprint`."""
-    from eptest_drake.config import SweepConfig
 
     core = dataclasses.replace(cfg, sweep=SweepConfig())
     if cfg.sensor.white_noise_m_per_rthz == 0:
@@ -334,8 +346,6 @@ def code_fingerprint() -> str:
     """SHA-256 (16 hex digits) of the source of the code a case runs (every module of ``eptest_drake``, its
     ``systems`` and ``analysis``), so a stored case computed by other code is not reused."""
     if not _CODE_FINGERPRINT:
-        import importlib.util
-
         here = Path(__file__).resolve().parent
         files = sorted(here.glob("*.py"))  # every analysis module (the runner, spectra, this one)
         for pkg in ("eptest_drake", "eptest_drake.systems"):  # the core (config, gravity engine) and systems
@@ -375,7 +385,6 @@ def package_mass_properties(cfg: Config) -> dict:
 
 
 def _integration_schemes():
-    from pydrake.systems.analysis import GetIntegrationSchemes
 
     return tuple(GetIntegrationSchemes())
 
@@ -390,7 +399,6 @@ def differential_displacement(cfg: Config):
     ``gap_changes``) and return ``(t [s], y_A − y_B [m])`` sampled at ``simulation.sample_rate_hz``:
     y_P is the displacement along Cy, relative to C, of proof mass P's sensed point (the electrode point at
     ``sensor.lever_arm_m`` from its pivot line, see :mod:`eptest_drake.systems.capacitive_sensor`)."""
-    from eptest_drake.analysis.simulate import run_fall
 
     rec = run_fall(cfg, progress=None, record_states=False)
     _LAST_RECORD_INFO.update(omega0_sq=float(rec.omega0_sq), g_local=float(rec.g_local), springs=str(rec.springs))
@@ -410,11 +418,7 @@ def plant_differential_displacement(cfg: Config, point: str = "electrode"):
     the attachment points), from the logged joint states with R_CP from roll-pitch-yaw.  Relaxed release only
     (the proof masses at rest in C, springs unstretched).
     """
-    from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import VectorLogSink
 
-    from eptest_drake.systems.plant import build_detector_plant, release_state
 
     sim_cfg = cfg.simulation
     if sim_cfg.release_springs != "relaxed":
@@ -441,7 +445,6 @@ def plant_differential_displacement(cfg: Config, point: str = "electrode"):
     sim.AdvanceTo(sim_cfg.duration_s)
     L = log.FindLog(diagram.GetMyContextFromRoot(ctx))
     X, t = L.data(), L.sample_times()
-    from pydrake.math import RollPitchYaw
 
     y = {}
     for blk in dp.joint_blocks():
@@ -469,7 +472,6 @@ def lockin_fit(t, y, f_hz: float, nuisance_hz: Sequence[float] = (), *, poly_ord
     resolution bins (1/T) of f (commensurate: they cannot be told apart from f in the record), at ≤ 0 Hz or
     within one bin of a line already kept.  Returns ``amplitude`` (units of y), ``amplitude_sigma`` (formal),
     ``phase_rad`` (y ≈ A cos(2πft + φ)), ``nuisance_used_hz`` and ``residual_rms``."""
-    from eptest_drake.analysis.spectra import fit_lines
 
     t = np.asarray(t, float)
     y = np.asarray(y, float)
@@ -490,7 +492,6 @@ def detected_lines(t, y, max_hz: float, *, max_lines: int = 6, min_rel: float = 
     """Frequencies [Hz] of the strongest spectral lines of ``y`` below ``max_hz`` (the project's
     :func:`~eptest_drake.analysis.spectra.find_peaks` on a hann2 spectrum, interpolated between bins),
     strongest first: the nuisance lines of the f_s fit beside the predicted precession lines."""
-    from eptest_drake.analysis.spectra import amplitude_spectrum, find_peaks
 
     t = np.asarray(t, float)
     fs = (t.size - 1) / float(t[-1] - t[0])
@@ -511,7 +512,6 @@ def rigid_band_peak(t, y, corner_hz: float) -> float:
     of the end after it (no jump).  What remains at the start is the genuine low-frequency content of oscillations
     switched on at release (≈ 3e-14 m for the paper's case; the precession response is 100× larger from
     about 0.5 deg/s on)."""
-    from scipy.signal import butter, sosfiltfilt
 
     t = np.asarray(t, float)
     y = np.asarray(y, float)
@@ -618,9 +618,7 @@ class _Cluster:
     """A Dask client on a local cluster (``workers`` processes, one thread each) or on ``scheduler``."""
 
     def __init__(self, workers: Optional[int], scheduler: Optional[str]):
-        import logging
 
-        from distributed import Client, LocalCluster
 
         self.cluster = None
         if scheduler:
@@ -696,8 +694,6 @@ def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int]
         client = owner.client
     errors = []
     try:
-        from distributed import as_completed
-
         futs = {}
         for i in todo:
             r = recs[i]
@@ -858,7 +854,5 @@ def bench_sweep(cfg: Config, *, workers: Optional[int] = None, n_cases: Optional
 
 
 def _warm_up():
-    import pydrake.systems.analysis  # noqa: F401
 
-    import eptest_drake.systems.plant  # noqa: F401
     return True

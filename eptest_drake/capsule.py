@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import integrate
 
+from .config import ConfigError
 from .constants import G
 
 __all__ = [
@@ -466,7 +467,6 @@ def check_inside(cfg, p_K_m, radius_m: float, field: str = "gravity.p_KB_K_m") -
     of its extra point masses.  The one-line message names ``field``, e.g. ``"gravity.p_KB_K_m: proof mass
     (bounding radius 0.05 m) intersects the capsule wall (side wall 0.02 m from the centre)"``.
     """
-    from .config import ConfigError
 
     p = [float(v) for v in p_K_m]
     what = f"{field}: proof mass (bounding radius {radius_m:g} m)"

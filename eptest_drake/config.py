@@ -9,12 +9,14 @@ Loading uses :func:`pydrake.common.yaml.yaml_load_typed`, so unknown keys are re
 the offending field (e.g. ``"gravity.proof_mass.mass_kg: must be > 0, got -1"``).
 """
 
-
-
 import dataclasses
 import math
+import typing
 from dataclasses import dataclass, field
 from typing import List
+
+import numpy as np
+import yaml
 
 __all__ = [
     "ConfigError", "PointMassConfig", "CapsuleConfig", "ProofMassConfig", "GravityConfig",
@@ -318,6 +320,7 @@ def load_config(path=None, text: str | None = None) -> Config:
     Either ``path`` (a file) or ``text`` (YAML source) may be given; neither gives the default.
     Raises :class:`ConfigError` with a one-line message for unknown keys, wrong types and bad values.
     """
+    # Deferred: the core imports no Drake at module level (numpy/scipy only); only reading YAML needs it.
     from pydrake.common.yaml import yaml_load_typed
 
     if path is not None:
@@ -340,10 +343,6 @@ def load_config(path=None, text: str | None = None) -> Config:
 
 def _check_keys(text: str) -> None:
     """Walk the YAML mapping against the schema and name the first unknown key by its dotted path."""
-    import typing
-
-    import yaml
-
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as e:
@@ -388,8 +387,6 @@ def _is_number_text(v) -> bool:
 
 def _check_scalar(where: str, hint, value) -> None:
     """A one-line error naming the field when a scalar (or a list of scalars) has the wrong type."""
-    import typing
-
     names = {float: "a number", int: "an integer", bool: "true or false", str: "a string"}
     if hint in names:
         ok = {float: lambda v: (isinstance(v, (int, float)) and not isinstance(v, bool)) or _is_number_text(v),
@@ -407,6 +404,7 @@ def _check_scalar(where: str, hint, value) -> None:
 
 def dump_config(cfg: Config) -> str:
     """The configuration as YAML text (what every command writes beside its outputs)."""
+    # Deferred: the core imports no Drake at module level (numpy/scipy only); only writing YAML needs it.
     from pydrake.common.yaml import yaml_dump_typed
 
     return yaml_dump_typed(cfg)
@@ -484,8 +482,6 @@ def suspension_stiffness(s: SuspensionConfig):
     """6×6 stiffness of a proof mass's suspension for a small motion (dp, dθ) of P about Po relative to C, in C
     [N/m, N/rad; N m/m, N m/rad]: each spring's (kx, ky, kz) at its attachment point r (the point moves by
     dp + dθ × r) plus the torsional stiffness (the plant's bushings at small motion)."""
-    import numpy as np
-
     K6 = np.zeros((6, 6))
     kdiag = np.diag(np.asarray(s.spring_stiffness_N_per_m, float))
     for p in s.attachment_points_m:
@@ -518,8 +514,6 @@ def validate_suspension(name: str, s: SuspensionConfig) -> None:
         raise ConfigError(f"{name}.spring_stiffness_N_per_m: zero on every axis leaves the proof mass free")
     # a zero eigenvalue of the small-motion stiffness is a motion no spring resists (e.g. zero torsion
     # stiffness about the line through the attachment points)
-    import numpy as np
-
     w, V = np.linalg.eigh(suspension_stiffness(s))
     if w[0] <= 1e-12 * max(w[-1], 1e-300):
         free = V[:, 0]

@@ -5,6 +5,7 @@ The proof mass's origin Bo sits at ``p_KB_K`` (default worst location (0, 0.1, �
 along Kx and the body turns by φ about it: R_KB(φ) = Rx(φ).  Everything returned is in the body frame B.
 """
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,7 +16,11 @@ from .constants import STANDARD_GRAVITY
 from .harmonics import harmonic_amplitudes, spin_angles
 from .inertia import InertiaIntegrals
 from .multipole import (
-    PotentialDerivatives, check_convergence, potential_derivatives, rotations_about_x, wrench_tensor_method,
+    PotentialDerivatives,
+    check_convergence,
+    potential_derivatives,
+    rotations_about_x,
+    wrench_tensor_method,
 )
 from .shapes import body_from_config, bounding_radius
 
@@ -104,7 +109,6 @@ def differential_P1(a: OrderedGravity, b: OrderedGravity) -> tuple[float, np.nda
 def imperfect(pm: ProofMassConfig, rel: float, axis: str = "y") -> ProofMassConfig:
     """The paper's imperfect proof mass (Figures 4/5): ΔL/L = rel and a density gradient ΔM/M = rel along
     ``axis`` (which also offsets the CM from the geometric centre, giving the dipole terms the paper shows)."""
-    import dataclasses
 
     return dataclasses.replace(pm, delta_length_rel=pm.delta_length_rel + rel,
                                density_gradient_rel=pm.density_gradient_rel + rel, density_gradient_axis=axis)

@@ -43,7 +43,7 @@ from math import factorial
 import numpy as np
 
 from .constants import G
-from .inertia import InertiaIntegrals, full_index_counts, multi_indices
+from .inertia import InertiaIntegrals, full_index_counts, multi_indices, rotate_tensor, to_tensor
 
 __all__ = [
     "inv_r_taylor", "PotentialDerivatives", "potential_derivatives", "wrench_by_order",
@@ -125,7 +125,6 @@ class PotentialDerivatives:
     def rotated_to(self, R_GF) -> "PotentialDerivatives":
         """The same coefficients expressed in frame G, given R_GF (the derivative tensors rotate on every
         index).  Exact; O(3^n) — used by tests and the Drake system, not by the spin-harmonic fast path."""
-        from .inertia import rotate_tensor
 
         R = np.asarray(R_GF, dtype=float)
         n = self.order
@@ -225,7 +224,6 @@ def wrench_by_order(T: PotentialDerivatives, J: np.ndarray, max_order: int):
 
 def rotated_integrals_batch(J_B: InertiaIntegrals, R_FB) -> np.ndarray:
     """The body's integrals expressed in F for a batch of orientations R_FB (B, 3, 3): (B, n+1, n+1, n+1)."""
-    from .inertia import rotate_tensor, to_tensor
 
     R = np.asarray(R_FB, dtype=float).reshape(-1, 3, 3)
     n = J_B.order

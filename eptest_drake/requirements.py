@@ -17,11 +17,13 @@ amplitudes (``linearity`` in the result: the ratio of sensitivities, 1 for an ex
 import dataclasses
 
 import numpy as np
+from scipy.optimize import brentq
 
-from .config import GravityConfig, ProofMassConfig
+from .config import ConfigError, GravityConfig, ProofMassConfig
 from .constants import STANDARD_GRAVITY
-from .gravity import ordered_gravity
+from .gravity import differential_P1, ordered_gravity, proof_mass_gravity
 from .harmonics import harmonic_amplitudes
+from .inertia import InertiaIntegrals
 from .shapes import body_from_config, bounding_radius
 
 __all__ = ["p1_accel_g", "size_requirement", "imperfection_tolerance", "moment_mismatch_tolerance",
@@ -103,7 +105,6 @@ def moment_mismatch_tolerance(g: GravityConfig, pm: ProofMassConfig, T_K, eps: f
     """Tolerance on a relative change δ of the second moment ∫x² dm (J_xx multiplied by 1 + δ, J_yy and J_zz
     kept; for the equal-moment body this is the mismatch (J_xx − J_yy)/J_yy).  The paper's ΔM/M enters its perturbed inertia as δI/I = ΔM/M + k ΔL/L
     ("Minimizing the higher-order effects"), so its ΔM/M requirement is this one."""
-    from .inertia import InertiaIntegrals
 
     J_ref = body_from_config(pm, g.max_order)
 
@@ -121,8 +122,6 @@ def pair_size_requirement(g: GravityConfig, T_K) -> dict:
     """The differential A − B P1 of the default pair (coincident CMs) and the common length scale factor
     (equal densities) that brings it to the allocation; every order m scales as s^m, so the factor is found
     with the order-resolved differential."""
-    from .gravity import differential_P1, proof_mass_gravity
-    from scipy.optimize import brentq
 
     a = proof_mass_gravity(g, g.pair_A, "gravity.pair_A", T_K=T_K)
     b = proof_mass_gravity(g, g.pair_B, "gravity.pair_B", T_K=T_K)
@@ -144,7 +143,6 @@ def imperfection_amplitude(g: GravityConfig) -> float:
 
 def derive_requirements(g: GravityConfig, T_K, pm: ProofMassConfig | None = None) -> dict:
     """All proof-mass requirements for ``pm`` (default: the configured proof mass) at the worst location."""
-    from .config import ConfigError
 
     if g.max_order < 4:
         raise ConfigError(f"gravity.max_order: the requirements need orders up to the hexadecapole (4), "

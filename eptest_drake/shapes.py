@@ -36,6 +36,7 @@ import math
 from functools import lru_cache
 
 import numpy as np
+from scipy.optimize import brentq
 
 from .config import ProofMassConfig, validate_proof_mass
 from .inertia import InertiaIntegrals
@@ -434,7 +435,6 @@ def size_equal_moments(kind: str, mass_kg: float, density_kg_m3: float, **ratios
 
     Raises ValueError naming the argument for a missing/bad ratio or when no solution exists.
     """
-    from scipy.optimize import brentq
 
     _kind(kind)
     m = _positive("mass_kg", mass_kg)

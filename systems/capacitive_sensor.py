@@ -30,6 +30,7 @@ grid and held piecewise constant (:func:`readout_noise`), so the outputs stay a 
 from __future__ import annotations
 
 import numpy as np
+from pydrake.math import cos, sin
 
 from eptest_drake.config import suspension_stiffness
 from eptest_drake.constants import EPSILON_0
@@ -101,14 +102,12 @@ def readout_noise(n_samples: int, sample_rate_hz: float, white_m_per_rthz: float
 def _sin(a):
     if isinstance(a, float):
         return np.sin(a)
-    from pydrake.math import sin
     return sin(a)
 
 
 def _cos(a):
     if isinstance(a, float):
         return np.cos(a)
-    from pydrake.math import cos
     return cos(a)
 
 

@@ -24,13 +24,26 @@ C is a uniform solid ellipsoid with C's mass, CM and principal inertia (all orde
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
-from typing import Dict, List, Optional
+from typing import Dict, Optional
 
 import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
+from pydrake.systems.analysis import GetIntegrationSchemes
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
 
+from eptest_drake.capsule import capsule_lumps, check_inside
 from eptest_drake.config import Config, ConfigError
+from eptest_drake.multipole import check_convergence
+from eptest_drake.shapes import body_from_config, bounding_radius, sphere, stretched
+
+from .capacitive_sensor import CapacitiveSensor, electrode_point, readout_noise, static_compliance
+from .earth_gradient import EarthGravityGradient, second_moments_about_origin, tidal_tensor
+from .ep_violation import EpViolation, local_gravity
+from .multipole_gravity import CapsuleField, CapsulePoseSource, MultipoleGravity, pose_to_vector12
+from .plant import build_detector_plant, release_state
 
 __all__ = ["FallDiagram", "build_fall_diagram", "gravity_bodies", "ellipsoid_integrals", "equilibrate_proof_masses",
            "OUTPUT_PORTS"]
@@ -57,7 +70,6 @@ def _check_sim(cfg: Config) -> None:
 
 
 def _integrators():
-    from pydrake.systems.analysis import GetIntegrationSchemes
 
     return tuple(GetIntegrationSchemes())
 
@@ -65,7 +77,6 @@ def _integrators():
 def ellipsoid_integrals(mass_kg: float, p_BoBcm_B, inertia_principal, order: int):
     """Inertia integrals about Bo (in B) of a uniform solid ellipsoid with the given mass, CM offset and central
     principal moments (Ix, Iy, Iz) along B's axes: semi-axes a_i = √(5 S_ii / m), S = ½ tr(I) 1 − I."""
-    from eptest_drake.shapes import sphere, stretched
 
     I = np.asarray(inertia_principal, float)
     S = 0.5 * I.sum() - I
@@ -80,7 +91,6 @@ def ellipsoid_integrals(mass_kg: float, p_BoBcm_B, inertia_principal, order: int
 def gravity_bodies(cfg: Config, order: int) -> Dict[str, object]:
     """The gravity inertia integrals (to ``order``) of A, B and C about their plant body origins, in their body
     frames, as used in the Diagram (see the module docstring).  Returns ``{"A": J, "B": J, "C": J}``."""
-    from eptest_drake.shapes import body_from_config
 
     out = {}
     for name, pm in (("A", cfg.gravity.pair_A), ("B", cfg.gravity.pair_B)):
@@ -141,7 +151,6 @@ class FallDiagram:
         moves them to their quasi-static equilibrium (:func:`equilibrate_proof_masses`).  ``eta`` overrides the
         EP violation held in the context (default ``cfg.simulation.eta``).
         """
-        from .plant import release_state
 
         ctx = self.diagram.CreateDefaultContext() if context is None else context
         ctx.SetTime(0.0)
@@ -176,18 +185,7 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
     Every LeafSystem is a TemplateSystem, so ``diagram.ToAutoDiffXd()`` works (linearisation).
     Raises :class:`~eptest_drake.config.ConfigError` naming a bad field.
     """
-    from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
-    from pydrake.systems.framework import DiagramBuilder
 
-    from eptest_drake.capsule import capsule_lumps, check_inside
-    from eptest_drake.multipole import check_convergence
-    from eptest_drake.shapes import bounding_radius
-
-    from .capacitive_sensor import CapacitiveSensor, electrode_point, readout_noise, static_compliance
-    from .earth_gradient import EarthGravityGradient, second_moments_about_origin, tidal_tensor
-    from .ep_violation import EpViolation, local_gravity
-    from .multipole_gravity import CapsuleField, CapsulePoseSource, MultipoleGravity
-    from .plant import build_detector_plant
 
     _check_sim(cfg)
     sim = cfg.simulation
@@ -219,10 +217,6 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
         if np.any(a_K != 0):
             capsule_src = builder.AddSystem(CapsulePoseSource(np.eye(3), -p0, np.zeros(3), a_K))
         else:                                   # at rest in W: a constant (C++) source, no Python per step
-            from pydrake.math import RigidTransform
-            from pydrake.systems.primitives import ConstantVectorSource
-
-            from .multipole_gravity import pose_to_vector12
             capsule_src = builder.AddSystem(ConstantVectorSource(pose_to_vector12(RigidTransform(-p0))))
         capsule_src.set_name("capsule_pose")
         builder.Connect(plant.get_body_poses_output_port(), gravity.GetInputPort("body_poses"))

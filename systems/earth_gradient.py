@@ -23,8 +23,15 @@ import numpy as np
 
 from eptest_drake.constants import EARTH_GM, EARTH_RADIUS
 
-from .multipole_gravity import (_AbstractValue, _AutoDiffXd, _EASF_, _LeafSystem_, _RigidTransform_,
-                                _TemplateSystem, make_spatial_force)
+from .multipole_gravity import (
+    _EASF_,
+    _AbstractValue,
+    _AutoDiffXd,
+    _LeafSystem_,
+    _RigidTransform_,
+    _TemplateSystem,
+    make_spatial_force,
+)
 
 __all__ = ["EarthGravityGradient_", "EarthGravityGradient", "tidal_tensor", "second_moments_about_origin"]
 

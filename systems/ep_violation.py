@@ -17,8 +17,15 @@ import numpy as np
 
 from eptest_drake.constants import EARTH_GM, EARTH_RADIUS
 
-from .multipole_gravity import (_AbstractValue, _AutoDiffXd, _BasicVector_, _EASF_, _LeafSystem_, _TemplateSystem,
-                                make_spatial_force)
+from .multipole_gravity import (
+    _EASF_,
+    _AbstractValue,
+    _AutoDiffXd,
+    _BasicVector_,
+    _LeafSystem_,
+    _TemplateSystem,
+    make_spatial_force,
+)
 
 __all__ = ["EpViolation_", "EpViolation", "local_gravity"]
 

@@ -44,6 +44,15 @@ from dataclasses import dataclass
 from typing import Dict, List, Sequence, Tuple
 
 import numpy as np
+import scipy.linalg as sla
+from pydrake.autodiffutils import AutoDiffXd
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform_
+from pydrake.multibody.math import SpatialForce_
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce_
+from pydrake.multibody.tree import BodyIndex
+from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
 
 from eptest_drake.inertia import InertiaIntegrals, multi_indices
 from eptest_drake.multipole import potential_derivatives
@@ -155,7 +164,6 @@ def moment_point_set(J: InertiaIntegrals, order: int) -> MomentPointSet:
     Vu = np.prod(g[:, None, :] ** tb.a_idx[None, :, :], axis=2).T           # (nm, P)
     # Keep only nm of the grid points, chosen by QR with column pivoting (approximate Fekete points): the
     # square system is then well conditioned and the per-evaluation cost falls from (n+1)^3 to nm points.
-    import scipy.linalg as sla
 
     _, _, piv = sla.qr(Vu, pivoting=True, mode="economic")
     keep = np.sort(piv[: tb.nm])
@@ -544,14 +552,6 @@ def vector12_to_pose(v):
 
 # ============================================================================================ systems
 def _lazy_drake():
-    from pydrake.autodiffutils import AutoDiffXd
-    from pydrake.common.value import AbstractValue
-    from pydrake.math import RigidTransform_
-    from pydrake.multibody.math import SpatialForce_
-    from pydrake.multibody.plant import ExternallyAppliedSpatialForce_
-    from pydrake.multibody.tree import BodyIndex
-    from pydrake.systems.framework import BasicVector_, LeafSystem_
-    from pydrake.systems.scalar_conversion import TemplateSystem
     return (AutoDiffXd, AbstractValue, RigidTransform_, SpatialForce_, ExternallyAppliedSpatialForce_,
             BasicVector_, LeafSystem_, TemplateSystem, BodyIndex)
 

@@ -27,8 +27,26 @@ from dataclasses import dataclass
 from typing import Dict, List, Sequence, Tuple
 
 import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import (
+    FixedOffsetFrame,
+    LinearBushingRollPitchYaw,
+    QuaternionFloatingJoint,
+    RotationalInertia,
+    RpyFloatingJoint,
+    SpatialInertia,
+    WeldJoint,
+)
 
-from eptest_drake.config import DetectorConfig, ReleaseConfig, RigidBodyConfig, SuspensionConfig
+from eptest_drake.config import (
+    DetectorConfig,
+    ReleaseConfig,
+    RigidBodyConfig,
+    SuspensionConfig,
+    validate_rigid_body,
+    validate_suspension,
+)
 
 __all__ = [
     "JointBlock", "DetectorHandles", "DetectorPlant", "build_detector_plant", "add_detector",
@@ -110,7 +128,6 @@ class DetectorPlant:
 def _spatial_inertia(b: RigidBodyConfig):
     """SpatialInertia about the body origin Bo (geometric centre), expressed in B: mass, CM offset p_BoBcm_B,
     central principal moments along B's axes."""
-    from pydrake.multibody.tree import RotationalInertia, SpatialInertia
 
     Ix, Iy, Iz = (float(v) for v in b.inertia_kg_m2)
     return SpatialInertia.MakeFromCentralInertia(
@@ -127,9 +144,6 @@ def add_detector(plant, cfg: DetectorConfig, name: str = "detector", *, rigid: b
     ``"quaternion"`` for the A–C and B–C floating joints.  ``proof_masses``: which of A, B to include (a
     lone spring–mass pair C + A for tests).
     """
-    from pydrake.math import RigidTransform
-    from pydrake.multibody.tree import (FixedOffsetFrame, LinearBushingRollPitchYaw, QuaternionFloatingJoint,
-                                        RpyFloatingJoint, WeldJoint)
 
     if proof_mass_joint not in ("rpy", "quaternion"):
         raise ValueError(f"proof_mass_joint: must be 'rpy' or 'quaternion', got {proof_mass_joint!r}")
@@ -174,9 +188,7 @@ def build_detector_plant(detector_cfg: DetectorConfig, builder=None, *, copies: 
     The configuration is validated first (:class:`~eptest_drake.config.ConfigError` naming the field).
     Returns a :class:`DetectorPlant`.
     """
-    from pydrake.multibody.plant import MultibodyPlant
 
-    from eptest_drake.config import validate_rigid_body, validate_suspension
 
     for n in ("A", "B", "C"):
         validate_rigid_body(f"detector.{n}", getattr(detector_cfg, n))
@@ -257,7 +269,6 @@ def steady_spin_state(dp: DetectorPlant, spin_rate_rad_s: float, *, rate_error_r
     orbit of the symmetry "rotate about Wx" and the motion is a steady spin (up to the tiny centrifugal
     deflection of the springs by the CM offsets, O(m ω² δ / k) ≈ 1e-10 m).
     """
-    from pydrake.math import RigidTransform, RotationMatrix
 
     plant = dp.plant
     ctx = plant.CreateDefaultContext()

@@ -7,7 +7,7 @@ import pytest
 def cli_errors(capsys, tmp_path):
     """Run ``eptest-drake --config <yaml_text> <command>`` in-process; assert exit status 2 and return the
     stderr lines that are not progress lines (a good error is exactly one line)."""
-    from eptest_drake.cli import main
+    from eptest_drake.app.cli import main
 
     def run(yaml_text: str, command: str) -> list:
         f = tmp_path / "bad.yaml"

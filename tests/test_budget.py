@@ -123,7 +123,7 @@ def test_budget_short_fall_is_consistent():
 
 def test_noise_monte_carlo_matches_falls_with_the_sensors_noise():
     # independent: the scatter of the EP estimate over falls whose CapacitiveSensor adds its own seeded noise
-    from eptest_drake.analysis.modes_command import analyse
+    from eptest_drake.analysis.linear_analysis import linear_analysis as analyse
     from eptest_drake.analysis.simulate import accelerometer_response, estimate_eta, noise_sigma_mc, run_fall
 
     cfg = default_config()

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from eptest_drake.cli import main
+from eptest_drake.app.cli import main
 
 SMALL = "gravity:\n  spin_angles: 32\n  capsule: {n_nodes: 2000}\n"
 
@@ -60,7 +60,7 @@ def test_bad_input_exits_2_with_one_line(cli_errors, yaml_text, field):
 
 
 def test_bench_gravity_small_is_consistent():
-    from eptest_drake.bench import bench_gravity
+    from eptest_drake.app.bench import bench_gravity
     from eptest_drake.config import default_config
 
     r = bench_gravity(default_config(), n_lumps=500, n_angles=8, brute_angles=2, body_nodes_per_axis=6)

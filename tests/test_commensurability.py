@@ -67,7 +67,7 @@ def test_bad_modes_config():
 
 @pytest.fixture(scope="module")
 def default_result():
-    from eptest_drake.analysis.modes_command import analyse
+    from eptest_drake.analysis.linear_analysis import linear_analysis as analyse
 
     return analyse(default_config())
 

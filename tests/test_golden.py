@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from eptest_drake.golden import DEFAULT_PATH, compare_to_golden, headline_numbers
+from eptest_drake.app.golden import DEFAULT_PATH, compare_to_golden, headline_numbers
 
 
 @pytest.fixture(scope="module")

@@ -313,7 +313,7 @@ def test_spin_mode_frequency_by_nonlinear_simulation(cfg, label):
 
 # ---------------------------------------------------------------------------------------------- command
 def test_modes_command_outputs(cfg, tmp_path):
-    from eptest_drake.analysis.modes_command import run
+    from eptest_drake.app.commands.modes import run
 
     res = run(cfg, tmp_path)
     for f in ("fig9_modes.png", "modes.json", "modes.csv", "lines.csv"):
@@ -331,7 +331,7 @@ def test_modes_command_outputs(cfg, tmp_path):
 
 
 def test_bench_modes(cfg):
-    from eptest_drake.analysis.modes_command import bench
+    from eptest_drake.app.bench import bench_modes as bench
 
     b = bench(cfg, repeats=1)  # timings are the bench's output, not asserted
     assert b["ten_detectors"]["num_states"] == 10 * b["default"]["num_states"]
@@ -350,7 +350,7 @@ def test_unusable_packages_give_one_line_errors(cli_errors, yaml_text, field):
 def test_precession_found_with_the_package_cm_away_from_co():
     # the rigid-body translation label is measured at the package CM: a rotation about a CM 0.19 m from Co
     # is still the precession, at the formula's rate
-    from eptest_drake.analysis.modes_command import analyse
+    from eptest_drake.analysis.linear_analysis import linear_analysis as analyse
     from eptest_drake.config import load_config
 
     cfg = load_config(text="detector: {C: {p_BoBcm_B_m: [0.0, 0.0, 0.2]}}")

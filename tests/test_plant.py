@@ -196,7 +196,7 @@ def test_builder_validates_too(cfg):
 
 
 def test_cli_bad_input_is_one_line(tmp_path, capsys):
-    from eptest_drake.cli import main
+    from eptest_drake.app.cli import main
 
     bad = tmp_path / "bad.yaml"
     bad.write_text("detector:\n  suspension_B:\n    spring_stiffness_N_per_m: [0, 0, 0]\n")

@@ -5,7 +5,7 @@ import re
 
 import pytest
 
-from eptest_drake.cli import main
+from eptest_drake.app.cli import main
 
 REDUCED = """
 gravity:

@@ -83,7 +83,7 @@ def test_ep_template_amplitude_and_phase():
 
 
 def test_simulate_command_writes_everything(tmp_path):
-    from eptest_drake.analysis.simulate_command import run
+    from eptest_drake.app.commands.simulate import run
 
     cfg = _sim(default_config(), duration_s=4.0)
     msgs = []
@@ -104,7 +104,7 @@ def test_simulate_command_writes_everything(tmp_path):
 def falls():
     """The default 28 s fall (all release errors, capsule gravity, Earth gradient) for η = 0, 1e-13, 1e-14 and
     η = 0 at half the step, and the linear analysis."""
-    from eptest_drake.analysis.modes_command import analyse
+    from eptest_drake.analysis.linear_analysis import linear_analysis as analyse
 
     cfg = default_config()
     fd = build_fall_diagram(cfg)
@@ -120,7 +120,7 @@ def falls():
 
 
 def _analyse(falls, key):
-    from eptest_drake.analysis.simulate_command import analyse_record
+    from eptest_drake.analysis.fall_analysis import analyse_record
 
     return analyse_record(falls["cfg"], falls[key], modes=falls["modes"], response=falls["H"])
 
@@ -207,8 +207,8 @@ def test_simulated_lines_match_linear_analysis():
     """The paper's release (springs unstretched) rings every elastic mode; λ and each clearly excited mode (at
     spin, spinning frame) must match the linear analysis to 1e-3 in frequency.  RK5 at 1 ms: the 42 Hz lines
     are integrated accurately enough that their frequencies are not shifted."""
-    from eptest_drake.analysis.modes_command import analyse
-    from eptest_drake.analysis.simulate_command import analyse_record
+    from eptest_drake.analysis.linear_analysis import linear_analysis as analyse
+    from eptest_drake.analysis.fall_analysis import analyse_record
 
     cfg = _sim(default_config(), release_springs="relaxed", integrator="runge_kutta5", max_step_s=0.001)
     rec = run_fall(cfg, progress=None)
@@ -224,7 +224,7 @@ def test_simulated_lines_match_linear_analysis():
 
 @pytest.mark.slow
 def test_bench_compares_like_with_like():
-    from eptest_drake.analysis.simulate_command import bench
+    from eptest_drake.app.bench import bench_simulate as bench
 
     r = bench(default_config(), progress=lambda m: None)
     # the comparison is fair: the same fixed-step integrator takes the same steps in both runs (the times

@@ -1,4 +1,4 @@
-"""Release-tolerance sweeps (analysis/sweeps.py, analysis/sweep_command.py).
+"""Release-tolerance sweeps (analysis/sweeps.py, eptest_drake/app/commands/sweep.py).
 
 Fast tests use 2-3 s falls and coarse grids; every number is checked against something computed
 independently: the suspension's static compliance (a 6x6 stiffness matrix built here from the attachment
@@ -17,7 +17,7 @@ import time
 import numpy as np
 import pytest
 
-from eptest_drake.analysis import sweep_command as SC
+from eptest_drake.app.commands import sweep as SC
 from eptest_drake.analysis import sweeps as S
 from eptest_drake.config import dump_config, load_config
 
@@ -78,7 +78,7 @@ def test_unknown_sweep_parameter_is_a_one_line_error_naming_it():
 
 
 def test_cli_reports_bad_sweep_input_on_one_line(tmp_path, capsys):
-    from eptest_drake.cli import main
+    from eptest_drake.app.cli import main
 
     assert main(["--out", str(tmp_path), "sweep", "--workers", "-2"]) == 2
     err = capsys.readouterr().err.strip()

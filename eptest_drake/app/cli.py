@@ -13,11 +13,17 @@ Bad input ends with a one-line ``error: …`` naming the field and exit status 2
 """
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
 
-from .config import ConfigError, dump_config, load_config
+import yaml
+
+from eptest_drake.config import ConfigError, dump_config, load_config, validate
+
+from . import bench, golden, report
+from .commands import budget, gravity, modes, similarity, simulate, sweep
 
 __all__ = ["main"]
 
@@ -31,64 +37,43 @@ def _cmd_config(cfg, out, args):
     if not args.json:
         sys.stdout.write(text)
         return None
-    import yaml
-
     return yaml.safe_load(text)
 
 
 def _cmd_gravity(cfg, out, args):
-    from .gravity_command import run
-
-    return run(cfg, out, progress=_progress)
+    return gravity.run(cfg, out, progress=_progress)
 
 
 def _cmd_similarity(cfg, out, args):
-    from .similarity_command import run
-
-    return run(cfg, out, progress=_progress)
+    return similarity.run(cfg, out, progress=_progress)
 
 
 def _cmd_modes(cfg, out, args):
-    from .analysis.modes_command import run
-
-    return run(cfg, out)
+    return modes.run(cfg, out)
 
 
 def _cmd_simulate(cfg, out, args):
-    from .analysis.simulate_command import run
-
-    return run(cfg, out, progress=_progress)
+    return simulate.run(cfg, out, progress=_progress)
 
 
 def _cmd_budget(cfg, out, args):
-    from .analysis.budget_command import run
-
-    return run(cfg, out, progress=_progress)
+    return budget.run(cfg, out, progress=_progress)
 
 
 def _cmd_sweep(cfg, out, args):
-    from .analysis.sweep_command import run
-
-    return run(cfg, out, workers=args.workers, scheduler=args.scheduler, progress=_progress)
+    return sweep.run(cfg, out, workers=args.workers, scheduler=args.scheduler, progress=_progress)
 
 
 def _cmd_report(cfg, out, args):
-    from .report import run
-
-    return run(cfg, out, workers=args.workers, scheduler=args.scheduler, progress=_progress)
+    return report.run(cfg, out, workers=args.workers, scheduler=args.scheduler, progress=_progress)
 
 
 def _cmd_golden(cfg, out, args):
-    from .golden import DEFAULT_PATH, compare_to_golden, headline_numbers, write_golden
-
     if args.write:
-        rows = write_golden(args.write, cfg)
+        rows = golden.write_golden(args.write, cfg)
         _progress(f"wrote {len(rows)} headline numbers to {args.write}")
         return rows
-    import json
-
-    golden = json.loads(Path(DEFAULT_PATH).read_text())
-    msgs = compare_to_golden(headline_numbers(cfg), golden)
+    msgs = golden.compare_to_golden(golden.headline_numbers(cfg), golden.load_golden())
     for m in msgs:
         print(f"drift: {m}", file=sys.stderr)
     return {"ok": not msgs, "messages": msgs}
@@ -96,20 +81,12 @@ def _cmd_golden(cfg, out, args):
 
 def _cmd_bench(cfg, out, args):
     if args.what == "gravity":
-        from .bench import bench_gravity
-
-        return bench_gravity(cfg, progress=_progress)
+        return bench.bench_gravity(cfg, progress=_progress)
     if args.what == "modes":
-        from .analysis.modes_command import bench
-
-        return bench(cfg)
+        return bench.bench_modes(cfg)
     if args.what == "simulate":
-        from .analysis.simulate_command import bench
-
-        return bench(cfg, progress=_progress)
-    from .analysis.sweep_command import bench
-
-    return bench(cfg, progress=_progress)
+        return bench.bench_simulate(cfg, progress=_progress)
+    return bench.bench_sweep(cfg, progress=_progress)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -145,9 +122,7 @@ _COMMANDS = {"config": _cmd_config, "gravity": _cmd_gravity, "similarity": _cmd_
 
 def _apply_options(cfg, args):
     """Command-line options that override configuration fields (validated again afterwards)."""
-    import dataclasses
 
-    from .config import validate
 
     if getattr(args, "duration", None) is not None:
         cfg = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, duration_s=args.duration))

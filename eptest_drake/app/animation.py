@@ -9,6 +9,10 @@ shows the spin and the precession/nutation of the package (what the release erro
 from pathlib import Path
 
 import numpy as np
+from pydrake.geometry import Cylinder, Meshcat, MeshcatAnimation, Rgba
+from pydrake.math import RigidTransform, RotationMatrix
+
+from eptest_drake.systems.plant import build_detector_plant
 
 __all__ = ["body_poses", "write_animation"]
 
@@ -19,7 +23,6 @@ def body_poses(cfg, x, stride: int = 1) -> dict:
     The states are those of the detector plant built by :func:`eptest_drake.systems.plant.build_detector_plant`
     with its default joints (the Diagram's plant has the same layout).
     """
-    from eptest_drake.systems.plant import build_detector_plant
 
     dp = build_detector_plant(cfg.detector)
     plant = dp.plant
@@ -38,8 +41,6 @@ def body_poses(cfg, x, stride: int = 1) -> dict:
 
 def write_animation(cfg, t, x, path, fps: float = 25.0, max_seconds: float | None = None) -> Path:
     """Record the fall sampled at times ``t`` (n,) with plant states ``x`` (n, nx) and write ``path`` (HTML)."""
-    from pydrake.geometry import Cylinder, Meshcat, MeshcatAnimation, Rgba
-    from pydrake.math import RigidTransform, RotationMatrix
 
     t = np.asarray(t)
     if max_seconds is not None:

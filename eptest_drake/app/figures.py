@@ -5,7 +5,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-__all__ = ["new_figure", "save"]
+__all__ = ["new_figure", "save", "plt"]
 
 
 def new_figure(nrows=1, ncols=1, figsize=(8, 5), squeeze=False):

@@ -1,10 +1,10 @@
 """Golden file of the headline numbers: each paper number, ours, the tolerance, where it comes from.
 
-The file (``tests/data/golden_headline.json``) is what CI compares against: ``tests/test_golden.py`` recomputes
+The file (``eptest_drake/data/golden_headline.json``) is what CI compares against: ``tests/test_golden.py`` recomputes
 every number on the embedded default and fails, naming the number, when one drifts beyond its tolerance from
 the stored value, or when ours leaves the paper's band.  Regenerate it (and review the diff) with
 
-    eptest-drake golden --write tests/data/golden_headline.json
+    eptest-drake golden --write eptest_drake/data/golden_headline.json
 
 Each entry: ``name``, ``unit``, ``ours`` (the stored value), ``drift_rel`` (allowed relative drift of ours),
 ``paper`` (the paper's value or bound, or null), ``paper_check`` (``"rel"``: |ours/paper − 1| ≤ paper_tol;
@@ -12,12 +12,31 @@ Each entry: ``name``, ``unit``, ``ours`` (the stored value), ``drift_rel`` (allo
 """
 
 import json
+import math
+import tempfile
+from importlib import resources
 from pathlib import Path
 
-__all__ = ["headline_numbers", "headline_from_results", "compute_results", "write_golden", "compare_to_golden",
-           "DEFAULT_PATH"]
+from eptest_drake.config import default_config
 
-DEFAULT_PATH = Path(__file__).resolve().parent.parent / "tests" / "data" / "golden_headline.json"
+from .commands.gravity import run as run_gravity
+from .commands.modes import run as run_modes
+from .commands.similarity import run as run_similarity
+from .commands.simulate import run as run_simulate
+
+__all__ = ["headline_numbers", "headline_from_results", "compute_results", "write_golden", "compare_to_golden",
+           "load_golden", "DEFAULT_PATH"]
+
+#: The golden file, shipped as package data (``eptest_drake/data/golden_headline.json``), so an installed
+#: (non-editable) package finds it too.
+DEFAULT_PATH = Path(str(resources.files("eptest_drake") / "data" / "golden_headline.json"))
+
+
+def load_golden(path=None) -> list[dict]:
+    """The stored headline numbers (the shipped golden file unless ``path`` is given)."""
+    if path is None:
+        return json.loads((resources.files("eptest_drake") / "data" / "golden_headline.json").read_text("utf-8"))
+    return json.loads(Path(path).read_text(encoding="utf-8"))
 
 
 def _gravity_numbers(res):
@@ -65,7 +84,6 @@ def _modes_numbers(res):
 
 
 def _simulate_numbers(res):
-    import math
 
     sim = res["simulate"]
     per_deg_s = sim["peak_dy_m"] / math.degrees(sim["release_rate_error_rad_s"])
@@ -109,10 +127,6 @@ def headline_from_results(results: dict) -> list[dict]:
 
 def compute_results(cfg, out_dir) -> dict:
     """Run the commands in :data:`NEEDS` on ``cfg`` into ``out_dir``; their JSON results by name."""
-    from .analysis.modes_command import run as run_modes
-    from .analysis.simulate_command import run as run_simulate
-    from .gravity_command import run as run_gravity
-    from .similarity_command import run as run_similarity
 
     runners = {"gravity": run_gravity, "similarity": run_similarity, "modes": run_modes,
                "simulate": lambda c, d: run_simulate(c, d, progress=lambda m: None)}
@@ -122,9 +136,7 @@ def compute_results(cfg, out_dir) -> dict:
 
 def headline_numbers(cfg=None) -> list[dict]:
     """Recompute every headline number on ``cfg`` (default: the embedded default)."""
-    import tempfile
 
-    from .config import default_config
 
     cfg = default_config() if cfg is None else cfg
     with tempfile.TemporaryDirectory() as tmp:

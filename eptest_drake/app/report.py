@@ -12,7 +12,19 @@ import json
 import time
 from pathlib import Path
 
-from .config import Config, dump_config
+import numpy as np
+
+from eptest_drake.analysis.linear_analysis import linear_analysis as analyse_modes
+from eptest_drake.config import Config, dump_config
+
+from .animation import write_animation
+from .commands.budget import run as run_budget
+from .commands.gravity import run as run_gravity
+from .commands.modes import run as run_modes
+from .commands.similarity import run as run_similarity
+from .commands.simulate import run as run_simulate
+from .commands.sweep import run as run_sweep
+from .golden import headline_from_results
 
 __all__ = ["run", "Page"]
 
@@ -91,7 +103,6 @@ def fmt(v, digits=4) -> str:
 
 
 def _paper_table(page: Page, results: dict):
-    from .golden import headline_from_results
 
     rows = []
     for r in headline_from_results(results):
@@ -121,9 +132,7 @@ def _requirements_table(page: Page, req: dict):
 
 def _animation(cfg, out_dir: Path):
     """animation.html from the simulate step's recorded states, or None (with the reason) if Meshcat fails."""
-    import numpy as np
 
-    from .analysis.animation import write_animation
 
     data = np.load(out_dir / "simulate" / "fall.npz")
     try:
@@ -184,18 +193,10 @@ def _simulation_sections(page: Page, results: dict, animation, out_dir: Path):
 
 def run(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda m: None) -> dict:
     """Run the analyses into sub-directories of ``out_dir`` and write report.html / report.md."""
-    from .analysis.modes_command import run as run_modes
-    from .golden import headline_from_results
-    from .gravity_command import run as run_gravity
-    from .similarity_command import run as run_similarity
 
-    from .analysis.budget_command import run as run_budget
-    from .analysis.simulate_command import run as run_simulate
-    from .analysis.sweep_command import run as run_sweep
 
     out_dir = Path(out_dir)
     t0 = time.perf_counter()
-    from .analysis.modes_command import analyse as analyse_modes
 
     modes = analyse_modes(cfg)  # the linear analysis, once: modes, the simulation's line labels and the budget
     steps = [
@@ -222,7 +223,7 @@ def run(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda m: N
     page.p("Every number below is computed by this run on the configuration at the end of the page.  The "
            "methods behind them are tested against closed forms, brute-force computations, conservation laws and "
            "the paper's values (tests/ and docs/ say which); the headline numbers are also held in "
-           "tests/data/golden_headline.json.")
+           "eptest_drake/data/golden_headline.json.")
     page.h(1, "The paper's numbers against ours")
     _paper_table(page, results)
 

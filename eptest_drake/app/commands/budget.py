@@ -5,25 +5,14 @@ import csv
 import json
 from pathlib import Path
 
-__all__ = ["run", "pair_differential"]
+from eptest_drake.analysis.budget import error_budget, pair_differential
 
+from ..figures import new_figure, save
 
-def pair_differential(cfg) -> dict:
-    """The gravity engine's differential A − B P1 of the configured pair, as the gravity command reports it."""
-    from eptest_drake.capsule import capsule_lumps
-    from eptest_drake.gravity import capsule_field, differential_P1, proof_mass_gravity
-
-    g = cfg.gravity
-    lumps = capsule_lumps(g.capsule)
-    T = capsule_field(g, lumps)
-    a = proof_mass_gravity(g, g.pair_A, "gravity.pair_A", lumps, T)
-    b = proof_mass_gravity(g, g.pair_B, "gravity.pair_B", lumps, T)
-    return {"differential_P1_accel_g": differential_P1(a, b)[0]}
+__all__ = ["run"]
 
 
 def _figure(b: dict, path: Path):
-    from eptest_drake.figures import new_figure, save
-
     fig, axes = new_figure(1, 1, figsize=(9, 4.5))
     ax = axes[0][0]
     names = [t["term"].split(" (")[0] for t in b["terms"]]
@@ -41,8 +30,6 @@ def _figure(b: dict, path: Path):
 
 def run(cfg, out_dir, progress=lambda m: None, gravity_result=None, modes=None) -> dict:
     """Compute the budget (three η = 0 falls), write its files, return the JSON-able dict."""
-    from .budget import error_budget
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     gravity_result = pair_differential(cfg) if gravity_result is None else gravity_result

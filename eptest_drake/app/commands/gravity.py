@@ -15,11 +15,12 @@ import json
 
 import numpy as np
 
-from .capsule import capsule_lumps, convergence_table
-from .config import Config
-from .constants import STANDARD_GRAVITY
-from .figures import new_figure, save
-from .gravity import N_HARMONICS, capsule_field, differential_P1, imperfect, proof_mass_gravity
+from eptest_drake.capsule import capsule_lumps, convergence_table
+from eptest_drake.config import Config
+from eptest_drake.constants import STANDARD_GRAVITY
+from eptest_drake.gravity import N_HARMONICS, capsule_field, differential_P1, imperfect, proof_mass_gravity
+
+from ..figures import new_figure, save
 
 __all__ = ["run", "order_rows"]
 

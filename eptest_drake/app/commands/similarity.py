@@ -9,12 +9,13 @@ import json
 
 import numpy as np
 
-from .capsule import capsule_lumps
-from .config import Config
-from .figures import new_figure, save
-from .gravity import capsule_field, imperfect
-from .requirements import derive_requirements, imperfection_amplitude
-from .similarity import acceleration_ratios, measured_exponents, table1
+from eptest_drake.capsule import capsule_lumps
+from eptest_drake.config import Config
+from eptest_drake.gravity import capsule_field, imperfect
+from eptest_drake.requirements import derive_requirements, imperfection_amplitude
+from eptest_drake.similarity import acceleration_ratios, measured_exponents, table1
+
+from ..figures import new_figure, save
 
 __all__ = ["run"]
 

@@ -1,0 +1,158 @@
+"""Benchmarks (``eptest-drake bench …``): each prints ratios against baselines measured in the same run.
+
+``bench gravity``: for N ≈ 2e4 capsule lumps, 360 spin angles and orders 0…4, the time of the tensor method
+(capsule coefficients once, then O(1) per orientation), of the paper's per-element method (every lump
+re-expanded in the body frame at every angle) and of brute-force body quadrature (≥ 1000 body nodes × every
+lump, no expansion).  The brute force is timed on a subset of the angles and scaled linearly to 360
+(its cost is exactly proportional to the number of angles); the subset size is reported.
+"""
+
+import dataclasses
+import time
+from typing import Callable, Optional
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from eptest_drake.analysis import sweeps as S
+from eptest_drake.analysis.linearize import linearize_detector
+from eptest_drake.analysis.modes import modes_at_rest, modes_at_spin
+from eptest_drake.analysis.simulate import configure_integrator, print_to_stderr, run_fall
+from eptest_drake.capsule import capsule_lumps
+from eptest_drake.config import Config
+from eptest_drake.gravity import capsule_field
+from eptest_drake.harmonics import spin_angles
+from eptest_drake.multipole import rotations_about_x, wrench_brute_force, wrench_per_element, wrench_tensor_method
+from eptest_drake.shapes import body_from_config, quadrature_from_config
+from eptest_drake.systems.diagram import build_fall_diagram
+from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
+
+__all__ = ["bench_gravity", "bench_modes", "bench_simulate", "bench_sweep"]
+
+TWO_PI = 2.0 * np.pi
+
+
+def _time(fn, repeat=1):
+    best = float("inf")
+    out = None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def bench_gravity(cfg: Config, progress=lambda m: None, n_lumps: int = 20000, n_angles: int = 360,
+                  max_order: int = 4, brute_angles: int = 4, body_nodes_per_axis: int = 10) -> dict:
+    """Time the three gravity methods; return timings, ratios and the agreement between them."""
+    g = cfg.gravity
+    caps = dataclasses.replace(g.capsule, n_nodes=n_lumps)
+    lumps = capsule_lumps(caps)
+    gg = dataclasses.replace(g, capsule=caps, max_order=max_order)
+    J = body_from_config(g.proof_mass, max_order)
+    R = rotations_about_x(spin_angles(n_angles))
+
+    def tensor():
+        T = capsule_field(gg, lumps)
+        return wrench_tensor_method(T, J, R, max_order)
+
+    progress(f"tensor method: {lumps.mass_kg.size} lumps, {n_angles} angles, orders 0..{max_order}")
+    t_tensor, (f_t, _) = _time(tensor, repeat=3)
+    progress("per-element method")
+    t_elem, (f_e, _) = _time(lambda: wrench_per_element(lumps.p_KL_K, lumps.mass_kg, g.p_KB_K_m, J, R, max_order))
+    pts, w = quadrature_from_config(g.proof_mass, body_nodes_per_axis)
+    progress(f"brute force: {pts.shape[0]} body nodes x {lumps.mass_kg.size} lumps on {brute_angles} angles")
+    sub = R[:: n_angles // brute_angles][:brute_angles]
+    t_brute_sub, (f_b, _) = _time(lambda: wrench_brute_force(lumps.p_KL_K, lumps.mass_kg, g.p_KB_K_m, pts, w, sub))
+    t_brute = t_brute_sub * n_angles / sub.shape[0]
+    f_t_sub = f_t[:: n_angles // brute_angles][:brute_angles].sum(axis=1)
+    return {
+        "n_lumps": int(lumps.mass_kg.size), "n_angles": n_angles, "max_order": max_order,
+        "body_nodes": int(pts.shape[0]), "brute_force_angles_timed": int(sub.shape[0]),
+        "tensor_s": t_tensor, "per_element_s": t_elem, "brute_force_s": t_brute,
+        "ratio_vs_per_element": t_elem / t_tensor, "ratio_vs_brute_force": t_brute / t_tensor,
+        "max_rel_diff_tensor_vs_per_element": float(np.abs(f_t - f_e).max() / np.abs(f_e).max()),
+        "max_rel_diff_tensor_vs_brute_force": float(np.abs(f_t_sub - f_b).max() / np.abs(f_b).max()),
+        "targets": {"ratio_vs_per_element": 100, "ratio_vs_brute_force": 1e4, "tensor_s": 1.0},
+    }
+
+
+def _time_once(cfg, copies: int) -> dict:
+
+    t0 = time.perf_counter()
+    dp = build_detector_plant(cfg.detector, copies=copies)
+    t1 = time.perf_counter()
+    lin0 = linearize_detector(dp, steady_spin_state(dp, 0.0))
+    lin = linearize_detector(dp, steady_spin_state(dp, TWO_PI * cfg.release.spin_rate_hz))
+    t2 = time.perf_counter()
+    rest = modes_at_rest(lin0)
+    spin = modes_at_spin(lin, "body")
+    t3 = time.perf_counter()
+    return {"build_s": t1 - t0, "linearize_s": t2 - t1, "eigen_s": t3 - t2, "total_s": t3 - t1,
+            "num_states": int(dp.plant.num_multibody_states()), "num_modes": len(rest) + len(spin)}
+
+
+def bench_modes(cfg, repeats: int = 3) -> dict:
+    """Time linearisation (at rest and at spin) plus eigen-analysis of the default plant and of a plant holding
+    10 detectors (30 bodies), best of ``repeats``; plant building is timed separately.  Returns
+    ``{"default_s", "ten_detectors_s", "ratio_ten_vs_default", "target_default_s": 1.0, "default": {...},
+    "ten_detectors": {...}}`` (seconds)."""
+    _time_once(cfg, 1)                                     # warm-up: imports, first AutoDiff conversion
+    best = {}
+    for name, copies in (("default", 1), ("ten_detectors", 10)):
+        runs = [_time_once(cfg, copies) for _ in range(repeats)]
+        best[name] = min(runs, key=lambda r: r["total_s"])
+    d, t = best["default"]["total_s"], best["ten_detectors"]["total_s"]
+    return {"default_s": d, "ten_detectors_s": t, "ratio_ten_vs_default": t / d, "target_default_s": 1.0,
+            "default_ok": d < 1.0, "default": best["default"], "ten_detectors": best["ten_detectors"]}
+
+
+def bench_simulate(cfg, progress: Callable[[str], None] = print_to_stderr) -> dict:
+    """Wall time of the default fall (``simulation.duration_s``) with the full Diagram and with the bare plant
+    (same integrator, step, release state and output sampling, no force sources, no sensor), in the same run.
+
+    Returns ``{"full_diagram_s", "bare_plant_s", "ratio_full_vs_bare", "real_time_factor", "duration_s",
+    "target_full_diagram_s", "num_derivative_evaluations", "integrator"}``.
+    """
+
+
+    sim = cfg.simulation
+    T = float(sim.duration_s)
+    progress("bench simulate: full Diagram")
+    fd = build_fall_diagram(cfg)
+    ctx = fd.release_context()
+    x0 = fd.state(ctx)
+    rec = run_fall(cfg, fd=fd, context=ctx, progress=None)
+    full = rec.wall_time_s
+
+    progress("bench simulate: bare plant")
+    b = DiagramBuilder()
+    dp = build_detector_plant(cfg.detector, b)
+    d = b.Build()
+    dctx = d.CreateDefaultContext()
+    pctx = dp.plant.GetMyMutableContextFromRoot(dctx)
+    dp.plant.SetPositionsAndVelocities(pctx, x0)
+    simulator = Simulator(d, dctx)
+    integ = configure_integrator(simulator, rec.integrator["name"], rec.integrator["step_s"],
+                                 fixed_step=rec.integrator["fixed_step"], accuracy=sim.accuracy)
+    simulator.Initialize()
+    n = rec.t.size
+    port = dp.plant.get_state_output_port()
+    t0 = time.perf_counter()
+    for i in range(1, n):
+        simulator.AdvanceTo(rec.t[i])
+        port.Eval(pctx)
+    bare = time.perf_counter() - t0
+    return {"full_diagram_s": full, "bare_plant_s": bare, "ratio_full_vs_bare": full / bare,
+            "real_time_factor": T / full, "duration_s": T, "target_full_diagram_s": T,
+            "full_faster_than_real_time": full < T,
+            "num_derivative_evaluations": {"full": rec.integrator["num_derivative_evaluations"],
+                                           "bare": int(integ.get_num_derivative_evaluations())},
+            "integrator": rec.integrator}
+
+
+def bench_sweep(cfg: Config, progress: Optional[Callable[[str], None]] = S._stderr_progress) -> dict:
+    """Parallel efficiency of the sweep engine on this machine's cores (1 worker vs N, same small sweep, same
+    run): {"one_worker_s", "n_workers_s", "workers", "parallel_efficiency", …}."""
+    return S.bench_sweep(cfg, progress=progress)

@@ -1,0 +1,118 @@
+"""The package's layers import only downwards: core (``eptest_drake/``) ← ``systems/`` ← ``analysis/`` ←
+app (``eptest_drake/app/``), and every import stands at module top unless a comment says why it is deferred.
+
+Each module is parsed (not imported), so a test failure names the file, the line and the import.
+"""
+
+import ast
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+RANK = {"core": 0, "systems": 1, "analysis": 2, "app": 3}
+#: modules of the core that may use these third-party packages (everything else in the core: numpy/scipy/stdlib)
+CORE_ALLOWED_THIRD_PARTY = {"numpy", "scipy", "yaml"}
+
+
+def _modules():
+    for top in ("eptest_drake", "systems", "analysis"):
+        for p in sorted((ROOT / top).rglob("*.py")):
+            yield p
+
+
+def _layer_of_file(p: Path) -> str:
+    rel = p.relative_to(ROOT).parts
+    if rel[0] in ("systems", "analysis"):
+        return rel[0]
+    return "app" if len(rel) > 2 and rel[1] == "app" else "core"
+
+
+def _package_of_file(p: Path) -> list:
+    """The dotted package a file belongs to once installed (systems/ → eptest_drake.systems, …)."""
+    rel = list(p.relative_to(ROOT).parts)
+    if rel[0] in ("systems", "analysis"):
+        rel = ["eptest_drake"] + rel
+    return rel[:-1]
+
+
+def _layer_of_module(name: str):
+    parts = name.split(".")
+    if parts[0] != "eptest_drake":
+        return None
+    if len(parts) > 1 and parts[1] in ("app", "analysis", "systems"):
+        return parts[1]
+    return "core"
+
+
+def _imports(p: Path):
+    """(line, absolute module name, is_top_level, node) for every import in the file."""
+    tree = ast.parse(p.read_text(encoding="utf-8"))
+    top = {id(n) for n in tree.body}
+    pkg = _package_of_file(p)
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                yield node.lineno, a.name, id(node) in top, node
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = pkg[: len(pkg) - (node.level - 1)]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            names = [mod] if node.module else [f"{mod}.{a.name}" for a in node.names]
+            for m in names:
+                yield node.lineno, m, id(node) in top, node
+
+
+def test_the_layer_rule_recognises_an_upward_import():
+    """The checker itself: a systems module importing the app is caught; a downward import is not."""
+    assert RANK[_layer_of_module("eptest_drake.app.cli")] > RANK[_layer_of_file(ROOT / "systems" / "plant.py")]
+    assert _layer_of_module("eptest_drake.analysis.simulate") == "analysis"
+    assert _layer_of_module("eptest_drake.inertia") == "core"
+    assert _layer_of_module("numpy") is None
+    assert _layer_of_file(ROOT / "eptest_drake" / "app" / "commands" / "modes.py") == "app"
+    # relative imports resolve to the installed names
+    assert _package_of_file(ROOT / "systems" / "diagram.py") == ["eptest_drake", "systems"]
+
+
+@pytest.mark.parametrize("path", list(_modules()), ids=lambda p: str(p.relative_to(ROOT)))
+def test_no_module_imports_a_layer_above_its_own(path):
+    mine = RANK[_layer_of_file(path)]
+    up = [f"{path.relative_to(ROOT)}:{ln} imports {m}" for ln, m, _, _ in _imports(path)
+          if _layer_of_module(m) and RANK[_layer_of_module(m)] > mine]
+    assert not up, "\n".join(up)
+
+
+@pytest.mark.parametrize("path", list(_modules()), ids=lambda p: str(p.relative_to(ROOT)))
+def test_imports_stand_at_module_top_unless_a_comment_says_why(path):
+    lines = path.read_text(encoding="utf-8").splitlines()
+    bad = []
+    for ln, m, is_top, node in _imports(path):
+        if is_top:
+            continue
+        before = lines[ln - 2] if ln >= 2 else ""
+        if "Deferred" not in before and "Deferred" not in lines[ln - 1]:
+            bad.append(f"{path.relative_to(ROOT)}:{ln} imports {m} inside a function with no comment saying why")
+    assert not bad, "\n".join(bad)
+
+
+@pytest.mark.parametrize("path", [p for p in _modules() if _layer_of_file(p) == "core"],
+                         ids=lambda p: str(p.relative_to(ROOT)))
+def test_the_core_needs_only_numpy_and_scipy_at_import(path):
+    """Top-level imports of the core: the standard library, numpy, scipy, PyYAML and the core itself."""
+    bad = []
+    for ln, m, is_top, _ in _imports(path):
+        root = m.split(".")[0]
+        if not is_top or root in ("eptest_drake", "__future__") or root in sys.stdlib_module_names:
+            continue
+        if root not in CORE_ALLOWED_THIRD_PARTY:
+            bad.append(f"{path.relative_to(ROOT)}:{ln} imports {m}")
+    assert not bad, "\n".join(bad)
+
+
+def test_no_module_is_over_about_450_lines():
+    long = [f"{p.relative_to(ROOT)}: {n} lines" for p in _modules()
+            if (n := len(p.read_text(encoding="utf-8").splitlines())) > 460]
+    assert not long, "\n".join(long)
