@@ -219,7 +219,6 @@ def stiffness_matrix(lin) -> tuple:
 def _align_to_C(lin, U, rows=None):
     """Re-combine the columns of ``U`` (a basis of a degenerate subspace) so each is concentrated on one of C's
     coordinates (pivoted QR on C's rows): a readable basis for rigid-body subspaces."""
-    n = lin.num_dof
     if rows is None:
         rows = [i for i, k in enumerate(lin.keys) if k[1] == "C"]
     k = U.shape[1]

@@ -6,10 +6,11 @@ at ``simulation.sample_rate_hz`` into a :class:`FallRecord` (progress on stderr 
 
 Integrator (docs/simulation.md): Drake's error control weighs all states together, and the large spin and
 attitude states (O(1) rad, rad/s) hide the error on the tiny relative states of A and B (1e-10 m); so the
-default is a *fixed-step* explicit Runge-Kutta 5 (Drake's ``runge_kutta5``, Dormand-Prince, in fixed-step
-mode) whose step is set by the fastest elastic mode (≈ 50 Hz), and the error on y_A − y_B is verified by
-halving the step (:func:`step_convergence`).  The step is shortened if needed so it divides the sample period
-(the samples then fall on step boundaries and the steps stay equal).
+default is a *fixed-step* explicit Runge-Kutta 3 (Drake's ``runge_kutta3`` with ``use_error_control: false``,
+2 ms) whose step is set by the fastest elastic mode (≈ 50 Hz), and the error on y_A − y_B is verified by
+halving the step (:func:`step_convergence`).  The settings are Drake's ``SimulatorConfig``
+(``simulation.simulator``), applied with ``ApplySimulatorConfig``; the step is shortened if needed so it divides
+the sample period (the samples then fall on step boundaries and the steps stay equal).
 """
 
 from __future__ import annotations
@@ -24,10 +25,11 @@ import numpy as np
 from pydrake.math import RollPitchYaw
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
-from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from scipy.optimize import least_squares
 
 from eptest_drake.analysis.linearize import linearize_detector
+from eptest_drake.config import FIXED_STEP_ONLY_SCHEMES, ConfigError
 from eptest_drake.systems.capacitive_sensor import electrode_point, readout_noise
 from eptest_drake.systems.diagram import build_fall_diagram
 from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
@@ -35,7 +37,7 @@ from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
 from .spectra import amplitude_spectrum, find_peaks, fit_lines, local_floor, window
 
 __all__ = ["FallRecord", "run_fall", "print_to_stderr", "configure_integrator", "ep_template",
-           "step_convergence", "torque_free_invariants"]
+           "step_convergence", "torque_free_invariants", "fall_simulator_config"]
 
 
 def print_to_stderr(msg: str) -> None:
@@ -76,24 +78,35 @@ class FallRecord:
         return self.gap[:, 2]
 
 
-def configure_integrator(simulator, name: str, step_s: float, *, fixed_step: bool = True,
-                         accuracy: float = 1e-10):
-    """Reset ``simulator``'s integrator to the Drake scheme ``name`` with maximum (or fixed) step ``step_s``;
-    error-controlled at ``accuracy`` unless ``fixed_step``.  Returns the integrator."""
+def fall_simulator_config(cfg, *, integrator: Optional[str] = None, step_s: Optional[float] = None,
+                          fixed_step: Optional[bool] = None, accuracy: Optional[float] = None,
+                          sample_rate_hz: Optional[float] = None) -> SimulatorConfig:
+    """The :class:`~pydrake.systems.analysis.SimulatorConfig` a fall runs with: ``cfg.simulation.simulator`` with
+    any of the overrides (``integrator`` → ``integration_scheme``, ``step_s`` → ``max_step_size`` [s],
+    ``fixed_step`` → ``not use_error_control``, ``accuracy``).  With fixed steps the step is shortened, if
+    needed, to the largest that divides the sample period (``sample_rate_hz``, default
+    ``cfg.simulation.sample_rate_hz``), so samples fall on step boundaries and every step is equal."""
+    base = cfg.simulation.simulator
+    sc = SimulatorConfig(
+        integration_scheme=base.integration_scheme if integrator is None else integrator,
+        max_step_size=float(base.max_step_size if step_s is None else step_s),
+        accuracy=float(base.accuracy if accuracy is None else accuracy),
+        use_error_control=bool(base.use_error_control if fixed_step is None else not fixed_step),
+        start_time=base.start_time, target_realtime_rate=base.target_realtime_rate,
+        publish_every_time_step=base.publish_every_time_step)
+    if sc.integration_scheme in FIXED_STEP_ONLY_SCHEMES and sc.use_error_control:
+        raise ConfigError(f"simulation.simulator.use_error_control: {sc.integration_scheme} has no error estimate; "
+                          f"set it to false (fixed steps)")
+    if not sc.use_error_control:
+        dt = 1.0 / float(cfg.simulation.sample_rate_hz if sample_rate_hz is None else sample_rate_hz)
+        sc.max_step_size = dt / math.ceil(dt / sc.max_step_size - 1e-9)   # equal steps that land on every sample
+    return sc
 
-    integ = ResetIntegratorFromFlags(simulator, name, float(step_s))
-    if name in _FIXED_ONLY:
-        if not fixed_step:
-            raise ValueError(f"simulation.integrator: {name} has no error control; set simulation.fixed_step")
-        return integ
-    integ.set_fixed_step_mode(bool(fixed_step))
-    if not fixed_step:
-        integ.set_target_accuracy(float(accuracy))
-    return integ
 
-
-#: Drake schemes without error estimation (always fixed step).
-_FIXED_ONLY = ("explicit_euler", "runge_kutta2", "semi_explicit_euler")
+def configure_integrator(simulator, config: SimulatorConfig):
+    """Apply ``config`` to ``simulator`` with Drake's ``ApplySimulatorConfig``; returns the integrator."""
+    ApplySimulatorConfig(config, simulator)
+    return simulator.get_mutable_integrator()
 
 
 def run_fall(cfg, *, fd=None, duration_s: Optional[float] = None, eta: Optional[float] = None,
@@ -103,8 +116,9 @@ def run_fall(cfg, *, fd=None, duration_s: Optional[float] = None, eta: Optional[
              progress: Optional[Callable[[str], None]] = print_to_stderr, context=None) -> FallRecord:
     """Simulate the free fall and sample the outputs.
 
-    Every option defaults to ``cfg.simulation`` (``duration_s``, ``eta``, ``release_springs``, ``integrator``,
-    ``max_step_s``, ``fixed_step``, ``accuracy``, ``sample_rate_hz``).  ``fd``: a built FallDiagram to reuse
+    Every option defaults to ``cfg.simulation`` (``duration_s``, ``eta``, ``release_springs``,
+    ``sample_rate_hz``; the integrator options override ``simulation.simulator``, see
+    :func:`fall_simulator_config`).  ``fd``: a built FallDiagram to reuse
     (else :func:`~eptest_drake.systems.diagram.build_fall_diagram`); ``context``: a Diagram context holding
     the initial state to start from (else ``fd.release_context``).  ``progress``: called with a line about
     every 10 % (None: silent).
@@ -114,10 +128,9 @@ def run_fall(cfg, *, fd=None, duration_s: Optional[float] = None, eta: Optional[
     sim = cfg.simulation
     T = float(sim.duration_s if duration_s is None else duration_s)
     fs = float(sim.sample_rate_hz if sample_rate_hz is None else sample_rate_hz)
-    name = sim.integrator if integrator is None else integrator
-    h = float(sim.max_step_s if step_s is None else step_s)
-    fixed = bool(sim.fixed_step if fixed_step is None else fixed_step)
-    acc = float(sim.accuracy if accuracy is None else accuracy)
+    sc = fall_simulator_config(cfg, integrator=integrator, step_s=step_s, fixed_step=fixed_step, accuracy=accuracy,
+                               sample_rate_hz=fs)
+    name, h, fixed, acc = sc.integration_scheme, sc.max_step_size, not sc.use_error_control, sc.accuracy
     springs = sim.release_springs if springs is None else springs
     if fd is None:
         if progress:
@@ -126,10 +139,8 @@ def run_fall(cfg, *, fd=None, duration_s: Optional[float] = None, eta: Optional[
     ctx = fd.release_context(springs=springs, eta=sim.eta if eta is None else eta) if context is None else context
     eta_v = float(fd.ep.eta(fd.ep.GetMyContextFromRoot(ctx)))
     dt = 1.0 / fs
-    if fixed:
-        h = dt / math.ceil(dt / h - 1e-9)          # equal steps that land on every sample
     simulator = Simulator(fd.diagram, ctx)
-    integ = configure_integrator(simulator, name, h, fixed_step=fixed, accuracy=acc)
+    integ = configure_integrator(simulator, sc)
     simulator.Initialize()
     n = int(math.floor(T * fs + 1e-9)) + 1
     t = np.arange(n) * dt
@@ -144,7 +155,6 @@ def run_fall(cfg, *, fd=None, duration_s: Optional[float] = None, eta: Optional[
     grav = None
     if record_gravity and "gravity_per_order" in ports:
         grav = np.zeros((n, ports["gravity_per_order"].size()))
-    jC = fd.detector.joints["C"]
     t0 = time.perf_counter()
     next_report = 0.1
     for i in range(n):

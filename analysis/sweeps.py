@@ -51,7 +51,7 @@ import numpy as np
 import pydrake.systems.analysis  # noqa: F401
 from distributed import Client, LocalCluster, as_completed
 from pydrake.math import RollPitchYaw
-from pydrake.systems.analysis import GetIntegrationSchemes, ResetIntegratorFromFlags, Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import VectorLogSink
 from scipy.signal import butter, sosfiltfilt
@@ -306,11 +306,9 @@ def effective_config(config_yaml: str, overrides: dict, seed: int) -> Config:
     sw, sim = cfg.sweep, cfg.simulation
     if sw.duration_s > 0:
         sim.duration_s = float(sw.duration_s)
-    if sw.integrator:
-        if sw.integrator not in _integration_schemes():
-            raise SweepError(f"sweep.integrator: must be one of {', '.join(_integration_schemes())}, "
-                             f"got {sw.integrator!r}")
-        sim.integrator, sim.max_step_s, sim.fixed_step = sw.integrator, float(sw.step_s), True
+    if sw.integrator:      # a known scheme: checked with the configuration
+        sim.simulator = SimulatorConfig(integration_scheme=sw.integrator, max_step_size=float(sw.step_s),
+                                        accuracy=sim.simulator.accuracy, use_error_control=False)
     sim.include_capsule_gravity = bool(sw.include_capsule_gravity)
     sim.include_earth_gradient = bool(sw.include_earth_gradient)
     cfg.sensor.noise_seed = int(seed)
@@ -384,11 +382,6 @@ def package_mass_properties(cfg: Config) -> dict:
             "ratio": Ix / It, "lambda_rad_s": float(lam), "lambda_over_spin": float(lam / ws)}
 
 
-def _integration_schemes():
-
-    return tuple(GetIntegrationSchemes())
-
-
 def _runner_name() -> str:
     return "analysis.simulate.run_fall/gap_changes"
 
@@ -435,12 +428,7 @@ def plant_differential_displacement(cfg: Config, point: str = "electrode"):
     sim = Simulator(diagram)
     ctx = sim.get_mutable_context()
     plant.SetPositionsAndVelocities(plant.GetMyMutableContextFromRoot(ctx), release_state(dp, cfg.release))
-    integ = ResetIntegratorFromFlags(sim, sim_cfg.integrator, sim_cfg.max_step_s)
-    fixed_only = sim_cfg.integrator in ("explicit_euler", "runge_kutta2", "semi_explicit_euler")
-    if not fixed_only:
-        integ.set_fixed_step_mode(bool(sim_cfg.fixed_step))
-        if not sim_cfg.fixed_step:
-            integ.set_target_accuracy(sim_cfg.accuracy)
+    ApplySimulatorConfig(sim_cfg.simulator, sim)
     sim.Initialize()
     sim.AdvanceTo(sim_cfg.duration_s)
     L = log.FindLog(diagram.GetMyContextFromRoot(ctx))

@@ -37,8 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import integrate
 
-from .config import ConfigError
 from .constants import G
+from .schema import ConfigError
 
 __all__ = [
     "Lumps", "METHODS", "SPLITS", "shell_lumps", "gauss_legendre", "capsule_lumps", "shell_area",

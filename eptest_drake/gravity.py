@@ -11,7 +11,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .capsule import Lumps, capsule_lumps, check_inside
-from .config import GravityConfig, ProofMassConfig
 from .constants import STANDARD_GRAVITY
 from .harmonics import harmonic_amplitudes, spin_angles
 from .inertia import InertiaIntegrals
@@ -22,6 +21,7 @@ from .multipole import (
     rotations_about_x,
     wrench_tensor_method,
 )
+from .schema import GravityConfig, ProofMassConfig
 from .shapes import body_from_config, bounding_radius
 
 __all__ = ["OrderedGravity", "capsule_field", "ordered_gravity", "proof_mass_gravity", "differential_P1",

@@ -19,11 +19,11 @@ import dataclasses
 import numpy as np
 from scipy.optimize import brentq
 
-from .config import ConfigError, GravityConfig, ProofMassConfig
 from .constants import STANDARD_GRAVITY
 from .gravity import differential_P1, ordered_gravity, proof_mass_gravity
 from .harmonics import harmonic_amplitudes
 from .inertia import InertiaIntegrals
+from .schema import ConfigError, GravityConfig, ProofMassConfig
 from .shapes import body_from_config, bounding_radius
 
 __all__ = ["p1_accel_g", "size_requirement", "imperfection_tolerance", "moment_mismatch_tolerance",

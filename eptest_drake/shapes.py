@@ -38,8 +38,9 @@ from functools import lru_cache
 import numpy as np
 from scipy.optimize import brentq
 
-from .config import ProofMassConfig, validate_proof_mass
+from .checks import validate_proof_mass
 from .inertia import InertiaIntegrals
+from .schema import ProofMassConfig
 
 __all__ = [
     "KINDS",

@@ -10,8 +10,8 @@ import dataclasses
 
 import numpy as np
 
-from .config import GravityConfig, ProofMassConfig
 from .gravity import ordered_gravity
+from .schema import GravityConfig, ProofMassConfig
 from .shapes import body_from_config
 
 __all__ = ["table1", "scaled", "measured_exponents", "acceleration_ratios"]

@@ -30,7 +30,6 @@ from typing import Dict, Optional
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
-from pydrake.systems.analysis import GetIntegrationSchemes
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
@@ -51,27 +50,6 @@ __all__ = ["FallDiagram", "build_fall_diagram", "gravity_bodies", "ellipsoid_int
 #: Diagram output ports (name → source).
 OUTPUT_PORTS = ("gap_changes", "capacitances", "bridge", "measured_displacement", "differential_acceleration",
                 "plant_state", "gravity_per_order", "body_poses")
-
-
-def _check_sim(cfg: Config) -> None:
-    s = cfg.simulation
-    if s.release_springs not in ("relaxed", "equilibrium"):
-        raise ConfigError(f"simulation.release_springs: must be relaxed or equilibrium, got {s.release_springs!r}")
-    if len(s.capsule_accel_W_m_s2) != 3 or not all(np.isfinite(s.capsule_accel_W_m_s2)):
-        raise ConfigError(f"simulation.capsule_accel_W_m_s2: must be 3 finite numbers, got {s.capsule_accel_W_m_s2}")
-    if s.gravity_extra_orders < 0:
-        raise ConfigError(f"simulation.gravity_extra_orders: must be >= 0, got {s.gravity_extra_orders}")
-    if not s.gravity_lattice_m > 0:
-        raise ConfigError(f"simulation.gravity_lattice_m: must be > 0, got {s.gravity_lattice_m}")
-    if s.integrator not in _integrators():
-        raise ConfigError(f"simulation.integrator: must be one of {', '.join(_integrators())}, got {s.integrator!r}")
-    if cfg.sensor.accel_omega0_rad_s < 0:
-        raise ConfigError(f"sensor.accel_omega0_rad_s: must be >= 0, got {cfg.sensor.accel_omega0_rad_s}")
-
-
-def _integrators():
-
-    return tuple(GetIntegrationSchemes())
 
 
 def ellipsoid_integrals(mass_kg: float, p_BoBcm_B, inertia_principal, order: int):
@@ -187,7 +165,6 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
     """
 
 
-    _check_sim(cfg)
     sim = cfg.simulation
     n = int(sim.gravity_order if gravity_order is None else gravity_order)
     use_grav = bool(sim.include_capsule_gravity if include_capsule_gravity is None else include_capsule_gravity)

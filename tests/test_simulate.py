@@ -8,6 +8,7 @@ import dataclasses
 import json
 
 import numpy as np
+from pydrake.systems.analysis import SimulatorConfig
 import pytest
 
 from eptest_drake.analysis.simulate import (accelerometer_response, ep_template, estimate_eta, run_fall,
@@ -18,6 +19,11 @@ from eptest_drake.systems.diagram import build_fall_diagram
 
 def _sim(cfg, **kw):
     return dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, **kw))
+
+
+def _scheme(name: str, step_s: float = 0.002) -> SimulatorConfig:
+    """Fixed steps of ``step_s`` with Drake's scheme ``name``."""
+    return SimulatorConfig(integration_scheme=name, max_step_size=step_s, accuracy=1e-10, use_error_control=False)
 
 
 def _torque_free(duration, **kw):
@@ -41,7 +47,7 @@ def test_torque_free_invariants_28s():
     """RK5: the paper's unstretched release rings the 14 Hz rocking modes with ~1e-9 J, 4e-10 of the package's
     2.3 J; the default RK3 at 2 ms damps them numerically (≈ 45 % in 28 s, 2.3e-10 of the energy), RK5 does
     not (1e-4 of it).  The default equilibrium release does not ring them: there RK3 conserves to 1e-10 too."""
-    dE, dL, _ = _torque_free(28.0, integrator="runge_kutta5")
+    dE, dL, _ = _torque_free(28.0, simulator=_scheme("runge_kutta5"))
     assert dE < 1e-10 and dL < 1e-10
     cfg = _sim(default_config(), include_capsule_gravity=False, include_earth_gradient=False, eta=0.0)
     fd = build_fall_diagram(cfg)
@@ -111,7 +117,7 @@ def falls():
     ctx0 = fd.release_context()
     out = {"cfg": cfg, "fd": fd, "modes": analyse(cfg), "H": accelerometer_response(cfg, 0.3)}
     for key, eta, h in (("0", 0.0, None), ("1e-13", 1e-13, None), ("1e-14", 1e-14, None),
-                        ("0_half", 0.0, cfg.simulation.max_step_s / 2)):
+                        ("0_half", 0.0, cfg.simulation.simulator.max_step_size / 2)):
         c = fd.diagram.CreateDefaultContext()
         c.SetTimeStateAndParametersFrom(ctx0)
         fd.ep.set_eta(fd.ep.GetMyMutableContextFromRoot(c), eta)
@@ -210,7 +216,7 @@ def test_simulated_lines_match_linear_analysis():
     from eptest_drake.analysis.linear_analysis import linear_analysis as analyse
     from eptest_drake.analysis.fall_analysis import analyse_record
 
-    cfg = _sim(default_config(), release_springs="relaxed", integrator="runge_kutta5", max_step_s=0.001)
+    cfg = _sim(default_config(), release_springs="relaxed", simulator=_scheme("runge_kutta5", 0.001))
     rec = run_fall(cfg, progress=None)
     a = analyse_record(cfg, rec, modes=analyse(cfg))
     got = {p["label"]: p for p in a["peaks"]}

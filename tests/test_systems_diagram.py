@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from eptest_drake.config import ConfigError, default_config
+from eptest_drake.config import ConfigError, default_config, load_config, validate
 from eptest_drake.systems.diagram import OUTPUT_PORTS, build_fall_diagram, equilibrate_proof_masses
 
 
@@ -39,14 +39,20 @@ def test_release_state_package_cm_at_rest_at_origin(fd):
     assert np.all(np.asarray(fd.outputs["gap_changes"].Eval(ctx)) == 0)   # springs unstretched
 
 
-def test_bad_config_names_the_field():
-    cfg = default_config()
-    bad = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, release_springs="loose"))
+def test_bad_simulation_config_names_the_field_at_load_time():
+    """The Diagram's settings are validated with the rest of the configuration, when it is loaded."""
     with pytest.raises(ConfigError, match="simulation.release_springs"):
-        build_fall_diagram(bad)
-    bad = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, integrator="rk9"))
-    with pytest.raises(ConfigError, match="simulation.integrator"):
-        build_fall_diagram(bad)
+        load_config(text="simulation: {release_springs: loose}")
+    with pytest.raises(ConfigError, match="simulation.simulator.integration_scheme"):
+        load_config(text="simulation: {simulator: {integration_scheme: rk9}}")
+    with pytest.raises(ConfigError, match="simulation.simulator.use_error_control"):
+        load_config(text="simulation: {simulator: {integration_scheme: explicit_euler, use_error_control: true}}")
+    with pytest.raises(ConfigError, match="simulation.gravity_lattice_m"):
+        load_config(text="simulation: {gravity_lattice_m: 0.0}")
+    cfg = default_config()
+    bad = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, gravity_extra_orders=-1))
+    with pytest.raises(ConfigError, match="simulation.gravity_extra_orders"):
+        validate(bad)
 
 
 def test_equilibrium_release_zero_relative_acceleration_and_closed_form_rocking(fd):

@@ -18,7 +18,7 @@ from pydrake.systems.framework import DiagramBuilder
 from eptest_drake.analysis import sweeps as S
 from eptest_drake.analysis.linearize import linearize_detector
 from eptest_drake.analysis.modes import modes_at_rest, modes_at_spin
-from eptest_drake.analysis.simulate import configure_integrator, print_to_stderr, run_fall
+from eptest_drake.analysis.simulate import configure_integrator, fall_simulator_config, print_to_stderr, run_fall
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.config import Config
 from eptest_drake.gravity import capsule_field
@@ -134,8 +134,7 @@ def bench_simulate(cfg, progress: Callable[[str], None] = print_to_stderr) -> di
     pctx = dp.plant.GetMyMutableContextFromRoot(dctx)
     dp.plant.SetPositionsAndVelocities(pctx, x0)
     simulator = Simulator(d, dctx)
-    integ = configure_integrator(simulator, rec.integrator["name"], rec.integrator["step_s"],
-                                 fixed_step=rec.integrator["fixed_step"], accuracy=sim.accuracy)
+    integ = configure_integrator(simulator, fall_simulator_config(cfg))
     simulator.Initialize()
     n = rec.t.size
     port = dp.plant.get_state_output_port()

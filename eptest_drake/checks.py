@@ -1,0 +1,127 @@
+"""Field checks of the configuration's sections, each raising :class:`~eptest_drake.schema.ConfigError` with a
+one-line message that names the field.  They are the building blocks of :func:`eptest_drake.config.validate`
+(the one place a whole configuration is validated, at load time); the shape and capsule modules call the
+section checks too when used directly from Python.
+"""
+
+import math
+
+import numpy as np
+
+from .schema import ConfigError, ProofMassConfig, RigidBodyConfig, SuspensionConfig
+
+__all__ = ["positive", "nonnegative", "vector", "validate_proof_mass", "validate_rigid_body",
+           "validate_suspension", "suspension_stiffness"]
+
+
+def positive(name, value):
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise ConfigError(f"{name}: must be > 0, got {value}")
+
+
+def nonnegative(name, value):
+    if not (math.isfinite(value) and value >= 0):
+        raise ConfigError(f"{name}: must be >= 0, got {value}")
+
+
+def vector(name, value, n=3):
+    if len(value) != n or not all(math.isfinite(v) for v in value):
+        raise ConfigError(f"{name}: must be {n} finite numbers, got {value}")
+
+
+def validate_proof_mass(name: str, pm: ProofMassConfig) -> None:
+    """Check one proof mass's fields (shape kind, positive sizes, imperfections)."""
+    kinds = ("solid_cylinder", "hollow_cylinder", "dumbbell", "box", "sphere")
+    if pm.kind not in kinds:
+        raise ConfigError(f"{name}.kind: must be one of {', '.join(kinds)}, got {pm.kind!r}")
+    positive(f"{name}.mass_kg", pm.mass_kg)
+    nonnegative(f"{name}.density_kg_m3", pm.density_kg_m3)
+    if pm.kind == "box":
+        vector(f"{name}.box_size_m", pm.box_size_m)
+        for v in pm.box_size_m:
+            positive(f"{name}.box_size_m", v)
+    else:
+        positive(f"{name}.radius_m", pm.radius_m)
+    if pm.kind in ("solid_cylinder", "hollow_cylinder", "dumbbell"):
+        positive(f"{name}.length_m", pm.length_m)
+    if pm.kind == "hollow_cylinder":
+        positive(f"{name}.inner_radius_m", pm.inner_radius_m)
+        if pm.inner_radius_m >= pm.radius_m:
+            raise ConfigError(f"{name}.inner_radius_m: must be < radius_m ({pm.radius_m}), got {pm.inner_radius_m}")
+    if pm.kind == "dumbbell":
+        positive(f"{name}.rod_radius_m", pm.rod_radius_m)
+        nonnegative(f"{name}.rod_length_m", pm.rod_length_m)
+        if pm.rod_radius_m > pm.radius_m:
+            raise ConfigError(f"{name}.rod_radius_m: must be <= radius_m ({pm.radius_m}), got {pm.rod_radius_m}")
+    if pm.equalize_second_moments and pm.density_kg_m3 <= 0:
+        raise ConfigError(f"{name}.density_kg_m3: must be > 0 when equalize_second_moments is true")
+    for attr in ("delta_length_rel", "delta_radius_rel"):
+        if not (-0.5 < getattr(pm, attr) < 0.5):
+            raise ConfigError(f"{name}.{attr}: must be a small relative error in (-0.5, 0.5), got {getattr(pm, attr)}")
+    if not (-2.0 < pm.density_gradient_rel < 2.0):
+        raise ConfigError(f"{name}.density_gradient_rel: must be in (-2, 2) so density stays positive, "
+                          f"got {pm.density_gradient_rel}")
+    if pm.density_gradient_axis not in ("x", "y", "z"):
+        raise ConfigError(f"{name}.density_gradient_axis: must be x, y or z, got {pm.density_gradient_axis!r}")
+    vector(f"{name}.p_BoBcm_B_m", pm.p_BoBcm_B_m)
+
+
+def validate_rigid_body(name: str, b: RigidBodyConfig) -> None:
+    """Positive mass; principal moments positive and obeying the triangle inequality; finite CM offset."""
+    positive(f"{name}.mass_kg", b.mass_kg)
+    vector(f"{name}.inertia_kg_m2", b.inertia_kg_m2)
+    I = b.inertia_kg_m2
+    for v in I:
+        positive(f"{name}.inertia_kg_m2", v)
+    for i in range(3):
+        j, k = (i + 1) % 3, (i + 2) % 3
+        if I[i] > I[j] + I[k] * (1 + 1e-12):
+            raise ConfigError(f"{name}.inertia_kg_m2: violates the triangle inequality "
+                              f"(I[{i}]={I[i]} > I[{j}]+I[{k}]={I[j] + I[k]})")
+    vector(f"{name}.p_BoBcm_B_m", b.p_BoBcm_B_m)
+
+
+def suspension_stiffness(s: SuspensionConfig):
+    """6×6 stiffness of a proof mass's suspension for a small motion (dp, dθ) of P about Po relative to C, in C
+    [N/m, N/rad; N m/m, N m/rad]: each spring's (kx, ky, kz) at its attachment point r (the point moves by
+    dp + dθ × r) plus the torsional stiffness (the plant's bushings at small motion)."""
+    K6 = np.zeros((6, 6))
+    kdiag = np.diag(np.asarray(s.spring_stiffness_N_per_m, float))
+    for p in s.attachment_points_m:
+        r = np.asarray(p, float)
+        Bm = np.hstack([np.eye(3), -np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])])
+        K6 += Bm.T @ kdiag @ Bm
+    K6[3:, 3:] += np.diag(np.asarray(s.torsion_stiffness_Nm_per_rad, float))
+    return K6
+
+
+def validate_suspension(name: str, s: SuspensionConfig) -> None:
+    """Two distinct finite attachment points, non-negative stiffnesses, not all zero on any one proof mass."""
+    if len(s.attachment_points_m) != 2:
+        raise ConfigError(f"{name}.attachment_points_m: must hold 2 points, got {len(s.attachment_points_m)}")
+    for i, p in enumerate(s.attachment_points_m):
+        vector(f"{name}.attachment_points_m[{i}]", p)
+    d = math.dist(s.attachment_points_m[0], s.attachment_points_m[1])
+    if d < 1e-9:
+        raise ConfigError(f"{name}.attachment_points_m: the two attachment points coincide")
+    vector(f"{name}.spring_stiffness_N_per_m", s.spring_stiffness_N_per_m)
+    vector(f"{name}.torsion_stiffness_Nm_per_rad", s.torsion_stiffness_Nm_per_rad)
+    for k in s.spring_stiffness_N_per_m:
+        if not k >= 0:
+            raise ConfigError(f"{name}.spring_stiffness_N_per_m: must be >= 0, got {s.spring_stiffness_N_per_m}")
+    for k in s.torsion_stiffness_Nm_per_rad:
+        if not k >= 0:
+            raise ConfigError(f"{name}.torsion_stiffness_Nm_per_rad: must be >= 0, "
+                              f"got {s.torsion_stiffness_Nm_per_rad}")
+    if not any(k > 0 for k in s.spring_stiffness_N_per_m):
+        raise ConfigError(f"{name}.spring_stiffness_N_per_m: zero on every axis leaves the proof mass free")
+    # a zero eigenvalue of the small-motion stiffness is a motion no spring resists (e.g. zero torsion
+    # stiffness about the line through the attachment points)
+    w, V = np.linalg.eigh(suspension_stiffness(s))
+    if w[0] <= 1e-12 * max(w[-1], 1e-300):
+        free = V[:, 0]
+        if np.linalg.norm(free[3:]) >= np.linalg.norm(free[:3]):
+            raise ConfigError(f"{name}.torsion_stiffness_Nm_per_rad: zero stiffness leaves the proof mass free to "
+                              f"rotate about {np.round(free[3:] / np.linalg.norm(free[3:]), 3).tolist()}")
+        raise ConfigError(f"{name}.spring_stiffness_N_per_m: zero stiffness leaves the proof mass free to translate "
+                          f"along {np.round(free[:3] / np.linalg.norm(free[:3]), 3).tolist()}")
