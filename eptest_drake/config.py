@@ -31,7 +31,7 @@ from .schema import (
     ConfigError,
     default_config,
 )
-from .shapes import bounding_radius
+from .shapes import body_from_config, bounding_radius
 
 __all__ = ["load_config", "dump_config", "validate", "validate_sweep_grid", "replace", "MAX_CAPSULE_NODES"]
 
@@ -277,12 +277,19 @@ def _validate_placement(cfg: Config) -> None:
     if g.capsule.n_nodes > MAX_CAPSULE_NODES:
         raise ConfigError(f"gravity.capsule.n_nodes: at most {MAX_CAPSULE_NODES:.0e} lumps (the field converges to "
                           f"1e-15 by 3e3), got {g.capsule.n_nodes}")
-    lumps = capsule_lumps(g.capsule)
-    radii = {name: bounding_radius(getattr(g, name), f"gravity.{name}") for name in ("proof_mass", "pair_A", "pair_B")}
-    for name, r in radii.items():
-        where = f"gravity.p_KB_K_m (gravity.{name})"
-        check_inside(g.capsule, g.p_KB_K_m, r, field=where)
-        check_convergence(lumps.p_KL_K, g.p_KB_K_m, r, field=where)
+    try:
+        lumps = capsule_lumps(g.capsule)
+        for name in ("proof_mass", "pair_A", "pair_B"):
+            pm = getattr(g, name)
+            body_from_config(pm, 0, name=f"gravity.{name}")          # the shape can be built (sizing solved)
+            r = bounding_radius(pm, f"gravity.{name}")
+            where = f"gravity.p_KB_K_m (gravity.{name})"
+            check_inside(g.capsule, g.p_KB_K_m, r, field=where)
+            check_convergence(lumps.p_KL_K, g.p_KB_K_m, r, field=where)
+    except ConfigError:
+        raise
+    except ValueError as e:          # the shape and engine functions name the field in their messages
+        raise ConfigError(" ".join(str(e).split())) from None
 
 
 def _validate_package(cfg: Config) -> None:

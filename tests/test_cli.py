@@ -72,3 +72,16 @@ def test_bench_gravity_small_is_consistent():
 def test_similarity_below_the_hexadecapole_is_a_named_error(cli_errors):
     err = cli_errors("gravity: {max_order: 1, spin_angles: 32, capsule: {n_nodes: 2000}}", "similarity")
     assert len(err) == 1 and err[0].startswith("error: gravity.max_order:")
+
+
+def test_an_internal_error_is_a_traceback_not_bad_input(monkeypatch, tmp_path):
+    """Only the project's own configuration errors become ``error: …`` with exit 2; a bug inside a command (here
+    a ValueError raised by the gravity command) propagates, so it is seen and reported, not blamed on the input."""
+    from eptest_drake.app.commands import gravity
+
+    def broken(*a, **k):
+        raise ValueError("an internal bug")
+
+    monkeypatch.setattr(gravity, "run", broken)
+    with pytest.raises(ValueError, match="an internal bug"):
+        main(["--out", str(tmp_path), "gravity"])

@@ -237,3 +237,49 @@ def test_bench_compares_like_with_like():
     # themselves are the bench's output, not asserted)
     assert r["num_derivative_evaluations"]["full"] == r["num_derivative_evaluations"]["bare"]
     assert r["duration_s"] == 28.0
+
+
+# ---------------------------------------------------------------------------------------------- short variants
+@pytest.fixture(scope="module")
+def short_falls():
+    """10 s falls of the default Diagram (every source on) for η = 0 and 1e-13, and the linear analysis: the
+    short variants of the 28 s end-to-end checks above (10 s is about the shortest record that separates λ from
+    f_s, 2/(f_s − λ) ≈ 9.4 s)."""
+    from eptest_drake.analysis.linear_analysis import linear_analysis
+
+    cfg = default_config()
+    fd = build_fall_diagram(cfg)
+    out = {"cfg": cfg, "modes": linear_analysis(cfg), "H": accelerometer_response(cfg, 0.3)}
+    for eta in (0.0, 1e-13):
+        out[eta] = run_fall(cfg, fd=fd, context=fd.release_context(eta=eta), duration_s=10.0, progress=None)
+    return out
+
+
+def test_eta_recovery_end_to_end_short(short_falls):
+    """The injected η comes back through the whole chain (EP force on A → plant → sensor → template fit): the
+    estimate moves by the injected 1e-13 to 1 % (measured: 0.26 %); the estimate at η = 0 itself is the 10 s
+    record's floor (the λ lines leak into f_s over a record this short), so the difference is what is tested."""
+    from eptest_drake.analysis.fall_analysis import analyse_record
+
+    f = short_falls
+    e = {eta: analyse_record(f["cfg"], f[eta], modes=f["modes"], response=f["H"])["estimate"].eta
+         for eta in (0.0, 1e-13)}
+    assert (e[1e-13] - e[0.0]) / 1e-13 == pytest.approx(1.0, abs=0.01)
+
+
+def test_simulated_lines_match_linear_analysis_short():
+    """The paper's release (springs unstretched) in 10 s with RK5 at 1 ms: every clearly excited elastic mode
+    lands on the linear analysis' frequency at spin to 1e-5 (measured ≤ 3e-7), and the precession line λ to 5 %
+    (the record holds 0.85 cycles of it; measured 2.8 %).  The 28 s variant holds λ to 1e-3."""
+    from eptest_drake.analysis.fall_analysis import analyse_record
+    from eptest_drake.analysis.linear_analysis import linear_analysis
+
+    cfg = _sim(default_config(), release_springs="relaxed", simulator=_scheme("runge_kutta5", 0.001))
+    rec = run_fall(cfg, duration_s=10.0, progress=None)
+    a = analyse_record(cfg, rec, modes=linear_analysis(cfg))
+    got = {p["label"]: p for p in a["peaks"]}
+    assert "λ" in got and abs(got["λ"]["rel_frequency_diff"]) < 0.05
+    elastic = [p for p in a["peaks"] if p["kind"] == "elastic"]
+    labels = " ".join(p["label"] for p in elastic)
+    assert "f[differential torsion]" in labels and "f[differential lateral translation" in labels
+    assert len(elastic) >= 4 and all(abs(p["rel_frequency_diff"]) < 1e-5 for p in elastic)

@@ -145,7 +145,7 @@ def main(argv=None) -> int:
             out.mkdir(parents=True, exist_ok=True)
             (out / "config.yaml").write_text(dump_config(cfg), encoding="utf-8")
         result = _COMMANDS[args.command](cfg, out, args)
-    except (ConfigError, ValueError) as e:
+    except ConfigError as e:         # bad input only: an internal error stays a traceback
         msg = " ".join(str(e).split())
         print(f"error: {msg}", file=sys.stderr)
         return 2
