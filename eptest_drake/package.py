@@ -9,7 +9,7 @@ and central principal moments I_i by the parallel-axis theorem:
 A spin about Cx then precesses in the body frame at λ = ω_s (I_t − I_x)/I_t with I_t the mean transverse moment
 (torque-free symmetric top), prograde for I_x < I_t (a minor-axis spinner).
 
-Source: parallel-axis (Huygens-Steiner) theorem; torque-free symmetric top (Landau & Lifshitz, Mechanics §33);
+Source: parallel-axis (Huygens-Steiner) theorem; torque-free symmetric top (Landau & Lifshitz, Mechanics, section 33);
 the paper's "Equations of motion" for the precession of the spinning package.
 Tested in: tests/test_package.py::test_package_inertia_matches_drakes_composite_inertia,
 tests/test_package.py::test_intermediate_axis_package_is_named.

@@ -5,6 +5,7 @@ Each module is parsed (not imported), so a test failure names the file, the line
 """
 
 import ast
+import re
 import sys
 from pathlib import Path
 
@@ -12,8 +13,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 RANK = {"core": 0, "systems": 1, "analysis": 2, "app": 3}
-#: modules of the core that may use these third-party packages (everything else in the core: numpy/scipy/stdlib)
+#: third-party packages the core may import at module top (numpy, scipy, PyYAML), and the one Drake schema type:
+#: the simulator settings are Drake's SimulatorConfig, declared by the configuration schema only.
 CORE_ALLOWED_THIRD_PARTY = {"numpy", "scipy", "yaml"}
+CORE_DRAKE_SCHEMA = ("eptest_drake/schema.py", "pydrake.systems.analysis")
 
 
 def _modules():
@@ -107,6 +110,8 @@ def test_the_core_needs_only_numpy_and_scipy_at_import(path):
         root = m.split(".")[0]
         if not is_top or root in ("eptest_drake", "__future__") or root in sys.stdlib_module_names:
             continue
+        if (str(path.relative_to(ROOT)), m) == CORE_DRAKE_SCHEMA:
+            continue
         if root not in CORE_ALLOWED_THIRD_PARTY:
             bad.append(f"{path.relative_to(ROOT)}:{ln} imports {m}")
     assert not bad, "\n".join(bad)
@@ -116,3 +121,35 @@ def test_no_module_is_over_about_450_lines():
     long = [f"{p.relative_to(ROOT)}: {n} lines" for p in _modules()
             if (n := len(p.read_text(encoding="utf-8").splitlines())) > 460]
     assert not long, "\n".join(long)
+
+
+def _text_files():
+    for top in ("eptest_drake", "systems", "analysis", "docs"):
+        for p in sorted((ROOT / top).rglob("*")):
+            if p.suffix in (".py", ".md") and "__pycache__" not in p.parts:
+                yield p
+    yield ROOT / "README.md"
+
+
+TESTED_IN = re.compile(r"Tested in:\s*((?:tests/[\w/]+\.py::\w+(?:\[[^\]]*\])?[,\s]*)+)")
+
+
+def test_every_tested_in_reference_names_an_existing_test():
+    """``Tested in: tests/test_x.py::test_y`` in a docstring or doc must name a test function that exists."""
+    missing = []
+    for p in _text_files():
+        text = p.read_text(encoding="utf-8")
+        for m in TESTED_IN.finditer(text):
+            for ref in re.findall(r"tests/[\w/]+\.py::\w+", m.group(1)):
+                path, name = ref.split("::")
+                f = ROOT / path
+                if not f.exists() or not re.search(rf"^def {name}\(", f.read_text(encoding="utf-8"), re.M):
+                    missing.append(f"{p.relative_to(ROOT)}: {ref}")
+    assert not missing, "\n".join(missing)
+
+
+def test_no_issue_numbers_design_sections_or_outside_paths_in_code_and_docs():
+    bad = re.compile(r"\bissues? \d+\b|DESIGN\.md|§|\bshared/|\.\./")
+    hits = [f"{p.relative_to(ROOT)}:{i}: {ln.strip()[:80]}" for p in _text_files()
+            for i, ln in enumerate(p.read_text(encoding="utf-8").splitlines(), 1) if bad.search(ln)]
+    assert not hits, "\n".join(hits)
