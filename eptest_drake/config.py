@@ -12,6 +12,8 @@ one-line message that names the offending field (e.g. ``"gravity.proof_mass.mass
 import dataclasses
 import math
 import typing
+from importlib import resources
+from pathlib import Path
 from typing import List
 
 import yaml
@@ -33,10 +35,43 @@ from .schema import (
 )
 from .shapes import body_from_config, bounding_radius
 
-__all__ = ["load_config", "dump_config", "validate", "validate_sweep_grid", "replace", "MAX_CAPSULE_NODES"]
+__all__ = ["load_config", "dump_config", "validate", "validate_sweep_grid", "replace", "MAX_CAPSULE_NODES",
+           "shipped_configs", "config_text"]
 
 #: Resource bound on the capsule discretisation (2e4 lumps, the default, converge to 1e-15).
 MAX_CAPSULE_NODES = 2_000_000
+
+
+def shipped_configs() -> dict:
+    """The configurations shipped with the package, by name: ``{"default": "" (the embedded default),
+    "paper": <YAML text>, …}`` (``eptest_drake/data/configs/<name>.yaml``)."""
+    out = {"default": ""}
+    for f in sorted(resources.files("eptest_drake").joinpath("data", "configs").iterdir(), key=lambda f: f.name):
+        if f.name.endswith(".yaml"):
+            out[f.name[:-5]] = f.read_text(encoding="utf-8")
+    return out
+
+
+def config_text(name_or_path) -> str:
+    """The YAML text of ``--config``: an existing file, else a shipped configuration's name (:func:`shipped_configs`).
+    Raises :class:`ConfigError` naming ``--config`` otherwise (or when the file cannot be read as text)."""
+    p = Path(str(name_or_path))
+    shipped = shipped_configs()
+    if not p.exists() and str(name_or_path) in shipped:
+        return shipped[str(name_or_path)]
+    if not p.exists():
+        raise ConfigError(f"--config: no such file, and no shipped configuration named {str(name_or_path)!r} "
+                          f"(shipped: {', '.join(shipped)})")
+    if p.is_dir():
+        raise ConfigError(f"--config: {p} is a directory, not a YAML file")
+    try:
+        data = p.read_bytes()
+    except OSError as e:
+        raise ConfigError(f"--config: {p}: {e.strerror}") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(f"--config: {p} is not UTF-8 text (a binary file?)") from None
 
 
 def load_config(path=None, text: str | None = None) -> Config:
@@ -45,7 +80,8 @@ def load_config(path=None, text: str | None = None) -> Config:
     Either ``path`` (a file) or ``text`` (YAML source) may be given; neither gives the default.
     Raises :class:`ConfigError` with a one-line message for unknown keys, wrong types and bad values.
     """
-    # Deferred: the core imports no Drake at module level (numpy/scipy only); only reading YAML needs it.
+    # Deferred: only reading YAML needs Drake's loader; the core's one Drake import at module level is the
+    # SimulatorConfig schema type (eptest_drake.schema).
     from pydrake.common.yaml import yaml_load_typed
 
     if path is not None:
@@ -66,10 +102,24 @@ def load_config(path=None, text: str | None = None) -> Config:
     return cfg
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing a key given twice in one mapping (YAML leaves it undefined; PyYAML and
+    Drake would silently keep the last)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
 def _check_keys(text: str) -> None:
     """Walk the YAML mapping against the schema and name the first unknown key by its dotted path."""
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_UniqueKeyLoader)
     except yaml.YAMLError as e:
         raise ConfigError(f"config: not valid YAML ({' '.join(str(e).split())})") from None
     if data is None:
@@ -129,7 +179,7 @@ def _check_scalar(where: str, hint, value) -> None:
 
 def dump_config(cfg: Config) -> str:
     """The configuration as YAML text (what every command writes beside its outputs)."""
-    # Deferred: the core imports no Drake at module level (numpy/scipy only); only writing YAML needs it.
+    # Deferred: only writing YAML needs Drake's dumper (see load_config).
     from pydrake.common.yaml import yaml_dump_typed
 
     return yaml_dump_typed(cfg)

@@ -1,6 +1,6 @@
 """The ``eptest-drake`` command line.
 
-    eptest-drake [--config FILE.yaml] [--out DIR] [--json] COMMAND [args]
+    eptest-drake COMMAND [--config FILE|NAME] [--out DIR] [--json] [-q] [args]
 
 Commands: ``config`` (print the effective configuration), ``gravity`` (Figures 4/5 and the ordered gravity
 tables), ``similarity`` (Table 1, Figure 6, derived proof-mass requirements), ``modes`` (Figure 9, precession,
@@ -9,27 +9,33 @@ commensurability), ``simulate`` (Figures 10-12, the EP estimate), ``sweep`` (rel
 file), ``bench gravity|modes|simulate|sweep`` (timings with ratios against baselines measured in the same run).
 Every command writes the effective configuration (``config.yaml``) beside its outputs in ``--out``
 (default ``out/``) and with ``--json`` prints its result as JSON on stdout; progress goes to stderr.
-Bad input ends with a one-line ``error: …`` naming the field and exit status 2.
+Options are accepted before or after the command.  Bad input ends with a one-line ``error: …`` naming the field
+or option and exit status 2; a failed check (``golden``) exits 1; Ctrl-C exits 130.
 """
 
 import argparse
 import dataclasses
-import json
+import math
+import os
 import sys
 from pathlib import Path
 
 import yaml
 
-from eptest_drake.config import ConfigError, dump_config, load_config, validate
+from eptest_drake.config import ConfigError, config_text, dump_config, load_config, shipped_configs, validate
 
-from . import bench, golden, report
+from . import bench, golden, jsonio, report
 from .commands import budget, gravity, modes, similarity, simulate, sweep
 
 __all__ = ["main"]
 
 
+_QUIET = False
+
+
 def _progress(msg: str) -> None:
-    print(f"[eptest-drake] {msg}", file=sys.stderr, flush=True)
+    if not _QUIET:
+        print(f"[eptest-drake] {msg}", file=sys.stderr, flush=True)
 
 
 def _cmd_config(cfg, out, args):
@@ -89,41 +95,110 @@ def _cmd_bench(cfg, out, args):
     return bench.bench_sweep(cfg, progress=_progress)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors as one ``error: …`` line (usage on ``--help``) and exit status 2."""
+
+    def error(self, message):
+        self.exit(2, f"error: {self.prog}: {' '.join(message.split())}\n")
+
+
+#: command → (one-line help, what it writes in --out)
+_COMMAND_HELP = {
+    "config": ("print the effective configuration (YAML, or JSON with --json); --list names the shipped ones",
+               "nothing (stdout only)"),
+    "gravity": ("capsule gravity per order at the worst location, spin harmonics, the A-B differential "
+                "(Figures 4, 5)", "fig4_forces.png, fig5_torques.png, gravity.json, gravity_orders.csv, "
+                "capsule_convergence.csv"),
+    "similarity": ("similarity laws (Table 1, Figure 6) and the proof-mass requirements",
+                   "table1.csv, fig6_similarity.png, requirements.json, similarity.json"),
+    "modes": ("linearised modes, precession and commensurability (Figure 9)",
+              "fig9_modes.png, modes.json, modes.csv, lines.csv"),
+    "simulate": ("free fall of the full Diagram, its spectrum and the EP estimate (Figures 10-12)",
+                 "fig10_dy_time.png, fig11_spectrum.png, fig12_zoom.png, fall.npz, fall.csv, peaks.json"),
+    "budget": ("error budget at the signal frequency, each term in g and as eta",
+               "budget.json, budget.csv, fig_budget.png"),
+    "sweep": ("release-tolerance sweeps on Dask (grid and Monte Carlo), resumable",
+              "sweeps.json, sweeps.csv, sweep_rate_error.png, sweep_cm_offset.png, sweep_store/"),
+    "report": ("the main job: every analysis on the configuration, one HTML/Markdown page",
+               "report.html, report.md, report.json, one sub-directory per analysis, animation.html"),
+    "golden": ("check the headline numbers against the shipped golden file (exit 1 on any drift)",
+               "nothing, unless --write PATH"),
+    "bench": ("benchmarks with ratios against a baseline measured in the same run", "nothing (stdout only)"),
+}
+
+
+def _common(sub: bool) -> argparse.ArgumentParser:
+    """The options every command takes, before or after its name (on a sub-command they default to 'not
+    given', so the value given before the command stands)."""
+    c = argparse.ArgumentParser(add_help=False)
+    d = (lambda v: argparse.SUPPRESS) if sub else (lambda v: v)
+    c.add_argument("--config", metavar="FILE|NAME", default=d(None),
+                   help="a partial YAML file over the embedded default, or a shipped configuration by name "
+                        "(see `config --list`)")
+    c.add_argument("--out", metavar="DIR", default=d("out"), help="output directory (default: out)")
+    c.add_argument("--json", action="store_true", default=d(False), help="print the result as JSON on stdout")
+    c.add_argument("-q", "--quiet", action="store_true", default=d(False), help="no progress lines on stderr")
+    return c
+
+
+class _Version(argparse.Action):
+    """``--version``: one unwrapped line on stdout, exit 0."""
+
+    def __init__(self, option_strings, dest, **kw):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kw)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(_versions_line())
+        parser.exit(0)
+
+
+def _versions_line() -> str:
+    v = jsonio.versions()
+    return (f"eptest-drake {v['eptest-drake']} (Drake {v['drake']}, numpy {v['numpy']}, scipy {v['scipy']}, "
+            f"matplotlib {v['matplotlib']}, dask {v['dask']})")
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="eptest-drake", description=__doc__.split("\n\n")[0])
-    p.add_argument("--config", metavar="FILE.yaml", help="partial YAML overriding the embedded default")
-    p.add_argument("--out", metavar="DIR", default="out", help="output directory (default: out)")
-    p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    sub.add_parser("config", help="print the effective configuration (YAML, or JSON with --json)")
-    sub.add_parser("gravity", help="capsule gravity per order at the worst location (Figures 4, 5)")
-    sub.add_parser("similarity", help="similarity laws (Table 1, Figure 6) and proof-mass requirements")
-    sub.add_parser("modes", help="linearised modes, precession, commensurability (Figure 9)")
-    sim = sub.add_parser("simulate", help="free fall of the full Diagram, spectra, EP estimate (Figures 10-12)")
-    sim.add_argument("--duration", type=float, metavar="S", help="fall duration [s] (default 28)")
-    sim.add_argument("--eta", type=float, metavar="X", help="injected EP violation η (default 0)")
-    sub.add_parser("budget", help="error budget at the signal frequency (each term in g and as η)")
-    for name, helptext in (("sweep", "release-tolerance sweeps on Dask (grid and Monte Carlo)"),
-                           ("report", "the main job: every analysis on the configuration, one HTML/Markdown report")):
-        sp = sub.add_parser(name, help=helptext)
-        sp.add_argument("--workers", type=int, metavar="N", help="local Dask workers (default: cores)")
-        sp.add_argument("--scheduler", metavar="ADDRESS", help="use an existing Dask scheduler instead")
-    gd = sub.add_parser("golden", help="check the headline numbers against the golden file (or --write it)")
-    gd.add_argument("--write", metavar="PATH", help="recompute and write the golden file to PATH")
-    b = sub.add_parser("bench", help="benchmarks with ratios against a baseline measured in the same run")
-    b.add_argument("what", choices=["gravity", "modes", "simulate", "sweep"])
+    p = _Parser(prog="eptest-drake", description=__doc__.split("\n\n")[0], parents=[_common(False)])
+    p.add_argument("--version", action=_Version, help="print the package's and its libraries' versions and exit")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
+    common = _common(True)
+    sp = {}
+    for name, (helptext, writes) in _COMMAND_HELP.items():
+        sp[name] = sub.add_parser(name, help=helptext, description=helptext[0].upper() + helptext[1:] + ".",
+                                  epilog=f"Writes in --out (beside the effective config.yaml): {writes}.",
+                                  parents=[common])
+    sp["config"].add_argument("--list", action="store_true", help="list the shipped configurations by name")
+    sp["simulate"].add_argument("--duration", type=float, metavar="S", help="fall duration [s] (default 28)")
+    sp["simulate"].add_argument("--eta", type=float, metavar="X", help="injected EP violation eta (default 0)")
+    for name in ("sweep", "report"):
+        sp[name].add_argument("--workers", type=int, metavar="N", help="local Dask workers (default: cores)")
+        sp[name].add_argument("--scheduler", metavar="ADDRESS", help="use an existing Dask scheduler instead")
+    sp["golden"].add_argument("--write", metavar="PATH", help="recompute and write the golden file to PATH")
+    bsub = sp["bench"].add_subparsers(dest="what", required=True, metavar="WHAT", parser_class=_Parser)
+    for what, text in (("gravity", "tensor method vs per-element vs brute-force quadrature"),
+                       ("modes", "linearisation + eigen-analysis, 1 and 10 detectors"),
+                       ("simulate", "the full Diagram's fall against the bare plant's"),
+                       ("sweep", "the same small sweep on 1 worker and on N")):
+        bsub.add_parser(what, help=text, description=f"bench {what}: {text}; ratios against a baseline measured "
+                        "in the same run.", epilog="Writes nothing; prints its timings (JSON with --json).",
+                        parents=[common])
     return p
 
 
 _COMMANDS = {"config": _cmd_config, "gravity": _cmd_gravity, "similarity": _cmd_similarity,
-             "modes": _cmd_modes, "simulate": _cmd_simulate, "budget": _cmd_budget, "sweep": _cmd_sweep, "report": _cmd_report,
-             "golden": _cmd_golden, "bench": _cmd_bench}
+             "modes": _cmd_modes, "simulate": _cmd_simulate, "budget": _cmd_budget, "sweep": _cmd_sweep,
+             "report": _cmd_report, "golden": _cmd_golden, "bench": _cmd_bench}
+#: commands that write files in --out (the others print only)
+_WRITES = ("gravity", "similarity", "modes", "simulate", "budget", "sweep", "report")
 
 
 def _apply_options(cfg, args):
     """Command-line options that override configuration fields (validated again afterwards)."""
-
-
+    for opt in ("duration", "eta"):
+        v = getattr(args, opt, None)
+        if v is not None and not math.isfinite(v):
+            raise ConfigError(f"--{opt}: must be a finite number, got {v}")
     if getattr(args, "duration", None) is not None:
         cfg = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, duration_s=args.duration))
     if getattr(args, "eta", None) is not None:
@@ -134,23 +209,70 @@ def _apply_options(cfg, args):
     return cfg
 
 
-def main(argv=None) -> int:
-    """Run the CLI; returns the exit status (0 ok, 2 bad input)."""
-    args = _parser().parse_args(argv)
+def _check_out(out_arg: str) -> Path:
+    """``--out`` must name a directory that is (or can be) created and written to; checked before any work."""
+    if not out_arg or not out_arg.strip():
+        raise ConfigError("--out: must name a directory, got an empty path")
+    out = Path(out_arg)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out: {out} exists and is not a directory")
     try:
-        cfg = load_config(args.config) if args.config else load_config()
-        cfg = _apply_options(cfg, args)
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ConfigError(f"--out: cannot create {out} ({e.strerror})") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise ConfigError(f"--out: {out} is not writable")
+    return out
+
+
+def _write_config(out: Path, text: str) -> None:
+    """Write ``config.yaml`` in ``out`` through a temporary file and a rename, never through a symlink."""
+    dest = out / "config.yaml"
+    tmp = out / ".config.yaml.tmp"
+    try:
+        tmp.unlink(missing_ok=True)
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, dest)          # replaces a symlink itself, never the file it points to
+    except OSError as e:
+        raise ConfigError(f"--out: cannot write {dest} ({e.strerror})") from None
+
+
+def main(argv=None) -> int:
+    """Run the CLI; returns the exit status (0 ok, 1 a failed check, 2 bad input, 130 interrupted)."""
+    args = _parser().parse_args(argv)
+    global _QUIET
+    _QUIET = bool(args.quiet)
+    try:
+        if args.command == "config" and args.list:
+            for name, text in shipped_configs().items():
+                first = next((ln.lstrip("# ").strip() for ln in text.splitlines() if ln.startswith("#")),
+                             "the embedded default (the paper's numerical case)")
+                print(f"{name}: {first}")
+            return 0
+        text = config_text(args.config) if args.config else ""
+        cfg = _apply_options(load_config(text=text), args)
         out = Path(args.out)
-        if args.command != "config":
-            out.mkdir(parents=True, exist_ok=True)
-            (out / "config.yaml").write_text(dump_config(cfg), encoding="utf-8")
+        if args.command in _WRITES:
+            out = _check_out(args.out)
+        if getattr(args, "write", None):
+            golden.check_writable(args.write)
+        effective = dump_config(cfg)
+        if args.command in _WRITES:
+            _write_config(out, effective)
         result = _COMMANDS[args.command](cfg, out, args)
     except ConfigError as e:         # bad input only: an internal error stays a traceback
-        msg = " ".join(str(e).split())
-        print(f"error: {msg}", file=sys.stderr)
+        print(f"error: {' '.join(str(e).split())}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("interrupted: partial results are kept in --out (a sweep's finished cases stay in its store; "
+              "rerun to resume)", file=sys.stderr)
+        return 130
     if args.json and result is not None:
-        print(json.dumps(result, indent=2, default=float))
+        if isinstance(result, dict):
+            result = {**result, "provenance": jsonio.provenance(effective)}
+        print(jsonio.dumps(result))
+    if args.command == "golden" and isinstance(result, dict) and not result.get("ok", True):
+        return 1
     return 0
 
 

@@ -13,11 +13,12 @@ Each entry: ``name``, ``unit``, ``ours`` (the stored value), ``drift_rel`` (allo
 
 import json
 import math
+import os
 import tempfile
 from importlib import resources
 from pathlib import Path
 
-from eptest_drake.config import default_config
+from eptest_drake.config import ConfigError, default_config
 
 from .commands.gravity import run as run_gravity
 from .commands.modes import run as run_modes
@@ -25,7 +26,7 @@ from .commands.similarity import run as run_similarity
 from .commands.simulate import run as run_simulate
 
 __all__ = ["headline_numbers", "headline_from_results", "compute_results", "write_golden", "compare_to_golden",
-           "load_golden", "DEFAULT_PATH"]
+           "load_golden", "check_writable", "DEFAULT_PATH"]
 
 #: The golden file, shipped as package data (``eptest_drake/data/golden_headline.json``), so an installed
 #: (non-editable) package finds it too.
@@ -143,11 +144,30 @@ def headline_numbers(cfg=None) -> list[dict]:
         return headline_from_results(compute_results(cfg, tmp))
 
 
+def check_writable(path) -> Path:
+    """``golden --write PATH`` is checked before the (minutes-long) computation: PATH must not be a directory
+    and its directory must exist and be writable.  Raises :class:`ConfigError` naming ``--write``."""
+    p = Path(str(path))
+    if not str(path).strip():
+        raise ConfigError("--write: must name a file, got an empty path")
+    if p.is_dir():
+        raise ConfigError(f"--write: {p} is a directory; name the JSON file to write")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise ConfigError(f"--write: the directory {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ConfigError(f"--write: the directory {parent} is not writable")
+    return p
+
+
 def write_golden(path=DEFAULT_PATH, cfg=None) -> list[dict]:
-    """Recompute and write the golden file (sorted, one entry per line block, for a readable diff)."""
+    """Recompute and write the golden file (sorted, one entry per line block, for a readable diff), through a
+    temporary file in the same directory and a rename."""
+    p = check_writable(path)
     rows = headline_numbers(cfg)
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    Path(path).write_text(json.dumps(rows, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+    tmp = p.with_name(f".{p.name}.tmp")
+    tmp.write_text(json.dumps(rows, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+    os.replace(tmp, p)
     return rows
 
 
