@@ -96,8 +96,10 @@ def bounding_radius(pm: ProofMassConfig, name: str = "proof_mass") -> float:
     Tested in: tests/test_shapes.py::test_bounding_radius_bounds_a_fine_quadrature_tightly.
     """
     bp = body_parameters(pm, name)
-    ext = np.array(extent(bp["kind"], bp["dims"]), dtype=float) if bp["kind"] != "sphere" else \
-        2 * bp["dims"]["radius_m"] * np.array(bp["stretch"])
+    if bp["kind"] == "sphere":            # a spheroid once stretched: the nominal radius times each stretch
+        ext = 2 * bp["nominal_dims"]["radius_m"] * np.array(bp["stretch"])
+    else:
+        ext = np.array(extent(bp["kind"], bp["dims"]), dtype=float)
     if bp["kind"] == "sphere":
         half = ext.max() / 2
     elif bp["kind"] == "box":

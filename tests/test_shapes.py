@@ -423,12 +423,13 @@ def test_bad_input_names_the_field(call, field):
     ("dumbbell", dict(radius_m=0.03, length_m=0.02, rod_radius_m=0.01, rod_length_m=0.04)),
     ("box", dict(box_size_m=[0.03, 0.05, 0.07])),
     ("sphere", dict(radius_m=0.04)),
+    ("sphere", dict(radius_m=0.04, delta_length_rel=0.2, delta_radius_rel=-0.3)),    # prolate spheroid
+    ("sphere", dict(radius_m=0.04, delta_length_rel=-0.3, delta_radius_rel=0.2)),    # oblate spheroid
+    ("hollow_cylinder", dict(radius_m=0.05, inner_radius_m=0.04, length_m=0.1, delta_radius_rel=-0.2)),
 ])
 def test_bounding_radius_bounds_a_fine_quadrature_tightly(kind, dims):
-    from eptest_drake.shapes import bounding_radius, quadrature_from_config
-
     pm = ProofMassConfig(kind=kind, mass_kg=1.0, p_BoBcm_B_m=[0.001, -0.002, 0.0], **dims)
-    r = bounding_radius(pm)
-    pts, _ = quadrature_from_config(pm, 24)
+    r = shapes.bounding_radius(pm)
+    pts, _ = shapes.quadrature_from_config(pm, 24)
     far = np.linalg.norm(pts, axis=1).max()
     assert far < r < far * 1.05
