@@ -15,6 +15,7 @@ import pytest
 from scipy import integrate
 
 from eptest_drake import capsule as cap
+from eptest_drake import capsule_shell as cap_shell
 from eptest_drake.config import CapsuleConfig, ConfigError, PointMassConfig
 from eptest_drake.constants import G
 
@@ -104,6 +105,16 @@ def test_equal_cells_are_equal_within_each_part():
         assert np.ptp(m) <= 1e-15 * m.max()
     # wall and cap cells are the same size to within the rounding of the cell counts
     assert abs(L.mass_kg[on_cap][0] / L.mass_kg[~on_cap][0] - 1) < 0.1
+
+
+@pytest.mark.parametrize("r1, r2, alpha", [(0.0, 0.1, 2 * math.pi / 3), (0.2, 0.25, 2 * math.pi / 15),
+                                            (0.7, 0.75, 0.01)])
+def test_annular_sector_centroid_matches_quadrature(r1, r2, alpha):
+    # the equal-cell cap lump sits at the sector's centroid: ∫ r cos ψ dA / ∫ dA over |ψ| ≤ α/2, by dblquad
+    num = integrate.dblquad(lambda r, psi: r * r * math.cos(psi), -alpha / 2, alpha / 2, r1, r2,
+                            epsabs=0, epsrel=1e-13)[0]
+    area = 0.5 * alpha * (r2 ** 2 - r1 ** 2)
+    assert cap_shell.annular_sector_centroid(r1, r2, alpha) == pytest.approx(num / area, rel=1e-12)
 
 
 @pytest.mark.parametrize("method", cap.METHODS)
