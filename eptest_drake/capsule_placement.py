@@ -17,7 +17,8 @@ def check_inside(cfg, p_K_m, radius_m: float, field: str = "gravity.p_KB_K_m") -
     of its extra point masses.  The one-line message names ``field``, e.g. ``"gravity.p_KB_K_m: proof mass
     (bounding radius 0.05 m) intersects the capsule wall (side wall 0.02 m from the centre)"``.
 
-    Touching counts as intersecting.  Tested in: tests/test_capsule.py::test_check_inside_accepts_default_and_names_field.
+    Touching counts as intersecting.
+    Tested in: tests/test_capsule.py::test_check_inside_accepts_default_and_names_field.
     """
 
     p = [float(v) for v in p_K_m]

@@ -10,33 +10,41 @@ Exact operations (no truncation below order n):
 - :meth:`InertiaIntegrals.rotated`: the same body rotated by R (ρ → R ρ): each order is a symmetric tensor
   M_{i1..ik} = ∫ ρ_i1 … ρ_ik dm, rotated on every index.
 - ``+`` adds the integrals of two bodies (a composite body), ``scaled_density`` multiplies by a factor.
+
+These are the paper's "inertia integrals" of increasing order ("Analysis of Higher-order Mass Moments").
 """
 
 import functools
 from dataclasses import dataclass
-from math import comb, factorial
+from math import comb
 
 import numpy as np
 
 __all__ = ["InertiaIntegrals", "multi_indices", "full_index_counts", "from_point_cloud"]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def multi_indices(k: int) -> tuple:
-    """All (p, q, r) with p + q + r = k, in a fixed order (descending p, then q): tuple of length (k+1)(k+2)/2."""
+    """All (p, q, r) with p + q + r = k, in a fixed order (descending p, then q): tuple of length (k+1)(k+2)/2.
+
+    Tested in: tests/test_inertia.py::test_multi_indices_count_and_order.
+    """
     return tuple((p, q, k - p - q) for p in range(k, -1, -1) for q in range(k - p, -1, -1))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def full_index_counts(k: int) -> np.ndarray:
     """For every full tensor index (i1, …, ik) ∈ {0,1,2}^k in C order, its multi-index (counts of 0, 1, 2).
 
-    Returns an int array of shape (3^k, 3).
+    Returns a read-only int array of shape (3^k, 3) (the result is cached).
     """
     if k == 0:
-        return np.zeros((1, 3), dtype=int)
-    idx = np.indices((3,) * k).reshape(k, -1).T  # (3^k, k)
-    return np.stack([(idx == a).sum(axis=1) for a in range(3)], axis=1)
+        out = np.zeros((1, 3), dtype=int)
+    else:
+        idx = np.indices((3,) * k).reshape(k, -1).T  # (3^k, k)
+        out = np.stack([(idx == a).sum(axis=1) for a in range(3)], axis=1)
+    out.setflags(write=False)
+    return out
 
 
 def to_tensor(J: np.ndarray, k: int) -> np.ndarray:
@@ -47,7 +55,11 @@ def to_tensor(J: np.ndarray, k: int) -> np.ndarray:
 
 def rotate_tensor(M: np.ndarray, R: np.ndarray) -> np.ndarray:
     """Rotate a tensor on every index: M'_{a..} = R_ai … M_{i..}.  ``R`` is (3, 3) or a batch (B, 3, 3);
-    ``M`` is (3,)*k or (B,)+(3,)*k.  Returns (B,)+(3,)*k when R is batched."""
+    ``M`` is (3,)*k or (B,)+(3,)*k.  Returns (B,)+(3,)*k when R is batched.
+
+    Source: textbook (a Cartesian tensor transforms with one R per index).
+    Tested in: tests/test_inertia.py::test_rotation_is_exact.
+    """
     R = np.asarray(R)
     k = M.ndim - (1 if (R.ndim == 3 and M.ndim and M.shape[0] != 3) else 0)
     batched = R.ndim == 3
@@ -105,7 +117,10 @@ class InertiaIntegrals:
 
     @property
     def inertia_tensor(self) -> np.ndarray:
-        """I = tr(S) 1 − S about Bo [kg m²], shape (3, 3)."""
+        """I = tr(S) 1 − S about Bo [kg m²], shape (3, 3).
+
+        Source: textbook.  Tested in: tests/test_inertia.py::test_inertia_tensor_parallel_axis_and_trace_invariance.
+        """
         S = self.second_moments
         return np.trace(S) * np.eye(3) - S
 
@@ -132,6 +147,8 @@ class InertiaIntegrals:
 
     # ------------------------------------------------------------------ algebra
     def __add__(self, other: "InertiaIntegrals") -> "InertiaIntegrals":
+        """The composite body (integrals are additive over disjoint mass).  Tested in:
+        tests/test_inertia.py::test_addition_is_the_union_of_bodies."""
         n = min(self.order, other.order)
         return InertiaIntegrals(self.truncated(n).J + other.truncated(n).J)
 
@@ -148,6 +165,9 @@ class InertiaIntegrals:
         """The body moved by ``t`` (every point ρ → ρ + t), t in B [m]; exact to order n.
 
         J'[a] = Σ_{b ≤ a} C(a,b) t^(a−b) J[b] (multi-index binomial).
+
+        Source: textbook (binomial theorem per coordinate).
+        Tested in: tests/test_inertia.py::test_translation_is_exact.
         """
         t = np.asarray(t, dtype=float).reshape(3)
         n = self.order
@@ -169,6 +189,8 @@ class InertiaIntegrals:
         """The body rotated by ``R`` (every point ρ → R ρ); exact to order n.
 
         Equivalently: the same body's integrals re-expressed in a frame F with R = R_FB.
+
+        Source: textbook (tensor transformation).  Tested in: tests/test_inertia.py::test_rotation_is_exact.
         """
         R = np.asarray(R, dtype=float)
         if R.shape != (3, 3):
@@ -193,6 +215,8 @@ def from_point_cloud(points, masses, order: int) -> InertiaIntegrals:
     """Integrals of point masses: J[p,q,r] = Σ m_j x_j^p y_j^q z_j^r.
 
     ``points``: (N, 3) positions in B from Bo [m]; ``masses``: (N,) [kg]; ``order``: n ≥ 0.
+
+    Tested in: tests/test_inertia.py::test_point_cloud_integrals_are_the_sums.
     """
     P = np.asarray(points, dtype=float).reshape(-1, 3)
     m = np.asarray(masses, dtype=float).reshape(-1)
@@ -205,9 +229,3 @@ def from_point_cloud(points, masses, order: int) -> InertiaIntegrals:
     V = [np.vander(P[:, i], n + 1, increasing=True) for i in range(3)]
     J = np.einsum("j,ja,jb,jc->abc", m, V[0], V[1], V[2])
     return InertiaIntegrals(_zero_above(J, n))
-
-
-def multinomial(alpha) -> float:
-    """|α|! / α! for a multi-index α = (p, q, r)."""
-    p, q, r = alpha
-    return factorial(p + q + r) / (factorial(p) * factorial(q) * factorial(r))

@@ -1,7 +1,7 @@
 """Capsule gravity on a finite body, order by order in the body's inertia integrals.
 
-Derivation (DESIGN.md §4; the paper's eqs. 2-5, derived here rather than transcribed).  The capsule's
-gravitational potential (positive convention, acceleration = ∇U) at a point x is
+Derivation (the paper's "Gravitational Model", eqs. 2-5, derived here rather than transcribed: their text is
+damaged).  The capsule's gravitational potential (positive convention, acceleration = ∇U) at a point x is
 
     U(x) = Σ_i G M_i / |x − R_i|.
 
@@ -34,6 +34,12 @@ References kept for tests and the benchmark:
 :func:`wrench_per_element` (the paper's approach: every lump re-expressed in the rotating body frame and
 expanded per element, O(N) per orientation) and :func:`wrench_brute_force` (direct sum over body quadrature
 nodes × lumps, no expansion at all).
+
+Source: the paper's "Analysis of Higher-order Mass Moments" ("Overview" and "Gravitational Model": the
+capsule as lumped masses, the body's potential expanded in its increasing-order inertia integrals); the
+multivariate Taylor series and Newton's law are textbook.
+Tested in: tests/test_multipole.py::test_series_converges_to_brute_force_and_torque_is_sum_of_element_torques,
+tests/test_multipole.py::test_truncation_residual_falls_like_size_to_the_m_plus_1.
 """
 
 import functools
@@ -56,19 +62,16 @@ _LEVI[0, 1, 2] = _LEVI[1, 2, 0] = _LEVI[2, 0, 1] = 1.0
 _LEVI[0, 2, 1] = _LEVI[2, 1, 0] = _LEVI[1, 0, 2] = -1.0
 
 
-@functools.lru_cache(maxsize=None)
-def _all_indices(n: int):
-    """All multi-indices with |α| ≤ n, grouped by order, and a position lookup (flat storage)."""
-    alphas = [a for k in range(n + 1) for a in multi_indices(k)]
-    pos = {a: i for i, a in enumerate(alphas)}
-    return alphas, pos
-
-
 def inv_r_taylor(x, order: int) -> np.ndarray:
     """Taylor coefficients a[α] = ∂^α (1/|x|) / α! for all |α| ≤ order.
 
     ``x``: (N, 3) [m] (no row may be zero).  Returns (N, n+1, n+1, n+1) with zeros above the order
-    [m^(−1−|α|)].
+    [m^(−1−|α|)].  Recurrence: k |x|² a[α] + (2k − 1) Σ_i x_i a[α − e_i] + (k − 1) Σ_i a[α − 2 e_i] = 0.
+
+    Source: the Cartesian Taylor recurrence of 1/|x| (Duan & Krasny, J. Comput. Chem. 22 (2001) 184).
+    Tested in: tests/test_multipole.py::test_inv_r_taylor_matches_closed_forms,
+    tests/test_multipole.py::test_inv_r_taylor_matches_finite_differences_at_order_4,
+    tests/test_multipole.py::test_harmonic_laplace_identity_every_order.
     """
     x = np.asarray(x, dtype=float).reshape(-1, 3)
     n = int(order)
@@ -110,7 +113,10 @@ class PotentialDerivatives:
         return self.A.shape[0] - 1
 
     def tensor(self, k: int) -> np.ndarray:
-        """The k-th derivative tensor T_k = ∂^k U(p), shape (3,)*k [m^(2−k) s^-2]."""
+        """The k-th derivative tensor T_k = ∂^k U(p) = α! A[α] on every full index, shape (3,)*k [m^(2−k) s^-2].
+
+        Tested in: tests/test_multipole.py::test_potential_derivative_tensor_matches_finite_differences.
+        """
         if not 0 <= k <= self.order:
             raise ValueError(f"k: must be in 0..{self.order}, got {k}")
         c = full_index_counts(k)
@@ -124,7 +130,10 @@ class PotentialDerivatives:
 
     def rotated_to(self, R_GF) -> "PotentialDerivatives":
         """The same coefficients expressed in frame G, given R_GF (the derivative tensors rotate on every
-        index).  Exact; O(3^n) — used by tests and the Drake system, not by the spin-harmonic fast path."""
+        index).  Exact; O(3^n) — used by tests and the Drake system, not by the spin-harmonic fast path.
+
+        Tested in: tests/test_multipole.py::test_rotated_coefficients_give_the_same_wrench.
+        """
 
         R = np.asarray(R_GF, dtype=float)
         n = self.order
@@ -142,6 +151,10 @@ def potential_derivatives(p_FL_F, mass_kg, p_FB_F, order: int, chunk: int = 4096
 
     ``p_FL_F``: (N, 3) lump positions in frame F [m]; ``mass_kg``: (N,) [kg]; ``p_FB_F``: (3,) expansion
     point [m]; ``order``: highest derivative order (the order-k force needs k + 1).  O(N · order³).
+    A[α] = Σ_i G M_i a[α](p − R_i), a from :func:`inv_r_taylor`.
+
+    Source: Newton's law summed over the lumps (the paper's "Overview": the capsule as lumped masses).
+    Tested in: tests/test_multipole.py::test_potential_derivative_tensor_matches_finite_differences.
     """
     L = np.asarray(p_FL_F, dtype=float).reshape(-1, 3)
     m = np.asarray(mass_kg, dtype=float).reshape(-1)
@@ -153,9 +166,10 @@ def potential_derivatives(p_FL_F, mass_kg, p_FB_F, order: int, chunk: int = 4096
     return PotentialDerivatives(A, p)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _contraction_tables(k: int, n_A: int):
-    """Index tables for the order-k force and torque contractions (see module docstring)."""
+    """Index tables for the order-k force and torque contractions (see module docstring), as tuples (the
+    result is cached, so it must not be mutable)."""
     f_rows = []  # (a, alpha, alpha+e_a, factor)
     for alpha in multi_indices(k):
         for a in range(3):
@@ -176,7 +190,7 @@ def _contraction_tables(k: int, n_A: int):
                         ac = list(beta)
                         ac[c] += 1
                         t_rows.append((a, tuple(jb), tuple(ac), e * (beta[c] + 1)))
-    return f_rows, t_rows
+    return tuple(f_rows), tuple(t_rows)
 
 
 def _ravel(idx, n):
@@ -190,7 +204,12 @@ def wrench_by_order(T: PotentialDerivatives, J: np.ndarray, max_order: int):
     ``T``: potential coefficients of order ≥ max_order + 1 about the body origin, frame F.
     ``J``: (n+1,)^3 inertia integrals in F, or a batch (B,)+(n+1,)^3 (one per orientation), n ≥ max_order.
     Returns ``(force, torque)``, each (B, max_order+1, 3) (or (max_order+1, 3) unbatched) in F:
-    force [N] and torque about the body origin [N m] contributed by each order k = 0 … max_order.
+    force [N] and torque about the body origin [N m] contributed by each order k = 0 … max_order:
+    F_a^(k) = Σ_{|α|=k} (α_a + 1) A[α + e_a] J[α],  τ_a^(k) = ε_abc Σ_{|β|=k−1} (β_c + 1) A[β + e_c] J[β + e_b].
+
+    Source: the Taylor expansion of the module docstring (the paper's "Gravitational Model", derived).
+    Tested in: tests/test_multipole.py::test_point_mass_force_is_exact_newton,
+    tests/test_multipole.py::test_newtons_third_law_body_on_capsule.
     """
     if T.order < max_order + 1:
         raise ValueError(f"max_order: potential derivatives of order {max_order + 1} needed, have {T.order}")
@@ -223,7 +242,12 @@ def wrench_by_order(T: PotentialDerivatives, J: np.ndarray, max_order: int):
 
 
 def rotated_integrals_batch(J_B: InertiaIntegrals, R_FB) -> np.ndarray:
-    """The body's integrals expressed in F for a batch of orientations R_FB (B, 3, 3): (B, n+1, n+1, n+1)."""
+    """The body's integrals expressed in F for a batch of orientations R_FB (B, 3, 3): (B, n+1, n+1, n+1).
+
+    Each order k is the symmetric tensor M_{i1..ik} = ∫ρ_i1…ρ_ik dm rotated on every index.
+    Source: textbook (tensor transformation).
+    Tested in: tests/test_multipole.py::test_tensor_method_equals_per_element.
+    """
 
     R = np.asarray(R_FB, dtype=float).reshape(-1, 3, 3)
     n = J_B.order
@@ -245,6 +269,9 @@ def wrench_tensor_method(T_K: PotentialDerivatives, J_B: InertiaIntegrals, R_KB,
 
     ``T_K``: coefficients at the body origin in K (order ≥ max_order+1); ``J_B``: integrals in B;
     ``R_KB``: (B, 3, 3).  Returns (force_B, torque_B), each (B, max_order+1, 3) [N], [N m], in B.
+
+    Tested in: tests/test_multipole.py::test_tensor_method_equals_per_element,
+    tests/test_gravity.py::test_series_matches_brute_force_quadrature.
     """
     R = np.asarray(R_KB, dtype=float).reshape(-1, 3, 3)
     J_K = rotated_integrals_batch(J_B.truncated(max_order), R)
@@ -258,6 +285,9 @@ def wrench_per_element(p_KL_K, mass_kg, p_KB_K, J_B: InertiaIntegrals, R_KB, max
     the body frame (direction cosines l, m, n and distance R of the paper's eq. 6) and its expansion
     contracted with the body-frame integrals; O(N) work per orientation.  Same signature/returns as
     :func:`wrench_tensor_method`.
+
+    Source: the paper's "Gravitational Model" and "Minimizing the higher-order effects" (eq. 6).
+    Tested in: tests/test_multipole.py::test_tensor_method_equals_per_element.
     """
     L = np.asarray(p_KL_K, dtype=float).reshape(-1, 3) - np.asarray(p_KB_K, dtype=float)
     R = np.asarray(R_KB, dtype=float).reshape(-1, 3, 3)
@@ -276,6 +306,10 @@ def wrench_brute_force(p_KL_K, mass_kg, p_KB_K, points_B, weights_kg, R_KB, chun
 
     ``points_B``: (Nb, 3) body nodes from Bo in B [m]; ``weights_kg``: (Nb,) node masses.
     Returns (force_B, torque_B), each (B, 3) [N], [N m] about Bo, in B — the *total* (all orders).
+
+    Source: Newton's law (the paper's "Overview", first approach: the double sum over both bodies' elements).
+    Tested in: tests/test_multipole.py::test_series_converges_to_brute_force_and_torque_is_sum_of_element_torques,
+    tests/test_gravity.py::test_differential_pair_P1_against_brute_force_quadrature.
     """
     L = np.asarray(p_KL_K, dtype=float).reshape(-1, 3)
     m = np.asarray(mass_kg, dtype=float).reshape(-1)
@@ -303,7 +337,11 @@ def wrench_brute_force(p_KL_K, mass_kg, p_KB_K, points_B, weights_kg, R_KB, chun
 def check_convergence(p_KL_K, p_KB_K, body_radius_m: float, field: str = "gravity.p_KB_K_m") -> float:
     """Raise ValueError naming ``field`` unless the series converges: the body's bounding radius about its
     origin must be smaller than the distance from the origin to the nearest lump.  Returns that ratio
-    (radius / distance; the series' terms fall roughly like its powers)."""
+    (radius / distance; the series' terms fall roughly like its powers).
+
+    Source: the convergence of the Taylor series of 1/|R − ρ| for |ρ| < |R| (textbook).
+    Tested in: tests/test_multipole.py::test_convergence_check_names_the_field.
+    """
     d = np.linalg.norm(np.asarray(p_KL_K, dtype=float).reshape(-1, 3) - np.asarray(p_KB_K, dtype=float),
                        axis=1).min()
     ratio = body_radius_m / d
@@ -314,7 +352,16 @@ def check_convergence(p_KL_K, p_KB_K, body_radius_m: float, field: str = "gravit
 
 
 def rotations_about_x(phi, R_KB0=None) -> np.ndarray:
-    """R_KB(φ) = R_KB0 · Rx(φ) for spin angles ``phi`` (n,) [rad]: (n, 3, 3).  Body x stays the spin axis."""
+    """R_KB(φ) = R_KB0 · Rx(φ) for spin angles ``phi`` (n,) [rad]: (n, 3, 3).  Body x stays the spin axis.
+
+    Rx(φ) = [[1, 0, 0], [0, cos φ, −sin φ], [0, sin φ, cos φ]], built from ``numpy.cos``/``numpy.sin`` directly.
+    ``scipy.spatial.transform.Rotation.from_euler("x", φ).as_matrix()`` gives the same matrices to 2.2e-16 but
+    through a quaternion, so about a quarter of the entries differ in the last bit; downstream quantities that
+    are differences of nearly cancelling terms then move by more than rounding (the density-gradient tolerance
+    of the requirements by 4e-7 relative), so the direct form is kept.  The paper's "Minimizing the
+    higher-order effects" (eq. 6) gives the same direction cosines.
+    Tested in: tests/test_multipole.py::test_rotations_about_x_match_scipy_rotation.
+    """
     phi = np.asarray(phi, dtype=float).reshape(-1)
     c, s = np.cos(phi), np.sin(phi)
     R = np.zeros((phi.size, 3, 3))

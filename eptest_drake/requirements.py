@@ -1,4 +1,4 @@
-"""Proof-mass requirements derived from an error allocation (paper "Similarity analysis" and Conclusions).
+"""Proof-mass requirements derived from an error allocation (paper "Similarity analysis" and "Conclusions").
 
 Each requirement is computed, not typed in: the P1 acceleration on the sensitive axis y at the worst location
 is evaluated for the configured proof mass with one imperfection at a time, and the imperfection is scaled to
@@ -12,6 +12,9 @@ amplitudes (``linearity`` in the result: the ratio of sensitivities, 1 for an ex
 - density (c): a linear density gradient ΔM/M across the body, along each axis; the body is expanded about
   its own centre of mass (the CM offset it causes is a separate requirement, the dipole term, below).
 - CM offset: the dipole term of a rigid offset of the body from the reference point (gravity gradient × offset).
+
+Source: the paper's "Similarity analysis" (the size and tolerance requirements) and "Conclusions" (a)-(c).
+Frame B of the proof mass at the worst location; accelerations in g (g_n = 9.80665 m/s²), lengths in m.
 """
 
 import dataclasses
@@ -35,7 +38,10 @@ PAPER = {"max_size_m": 0.10, "delta_L_over_L": 1e-4, "delta_M_over_M": 1e-4}
 
 def p1_accel_g(g: GravityConfig, pm: ProofMassConfig, T_K, about_cm: bool = False, orders=None) -> np.ndarray:
     """P1 amplitude on y of the acceleration, per order (max_order+1,) [g].  With ``orders`` (a list) the P1
-    of the sum of those orders is returned as a scalar.  ``about_cm`` expands about the body's CM."""
+    of the sum of those orders is returned as a scalar.  ``about_cm`` expands about the body's CM.
+
+    Tested in: tests/test_similarity_requirements.py::test_size_limit_reevaluated_at_the_limit_meets_the_allocation.
+    """
     J = body_from_config(pm, g.max_order)
     if about_cm:
         J = J.translated(-J.com)
@@ -47,7 +53,12 @@ def p1_accel_g(g: GravityConfig, pm: ProofMassConfig, T_K, about_cm: bool = Fals
 
 
 def size_requirement(g: GravityConfig, pm: ProofMassConfig, T_K) -> dict:
-    """Largest body size (bounding diameter) at which no order m ≥ 1 exceeds the allocation."""
+    """Largest body size (bounding diameter) at which no order m ≥ 1 exceeds the allocation: order m scales as
+    s^m (similarity law), so s_m = (allocation / P1_m)^(1/m) and the limit is the smallest size0 · s_m.
+
+    Source: the paper's "Similarity analysis" (Table 1) and "Conclusions" (a).
+    Tested in: tests/test_similarity_requirements.py::test_size_limit_reevaluated_at_the_limit_meets_the_allocation.
+    """
     a = p1_accel_g(g, pm, T_K)
     size0 = 2.0 * bounding_radius(pm)
     per = []
@@ -69,7 +80,13 @@ def _excess_p1(g: GravityConfig, T_K, J_imp, J_ref, orders) -> float:
 
 
 def _power_law_tolerance(g: GravityConfig, eps: float, a1: float, a2: float, P1_0: float) -> dict:
-    """From the excess at ε and 2ε, the exponent p of a ∝ ε^p and the ε where a reaches the allocation."""
+    """From the excess at ε and 2ε, the exponent p = log2(a(2ε)/a(ε)) of a ∝ ε^p and the ε where a reaches the
+    allocation, ε (allocation / a(ε))^(1/p).
+
+    Tested in:
+    tests/test_similarity_requirements.py::test_length_and_radius_tolerances_meet_the_allocation_when_applied,
+    tests/test_similarity_requirements.py::test_density_gradient_about_cm_is_second_order_here.
+    """
     if a1 <= 1e-14 * P1_0 or a2 <= 0:
         return {"exponent": None, "tolerance": None}  # no P1 response beyond rounding
     p = float(np.log2(a2 / a1))
@@ -83,6 +100,10 @@ def imperfection_tolerance(g: GravityConfig, pm: ProofMassConfig, T_K, field: st
     The P1 y acceleration of the imperfect body minus that of the perfect one (sum over ``orders``, default
     all orders ≥ 1) is evaluated at ε and 2ε, giving the exponent p of a ∝ ε^p (1 for a linear term);
     tolerance = ε (allocation / a(ε))^(1/p).  ``tolerance`` is None when the imperfection gives no P1 at all.
+
+    Source: the paper's "Minimizing the higher-order effects" (ΔL/L, ΔM/M) and "Conclusions" (b), (c).
+    Tested in:
+    tests/test_similarity_requirements.py::test_length_and_radius_tolerances_meet_the_allocation_when_applied.
     """
     orders = list(range(1, g.max_order + 1)) if orders is None else orders
     J_ref = body_from_config(pm, g.max_order)
@@ -103,8 +124,12 @@ def imperfection_tolerance(g: GravityConfig, pm: ProofMassConfig, T_K, field: st
 
 def moment_mismatch_tolerance(g: GravityConfig, pm: ProofMassConfig, T_K, eps: float) -> dict:
     """Tolerance on a relative change δ of the second moment ∫x² dm (J_xx multiplied by 1 + δ, J_yy and J_zz
-    kept; for the equal-moment body this is the mismatch (J_xx − J_yy)/J_yy).  The paper's ΔM/M enters its perturbed inertia as δI/I = ΔM/M + k ΔL/L
-    ("Minimizing the higher-order effects"), so its ΔM/M requirement is this one."""
+    kept; for the equal-moment body this is the mismatch (J_xx − J_yy)/J_yy).  The paper's ΔM/M enters its
+    perturbed inertia as δI/I = ΔM/M + k ΔL/L ("Minimizing the higher-order effects"), so its ΔM/M requirement
+    is this one.
+
+    Tested in: tests/test_similarity_requirements.py::test_moment_mismatch_is_half_as_sensitive_as_length.
+    """
 
     J_ref = body_from_config(pm, g.max_order)
 
@@ -121,7 +146,10 @@ def moment_mismatch_tolerance(g: GravityConfig, pm: ProofMassConfig, T_K, eps: f
 def pair_size_requirement(g: GravityConfig, T_K) -> dict:
     """The differential A − B P1 of the default pair (coincident CMs) and the common length scale factor
     (equal densities) that brings it to the allocation; every order m scales as s^m, so the factor is found
-    with the order-resolved differential."""
+    with the order-resolved differential.
+
+    Tested in: tests/test_similarity_requirements.py::test_pair_scale_brings_the_differential_to_the_allocation.
+    """
 
     a = proof_mass_gravity(g, g.pair_A, "gravity.pair_A", T_K=T_K)
     b = proof_mass_gravity(g, g.pair_B, "gravity.pair_B", T_K=T_K)
@@ -142,7 +170,13 @@ def imperfection_amplitude(g: GravityConfig) -> float:
 
 
 def derive_requirements(g: GravityConfig, T_K, pm: ProofMassConfig | None = None) -> dict:
-    """All proof-mass requirements for ``pm`` (default: the configured proof mass) at the worst location."""
+    """All proof-mass requirements for ``pm`` (default: the configured proof mass) at the worst location.
+
+    The CM-offset term is the dipole m Γ·d of a rigid offset d: its P1 on y is m d |(Γ_yx, Γ_zx)| for d along
+    the spin axis and zero for d across it (a body-fixed offset across the axis gives P0/P2).
+    Source: the paper's "Minimizing the higher-order effects" (the dipole term) and "Conclusions".
+    Tested in: tests/test_similarity_requirements.py::test_cm_offset_along_the_spin_axis_off_the_mirror_plane.
+    """
 
     if g.max_order < 4:
         raise ConfigError(f"gravity.max_order: the requirements need orders up to the hexadecapole (4), "

@@ -148,7 +148,7 @@ def box_volume(size_m) -> float:
 
 
 def sphere_volume(radius_m: float) -> float:
-    """4/3 π R³ [m³].  Source: textbook.  Tested in: tests/test_shapes.py::test_size_box_and_sphere."""
+    """4/3 π R³ [m³].  Source: textbook.  Tested in: tests/test_shapes.py::test_sphere_textbook (mass)."""
     return 4.0 / 3.0 * math.pi * radius_m ** 3
 
 

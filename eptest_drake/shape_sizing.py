@@ -73,8 +73,9 @@ def size_equal_moments(kind: str, mass_kg: float, density_kg_m3: float, **ratios
 
     Source: closed forms (cylinder, tube, box and ball second moments); the paper's "Minimizing the
     higher-order effects" for the idea of equalising them.
-    Tested in: tests/test_shapes.py::test_size_solid_cylinder, tests/test_shapes.py::test_size_hollow_cylinder_keeps_ratio,
-    tests/test_shapes.py::test_size_dumbbell_axial_scale, tests/test_shapes.py::test_size_dumbbell_other_free_dimensions,
+    Tested in: tests/test_shapes.py::test_size_solid_cylinder,
+    tests/test_shapes.py::test_size_hollow_cylinder_keeps_ratio, tests/test_shapes.py::test_size_dumbbell_axial_scale,
+    tests/test_shapes.py::test_size_dumbbell_other_free_dimensions,
     tests/test_shapes.py::test_size_dumbbell_no_solution_errors, tests/test_shapes.py::test_size_box_and_sphere.
     """
 

@@ -4,6 +4,10 @@ For geometrically similar bodies of equal density scaled by a length factor s (m
 inertia integrals scale as s^(m+3) = M^(1+m/3) and the order-m acceleration as s^m = M^(m/3); the potential
 order of that term is n = m + 1.  :func:`table1` gives the laws; :func:`measured_exponents` measures them
 from bodies actually rescaled and re-integrated, which is the independent check.
+
+Source: the paper's "Similarity analysis" (Table 1).  Tested in:
+tests/test_similarity_requirements.py::test_table1_is_the_papers_table,
+tests/test_similarity_requirements.py::test_scaled_bodies_follow_the_laws_to_1e12.
 """
 
 import dataclasses
@@ -19,14 +23,22 @@ __all__ = ["table1", "scaled", "measured_exponents", "acceleration_ratios"]
 
 def table1(max_order: int = 4) -> list[dict]:
     """Table 1: per inertia order m, the potential order n = m+1 and the inertia / acceleration similarity
-    exponents, in mass (M^e) and in length (L^e) at equal density."""
+    exponents, in mass (M^e) and in length (L^e) at equal density: inertia M^(1+m/3) = L^(m+3), acceleration
+    M^(m/3) = L^m.
+
+    Source: the paper's "Similarity analysis", Table 1.
+    Tested in: tests/test_similarity_requirements.py::test_table1_is_the_papers_table.
+    """
     return [{"potential_order_n": m + 1, "inertia_order_m": m,
              "inertia_exponent_M": 1 + m / 3, "inertia_exponent_L": m + 3,
              "accel_exponent_M": m / 3, "accel_exponent_L": m} for m in range(max_order + 1)]
 
 
 def scaled(pm: ProofMassConfig, s: float) -> ProofMassConfig:
-    """The same body with every length multiplied by ``s`` at equal density (mass × s³)."""
+    """The same body with every length multiplied by ``s`` at equal density (mass × s³).
+
+    Tested in: tests/test_similarity_requirements.py::test_scaled_bodies_follow_the_laws_to_1e12.
+    """
     if not s > 0:
         raise ValueError(f"scale: must be > 0, got {s}")
     return dataclasses.replace(
@@ -39,6 +51,7 @@ def acceleration_ratios(g: GravityConfig, pm: ProofMassConfig, T_K, scales) -> n
     """Order-by-order acceleration amplitude of each scaled body over that of the unscaled one.
 
     ``scales``: (S,) length factors.  Returns (S, max_order+1); entries where the reference is zero are NaN.
+    Tested in: tests/test_similarity_requirements.py::test_scaled_bodies_follow_the_laws_to_1e12.
     """
     def amp(p):
         og = ordered_gravity(T_K, body_from_config(p, g.max_order), 16, g.max_order)
@@ -55,6 +68,9 @@ def measured_exponents(g: GravityConfig, pm: ProofMassConfig, T_K, scales=(0.5, 
 
     Returns {"inertia_exponent_L": [...], "accel_exponent_L": [...], "max_rel_deviation": float} where the
     deviation is max |ratio / s^m − 1| over scales and orders whose terms are non-zero.
+
+    Source: the paper's "Similarity analysis" (Figure 6).
+    Tested in: tests/test_similarity_requirements.py::test_scaled_bodies_follow_the_laws_to_1e12.
     """
     scales = np.asarray(scales, dtype=float)
     n = g.max_order

@@ -7,8 +7,8 @@ import pytest
 
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.config import default_config
-from eptest_drake.constants import G, STANDARD_GRAVITY
-from eptest_drake.gravity import capsule_field, differential_P1, ordered_gravity, proof_mass_gravity
+from eptest_drake.constants import STANDARD_GRAVITY, G
+from eptest_drake.gravity import capsule_field, differential_P1, imperfect, ordered_gravity, proof_mass_gravity
 from eptest_drake.multipole import potential_derivatives, rotations_about_x, wrench_brute_force, wrench_tensor_method
 from eptest_drake.shapes import body_from_config, quadrature_from_config, solid_cylinder, sphere
 
@@ -125,3 +125,16 @@ def test_differential_pair_P1_against_brute_force_quadrature(setup):
         a = proof_mass_gravity(gg, gg.pair_A, "gravity.pair_A", lumps, T)
         b = proof_mass_gravity(gg, gg.pair_B, "gravity.pair_B", lumps, T)
         assert differential_P1(a, b)[0] == pytest.approx(brute[0], rel=rel)
+
+
+def test_imperfect_adds_length_error_and_density_gradient():
+    # The paper's imperfect body: ΔL/L = ε (mass × (1 + ε) at fixed density) and a linear gradient ΔM/M = ε
+    # across y, which moves the CM of a solid cylinder by ε R/8 (textbook: (ε/2R) ∫y² dm / m = ε R/8).
+    pm = default_config().gravity.proof_mass
+    eps = 1e-3
+    J = body_from_config(imperfect(pm, eps, "y"), 2)
+    assert J.mass == pytest.approx(pm.mass_kg * (1 + eps), rel=1e-14)
+    np.testing.assert_allclose(J.com, [0.0, eps * pm.radius_m / 8, 0.0], rtol=1e-12, atol=1e-18)
+    # the length error stretches ∫x² dm by (1 + ε)³ (mass × length²) and leaves ∫y² dm / m alone
+    J0 = body_from_config(pm, 2)
+    assert J.J[2, 0, 0] == pytest.approx(J0.J[2, 0, 0] * (1 + eps) ** 3, rel=1e-12)

@@ -2,12 +2,19 @@
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from eptest_drake.constants import G
 from eptest_drake.inertia import from_point_cloud
 from eptest_drake.multipole import (
-    check_convergence, inv_r_taylor, potential_derivatives, rotations_about_x, wrench_brute_force,
-    wrench_by_order, wrench_per_element, wrench_tensor_method,
+    check_convergence,
+    inv_r_taylor,
+    potential_derivatives,
+    rotations_about_x,
+    wrench_brute_force,
+    wrench_by_order,
+    wrench_per_element,
+    wrench_tensor_method,
 )
 
 
@@ -177,6 +184,19 @@ def test_rotated_coefficients_give_the_same_wrench():
     fB, tB = wrench_by_order(T_K.rotated_to(R.T), J.J, 4)
     np.testing.assert_allclose(fB, fK @ R, rtol=1e-12, atol=1e-25)
     np.testing.assert_allclose(tB, tK @ R, rtol=1e-12, atol=1e-25)
+
+
+def test_rotations_about_x_match_scipy_rotation():
+    # an independent construction (scipy, through a quaternion); R_KB0 composes on the left
+    phi = np.linspace(-3.0, 7.0, 41)
+    R0 = Rotation.from_rotvec([0.4, -1.2, 0.3]).as_matrix()
+    np.testing.assert_allclose(rotations_about_x(phi), Rotation.from_euler("x", phi[:, None]).as_matrix(),
+                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(rotations_about_x(phi, R_KB0=R0),
+                               (Rotation.from_matrix(R0) * Rotation.from_euler("x", phi[:, None])).as_matrix(),
+                               rtol=0, atol=1e-15)
+    # the body x axis is the spin axis: R e_x does not depend on φ
+    np.testing.assert_array_equal(rotations_about_x(phi)[:, :, 0], np.tile([1.0, 0.0, 0.0], (phi.size, 1)))
 
 
 def test_convergence_check_names_the_field():

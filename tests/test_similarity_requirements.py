@@ -7,9 +7,14 @@ import pytest
 
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.config import default_config
-from eptest_drake.gravity import capsule_field, imperfect, proof_mass_gravity
+from eptest_drake.gravity import capsule_field, differential_P1, imperfect, proof_mass_gravity
 from eptest_drake.requirements import (
-    imperfection_tolerance, moment_mismatch_tolerance, p1_accel_g, pair_size_requirement, size_requirement,
+    derive_requirements,
+    imperfection_tolerance,
+    moment_mismatch_tolerance,
+    p1_accel_g,
+    pair_size_requirement,
+    size_requirement,
 )
 from eptest_drake.shapes import bounding_radius
 from eptest_drake.similarity import measured_exponents, scaled, table1
@@ -85,7 +90,6 @@ def test_pair_scale_brings_the_differential_to_the_allocation(setup):
     r = pair_size_requirement(g, T)
     s = r["scale_to_allocation"]
     gs = dataclasses.replace(g, pair_A=scaled(g.pair_A, s), pair_B=scaled(g.pair_B, s))
-    from eptest_drake.gravity import differential_P1
     a = proof_mass_gravity(gs, gs.pair_A, "gravity.pair_A", T_K=T)
     b = proof_mass_gravity(gs, gs.pair_B, "gravity.pair_B", T_K=T)
     assert differential_P1(a, b)[0] == pytest.approx(g.allocation_g, rel=1e-6)
@@ -98,8 +102,6 @@ def test_cm_offset_along_the_spin_axis_off_the_mirror_plane(setup):
     g2 = dataclasses.replace(g, p_KB_K_m=[0.1, 0.1, -0.5])
     T = capsule_field(g2, capsule_lumps(g2.capsule))
     G2 = T.tensor(2)
-    from eptest_drake.requirements import derive_requirements
-
     cm = derive_requirements(g2, T)["cm_offset"]["per_axis"]
     expect = 1e-6 * np.hypot(G2[1, 0], G2[2, 0]) / 9.80665
     assert cm[0]["axis"] == "x" and cm[0]["P1_accel_g_per_um"] == pytest.approx(expect, rel=1e-9)
