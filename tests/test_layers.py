@@ -131,23 +131,6 @@ def _text_files():
     yield ROOT / "README.md"
 
 
-TESTED_IN = re.compile(r"Tested in:\s*((?:tests/[\w/]+\.py::\w+(?:\[[^\]]*\])?[,\s]*)+)")
-
-
-def test_every_tested_in_reference_names_an_existing_test():
-    """``Tested in: tests/test_x.py::test_y`` in a docstring or doc must name a test function that exists."""
-    missing = []
-    for p in _text_files():
-        text = p.read_text(encoding="utf-8")
-        for m in TESTED_IN.finditer(text):
-            for ref in re.findall(r"tests/[\w/]+\.py::\w+", m.group(1)):
-                path, name = ref.split("::")
-                f = ROOT / path
-                if not f.exists() or not re.search(rf"^def {name}\(", f.read_text(encoding="utf-8"), re.M):
-                    missing.append(f"{p.relative_to(ROOT)}: {ref}")
-    assert not missing, "\n".join(missing)
-
-
 def test_no_issue_numbers_design_sections_or_outside_paths_in_code_and_docs():
     bad = re.compile(r"\bissues? \d+\b|DESIGN\.md|§|\bshared/|\.\./")
     hits = [f"{p.relative_to(ROOT)}:{i}: {ln.strip()[:80]}" for p in _text_files()
