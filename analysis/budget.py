@@ -33,6 +33,7 @@ import dataclasses
 import numpy as np
 
 from eptest_drake.capsule import capsule_lumps
+from eptest_drake.config import pair_proof_masses
 from eptest_drake.constants import EARTH_GM, EARTH_RADIUS, STANDARD_GRAVITY
 from eptest_drake.gravity import capsule_field, differential_P1, proof_mass_gravity
 from eptest_drake.systems.ep_violation import local_gravity
@@ -96,8 +97,9 @@ def pair_differential(cfg) -> dict:
     g = cfg.gravity
     lumps = capsule_lumps(g.capsule)
     T = capsule_field(g, lumps)
-    a = proof_mass_gravity(g, g.pair_A, "gravity.pair_A", lumps, T)
-    b = proof_mass_gravity(g, g.pair_B, "gravity.pair_B", lumps, T)
+    pair = pair_proof_masses(cfg.detector)
+    a = proof_mass_gravity(g, pair["A"], "detector.A.shape", lumps, T)
+    b = proof_mass_gravity(g, pair["B"], "detector.B.shape", lumps, T)
     return {"differential_P1_accel_g": differential_P1(a, b)[0]}
 
 

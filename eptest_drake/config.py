@@ -216,8 +216,7 @@ def validate(cfg: Config) -> None:
     for i, pm in enumerate(c.extra_point_masses):
         positive(f"gravity.capsule.extra_point_masses[{i}].mass_kg", pm.mass_kg)
         vector(f"gravity.capsule.extra_point_masses[{i}].p_KM_K_m", pm.p_KM_K_m)
-    for name in ("proof_mass", "pair_A", "pair_B"):
-        validate_proof_mass(f"gravity.{name}", getattr(g, name))
+    validate_proof_mass("gravity.proof_mass", g.proof_mass)
     positive("gravity.allocation_g", g.allocation_g)
     nonnegative("gravity.imperfection_rel", g.imperfection_rel)
     if g.imperfection_rel >= 0.25:
@@ -226,6 +225,8 @@ def validate(cfg: Config) -> None:
     d = cfg.detector
     for name in ("A", "B", "C"):
         validate_rigid_body(f"detector.{name}", getattr(d, name))
+    for name, pm in pair_proof_masses(d).items():
+        validate_proof_mass(f"detector.{name}.shape", pm)
     validate_suspension("detector.suspension_A", d.suspension_A)
     validate_suspension("detector.suspension_B", d.suspension_B)
 
@@ -327,19 +328,30 @@ def _validate_placement(cfg: Config) -> None:
     if g.capsule.n_nodes > MAX_CAPSULE_NODES:
         raise ConfigError(f"gravity.capsule.n_nodes: at most {MAX_CAPSULE_NODES:.0e} lumps (the field converges to "
                           f"1e-15 by 3e3), got {g.capsule.n_nodes}")
+    bodies = {"gravity.proof_mass": g.proof_mass}
+    bodies.update({f"detector.{n}.shape": pm for n, pm in pair_proof_masses(cfg.detector).items()})
     try:
         lumps = capsule_lumps(g.capsule)
-        for name in ("proof_mass", "pair_A", "pair_B"):
-            pm = getattr(g, name)
-            body_from_config(pm, 0, name=f"gravity.{name}")          # the shape can be built (sizing solved)
-            r = bounding_radius(pm, f"gravity.{name}")
-            where = f"gravity.p_KB_K_m (gravity.{name})"
+        for name, pm in bodies.items():
+            body_from_config(pm, 0, name=name)          # the shape can be built (its sizing solved)
+            r = bounding_radius(pm, name)
+            where = f"gravity.p_KB_K_m ({name})"
             check_inside(g.capsule, g.p_KB_K_m, r, field=where)
             check_convergence(lumps.p_KL_K, g.p_KB_K_m, r, field=where)
     except ConfigError:
         raise
     except ValueError as e:          # the shape and engine functions name the field in their messages
         raise ConfigError(" ".join(str(e).split())) from None
+    for n in ("A", "B"):
+        body = getattr(cfg.detector, n)
+        if not body.inertia_differs_from_shape:
+            J = body_from_config(body.proof_mass(centred=True), 2, name=f"detector.{n}.shape")
+            S = J.second_moments - J.mass * np.outer(J.com, J.com)
+            I_shape = np.diag(np.trace(S) * np.eye(3) - S)
+            if not np.allclose(body.inertia_kg_m2, I_shape, rtol=1e-9, atol=0.0):
+                raise ConfigError(f"detector.{n}.inertia_kg_m2: {list(body.inertia_kg_m2)} is not the shape's central "
+                                  f"inertia {np.round(I_shape, 12).tolist()}; set detector.{n}.inertia_differs_from_shape "
+                                  f"to true to say they differ")
 
 
 def _validate_package(cfg: Config) -> None:

@@ -143,16 +143,17 @@ def moment_mismatch_tolerance(g: GravityConfig, pm: ProofMassConfig, T_K, eps: f
             **_power_law_tolerance(g, eps, a1, a2, p1_accel_g(g, pm, T_K)[0])}
 
 
-def pair_size_requirement(g: GravityConfig, T_K) -> dict:
-    """The differential A − B P1 of the default pair (coincident CMs) and the common length scale factor
+def pair_size_requirement(g: GravityConfig, T_K, pair: dict) -> dict:
+    """The differential A − B P1 of the pair ``{"A": ProofMassConfig, "B": ...}`` (coincident CMs;
+    :func:`eptest_drake.schema.pair_proof_masses`) and the common length scale factor
     (equal densities) that brings it to the allocation; every order m scales as s^m, so the factor is found
     with the order-resolved differential.
 
     Tested in: tests/test_similarity_requirements.py::test_pair_scale_brings_the_differential_to_the_allocation.
     """
 
-    a = proof_mass_gravity(g, g.pair_A, "gravity.pair_A", T_K=T_K)
-    b = proof_mass_gravity(g, g.pair_B, "gravity.pair_B", T_K=T_K)
+    a = proof_mass_gravity(g, pair["A"], "detector.A.shape", T_K=T_K)
+    b = proof_mass_gravity(g, pair["B"], "detector.B.shape", T_K=T_K)
     tot, per = differential_P1(a, b)
     m = np.arange(per.size)
     # conservative: amplitudes add; orders 0 cancel exactly for coincident CMs of equal-mass bodies
@@ -160,7 +161,7 @@ def pair_size_requirement(g: GravityConfig, T_K) -> dict:
     scale = brentq(f, 1e-3, 1e3) if f(1e-3) < 0 < f(1e3) else None
     return {"differential_P1_g": tot, "per_order_g": [float(v) for v in per],
             "scale_to_allocation": scale,
-            "size_A_m": 2 * bounding_radius(g.pair_A), "size_B_m": 2 * bounding_radius(g.pair_B)}
+            "size_A_m": 2 * bounding_radius(pair["A"]), "size_B_m": 2 * bounding_radius(pair["B"])}
 
 
 def imperfection_amplitude(g: GravityConfig) -> float:
@@ -169,7 +170,7 @@ def imperfection_amplitude(g: GravityConfig) -> float:
     return g.imperfection_rel if g.imperfection_rel > 0 else 1e-4
 
 
-def derive_requirements(g: GravityConfig, T_K, pm: ProofMassConfig | None = None) -> dict:
+def derive_requirements(g: GravityConfig, T_K, pm: ProofMassConfig | None = None, *, pair: dict) -> dict:
     """All proof-mass requirements for ``pm`` (default: the configured proof mass) at the worst location.
 
     The CM-offset term is the dipole m Γ·d of a rigid offset d: its P1 on y is m d |(Γ_yx, Γ_zx)| for d along
@@ -208,7 +209,7 @@ def derive_requirements(g: GravityConfig, T_K, pm: ProofMassConfig | None = None
         "delta_L_over_L": dL,
         "delta_R_over_R": dR,
         "second_moment_mismatch": mismatch,
-        "pair": pair_size_requirement(g, T_K),
+        "pair": pair_size_requirement(g, T_K, pair),
         "density_gradient": {"per_axis": dens, "tolerance": dens_worst["tolerance"],
                              "worst_axis": dens_worst["density_gradient_axis"]},
         "cm_offset": {"per_axis": cm,

@@ -8,6 +8,7 @@ it is the only Drake name the core uses at import time.  Loading, dumping and va
 :mod:`eptest_drake.config`.
 """
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -15,10 +16,11 @@ from dataclasses import dataclass, field
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 __all__ = [
-    "ConfigError", "PointMassConfig", "CapsuleConfig", "ProofMassConfig", "GravityConfig",
+    "ConfigError", "PointMassConfig", "CapsuleConfig", "ShapeConfig", "ProofMassConfig", "ProofMassBodyConfig",
+    "GravityConfig",
     "RigidBodyConfig", "SuspensionConfig", "DetectorConfig", "ReleaseConfig", "SensorConfig",
     "SimulationConfig", "ModesConfig", "BudgetConfig", "SweepConfig", "Config", "SimulatorConfig",
-    "default_config", "default_simulator_config", "SPECTRAL_WINDOWS", "RELEASE_SPRINGS", "INTEGRATION_SCHEMES",
+    "default_config", "default_simulator_config", "pair_proof_masses", "SPECTRAL_WINDOWS", "RELEASE_SPRINGS", "INTEGRATION_SCHEMES",
     "FIXED_STEP_ONLY_SCHEMES",
 ]
 
@@ -80,8 +82,8 @@ class CapsuleConfig:
 
 
 @dataclass
-class ProofMassConfig:
-    """A proof mass: its shape, size, imperfections and where it sits.
+class ShapeConfig:
+    """A proof mass's shape, size and imperfections (its mass and CM belong to the body that has the shape).
 
     ``kind``: ``solid_cylinder`` | ``hollow_cylinder`` | ``dumbbell`` | ``box`` | ``sphere``; the body's
     symmetry axis is its x axis (the spin axis).  Sizes [m]:
@@ -91,17 +93,15 @@ class ProofMassConfig:
       ``rod_length_m`` apart, joined by a rod of ``rod_radius_m``;
     - box: ``box_size_m`` (full edge lengths along x, y, z); sphere: ``radius_m``.
 
-    ``equalize_second_moments``: if true, the size is solved from ``mass_kg`` and ``density_kg_m3`` so the three
-    second moments are equal (hollow cylinder: keeps ``inner_radius_m / radius_m``; dumbbell: keeps the
+    ``equalize_second_moments``: if true, the size is solved from the body's mass and ``density_kg_m3`` so the
+    three second moments are equal (hollow cylinder: keeps ``inner_radius_m / radius_m``; dumbbell: keeps the
     rod-to-end ratios), see :func:`eptest_drake.shapes.size_equal_moments`.
 
     Imperfections (dimensionless, first-class inputs): ``delta_length_rel`` (ΔL/L), ``delta_radius_rel``
     (ΔR/R), ``density_gradient_rel`` (ΔM/M: density varies linearly across the body along
-    ``density_gradient_axis``, from -ΔM/M/2 to +ΔM/M/2 of the mean), ``p_BoBcm_B_m`` (a rigid offset of the
-    body from the frame origin Bo, i.e. a CM offset) [m].
+    ``density_gradient_axis``, from -ΔM/M/2 to +ΔM/M/2 of the mean).
     """
     kind: str = "solid_cylinder"
-    mass_kg: float = 1.0
     density_kg_m3: float = 0.0          # 0: derived from mass and size
     radius_m: float = 0.0412
     length_m: float = 0.0412 * math.sqrt(3.0)
@@ -114,20 +114,16 @@ class ProofMassConfig:
     delta_radius_rel: float = 0.0
     density_gradient_rel: float = 0.0
     density_gradient_axis: str = "y"
+
+
+@dataclass
+class ProofMassConfig(ShapeConfig):
+    """A free-standing proof mass for the gravity analysis: a :class:`ShapeConfig` with its own ``mass_kg`` [kg]
+    and ``p_BoBcm_B_m``, a rigid offset of the body from its frame origin Bo, i.e. a CM offset, in B [m].
+    (The detector's proof masses A and B state their mass and CM once, in :class:`ProofMassBodyConfig`;
+    :meth:`ProofMassBodyConfig.proof_mass` gives this view of them.)"""
+    mass_kg: float = 1.0
     p_BoBcm_B_m: list[float] = _vec(0.0, 0.0, 0.0)
-
-
-def _default_pair_A() -> ProofMassConfig:
-    # Proof mass A: a 1 kg dumbbell (paper "Equations of motion": one proof mass is a dumbbell).
-    return ProofMassConfig(kind="dumbbell", mass_kg=1.0, density_kg_m3=8000.0, radius_m=0.03,
-                           length_m=0.02, rod_radius_m=0.01, rod_length_m=0.04,
-                           equalize_second_moments=True)
-
-
-def _default_pair_B() -> ProofMassConfig:
-    # Proof mass B: a 1 kg hollow cylinder (paper "Equations of motion").
-    return ProofMassConfig(kind="hollow_cylinder", mass_kg=1.0, density_kg_m3=2700.0, radius_m=0.05,
-                           inner_radius_m=0.04, length_m=0.1, equalize_second_moments=True)
 
 
 @dataclass
@@ -137,7 +133,8 @@ class GravityConfig:
     ``p_KB_K_m``: the worst location (paper: 0.5 m below the capsule equator, 0.1 m off the axis) of the
     proof-mass origin Bo from Ko, in K [m]; the spin axis Bx is along Kx and ``spin_angles`` samples the spin
     angle φ over one turn.  ``max_order``: highest order of inertia integrals (0 monopole ... 4 hexadecapole).
-    ``proof_mass`` is the single body of Figures 4/5; ``pair_A``/``pair_B`` the differential pair.
+    ``proof_mass`` is the single body of Figures 4/5; the differential pair is the detector's proof masses
+    A and B (``detector.A.shape``, ``detector.B.shape``, with their masses), evaluated centred on their origins.
     ``allocation_g``: error allocated to each gravity term at the worst location [g], used for requirements.
     ``imperfection_rel``: the construction accuracy assumed by Figures 4/5 (paper: ΔL/L = ΔM/M = 1e-4).
     """
@@ -146,8 +143,6 @@ class GravityConfig:
     spin_angles: int = 360
     capsule: CapsuleConfig = field(default_factory=CapsuleConfig)
     proof_mass: ProofMassConfig = field(default_factory=ProofMassConfig)
-    pair_A: ProofMassConfig = field(default_factory=_default_pair_A)
-    pair_B: ProofMassConfig = field(default_factory=_default_pair_B)
     allocation_g: float = 1e-16
     imperfection_rel: float = 1e-4
 
@@ -160,6 +155,37 @@ class RigidBodyConfig:
     mass_kg: float = 1.0
     inertia_kg_m2: list[float] = _vec(0.17, 0.17, 0.17)
     p_BoBcm_B_m: list[float] = _vec(0.0, 0.0, 0.0)
+
+
+def _default_shape_A() -> ShapeConfig:
+    # Proof mass A: a dumbbell (paper "Equations of motion": one proof mass is a dumbbell).
+    return ShapeConfig(kind="dumbbell", density_kg_m3=8000.0, radius_m=0.03, length_m=0.02, rod_radius_m=0.01,
+                       rod_length_m=0.04, equalize_second_moments=True)
+
+
+def _default_shape_B() -> ShapeConfig:
+    # Proof mass B: a hollow cylinder (paper "Equations of motion").
+    return ShapeConfig(kind="hollow_cylinder", density_kg_m3=2700.0, radius_m=0.05, inner_radius_m=0.04,
+                       length_m=0.1, equalize_second_moments=True)
+
+
+@dataclass
+class ProofMassBodyConfig(RigidBodyConfig):
+    """A proof mass of the detector, described once: its ``mass_kg``, CM offset ``p_BoBcm_B_m`` and rigid-body
+    ``inertia_kg_m2`` (what the dynamics use), and the ``shape`` its gravity is computed from (the same mass
+    and CM: they are not stated again).
+
+    ``inertia_differs_from_shape``: true says explicitly that ``inertia_kg_m2`` is not the shape's own central
+    inertia (the paper's 0.17 kg m² is the inertia of no 1 kg shape of this size); false requires the two to
+    agree (checked at load time, to 1e-9 relative)."""
+    shape: ShapeConfig = field(default_factory=ShapeConfig)
+    inertia_differs_from_shape: bool = True
+
+    def proof_mass(self, *, centred: bool = False) -> ProofMassConfig:
+        """This body as a :class:`ProofMassConfig` for the gravity engine: its shape with its mass, at its CM
+        offset (``centred``: at the origin, the nominal placement the gravity analysis of the pair uses)."""
+        return ProofMassConfig(**dataclasses.asdict(self.shape), mass_kg=self.mass_kg,
+                               p_BoBcm_B_m=[0.0, 0.0, 0.0] if centred else list(self.p_BoBcm_B_m))
 
 
 @dataclass
@@ -184,13 +210,23 @@ class SuspensionConfig:
 
 @dataclass
 class DetectorConfig:
-    """The three-body detector (paper "Numerical cases"): proof masses A, B and case C."""
-    A: RigidBodyConfig = field(default_factory=lambda: RigidBodyConfig(
-        1.0, [0.17, 0.17, 0.17], [1e-6, 0.0, 1e-6]))
-    B: RigidBodyConfig = field(default_factory=lambda: RigidBodyConfig(1.0, [0.17, 0.17, 0.17], [0.0, 0.0, 0.0]))
-    C: RigidBodyConfig = field(default_factory=lambda: RigidBodyConfig(30.0, [0.95, 1.46, 1.46], [0.0, 0.0, 0.0]))
+    """The three-body detector (paper "Numerical cases"): proof masses A, B (each with its gravity shape) and
+    case C (whose gravity is that of the uniform ellipsoid with its mass, CM and inertia)."""
+    A: ProofMassBodyConfig = field(default_factory=lambda: ProofMassBodyConfig(
+        mass_kg=1.0, inertia_kg_m2=[0.17, 0.17, 0.17], p_BoBcm_B_m=[1e-6, 0.0, 1e-6], shape=_default_shape_A()))
+    B: ProofMassBodyConfig = field(default_factory=lambda: ProofMassBodyConfig(
+        mass_kg=1.0, inertia_kg_m2=[0.17, 0.17, 0.17], p_BoBcm_B_m=[0.0, 0.0, 0.0], shape=_default_shape_B()))
+    C: RigidBodyConfig = field(default_factory=lambda: RigidBodyConfig(
+        mass_kg=30.0, inertia_kg_m2=[0.95, 1.46, 1.46], p_BoBcm_B_m=[0.0, 0.0, 0.0]))
     suspension_A: SuspensionConfig = field(default_factory=SuspensionConfig)
     suspension_B: SuspensionConfig = field(default_factory=SuspensionConfig)
+
+
+def pair_proof_masses(detector: DetectorConfig) -> dict:
+    """The differential pair for the gravity analysis: ``{"A": ProofMassConfig, "B": ProofMassConfig}``, the
+    detector's proof masses (shape and mass) centred on their origins; their config field names are
+    ``detector.A.shape`` and ``detector.B.shape``."""
+    return {n: getattr(detector, n).proof_mass(centred=True) for n in ("A", "B")}
 
 
 @dataclass

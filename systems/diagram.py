@@ -15,10 +15,11 @@ The capsule K keeps R_WK = I (its axis Kz vertical) and is placed so that Wo —
 stays at rest relative to W during the fall unless ``simulation.capsule_accel_W_m_s2`` gives it a constant
 (drag) acceleration.
 
-Gravity integrals of the bodies: A and B are the proof-mass shapes ``gravity.pair_A``/``pair_B``
-(:func:`eptest_drake.shapes.body_from_config`), scaled to the plant masses and rigidly moved so their CM is the
-plant's CM offset (``detector.A/B.p_BoBcm_B_m``): gravity and inertia then describe the same mass distribution at
-orders 0 and 1 (the plant's moments of inertia come from the paper's numerical case and are not the shapes').
+Gravity integrals of the bodies: A and B are their shapes ``detector.A.shape``/``detector.B.shape``
+(:func:`eptest_drake.shapes.body_from_config`) with the bodies' own mass and CM offset (``detector.A/B.mass_kg``,
+``p_BoBcm_B_m``, stated once): gravity and inertia describe the same mass distribution at orders 0 and 1; the
+plant's moments of inertia are the paper's numerical case, which the configuration states differ from the
+shapes' (``detector.A.inertia_differs_from_shape``).
 C is a uniform solid ellipsoid with C's mass, CM and principal inertia (all orders in closed form).
 """
 
@@ -33,10 +34,9 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from eptest_drake.capsule import capsule_lumps, check_inside
+from eptest_drake.capsule import capsule_lumps
 from eptest_drake.config import Config, ConfigError
-from eptest_drake.multipole import check_convergence
-from eptest_drake.shapes import body_from_config, bounding_radius, sphere, stretched
+from eptest_drake.shapes import body_from_config, sphere, stretched
 
 from .capacitive_sensor import CapacitiveSensor, electrode_point, readout_noise, static_compliance
 from .earth_gradient import EarthGravityGradient, second_moments_about_origin, tidal_tensor
@@ -71,9 +71,15 @@ def gravity_bodies(cfg: Config, order: int) -> Dict[str, object]:
     frames, as used in the Diagram (see the module docstring).  Returns ``{"A": J, "B": J, "C": J}``."""
 
     out = {}
-    for name, pm in (("A", cfg.gravity.pair_A), ("B", cfg.gravity.pair_B)):
+    for name in ("A", "B"):
         rb = getattr(cfg.detector, name)
-        J = body_from_config(pm, order, name=f"gravity.pair_{name}")
+        # one description per body: the shape has the body's own mass and CM.  Its integrals are built centred
+        # and placed at the body's CM; their mass is the stated one to rounding (the dumbbell's integrates to
+        # 1 - 2e-16 of it) and is made exact, while a real mismatch is an error, never a silent rescale.
+        J = body_from_config(rb.proof_mass(centred=True), order, name=f"detector.{name}.shape")
+        if abs(J.mass - rb.mass_kg) > 1e-12 * rb.mass_kg or np.abs(J.com).max() > 1e-12:
+            raise ValueError(f"detector.{name}.shape: its mass {J.mass!r} kg and CM {J.com.tolist()} m differ from "
+                             f"the body's {rb.mass_kg!r} kg and its centred origin")
         J = J.scaled_density(float(rb.mass_kg) / J.mass)
         J = J.translated(np.asarray(rb.p_BoBcm_B_m, float) - J.com)
         out[name] = J
@@ -182,10 +188,6 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
     if use_grav:
         lumps = capsule_lumps(cfg.gravity.capsule) if lumps is None else lumps
         p0 = np.asarray(cfg.gravity.p_KB_K_m, float)
-        check_inside(cfg.gravity.capsule, p0, max(bounding_radius(cfg.gravity.pair_A, "gravity.pair_A"),
-                                                  bounding_radius(cfg.gravity.pair_B, "gravity.pair_B")))
-        for name, pm in (("pair_A", cfg.gravity.pair_A), ("pair_B", cfg.gravity.pair_B)):
-            check_convergence(lumps.p_KL_K, p0, bounding_radius(pm, f"gravity.{name}"), field="gravity.p_KB_K_m")
         fld = CapsuleField(lumps.p_KL_K, lumps.mass_kg, n + 1, extra_orders=sim.gravity_extra_orders,
                            lattice_m=sim.gravity_lattice_m, anchor_K=p0)
         gravity = builder.AddSystem(MultipoleGravity(fld, [(idx[k], k, J[k]) for k in ("A", "B", "C")], n))

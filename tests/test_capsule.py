@@ -323,8 +323,8 @@ def test_check_inside_accepts_default_and_names_field():
         cap.check_inside(cfg, [0.0, 0.0, 1.5], 0.0)          # touching is not strictly inside
     with pytest.raises(ValueError, match="outside the capsule"):
         cap.check_inside(cfg, [0.0, 0.9, 0.0], 0.05)
-    with pytest.raises(ValueError, match="^gravity.pair_A: "):
-        cap.check_inside(cfg, [0.7, 0.0, 0.0], 0.06, field="gravity.pair_A")
+    with pytest.raises(ValueError, match="^detector.A.shape: "):
+        cap.check_inside(cfg, [0.7, 0.0, 0.0], 0.06, field="detector.A.shape")
     cfg_x = CapsuleConfig(extra_point_masses=[PointMassConfig(mass_kg=1.0, p_KM_K_m=[0.0, 0.12, -0.5])])
     with pytest.raises(ValueError, match=r"extra_point_masses\[0\]"):
         cap.check_inside(cfg_x, P_WORST, 0.05)

@@ -48,7 +48,7 @@ def test_similarity_json(capsys, tmp_path, small_cfg):
 @pytest.mark.parametrize("yaml_text, field", [
     ("gravity: {proof_mass: {mass_kg: -2}}", "gravity.proof_mass.mass_kg"),
     ("gravity: {p_KB_K_m: [0.0, 0.72, 0.0]}", "gravity.p_KB_K_m (gravity.proof_mass)"),
-    ("gravity: {pair_B: {radius_m: 0.7, equalize_second_moments: false}}", "gravity.p_KB_K_m (gravity.pair_B)"),
+    ("detector: {B: {shape: {radius_m: 0.7, equalize_second_moments: false}}}", "gravity.p_KB_K_m (detector.B.shape)"),
     ("gravity: {spin_angles: 12}", "gravity.spin_angles"),
     ("gravity: {imperfection_rel: 0.6}", "gravity.imperfection_rel"),
     ("gravity: {typo: 1}", "gravity.typo"),

@@ -6,11 +6,13 @@ import numpy as np
 import pytest
 
 from eptest_drake.capsule import capsule_lumps
-from eptest_drake.config import default_config
+from eptest_drake.config import default_config, pair_proof_masses
 from eptest_drake.constants import STANDARD_GRAVITY, G
 from eptest_drake.gravity import capsule_field, differential_P1, imperfect, ordered_gravity, proof_mass_gravity
 from eptest_drake.multipole import potential_derivatives, rotations_about_x, wrench_brute_force, wrench_tensor_method
 from eptest_drake.shapes import body_from_config, quadrature_from_config, solid_cylinder, sphere
+
+PAIR = pair_proof_masses(default_config().detector)   # the differential pair, centred
 
 
 @pytest.fixture(scope="module")
@@ -86,8 +88,8 @@ def test_series_matches_brute_force_quadrature(setup):
 
 def test_default_pair_differential_and_identical_pair_is_zero(setup):
     g, lumps, T = setup
-    a = proof_mass_gravity(g, g.pair_A, "gravity.pair_A", lumps, T)
-    b = proof_mass_gravity(g, g.pair_B, "gravity.pair_B", lumps, T)
+    a = proof_mass_gravity(g, PAIR["A"], "detector.A.shape", lumps, T)
+    b = proof_mass_gravity(g, PAIR["B"], "detector.B.shape", lumps, T)
     tot, per = differential_P1(a, b)
     assert per[0] < 1e-14 * a.P1_accel_y_g()[0]  # same mass, same CM: the monopole cancels
     assert tot > 0
@@ -112,18 +114,18 @@ def test_differential_pair_P1_against_brute_force_quadrature(setup):
     g, lumps, _ = setup
     R = rotations_about_x([0.0, 1.1])
     acc = {}
-    for name in ("pair_A", "pair_B"):
-        pts, w = quadrature_from_config(getattr(g, name), 10)
+    for name in ("A", "B"):
+        pts, w = quadrature_from_config(PAIR[name], 10)
         F, _ = wrench_brute_force(lumps.p_KL_K, lumps.mass_kg, g.p_KB_K_m, pts, w, R)
         acc[name] = F / w.sum()
-    d = acc["pair_A"] - acc["pair_B"]
+    d = acc["A"] - acc["B"]
     brute = np.hypot(d[:, 1], d[:, 2]) / STANDARD_GRAVITY
     assert brute[1] == pytest.approx(brute[0], rel=1e-6)  # axisymmetry: same at both angles
     for order, rel in ((8, 1e-5), (4, 1e-3)):
         gg = dataclasses.replace(g, max_order=order, spin_angles=max(g.spin_angles, 2 * (order + 2)))
         T = capsule_field(gg, lumps)
-        a = proof_mass_gravity(gg, gg.pair_A, "gravity.pair_A", lumps, T)
-        b = proof_mass_gravity(gg, gg.pair_B, "gravity.pair_B", lumps, T)
+        a = proof_mass_gravity(gg, PAIR["A"], "detector.A.shape", lumps, T)
+        b = proof_mass_gravity(gg, PAIR["B"], "detector.B.shape", lumps, T)
         assert differential_P1(a, b)[0] == pytest.approx(brute[0], rel=rel)
 
 

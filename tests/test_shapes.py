@@ -13,7 +13,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from eptest_drake import shapes
-from eptest_drake.config import ProofMassConfig, default_config
+from eptest_drake.config import ProofMassConfig, default_config, pair_proof_masses
 from eptest_drake.inertia import from_point_cloud
 
 MASS = 1.3
@@ -84,7 +84,7 @@ def test_higher_order_is_consistent_with_lower_order():
 
 def test_order_8_for_every_shape_and_imperfection():
     # (speed is measured by `eptest-drake bench`, not asserted here)
-    pm = default_config().gravity.pair_A          # dumbbell with equal-moment sizing
+    pm = default_config().detector.A.proof_mass()          # dumbbell with equal-moment sizing
     pm = dataclasses.replace(pm, density_gradient_rel=1e-4, delta_length_rel=1e-4, p_BoBcm_B_m=[1e-6, 0, 0])
     J = shapes.body_from_config(pm, 8)
     assert J.order == 8 and np.all(np.isfinite(J.J)) and J.J[8, 0, 0] > 0
@@ -257,10 +257,11 @@ def test_size_box_and_sphere():
 
 def test_default_config_pair_is_equalised():
     g = default_config().gravity
-    for pm in (g.pair_A, g.pair_B, g.proof_mass):
+    pair = pair_proof_masses(default_config().detector)
+    for pm in (pair["A"], pair["B"], g.proof_mass):
         b = shapes.body_from_config(pm, 4)
         _assert_equal_moments(b, pm.mass_kg)
-    bp = shapes.body_parameters(g.pair_B)
+    bp = shapes.body_parameters(pair["B"])
     d = bp["dims"]
     assert d["inner_radius_m"] / d["radius_m"] == pytest.approx(0.04 / 0.05, rel=1e-14)
     assert bp["density_kg_m3"] == pytest.approx(2700.0, rel=1e-13)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from eptest_drake.capsule import capsule_lumps
-from eptest_drake.config import default_config
+from eptest_drake.config import default_config, pair_proof_masses
 from eptest_drake.gravity import capsule_field, differential_P1, imperfect, proof_mass_gravity
 from eptest_drake.requirements import (
     derive_requirements,
@@ -18,6 +18,8 @@ from eptest_drake.requirements import (
 )
 from eptest_drake.shapes import bounding_radius
 from eptest_drake.similarity import measured_exponents, scaled, table1
+
+PAIR = pair_proof_masses(default_config().detector)   # the differential pair, centred
 
 
 @pytest.fixture(scope="module")
@@ -87,11 +89,10 @@ def test_density_gradient_about_cm_is_second_order_here(setup):
 
 def test_pair_scale_brings_the_differential_to_the_allocation(setup):
     g, T = setup
-    r = pair_size_requirement(g, T)
+    r = pair_size_requirement(g, T, PAIR)
     s = r["scale_to_allocation"]
-    gs = dataclasses.replace(g, pair_A=scaled(g.pair_A, s), pair_B=scaled(g.pair_B, s))
-    a = proof_mass_gravity(gs, gs.pair_A, "gravity.pair_A", T_K=T)
-    b = proof_mass_gravity(gs, gs.pair_B, "gravity.pair_B", T_K=T)
+    a = proof_mass_gravity(g, scaled(PAIR["A"], s), "detector.A.shape", T_K=T)
+    b = proof_mass_gravity(g, scaled(PAIR["B"], s), "detector.B.shape", T_K=T)
     assert differential_P1(a, b)[0] == pytest.approx(g.allocation_g, rel=1e-6)
 
 
@@ -102,7 +103,7 @@ def test_cm_offset_along_the_spin_axis_off_the_mirror_plane(setup):
     g2 = dataclasses.replace(g, p_KB_K_m=[0.1, 0.1, -0.5])
     T = capsule_field(g2, capsule_lumps(g2.capsule))
     G2 = T.tensor(2)
-    cm = derive_requirements(g2, T)["cm_offset"]["per_axis"]
+    cm = derive_requirements(g2, T, pair=PAIR)["cm_offset"]["per_axis"]
     expect = 1e-6 * np.hypot(G2[1, 0], G2[2, 0]) / 9.80665
     assert cm[0]["axis"] == "x" and cm[0]["P1_accel_g_per_um"] == pytest.approx(expect, rel=1e-9)
     assert cm[0]["tolerance_m"] == pytest.approx(g2.allocation_g / expect * 1e-6, rel=1e-9)

@@ -66,7 +66,7 @@ def test_identical_proof_masses_give_zero_differential():
     det = dataclasses.replace(det, A=dataclasses.replace(det.A, p_BoBcm_B_m=[0.0, 0.0, 0.0]),
                               B=dataclasses.replace(det.A, p_BoBcm_B_m=[0.0, 0.0, 0.0]),
                               C=dataclasses.replace(det.C, p_BoBcm_B_m=[0.0, 0.0, 0.0]))
-    cfg = dataclasses.replace(cfg, detector=det, gravity=dataclasses.replace(cfg.gravity, pair_B=cfg.gravity.pair_A))
+    cfg = dataclasses.replace(cfg, detector=det)              # B is A: same inertia, suspension and shape
     cfg = _sim(cfg, eta=0.0, release_springs="relaxed")
     rec = run_fall(cfg, duration_s=2.0, progress=None)
     assert np.abs(rec.gap[:, 0]).max() > 1e-15                   # A does move (capsule gravity, precession)

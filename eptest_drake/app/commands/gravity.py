@@ -16,7 +16,7 @@ import json
 import numpy as np
 
 from eptest_drake.capsule import capsule_lumps, convergence_table
-from eptest_drake.config import Config
+from eptest_drake.config import Config, pair_proof_masses
 from eptest_drake.constants import STANDARD_GRAVITY
 from eptest_drake.gravity import N_HARMONICS, capsule_field, differential_P1, imperfect, proof_mass_gravity
 
@@ -98,8 +98,9 @@ def run(cfg: Config, out_dir, progress=lambda m: None) -> dict:
     progress("ordered gravity of the proof mass, its imperfect twin, and the A/B pair")
     og = proof_mass_gravity(g, g.proof_mass, "gravity.proof_mass", lumps, T_K)
     og_imp = proof_mass_gravity(g, imperfect(g.proof_mass, g.imperfection_rel), "gravity.proof_mass", lumps, T_K)
-    og_A = proof_mass_gravity(g, g.pair_A, "gravity.pair_A", lumps, T_K)
-    og_B = proof_mass_gravity(g, g.pair_B, "gravity.pair_B", lumps, T_K)
+    pair = pair_proof_masses(cfg.detector)
+    og_A = proof_mass_gravity(g, pair["A"], "detector.A.shape", lumps, T_K)
+    og_B = proof_mass_gravity(g, pair["B"], "detector.B.shape", lumps, T_K)
     d_tot, d_per = differential_P1(og_A, og_B)
 
     progress("capsule discretisation convergence table")
@@ -115,7 +116,7 @@ def run(cfg: Config, out_dir, progress=lambda m: None) -> dict:
         "orders": order_rows(og),
         "imperfect": {"delta_L_over_L": g.imperfection_rel, "delta_M_over_M": g.imperfection_rel,
                       "orders": order_rows(og_imp)},
-        "pair": {"A": g.pair_A.kind, "B": g.pair_B.kind,
+        "pair": {"A": pair["A"].kind, "B": pair["B"].kind,
                  "orders_A": order_rows(og_A), "orders_B": order_rows(og_B),
                  "differential_P1_per_order_g": [float(v) for v in d_per]},
         "differential_P1_accel_g": d_tot,

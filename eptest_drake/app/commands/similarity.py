@@ -10,7 +10,7 @@ import json
 import numpy as np
 
 from eptest_drake.capsule import capsule_lumps
-from eptest_drake.config import Config
+from eptest_drake.config import Config, pair_proof_masses
 from eptest_drake.gravity import capsule_field, imperfect
 from eptest_drake.requirements import derive_requirements, imperfection_amplitude
 from eptest_drake.similarity import acceleration_ratios, measured_exponents, table1
@@ -49,7 +49,7 @@ def run(cfg: Config, out_dir, progress=lambda m: None) -> dict:
     scales = np.geomspace(0.5, 2.0, 7)
     ratios = acceleration_ratios(g, body, T_K, scales)
     progress("requirements from the allocation")
-    req = derive_requirements(g, T_K)
+    req = derive_requirements(g, T_K, pair=pair_proof_masses(cfg.detector))
     rows = table1(g.max_order)
     for r, ie, ae in zip(rows, measured["inertia_exponent_L"], measured["accel_exponent_L"]):
         r["measured_inertia_exponent_L"] = ie
