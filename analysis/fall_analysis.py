@@ -3,18 +3,11 @@ the EP estimate (the analysis behind ``eptest-drake simulate``, also used by the
 
 from __future__ import annotations
 
-import re
 from typing import Callable, List, Optional
 
 from .linear_analysis import linear_analysis
-from .simulate import (
-    _comb_name,
-    _combination_coefficients,
-    accelerometer_response,
-    combination_lines,
-    elastic_names,
-    estimate_eta,
-)
+from .lines import Line, combination_lines, elastic_lines, elastic_sidebands, harmonics, precession_combinations
+from .simulate import accelerometer_response, estimate_eta
 from .spectra import amplitude_spectrum
 
 __all__ = ["analyse_record", "identify_lines", "candidate_lines", "REPORT_REL"]
@@ -23,45 +16,34 @@ __all__ = ["analyse_record", "identify_lines", "candidate_lines", "REPORT_REL"]
 REPORT_REL = 1e-4
 
 
-def candidate_lines(f_s: float, lam_hz: float, elastic, *, order: int = 3) -> List[dict]:
+def candidate_lines(f_s: float, lam_hz: float, elastic, *, order: int = 3) -> List[Line]:
     """Lines the linear analysis predicts in the spinning frame: harmonics k f_s (k ≤ 4), |n f_s + m λ|
-    (|n| + |m| ≤ ``order``), and each elastic mode f_i (at spin, body frame) with ±λ, ±f_s.
-    ``elastic``: ``[(label, f_hz)]``.  Returns ``[{"name", "frequency_hz", "order"}]``."""
+    (|n| + |m| ≤ ``order``, :func:`~eptest_drake.analysis.lines.combination_lines`), and each elastic mode f_i
+    (at spin, body frame) with ±λ, ±f_s.  ``elastic``: ``[(label, f_hz)]``.  Returns
+    :class:`~eptest_drake.analysis.lines.Line` s."""
 
-    out = [{"name": ("f_s" if k == 1 else f"{k}f_s"), "frequency_hz": k * f_s, "order": k} for k in range(1, 5)]
-    for name, f in combination_lines(f_s, lam_hz, order=order):
-        n_ord = _order_of(name)
-        out.append({"name": name, "frequency_hz": f, "order": n_ord})
-
-    for name, (lab, f) in zip(elastic_names(elastic), elastic):
-        out.append({"name": name, "frequency_hz": f, "order": 1})
-        for dn, df in (("+λ", lam_hz), ("-λ", -lam_hz), ("+f_s", f_s), ("-f_s", -f_s)):
-            out.append({"name": f"{name}{dn}", "frequency_hz": abs(f + df), "order": 2})
+    out = harmonics(f_s, 4) + combination_lines(f_s, lam_hz, order=order)
+    for mode in elastic_lines(elastic):
+        out.append(mode)
+        out += elastic_sidebands(mode, f_s, lam_hz)
     return out
 
 
-def _order_of(name: str) -> int:
-    total = 0
-    for m in re.finditer(r"(\d*)(f_s|λ)", name):
-        total += int(m.group(1)) if m.group(1) else 1
-    return max(total, 1)
-
-
-def identify_lines(peaks, candidates, T: float) -> List[dict]:
-    """Label each peak with the predicted line nearest in frequency within max(0.5/T, 2e-3 f) (the lowest order
-    among those within it).  Returns per peak ``{"label", "linear_frequency_hz", "rel_frequency_diff"}``
+def identify_lines(peaks, candidates: List[Line], T: float) -> List[dict]:
+    """Label each peak ``{"frequency_hz"}`` with the predicted line nearest in frequency within
+    max(0.5/T, 2e-3 f) (the lowest order among those within it; ``candidates``: :func:`candidate_lines`).  Returns per peak ``{"label", "linear_frequency_hz", "rel_frequency_diff"}``
     (label ``"unidentified"`` when none is near)."""
     out = []
     for p in peaks:
         f = p["frequency_hz"]
         tol = max(0.5 / T, 2e-3 * f)
-        near = [c for c in candidates if abs(c["frequency_hz"] - f) <= tol]
+        near = [c for c in candidates if abs(c.frequency_hz - f) <= tol]
         if not near:
             out.append({"label": "unidentified", "linear_frequency_hz": None, "rel_frequency_diff": None})
             continue
-        best = min(near, key=lambda c: (c["order"], abs(c["frequency_hz"] - f)))
-        out.append({"label": best["name"], "linear_frequency_hz": best["frequency_hz"],
-                    "rel_frequency_diff": (f - best["frequency_hz"]) / best["frequency_hz"]})
+        best = min(near, key=lambda c: (c.order, abs(c.frequency_hz - f)))
+        out.append({"label": best.name, "linear_frequency_hz": best.frequency_hz,
+                    "rel_frequency_diff": (f - best.frequency_hz) / best.frequency_hz})
     return out
 
 
@@ -113,12 +95,8 @@ def analyse_record(cfg, rec, *, modes=None, response=None, progress: Optional[Ca
 
 
 def _linear_frequencies(f_s, lam, elastic) -> dict:
-    """Line name → frequency from the linear analysis (λ from the linearised detector, elastic modes at spin)."""
+    """Line name → frequency from the linear analysis (λ from the linearised detector, elastic modes at spin),
+    for the names :func:`~eptest_drake.analysis.simulate.estimate_eta` gives its lines."""
 
-    out = {"2f_s": 2 * f_s}
-    for n_, m_ in _combination_coefficients(4):
-        out[_comb_name(n_, m_)] = abs(n_ * f_s + m_ * lam)
-
-    for name, (_, fe) in zip(elastic_names(elastic), elastic):
-        out[name] = float(fe)
-    return out
+    lines = harmonics(f_s, 2)[1:] + precession_combinations(f_s, lam, 4) + elastic_lines(elastic)
+    return {ln.name: ln.frequency_hz for ln in lines}

@@ -32,6 +32,7 @@ from eptest_drake.systems.capacitive_sensor import electrode_point, readout_nois
 from eptest_drake.systems.diagram import build_fall_diagram
 from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
 
+from .lines import F_S, LAMBDA, elastic_lines, harmonics, precession_combinations
 from .spectra import amplitude_spectrum, find_peaks, fit_lines, local_floor, window
 
 __all__ = ["FallRecord", "run_fall", "print_to_stderr", "configure_integrator", "ep_template",
@@ -306,26 +307,6 @@ def accelerometer_response(cfg, f_hz, *, electrodes=None, spinning: bool = True)
     return out
 
 
-def combination_lines(f_s: float, lam: float, *, order: int = 4, around_hz: Optional[float] = None,
-                      halfwidth_hz: float = np.inf) -> list:
-    """Frequencies |n f_s + m λ| (|n| + |m| ≤ order, m ≠ 0) with names, optionally only those within
-    ``halfwidth_hz`` of ``around_hz``; sorted by frequency.  Returns ``[(name, f_hz), …]``."""
-    out = {}
-    for m_ in range(1, order + 1):
-        for n_ in range(-(order - m_), order - m_ + 1):
-            f = abs(n_ * f_s + m_ * lam)
-            if around_hz is not None and abs(f - around_hz) > halfwidth_hz:
-                continue
-            if f < 1e-9:
-                continue
-            s = (f"{n_}f_s" if abs(n_) > 1 else ("f_s" if n_ == 1 else ("-f_s" if n_ == -1 else "")))
-            s += (f"+{m_}λ" if s else f"{m_}λ") if m_ > 1 else ("+λ" if s else "λ")
-            if n_ * f_s + m_ * lam < 0:
-                s = f"-({s})"
-            out.setdefault(round(f, 12), (s, f))
-    return sorted(out.values(), key=lambda p: p[1])
-
-
 @dataclass
 class EtaEstimate:
     """The EP estimate from one fall.  ``eta``: estimated η; ``sigma``: its uncertainty (see
@@ -405,14 +386,15 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
     tmpl = [s, sq]
 
     # lines as (name, kind, n, m, f): frequency |n f_s + m λ| for λ and its combinations, f otherwise
-    lines = [("λ", "lambda", 0, 1, lam_hz)]
-    for n_, m_ in _combination_coefficients(comb_order):
-        fc = abs(n_ * f_s + m_ * lam_hz)
-        if fc <= band and (n_, m_) != (0, 1):
-            lines.append((_comb_name(n_, m_), "comb", n_, m_, fc))
-    lines.append(("2f_s", "fixed", 2, 0, 2 * f_s))
-    for name, fe in zip(elastic_names(elastic), (f for _, f in elastic)):
-        lines.append((name, "elastic", 0, 0, float(fe)))
+    lines = [(LAMBDA, "lambda", 0, 1, lam_hz)]
+    for ln in precession_combinations(f_s, lam_hz, comb_order):
+        n_, m_ = ln.coefficient(F_S), ln.coefficient(LAMBDA)
+        if ln.frequency_hz <= band and (n_, m_) != (0, 1):
+            lines.append((ln.name, "comb", n_, m_, ln.frequency_hz))
+    two_fs = harmonics(f_s, 2)[1]
+    lines.append((two_fs.name, "fixed", 2, 0, two_fs.frequency_hz))
+    for ln in elastic_lines(elastic):
+        lines.append((ln.name, "elastic", 0, 0, ln.frequency_hz))
     kept = []
     for ln in lines:                       # drop unresolved lines: within `resolve` bins of f_s or of a kept line
         if ln[4] < 0.5 * b or abs(ln[4] - f_s) < resolve * b or any(abs(ln[4] - o[4]) < resolve * b for o in kept):
@@ -448,7 +430,7 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
                 out.append(f0)
         return out
 
-    sw = np.sqrt(window_weights(win, t.size))
+    sw = np.sqrt(window(win, t.size))
     scale = max(np.abs(y).max(), 1e-300)
 
     def resid(p):
@@ -463,7 +445,7 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
     fit = fit_lines(t, y, [ln[1] for ln in final], templates=tmpl, poly=poly, win=win)
     eta = float(fit.templates[0])
     eta_q = float(fit.templates[1])
-    wts = window_weights(win, t.size)
+    wts = window(win, t.size)
     smag = float(np.sqrt(2.0 * np.sum(wts * s * s) / np.sum(wts)))
     floor = local_floor(t, fit.residual, f_s, halfwidth_bins=8.0, win=win)
     sigma_floor = floor / np.sqrt(2.0) / max(smag, 1e-300)
@@ -495,31 +477,3 @@ def noise_sigma_mc(rec: "FallRecord", response, f_s: float, lam_hz: float, asd_m
         y = rec.gap[:, 2] + N[:, 0] - N[:, 1]
         etas.append(estimate_eta(rec, response, f_s, lam_hz, elastic=elastic, signal=y).eta)
     return float(np.std(etas, ddof=1))
-
-
-def elastic_names(elastic) -> list:
-    """Line names ``f[label]`` of the elastic modes ``[(label, f_hz)]``, with the frequency added where a label
-    repeats (a split pair: ``f[common rocking 14.411 Hz]``)."""
-    labels = [lab for lab, _ in elastic]
-    return [f"f[{lab}]" if labels.count(lab) == 1 else f"f[{lab} {f:.3f} Hz]" for lab, f in elastic]
-
-
-def _combination_coefficients(order: int):
-    """(n, m) with m ≥ 1, |n| + m ≤ order, one of each ± pair: the lines |n f_s + m λ|."""
-    return [(n_, m_) for m_ in range(1, order + 1) for n_ in range(-(order - m_), order - m_ + 1)]
-
-
-def _comb_name(n_: int, m_: int) -> str:
-    a = "" if n_ == 0 else (("" if abs(n_) == 1 else str(abs(n_))) + "f_s")
-    if n_ < 0:
-        a = "-" + a
-    bpart = ("" if m_ == 1 else str(m_)) + "λ"
-    if not a:
-        return bpart
-    return f"{bpart}{'+' if n_ > 0 else ''}{a}" if n_ < 0 else f"{a}+{bpart}"
-
-
-def window_weights(win: str, n: int) -> np.ndarray:
-    """The window used as least-squares weights (:func:`eptest_drake.analysis.spectra.window`)."""
-
-    return window(win, n)

@@ -5,13 +5,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from eptest_drake.analysis.commensurability import build_lines, commensurability, rational_relation
+from eptest_drake.analysis.commensurability import commensurability, rational_relation
+from eptest_drake.analysis.lines import combinations
 from eptest_drake.config import ConfigError, ModesConfig, default_config
 
 
 def test_lines_enumerated_by_hand():
     """f_s = 1, λ = 0.3, order 2: λ, 2λ, f_s − λ, f_s + λ — and no pure multiple of f_s."""
-    lines = build_lines(1.0, [("λ", 0.3)], 2)
+    lines = combinations(1.0, [("λ", 0.3)], 2)
     got = sorted((round(l.frequency_hz, 12), l.order) for l in lines)
     assert got == [(0.3, 1), (0.6, 2), (0.7, 2), (1.3, 2)]
     names = {l.name for l in lines}
@@ -20,7 +21,7 @@ def test_lines_enumerated_by_hand():
 
 def test_two_bases_order_two_count():
     """Two bases a, b and f_s, order 2: a, b, 2a, 2b, a±b, a±f_s, b±f_s → 10 lines."""
-    lines = build_lines(1.0, [("a", 0.11), ("b", 0.37)], 2)
+    lines = combinations(1.0, [("a", 0.11), ("b", 0.37)], 2)
     assert len(lines) == 10
     assert sorted(round(l.frequency_hz, 12) for l in lines) == sorted(
         [0.11, 0.37, 0.22, 0.74, 0.48, 0.26, 1.11, 0.89, 1.37, 0.63])

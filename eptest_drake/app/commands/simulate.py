@@ -23,13 +23,14 @@ from typing import Callable, Optional
 import numpy as np
 
 from eptest_drake.analysis.fall_analysis import analyse_record
-from eptest_drake.analysis.simulate import combination_lines, ep_template, noise_sigma_mc, print_to_stderr, run_fall
+from eptest_drake.analysis.lines import combination_lines
+from eptest_drake.analysis.simulate import ep_template, noise_sigma_mc, print_to_stderr, run_fall
 from eptest_drake.analysis.spectra import amplitude_spectrum
 from eptest_drake.systems.diagram import build_fall_diagram
 
 from ..figures import plt
 
-__all__ = ["run", "bench", "identify_lines", "candidate_lines", "REPORT_REL"]
+__all__ = ["run"]
 
 def _figures(cfg, rec, ana, out: pathlib.Path) -> None:
     t, dy = rec.t, rec.measured[:, 2]
@@ -79,10 +80,10 @@ def _figures(cfg, rec, ana, out: pathlib.Path) -> None:
                 label="after removing the fitted lines (EP fit kept; sin⁴ window)")
     lam = est.precession_hz
     top = A[sel].max() * 3
-    for name, fc in combination_lines(f_s, lam, order=3):
-        if fc <= 3 * f_s:
-            ax.axvline(fc, color="0.8", lw=0.6, zorder=0)
-            ax.text(fc, top, name, fontsize=6, rotation=90, va="top", color="0.4")
+    for ln in combination_lines(f_s, lam, order=3):
+        if ln.frequency_hz <= 3 * f_s:
+            ax.axvline(ln.frequency_hz, color="0.8", lw=0.6, zorder=0)
+            ax.text(ln.frequency_hz, top, ln.name, fontsize=6, rotation=90, va="top", color="0.4")
     for k, ls in ((1, "--"), (2, ":")):
         ax.axvline(k * f_s, color="tab:red", ls=ls, lw=1)
     amp_s = abs(est.eta) * abs(ana["response"]["y"]) * rec.g_local
