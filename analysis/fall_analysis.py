@@ -70,7 +70,7 @@ def analyse_record(cfg, rec, *, modes=None, response=None, progress: Optional[Ca
     est = estimate_eta(rec, response, f_s, lam, elastic=elastic)
     T = rec.t[-1] - rec.t[0]
     fs = (rec.t.size - 1) / T
-    f, A = amplitude_spectrum(rec.measured[:, 2], fs, win="nuttall")  # Figures 11/12 (lines: the fit's)
+    f, A = amplitude_spectrum(rec.measured[:, 2], fs, win="nuttall_c1")  # Figures 11/12 (lines: the fit's)
     lin_f = _linear_frequencies(f_s, lam, elastic)
     cands = candidate_lines(f_s, lam, elastic)
     big = max(a for _, _, a, _, _ in est.named_lines)

@@ -401,8 +401,8 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
             continue
         kept.append(ln)
     lines = kept
-    f, A = amplitude_spectrum(y, fs, win="nuttall")
-    pk = find_peaks(f, A, min_rel=extra_rel, max_peaks=60, win="nuttall", n_samples=t.size,
+    f, A = amplitude_spectrum(y, fs, win="nuttall_c1")
+    pk = find_peaks(f, A, min_rel=extra_rel, max_peaks=60, win="nuttall_c1", n_samples=t.size,
                     min_separation_hz=1.5 * b, fmin=0.5 * b)
     # a peak is a line only well above the spectrum's broadband floor (the median over the band: readout noise
     # when there is some, the numerical floor otherwise); noise peaks fitted as lines would absorb the noise

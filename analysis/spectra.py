@@ -12,8 +12,10 @@ and :func:`refine_lines` fits the exact amplitude and frequency by least squares
 
 Windows (``window``): ``"rect"``, ``"hann"``, ``"hann2"`` (sin⁴, continuous through its 3rd derivative:
 side lobes fall as f⁻⁵, the default for fits in the presence of lines 10³ bins and 10⁷ times stronger),
-``"blackman"``, ``"blackmanharris"`` (4-term, −92 dB), ``"nuttall"`` (4-term with continuous first derivative,
-−93 dB, falling as f⁻³), ``"flattop"`` (amplitude-accurate between bins).
+``"blackman"``, ``"blackmanharris"`` (4-term, −92 dB), ``"nuttall"`` (scipy's: Nuttall's minimum 4-term, −98 dB),
+``"nuttall_c1"`` (Nuttall's 4-term with continuous first derivative, −93 dB, falling as f⁻³: the spectra of the
+fall), ``"flattop"`` (amplitude-accurate between bins).  All but sin⁴ and ``"nuttall_c1"`` come from
+scipy.signal.windows.
 
 Least squares (:func:`fit_lines`): ``y ≈ Σ_k (a_k cos + b_k sin)(2π f_k t) + Σ_j c_j P_j(t) + Σ_i η_i s_i(t)``
 with the window as weights; the covariance is the sandwich ``σ² (XᵀWX)⁻¹ XᵀW²X (XᵀWX)⁻¹`` with σ² from the
@@ -23,10 +25,14 @@ weighted residuals (a formal uncertainty: residuals from unresolved deterministi
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 from scipy.optimize import least_squares
+from scipy.signal import find_peaks as local_maxima
+from scipy.signal import get_window
+from threadpoolctl import ThreadpoolController
 
 from eptest_drake.config import SPECTRAL_WINDOWS
 
@@ -36,80 +42,54 @@ __all__ = ["window", "amplitude_spectrum", "find_peaks", "fit_lines", "LineFit",
 WINDOWS = SPECTRAL_WINDOWS
 
 
-class _BlasThreads:
-    """Context manager running numpy's OpenBLAS single-threaded (restored afterwards).  The fits here are
-    small (≤ 3000 × 250); on a shared, loaded machine a multi-threaded OpenBLAS spends 20-50× longer
-    synchronising its threads than computing.  A no-op when the library or its symbols are not found."""
+@lru_cache(maxsize=None)
+def _blas_pools() -> ThreadpoolController:
+    """The BLAS thread pools loaded in the process (found once, at the first fit: a new search per call costs
+    ~0.1 ms against fits called thousands of times in a frequency refinement)."""
+    return ThreadpoolController()
 
-    _lib = None
-    _tried = False
 
-    def __init__(self, n: int = 1):
-        self.n = n
-        self.old = None
+#: Nuttall's 4-term cosine-sum window whose periodic extension has a continuous first derivative
+#: (``a_0 − a_1 + a_2 − a_3 = 0``: it ends at zero), −93.3 dB highest side lobe, side lobes falling as f⁻³.
+#: Not scipy's ``nuttall`` (Nuttall's minimum 4-term window, −98 dB, ends at 3.6e-4, side lobes falling as f⁻¹).
+NUTTALL_C1 = (0.355768, 0.487396, 0.144232, 0.012604)
 
-    @classmethod
-    def _load(cls):
-        if not cls._tried:
-            cls._tried = True
-            try:
-                import ctypes
-                import glob
-                import os
-
-                import numpy as _np
-
-                d = os.path.join(os.path.dirname(os.path.dirname(_np.__file__)), "numpy.libs")
-                for path in glob.glob(os.path.join(d, "libscipy_openblas64_*.so")):
-                    lib = ctypes.CDLL(path)
-                    lib.scipy_openblas_get_num_threads64_.restype = ctypes.c_int
-                    lib.scipy_openblas_set_num_threads64_.argtypes = [ctypes.c_int]
-                    cls._lib = lib
-                    break
-            except Exception:          # pragma: no cover - other BLAS builds: leave threading alone
-                cls._lib = None
-        return cls._lib
-
-    def __enter__(self):
-        lib = self._load()
-        if lib is not None:
-            self.old = lib.scipy_openblas_get_num_threads64_()
-            lib.scipy_openblas_set_num_threads64_(self.n)
-        return self
-
-    def __exit__(self, *exc):
-        if self.old is not None:
-            self._lib.scipy_openblas_set_num_threads64_(self.old)
-        return False
+#: Window names here → scipy.signal.get_window names.
+_SCIPY_WINDOWS = {"rect": "boxcar", "hann": "hann", "blackman": "blackman", "blackmanharris": "blackmanharris",
+                  "nuttall": "nuttall", "flattop": "flattop"}
 
 
 def window(name: str, n: int) -> np.ndarray:
-    """The window ``name`` (see :data:`WINDOWS`) on n samples (periodic-free, symmetric, zero-ended for the
-    cosine-sum windows that vanish at the ends), shape (n,)."""
+    """The window ``name`` (see :data:`WINDOWS`) on n ≥ 2 samples, symmetric (``w[k] = w[n−1−k]``, the
+    cosine-sum windows that vanish at the ends vanish at both end samples), shape (n,).
+
+    With ``x = k/(n−1)``: ``"rect"`` 1; ``"hann"`` sin²(πx) and ``"blackman"`` (Harris 1978); ``"hann2"``
+    sin⁴(πx) (the cos⁴ member of Harris 1978's cos^α family); ``"blackmanharris"`` the 4-term −92 dB window
+    (Harris 1978); ``"nuttall"`` the minimum 4-term window (Nuttall 1981); ``"nuttall_c1"`` Nuttall's 4-term
+    window with continuous first derivative, :data:`NUTTALL_C1` (Nuttall 1981); ``"flattop"`` scipy's 5-term
+    flat top.  Every cosine-sum window is ``Σ_k (−1)^k a_k cos(2π k x)``; all but sin⁴ and ``"nuttall_c1"``
+    (closed forms here) come from scipy.signal.get_window (``fftbins=False``: symmetric).
+
+    Source: F. J. Harris, "On the use of windows for harmonic analysis with the discrete Fourier transform",
+    Proc. IEEE 66 (1978) 51-83; A. H. Nuttall, "Some windows with very good sidelobe behavior", IEEE Trans.
+    ASSP 29 (1981) 84-91.
+    Tested in: tests/test_spectra.py::test_window_shapes, tests/test_spectra.py::test_nuttall_c1_closed_form
+    """
     if n < 2:
         raise ValueError(f"window: need at least 2 samples, got {n}")
+    if name in _SCIPY_WINDOWS:
+        return get_window(_SCIPY_WINDOWS[name], n, fftbins=False)
     x = np.arange(n) / (n - 1)                     # 0 … 1
-    c = np.cos
-    if name == "rect":
-        return np.ones(n)
-    if name == "hann":
-        return np.sin(np.pi * x) ** 2
     if name == "hann2":
         return np.sin(np.pi * x) ** 4
-    if name == "blackman":
-        a = (0.42, 0.5, 0.08)
-    elif name == "blackmanharris":
-        a = (0.35875, 0.48829, 0.14128, 0.01168)
-    elif name == "nuttall":
-        a = (0.355768, 0.487396, 0.144232, 0.012604)
-    elif name == "flattop":
-        a = (0.21557895, 0.41663158, 0.277263158, 0.083578947, 0.006947368)
-    else:
-        raise ValueError(f"window: must be one of {', '.join(WINDOWS)}, got {name!r}")
-    w = np.zeros(n)
-    for k, ak in enumerate(a):
-        w += (-1) ** k * ak * c(2 * np.pi * k * x)
-    return w
+    if name == "nuttall_c1":
+        # the closed form evaluated as it always was: the EP fit's peak search starts from this spectrum, and
+        # its frequency refinement carries a change in the last bit of the window into the budget at 1e-3
+        w = np.zeros(n)
+        for k, ak in enumerate(NUTTALL_C1):
+            w += (-1) ** k * ak * np.cos(2 * np.pi * k * x)
+        return w
+    raise ValueError(f"window: must be one of {', '.join(WINDOWS)}, got {name!r}")
 
 
 def amplitude_spectrum(y, fs: float, *, win: str = "hann", pad: int = 8, detrend: str = "mean"):
@@ -165,7 +145,8 @@ def sidelobe_envelope(win: str, n: int, pad: int = 16, max_bins: float = 4000.0)
 def find_peaks(f, A, *, min_rel: float = 1e-4, min_abs: float = 0.0, max_peaks: int = 40,
                min_separation_hz: float = 0.0, fmin: float = 0.0, fmax: Optional[float] = None,
                win: Optional[str] = None, n_samples: Optional[int] = None, lobe_margin: float = 10.0) -> List[Peak]:
-    """Local maxima of an amplitude spectrum above ``max(min_abs, min_rel · max A)``, at least
+    """Local maxima (scipy.signal.find_peaks: a sample above both neighbours; a flat top of exactly equal samples
+    counts once, at its middle) of an amplitude spectrum above ``max(min_abs, min_rel · max A)``, at least
     ``min_separation_hz`` apart (the larger wins), within [fmin, fmax]; the strongest ``max_peaks`` first.
     With ``win`` and ``n_samples`` (the spectrum's window and record length) a maximum is dropped when it is
     below ``lobe_margin`` × the side-lobe envelope of a stronger kept peak at its offset (a lobe, not a line).
@@ -178,8 +159,8 @@ def find_peaks(f, A, *, min_rel: float = 1e-4, min_abs: float = 0.0, max_peaks: 
         bin_hz = float(f[-1]) * 2.0 / (n_samples - 1) if f[-1] > 0 else 1.0   # fs/n for an rfft grid
     sel = (f >= fmin) & (f <= (f[-1] if fmax is None else fmax))
     thr = max(min_abs, min_rel * A[sel].max()) if sel.any() else np.inf
-    i = np.arange(1, len(A) - 1)
-    loc = i[(A[i] >= A[i - 1]) & (A[i] > A[i + 1]) & (A[i] >= thr) & sel[i]]
+    loc, _ = local_maxima(A, height=thr)
+    loc = loc[sel[loc]]
     loc = loc[np.argsort(A[loc])[::-1]]
     kept: List[int] = []
     for j in loc:
@@ -244,7 +225,9 @@ def fit_lines(t, y, freqs: Sequence[float], *, templates: Sequence[np.ndarray] =
     """Weighted least-squares fit of sinusoids at the given ``freqs`` [Hz], a Legendre polynomial of degree
     ``poly`` in time (−1: none) and the given ``templates`` (each (n,)) to ``y`` (n,); weights: the window
     ``win``.  Returns a :class:`LineFit` (see the module docstring for the covariance)."""
-    with _BlasThreads(1):
+    # single-threaded BLAS (threadpoolctl): the fits are small (≤ 3000 × 250), and on a shared, loaded machine
+    # a multi-threaded OpenBLAS spends 20-50× longer synchronising its threads than computing
+    with _blas_pools().limit(limits=1, user_api="blas"):
         return _fit_lines(t, y, freqs, templates, poly, win)
 
 

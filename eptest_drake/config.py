@@ -28,7 +28,7 @@ __all__ = [
 
 #: The spectral windows :mod:`eptest_drake.analysis.spectra` implements (named here so the configuration can be
 #: validated without importing the analysis package).
-SPECTRAL_WINDOWS = ("rect", "hann", "hann2", "blackman", "blackmanharris", "nuttall", "flattop")
+SPECTRAL_WINDOWS = ("rect", "hann", "hann2", "blackman", "blackmanharris", "nuttall", "nuttall_c1", "flattop")
 
 
 class ConfigError(ValueError):
