@@ -37,7 +37,7 @@ from threadpoolctl import ThreadpoolController
 from eptest_drake.config import SPECTRAL_WINDOWS
 
 __all__ = ["window", "amplitude_spectrum", "find_peaks", "fit_lines", "LineFit", "refine_lines", "lockin",
-           "Peak", "WINDOWS", "sidelobe_envelope", "local_floor"]
+           "Peak", "WINDOWS", "NUTTALL_C1", "sidelobe_envelope", "local_floor"]
 
 WINDOWS = SPECTRAL_WINDOWS
 
