@@ -1,7 +1,7 @@
 """The capacitive pickups of the differential accelerometer as a Drake LeafSystem (paper "Introduction": "The
 displacement of each sensing mass along the sensitive axis is detected by capacitive pickups which are parts of
 a measurement bridge"; "Equations of motion": "A rotation of the proof mass causes a variation of the distance
-between the sensing mass and the external case that changes the output capacitance"; DESIGN.md §4 "Sensor").
+between the sensing mass and the external case that changes the output capacitance").
 
 Geometry (documented choice; the paper gives none).  Each proof mass P carries a sensed surface point E at
 ``lever_arm`` from its pivot line (the line through its two spring attachment points, parallel to x), on the
@@ -31,11 +31,12 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.math import cos, sin
+from pydrake.systems.framework import LeafSystem_
 
 from eptest_drake.config import suspension_stiffness
 from eptest_drake.constants import EPSILON_0
 
-from .multipole_gravity import _AutoDiffXd, _LeafSystem_, _TemplateSystem
+from .leaf_helpers import template_system
 
 __all__ = ["CapacitiveSensor_", "CapacitiveSensor", "electrode_point", "pivot_point", "suspension_stiffness",
            "static_compliance", "readout_noise", "rotation_minus_identity", "SENSOR_OUTPUTS"]
@@ -133,9 +134,21 @@ def rotation_minus_identity(kind: str, q) -> np.ndarray:
 
 
 # ============================================================================================ system
-@_TemplateSystem.define("CapacitiveSensor_", T_list=(float, _AutoDiffXd))
+@template_system("CapacitiveSensor_")
 def CapacitiveSensor_(T):
     """Capacitive pickups on A and B (TemplateSystem: float, AutoDiffXd).
+
+    .. pydrake_system::
+
+        name: CapacitiveSensor
+        input_ports:
+        - plant_state
+        output_ports:
+        - gap_changes
+        - capacitances
+        - bridge
+        - measured_displacement
+        - differential_acceleration
 
     Construction: ``CapacitiveSensor(blocks, electrodes_P, gap_m, area_m2, omega0_sq, noise=None,
     noise_rate_hz=1.0, axis_C=(0, 1, 0))``: ``blocks`` two ``(kind, q_index)`` pairs (A, B) — the joint's
@@ -143,7 +156,8 @@ def CapacitiveSensor_(T):
     orientation coordinates, then p_CoPo_C); ``electrodes_P`` two p_PoE_P (3,) [m]; ``omega0_sq`` [1/s²];
     ``noise``: (n, 2) readout-noise samples [m] on a grid of ``noise_rate_hz`` (held constant per sample).
 
-    Input port ``plant_state``: the plant's state x = [q; v].  Output ports (all in C, SI):
+    Input port ``plant_state``: the plant's state x = [q; v].  Output ports (all in C, SI); the first two depend
+    on ``plant_state`` only, the three with readout noise on ``plant_state`` and time:
 
     - ``gap_changes`` (3): y_A, y_B, y_A − y_B [m] (physical, noise-free);
     - ``capacitances`` (4): C_A+, C_A−, C_B+, C_B− [F];
@@ -152,10 +166,10 @@ def CapacitiveSensor_(T):
     - ``differential_acceleration`` (1): ω0² (measured y_A − y_B) [m/s²].
     """
 
-    class Impl(_LeafSystem_[T]):
+    class Impl(LeafSystem_[T]):
         def _construct(self, blocks, electrodes_P, gap_m, area_m2, omega0_sq, noise=None, noise_rate_hz=1.0,
                        axis_C=(0.0, 1.0, 0.0), num_states=None, converter=None):
-            _LeafSystem_[T].__init__(self, converter)
+            LeafSystem_[T].__init__(self, converter)
             self._blocks = [(str(k), int(i)) for k, i in blocks]
             self._E = [np.asarray(e, float).reshape(3) for e in electrodes_P]
             self._g0 = float(gap_m)
@@ -166,16 +180,47 @@ def CapacitiveSensor_(T):
             a = np.asarray(axis_C, float).reshape(3)
             self._axis = a / np.linalg.norm(a)
             self._nx = int(num_states)
-            self._x = self.DeclareVectorInputPort("plant_state", self._nx)
-            for name, size in SENSOR_OUTPUTS.items():
-                self.DeclareVectorOutputPort(name, size, getattr(self, "_calc_" + name),
-                                             prerequisites_of_calc={self.all_input_ports_ticket(),
-                                                                    self.time_ticket()})
+            self._plant_state_port = self.DeclareVectorInputPort("plant_state", self._nx)
+            x = {self.input_port_ticket(self._plant_state_port.get_index())}
+            x_t = x | {self.time_ticket()}
+            size = SENSOR_OUTPUTS
+            self._gap_changes_port = self.DeclareVectorOutputPort(
+                "gap_changes", size["gap_changes"], self.CalcGapChanges, prerequisites_of_calc=x)
+            self._capacitances_port = self.DeclareVectorOutputPort(
+                "capacitances", size["capacitances"], self.CalcCapacitances, prerequisites_of_calc=x)
+            self._bridge_port = self.DeclareVectorOutputPort(
+                "bridge", size["bridge"], self.CalcBridge, prerequisites_of_calc=x_t)
+            self._measured_displacement_port = self.DeclareVectorOutputPort(
+                "measured_displacement", size["measured_displacement"], self.CalcMeasuredDisplacement,
+                prerequisites_of_calc=x_t)
+            self._differential_acceleration_port = self.DeclareVectorOutputPort(
+                "differential_acceleration", size["differential_acceleration"], self.CalcDifferentialAcceleration,
+                prerequisites_of_calc=x_t)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._blocks, other._E, other._g0, other._area, other._w0sq, other._noise,
                             other._rate, other._axis, other._nx, converter=converter)
 
+        # ---- ports
+        def get_plant_state_input_port(self):
+            return self._plant_state_port
+
+        def get_gap_changes_output_port(self):
+            return self._gap_changes_port
+
+        def get_capacitances_output_port(self):
+            return self._capacitances_port
+
+        def get_bridge_output_port(self):
+            return self._bridge_port
+
+        def get_measured_displacement_output_port(self):
+            return self._measured_displacement_port
+
+        def get_differential_acceleration_output_port(self):
+            return self._differential_acceleration_port
+
+        # ---- properties and calculations
         @property
         def gap_m(self):
             return self._g0
@@ -203,7 +248,7 @@ def CapacitiveSensor_(T):
             return self._noise[k, 0], self._noise[k, 1]
 
         def _y(self, context):
-            x = self._x.Eval(context)
+            x = self._plant_state_port.Eval(context)
             return self.gaps(x)
 
         def _meas(self, context):
@@ -211,26 +256,26 @@ def CapacitiveSensor_(T):
             nA, nB = self.noise_at(context.get_time())
             return yA + nA, yB + nB
 
-        def _calc_gap_changes(self, context, out):
+        def CalcGapChanges(self, context, out):
             yA, yB = self._y(context)
             out.SetFromVector(np.array([yA, yB, yA - yB]))
 
-        def _calc_capacitances(self, context, out):
+        def CalcCapacitances(self, context, out):
             yA, yB = self._y(context)
             e = EPSILON_0 * self._area
             g = self._g0
             out.SetFromVector(np.array([e / (g - yA), e / (g + yA), e / (g - yB), e / (g + yB)]))
 
-        def _calc_bridge(self, context, out):
+        def CalcBridge(self, context, out):
             mA, mB = self._meas(context)
             out.SetFromVector(np.array([mA / self._g0, mB / self._g0]))
 
-        def _calc_measured_displacement(self, context, out):
+        def CalcMeasuredDisplacement(self, context, out):
             mA, mB = self._meas(context)
             bA, bB = mA / self._g0, mB / self._g0
             out.SetFromVector(np.array([self._g0 * bA, self._g0 * bB, self._g0 * (bA - bB)]))
 
-        def _calc_differential_acceleration(self, context, out):
+        def CalcDifferentialAcceleration(self, context, out):
             mA, mB = self._meas(context)
             out.SetFromVector(np.array([self._w0sq * (mA - mB)]))
 

@@ -1,14 +1,14 @@
 """The free-fall Diagram: detector plant + capsule gravity + EP violation + Earth's gravity gradient + sensor
-(paper "Detector Dynamics", Figures 10-12; DESIGN.md §4).
+(paper "Detector Dynamics", Figures 10-12).
 
-    capsule pose ──► MultipoleGravity ─┐
+    capsule pose ──► MultipoleGravity ─┐          (added by add_capsule_gravity)
     plant body_poses ─┬────────────────┤
                       ├► EarthGravityGradient ─┤► ExternallyAppliedSpatialForceMultiplexer ─► plant
     EpViolation ──────┼────────────────┘
     plant state ──────┴► CapacitiveSensor ─► gap_changes, capacitances, bridge, measured_displacement,
                                              differential_acceleration
 
-Frames (DESIGN.md §3): W falls freely with the detector (no uniform g); at release C is aligned with W (Cx = Wx
+Frames: W falls freely with the detector (no uniform g); at release C is aligned with W (Cx = Wx
 horizontal spin axis, Cz = Wz up) and the package CM is at Wo (:func:`eptest_drake.systems.plant.release_state`).
 The capsule K keeps R_WK = I (its axis Kz vertical) and is placed so that Wo — the detector at release — sits at
 ``gravity.p_KB_K_m`` in K (the paper's worst location, 0.5 m below the equator and 0.1 m off axis).  The capsule
@@ -19,7 +19,10 @@ Gravity integrals of the bodies: A and B are the proof-mass shapes ``gravity.pai
 (:func:`eptest_drake.shapes.body_from_config`), scaled to the plant masses and rigidly moved so their CM is the
 plant's CM offset (``detector.A/B.p_BoBcm_B_m``): gravity and inertia then describe the same mass distribution at
 orders 0 and 1 (the plant's moments of inertia come from the paper's numerical case and are not the shapes').
-C is a uniform solid ellipsoid with C's mass, CM and principal inertia (all orders in closed form).
+C is a uniform solid ellipsoid with C's mass, CM and principal inertia (all orders in closed form).  The
+gravity bodies' mass and CM are checked against the plant's when the Diagram is built.
+
+Every connection uses the systems' port accessors (``get_<name>_input_port()``/``get_<name>_output_port()``).
 """
 
 from __future__ import annotations
@@ -32,17 +35,18 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
 from pydrake.systems.analysis import GetIntegrationSchemes
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource
 
 from eptest_drake.capsule import capsule_lumps, check_inside
+from eptest_drake.capsule_field import CapsuleField
 from eptest_drake.config import Config, ConfigError
 from eptest_drake.multipole import check_convergence
 from eptest_drake.shapes import body_from_config, bounding_radius, sphere, stretched
 
 from .capacitive_sensor import CapacitiveSensor, electrode_point, readout_noise, static_compliance
+from .capsule_gravity import add_capsule_gravity
 from .earth_gradient import EarthGravityGradient, second_moments_about_origin, tidal_tensor
 from .ep_violation import EpViolation, local_gravity
-from .multipole_gravity import CapsuleField, CapsulePoseSource, MultipoleGravity, pose_to_vector12
+from .multipole_gravity import GravityBody
 from .plant import build_detector_plant, release_state
 
 __all__ = ["FallDiagram", "build_fall_diagram", "gravity_bodies", "ellipsoid_integrals", "equilibrate_proof_masses",
@@ -211,23 +215,16 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
             check_convergence(lumps.p_KL_K, p0, bounding_radius(pm, f"gravity.{name}"), field="gravity.p_KB_K_m")
         fld = CapsuleField(lumps.p_KL_K, lumps.mass_kg, n + 1, extra_orders=sim.gravity_extra_orders,
                            lattice_m=sim.gravity_lattice_m, anchor_K=p0)
-        gravity = builder.AddSystem(MultipoleGravity(fld, [(idx[k], k, J[k]) for k in ("A", "B", "C")], n))
-        gravity.set_name("multipole_gravity")
-        a_K = np.asarray(sim.capsule_accel_W_m_s2, float)
-        if np.any(a_K != 0):
-            capsule_src = builder.AddSystem(CapsulePoseSource(np.eye(3), -p0, np.zeros(3), a_K))
-        else:                                   # at rest in W: a constant (C++) source, no Python per step
-            capsule_src = builder.AddSystem(ConstantVectorSource(pose_to_vector12(RigidTransform(-p0))))
-        capsule_src.set_name("capsule_pose")
-        builder.Connect(plant.get_body_poses_output_port(), gravity.GetInputPort("body_poses"))
-        builder.Connect(capsule_src.get_output_port(0), gravity.GetInputPort("capsule_pose"))
-        sources.append(gravity.GetOutputPort("spatial_forces"))
+        cg = add_capsule_gravity(builder, plant, [GravityBody(idx[k], k, J[k]) for k in ("A", "B", "C")], fld, n,
+                                 X_WK=RigidTransform(-p0), a_WK_W=sim.capsule_accel_W_m_s2, connect=False)
+        gravity, capsule_src = cg.gravity, cg.capsule_pose_source
+        sources.append(cg.spatial_forces_output_port)
 
     g_loc = local_gravity(sim.altitude_m)
     A = cfg.detector.A
     ep = builder.AddSystem(EpViolation(idx["A"], A.mass_kg, A.p_BoBcm_B_m, float(sim.eta), g_loc))
     ep.set_name("ep_violation")
-    sources.append(ep.GetOutputPort("spatial_forces"))
+    sources.append(ep.get_spatial_forces_output_port())
 
     earth = None
     if use_earth:
@@ -238,14 +235,14 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
             eb.append((idx[k], rb.mass_kg, rb.p_BoBcm_B_m, S))
         earth = builder.AddSystem(EarthGravityGradient(tidal_tensor(sim.altitude_m), eb))
         earth.set_name("earth_gravity_gradient")
-        builder.Connect(plant.get_body_poses_output_port(), earth.GetInputPort("body_poses"))
-        sources.append(earth.GetOutputPort("spatial_forces"))
+        builder.Connect(plant.get_body_poses_output_port(), earth.get_body_poses_input_port())
+        sources.append(earth.get_spatial_forces_output_port())
 
     mux = builder.AddSystem(ExternallyAppliedSpatialForceMultiplexer(len(sources)))
     mux.set_name("force_multiplexer")
     for i, s in enumerate(sources):
         builder.Connect(s, mux.get_input_port(i))
-    builder.Connect(mux.get_output_port(0), plant.get_applied_spatial_force_input_port())
+    builder.Connect(mux.get_output_port(), plant.get_applied_spatial_force_input_port())
 
     # sensor
     sc = cfg.sensor
@@ -269,20 +266,21 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
         sc.gap_m, sc.electrode_area_m2, w0sq, noise if sc.white_noise_m_per_rthz > 0 else None,
         sim.sample_rate_hz, num_states=plant.num_multibody_states()))
     sensor.set_name("capacitive_sensor")
-    builder.Connect(plant.get_state_output_port(), sensor.get_input_port(0))
+    builder.Connect(plant.get_state_output_port(), sensor.get_plant_state_input_port())
 
-    outputs = {}
-    for name in ("gap_changes", "capacitances", "bridge", "measured_displacement", "differential_acceleration"):
-        builder.ExportOutput(sensor.GetOutputPort(name), name)
-    builder.ExportOutput(plant.get_state_output_port(), "plant_state")
-    builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
+    exported = [(sensor.get_gap_changes_output_port(), "gap_changes"),
+                (sensor.get_capacitances_output_port(), "capacitances"),
+                (sensor.get_bridge_output_port(), "bridge"),
+                (sensor.get_measured_displacement_output_port(), "measured_displacement"),
+                (sensor.get_differential_acceleration_output_port(), "differential_acceleration"),
+                (plant.get_state_output_port(), "plant_state"),
+                (plant.get_body_poses_output_port(), "body_poses")]
     if gravity is not None:
-        builder.ExportOutput(gravity.GetOutputPort("per_order"), "gravity_per_order")
+        exported.append((gravity.get_per_order_output_port(), "gravity_per_order"))
+    indices = {name: builder.ExportOutput(port, name) for port, name in exported}
     diagram = builder.Build()
     diagram.set_name("free_fall")
-    for i in range(diagram.num_output_ports()):
-        p = diagram.get_output_port(i)
-        outputs[p.get_name()] = p
+    outputs = {name: diagram.get_output_port(i) for name, i in indices.items()}
     return FallDiagram(diagram=diagram, detector=dp, gravity=gravity, ep=ep, earth=earth, sensor=sensor,
                        capsule_source=capsule_src, outputs=outputs, g_local=g_loc, omega0_sq=w0sq,
                        static_compliance=comp, electrodes=electrodes, gravity_integrals=J, cfg=cfg,

@@ -1,6 +1,6 @@
 """Earth's tidal (gravity-gradient) field in the freely falling frame W, acting on every detector body
-(DESIGN.md §3/§4: W falls freely, so Earth's uniform g is absent from it but its gradient is not; the paper's
-release altitude "typically 40 km").
+(W falls freely, so Earth's uniform g is absent from it but its gradient is not; the paper's release altitude
+"typically 40 km").
 
 Model: a spherical Earth of gravitational parameter GM_E below W's origin along −Wz, at distance
 r = R_E + h (h the altitude).  To first order in the distance x from Wo (x/r ≈ 1e-7 over the detector's
@@ -14,24 +14,25 @@ linear field:
 
     F_Bo_W = m Γ (p + R c),        τ_Bo_W = (m R c) × (Γ p) + ε_abc (S_W Γ)_bc,    S_W = R S_B Rᵀ.
 
-Seen from the spinning body the quadrupole part turns at 2 f_s (DESIGN.md §4).
+Seen from the spinning body the quadrupole part turns at 2 f_s.
+
+Source: closed form, the Hessian of the point-mass potential GM_E/r (tidal tensor) and its force and torque on
+a rigid mass distribution in a linear field.
+Tested in: tests/test_systems_sources.py::test_tidal_tensor_properties,
+tests/test_systems_sources.py::test_earth_gradient_wrench_against_point_cloud
 """
 
 from __future__ import annotations
 
 import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform_
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce_
+from pydrake.systems.framework import LeafSystem_
 
 from eptest_drake.constants import EARTH_GM, EARTH_RADIUS
 
-from .multipole_gravity import (
-    _EASF_,
-    _AbstractValue,
-    _AutoDiffXd,
-    _LeafSystem_,
-    _RigidTransform_,
-    _TemplateSystem,
-    make_spatial_force,
-)
+from .leaf_helpers import make_spatial_force, template_system
 
 __all__ = ["EarthGravityGradient_", "EarthGravityGradient", "tidal_tensor", "second_moments_about_origin"]
 
@@ -52,21 +53,29 @@ def second_moments_about_origin(mass_kg: float, p_BoBcm_B, I_BBcm_B) -> np.ndarr
     return 0.5 * np.trace(I) * np.eye(3) - I + float(mass_kg) * np.outer(c, c)
 
 
-@_TemplateSystem.define("EarthGravityGradient_", T_list=(float, _AutoDiffXd))
+@template_system("EarthGravityGradient_")
 def EarthGravityGradient_(T):
     """Earth's tidal force and torque on a set of bodies (TemplateSystem: float, AutoDiffXd).
+
+    .. pydrake_system::
+
+        name: EarthGravityGradient
+        input_ports:
+        - body_poses
+        output_ports:
+        - spatial_forces
 
     Construction: ``EarthGravityGradient(Gamma_W, bodies)`` with ``Gamma_W`` (3, 3) [1/s²]
     (:func:`tidal_tensor`) and ``bodies`` a list of ``(body_index, mass_kg, p_BoBcm_B (3,), S_B (3, 3))``.
 
     Input port ``body_poses``: the plant's ``List[RigidTransform_[T]]`` (X_WB by BodyIndex).
-    Output port ``spatial_forces``: ``List[ExternallyAppliedSpatialForce_[T]]``, one per body, applied at Bo,
-    ``F_Bo_W`` = (torque about Bo, force) in W [N m, N].
+    Output port ``spatial_forces`` (depends on ``body_poses`` only): ``List[ExternallyAppliedSpatialForce_[T]]``,
+    one per body, applied at Bo, ``F_Bo_W`` = (torque about Bo, force) in W [N m, N].
     """
 
-    class Impl(_LeafSystem_[T]):
+    class Impl(LeafSystem_[T]):
         def _construct(self, Gamma_W, bodies, converter=None):
-            _LeafSystem_[T].__init__(self, converter)
+            LeafSystem_[T].__init__(self, converter)
             self._G = np.asarray(Gamma_W, dtype=float).reshape(3, 3)
             self._bodies = [(b[0], float(b[1]), np.asarray(b[2], float).reshape(3),
                              np.asarray(b[3], float).reshape(3, 3)) for b in bodies]
@@ -76,12 +85,21 @@ def EarthGravityGradient_(T):
             self._S = np.array([b[3] for b in self._bodies])
             self._zero = np.zeros(3)
             self._precompute()
-            self._poses = self.DeclareAbstractInputPort("body_poses", _AbstractValue.Make([_RigidTransform_[T]()]))
-            self.DeclareAbstractOutputPort(
-                "spatial_forces", lambda: _AbstractValue.Make([_EASF_[T]()]), self._calc)
+            self._body_poses_port = self.DeclareAbstractInputPort(
+                "body_poses", AbstractValue.Make([RigidTransform_[T]()]))
+            self._spatial_forces_port = self.DeclareAbstractOutputPort(
+                "spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce_[T]()]),
+                self.CalcSpatialForces,
+                prerequisites_of_calc={self.input_port_ticket(self._body_poses_port.get_index())})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._G, other._bodies, converter=converter)
+
+        def get_body_poses_input_port(self):
+            return self._body_poses_port
+
+        def get_spatial_forces_output_port(self):
+            return self._spatial_forces_port
 
         def _precompute(self):
             """Tensors of the float path: with r = vec(R_WB) (row-major, r[3b+i] = R_bi),
@@ -120,8 +138,8 @@ def EarthGravityGradient_(T):
                             mc_W[0] * Gp[1] - mc_W[1] * Gp[0] + M[0, 1] - M[1, 0]])
             return tau, f
 
-        def _calc(self, context, output):
-            poses = self._poses.Eval(context)
+        def CalcSpatialForces(self, context, output):
+            poses = self._body_poses_port.Eval(context)
             if T is float:                                    # vectorised over bodies, bilinear forms precomputed
                 M = np.array([poses[i].GetAsMatrix34() for i in self._ind])          # (B, 3, 4)
                 r = M[:, :, :3].reshape(-1, 9, 1)                                    # vec(R_WB), row-major

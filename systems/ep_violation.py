@@ -1,5 +1,5 @@
 """The Equivalence-Principle violation as a force on one proof mass (paper "Introduction": the experiment measures
-the differential acceleration Δg = η g of two falling bodies; DESIGN.md §4 "Other sources").
+the differential acceleration Δg = η g of two falling bodies).
 
 In W (falling freely with the detector, Earth's uniform g absent), a violation η shows as an extra acceleration
 ``η g`` of one proof mass along the local vertical, downwards (−Wz; Wz is up, the capsule's symmetry axis Kz):
@@ -9,23 +9,23 @@ In W (falling freely with the detector, Earth's uniform g absent), a violation �
 ``g`` is the local gravity at the release altitude, ``GM_E/(R_E + h)²`` (:func:`local_gravity`), the common
 acceleration the Eötvös ratio η = Δg/g refers to.  Seen from the spinning body the force turns at the spin
 frequency: that is the signal.
+
+Source: the definition of the Eötvös ratio η = Δg/g (paper "Introduction"); g from Newton's law for a spherical
+Earth.
+Tested in: tests/test_systems_sources.py::test_local_gravity_closed_form,
+tests/test_systems_sources.py::test_ep_force_value_point_and_parameter
 """
 
 from __future__ import annotations
 
 import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce_
+from pydrake.systems.framework import BasicVector_, LeafSystem_, NumericParameterIndex
 
 from eptest_drake.constants import EARTH_GM, EARTH_RADIUS
 
-from .multipole_gravity import (
-    _EASF_,
-    _AbstractValue,
-    _AutoDiffXd,
-    _BasicVector_,
-    _LeafSystem_,
-    _TemplateSystem,
-    make_spatial_force,
-)
+from .leaf_helpers import make_spatial_force, template_system
 
 __all__ = ["EpViolation_", "EpViolation", "local_gravity"]
 
@@ -37,9 +37,15 @@ def local_gravity(altitude_m: float) -> float:
     return EARTH_GM / (r * r)
 
 
-@_TemplateSystem.define("EpViolation_", T_list=(float, _AutoDiffXd))
+@template_system("EpViolation_")
 def EpViolation_(T):
     """A differential force ``η m g`` along W's downward vertical on one body (TemplateSystem: float, AutoDiffXd).
+
+    .. pydrake_system::
+
+        name: EpViolation
+        output_ports:
+        - spatial_forces
 
     Construction: ``EpViolation(body_index, mass_kg, p_BoBcm_B, eta, g_m_s2, down_W=(0, 0, -1))``;
     ``p_BoBcm_B`` (3,) the body's CM from its origin, in B [m]; ``eta`` is held as a numeric parameter
@@ -50,10 +56,10 @@ def EpViolation_(T):
     Drake computes it once per parameter change, not at every derivative evaluation.
     """
 
-    class Impl(_LeafSystem_[T]):
+    class Impl(LeafSystem_[T]):
         def _construct(self, body_index, mass_kg: float, p_BoBcm_B, eta: float, g_m_s2: float,
                        down_W=(0.0, 0.0, -1.0), converter=None):
-            _LeafSystem_[T].__init__(self, converter)
+            LeafSystem_[T].__init__(self, converter)
             self._body_index = body_index
             self._m = float(mass_kg)
             self._p = np.asarray(p_BoBcm_B, dtype=float).reshape(3)
@@ -61,14 +67,17 @@ def EpViolation_(T):
             d = np.asarray(down_W, dtype=float).reshape(3)
             self._down = d / np.linalg.norm(d)
             self._eta0 = float(eta)
-            self._eta_index = self.DeclareNumericParameter(_BasicVector_[T]([self._eta0]))
-            self.DeclareAbstractOutputPort(
-                "spatial_forces", lambda: _AbstractValue.Make([_EASF_[T]()]), self._calc,
-                prerequisites_of_calc={self.all_parameters_ticket()})
+            self._eta_index = self.DeclareNumericParameter(BasicVector_[T]([self._eta0]))
+            self._spatial_forces_port = self.DeclareAbstractOutputPort(
+                "spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce_[T]()]),
+                self.CalcSpatialForces, prerequisites_of_calc={self.numeric_parameter_ticket(NumericParameterIndex(self._eta_index))})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._body_index, other._m, other._p, other._eta0, other._g, other._down,
                             converter=converter)
+
+        def get_spatial_forces_output_port(self):
+            return self._spatial_forces_port
 
         @property
         def g_m_s2(self) -> float:
@@ -86,7 +95,7 @@ def EpViolation_(T):
             """The force F_Bcm_W [N] for a given η, (3,)."""
             return eta * self._m * self._g * self._down
 
-        def _calc(self, context, output):
+        def CalcSpatialForces(self, context, output):
             eta = self.eta(context)
             f = self.force_W(eta)
             output.set_value([make_spatial_force(T, self._body_index, self._p, np.zeros(3), f)])

@@ -115,3 +115,44 @@ def test_whole_diagram_linearises_and_contains_the_gravity_gradients():
         Gk /= cfg.detector.C.mass_kg
         GE = tidal_tensor(cfg.simulation.altitude_m) if earth else np.zeros((3, 3))
         assert np.abs(block - (Gk + GE)).max() < 1e-6 * np.abs(Gk + GE).max(), earth
+
+
+def _pydrake_system_block(doc: str) -> dict:
+    """The YAML of the ``.. pydrake_system::`` block of a docstring (Drake's port documentation format)."""
+    import textwrap
+
+    import yaml
+
+    lines = doc.splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln.strip() == ".. pydrake_system::")
+    body, indent = [], None
+    for ln in lines[start + 1:]:
+        if not ln.strip():
+            if body:
+                break
+            continue
+        lead = len(ln) - len(ln.lstrip())
+        indent = lead if indent is None else indent
+        if lead < indent:
+            break
+        body.append(ln)
+    return yaml.safe_load(textwrap.dedent("\n".join(body)))
+
+
+def test_every_system_documents_its_ports_and_has_accessors(fd):
+    """Each LeafSystem's ``.. pydrake_system::`` block names exactly its declared ports, in order, and each port
+    has its ``get_<name>_input_port()``/``get_<name>_output_port()`` accessor returning that port."""
+    from eptest_drake.systems import CapsulePoseSource
+
+    systems = [fd.gravity, fd.ep, fd.earth, fd.sensor, CapsulePoseSource(np.eye(3), np.zeros(3))]
+    for s in systems:
+        block = _pydrake_system_block(type(s).__doc__)
+        assert block["name"] + "_" in type(s).__name__, block["name"]
+        ins = [s.get_input_port(i).get_name() for i in range(s.num_input_ports())]
+        outs = [s.get_output_port(i).get_name() for i in range(s.num_output_ports())]
+        assert block.get("input_ports", []) == ins, block["name"]
+        assert block.get("output_ports", []) == outs, block["name"]
+        for i, name in enumerate(ins):
+            assert getattr(s, f"get_{name}_input_port")().get_index() == i, (block["name"], name)
+        for i, name in enumerate(outs):
+            assert getattr(s, f"get_{name}_output_port")().get_index() == i, (block["name"], name)

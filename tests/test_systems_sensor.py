@@ -5,9 +5,14 @@ import pytest
 
 from eptest_drake.config import default_config
 from eptest_drake.constants import EPSILON_0
-from eptest_drake.systems.capacitive_sensor import (CapacitiveSensor, electrode_point, readout_noise,
-                                                    rotation_minus_identity, static_compliance,
-                                                    suspension_stiffness)
+from eptest_drake.systems.capacitive_sensor import (
+    CapacitiveSensor,
+    electrode_point,
+    readout_noise,
+    rotation_minus_identity,
+    static_compliance,
+    suspension_stiffness,
+)
 
 
 def _rpy_R(r, p, y):
@@ -46,8 +51,8 @@ def test_gap_changes_from_joint_state():
     ctx = s.CreateDefaultContext()
     qA = np.array([2e-9, -1e-9, 3e-9, 1e-10, 5e-12, -2e-10])   # rpy, p_CoAo_C
     qB = np.array([-1e-9, 2e-9, 1e-9, 0.0, -3e-12, 1e-10])
-    s.get_input_port(0).FixValue(ctx, np.concatenate([qA, qB]))
-    y = np.asarray(s.GetOutputPort("gap_changes").Eval(ctx))
+    s.get_plant_state_input_port().FixValue(ctx, np.concatenate([qA, qB]))
+    y = np.asarray(s.get_gap_changes_output_port().Eval(ctx))
     for k, (q, e) in enumerate(((qA, E[0]), (qB, E[1]))):
         R = _rpy_R(*q[:3])
         ref = (q[3:] + (R - np.eye(3)) @ e)[1]                  # displacement of E along Cy
@@ -64,17 +69,17 @@ def test_capacitances_bridge_and_acceleration():
     x = np.zeros(12)
     x[4] = 2e-6                                                   # A moved 2 µm along Cy
     x[10] = -1e-6
-    s.get_input_port(0).FixValue(ctx, x)
-    C = np.asarray(s.GetOutputPort("capacitances").Eval(ctx))
-    b = np.asarray(s.GetOutputPort("bridge").Eval(ctx))
+    s.get_plant_state_input_port().FixValue(ctx, x)
+    C = np.asarray(s.get_capacitances_output_port().Eval(ctx))
+    b = np.asarray(s.get_bridge_output_port().Eval(ctx))
     e = EPSILON_0 * 4e-4
     assert C == pytest.approx([e / (1e-4 - 2e-6), e / (1e-4 + 2e-6), e / (1e-4 + 1e-6), e / (1e-4 - 1e-6)], rel=1e-15)
     # the bridge output is the capacitance ratio; the identity (C+ − C−)/(C+ + C−) = y/g0
     assert b[0] == pytest.approx((C[0] - C[1]) / (C[0] + C[1]), rel=1e-12)
     assert b[1] == pytest.approx((C[2] - C[3]) / (C[2] + C[3]), rel=1e-12)
-    m = np.asarray(s.GetOutputPort("measured_displacement").Eval(ctx))
+    m = np.asarray(s.get_measured_displacement_output_port().Eval(ctx))
     assert m == pytest.approx([2e-6, -1e-6, 3e-6], rel=1e-15)
-    a = s.GetOutputPort("differential_acceleration").Eval(ctx)[0]
+    a = s.get_differential_acceleration_output_port().Eval(ctx)[0]
     assert a == pytest.approx(1.8e4 * 3e-6, rel=1e-15)
 
 
@@ -99,10 +104,32 @@ def test_noise_enters_the_readout_only():
     noise[3] = [1e-12, -2e-12]
     s, _ = _sensor(noise=noise)
     ctx = s.CreateDefaultContext()
-    s.get_input_port(0).FixValue(ctx, np.zeros(12))
+    s.get_plant_state_input_port().FixValue(ctx, np.zeros(12))
     ctx.SetTime(0.035)                                             # sample 3 at 100 Hz
-    assert np.all(np.asarray(s.GetOutputPort("gap_changes").Eval(ctx)) == 0)
-    assert np.allclose(s.GetOutputPort("measured_displacement").Eval(ctx), [1e-12, -2e-12, 3e-12], rtol=1e-15)
+    assert np.all(np.asarray(s.get_gap_changes_output_port().Eval(ctx)) == 0)
+    assert np.allclose(s.get_measured_displacement_output_port().Eval(ctx), [1e-12, -2e-12, 3e-12], rtol=1e-15)
+
+
+def test_outputs_depend_on_the_state_and_only_the_noisy_ones_on_time():
+    """Narrowed prerequisites: after a change of time alone the noise-free outputs are still up to date and the
+    noisy ones are not; after a change of the state input every output is out of date."""
+    noise = np.zeros((10, 2))
+    s, _ = _sensor(noise=noise)
+    ctx = s.CreateDefaultContext()
+    u = s.get_plant_state_input_port()
+    u.FixValue(ctx, np.zeros(12))
+    ports = {"gap_changes": False, "capacitances": False, "bridge": True, "measured_displacement": True,
+             "differential_acceleration": True}
+    for name in ports:
+        getattr(s, f"get_{name}_output_port")().Eval(ctx)
+    ctx.SetTime(0.5)
+    for name, on_time in ports.items():
+        assert getattr(s, f"get_{name}_output_port")().cache_entry().is_out_of_date(ctx) == on_time, name
+    for name in ports:
+        getattr(s, f"get_{name}_output_port")().Eval(ctx)
+    u.FixValue(ctx, np.full(12, 1e-9))
+    for name in ports:
+        assert getattr(s, f"get_{name}_output_port")().cache_entry().is_out_of_date(ctx), name
 
 
 def test_static_compliance_closed_form():

@@ -26,18 +26,30 @@ def test_ep_force_value_point_and_parameter():
 
     ep = EpViolation(3, 1.5, [1e-6, 0.0, 2e-6], 1e-13, 9.7)
     ctx = ep.CreateDefaultContext()
-    (F,) = ep.GetOutputPort("spatial_forces").Eval(ctx)
+    (F,) = ep.get_spatial_forces_output_port().Eval(ctx)
     assert int(F.body_index) == 3
     assert np.allclose(F.p_BoBq_B, [1e-6, 0.0, 2e-6], rtol=0, atol=0)       # at the CM: no torque about it
     assert np.all(F.F_Bq_W.rotational() == 0)
     assert np.allclose(F.F_Bq_W.translational(), [0, 0, -1e-13 * 1.5 * 9.7], rtol=1e-15, atol=0)
     ep.set_eta(ctx, 2e-12)                       # η lives in the context: linear in it
-    (F2,) = ep.GetOutputPort("spatial_forces").Eval(ctx)
+    (F2,) = ep.get_spatial_forces_output_port().Eval(ctx)
     assert F2.F_Bq_W.translational()[2] == pytest.approx(20 * F.F_Bq_W.translational()[2], rel=1e-14)
     ad = ep.ToAutoDiffXd()
     assert isinstance(ad, EpViolation_[AutoDiffXd])
-    (Fa,) = ad.GetOutputPort("spatial_forces").Eval(ad.CreateDefaultContext())
+    (Fa,) = ad.get_spatial_forces_output_port().Eval(ad.CreateDefaultContext())
     assert Fa.F_Bq_W.translational()[2].value() == pytest.approx(F.F_Bq_W.translational()[2], rel=1e-15)
+
+
+def test_ep_force_is_computed_once_per_parameter_change():
+    """Its only prerequisite is η: time does not make the force stale, a new η does."""
+    ep = EpViolation(1, 2.0, [0.0, 0.0, 0.0], 1e-13, 9.7)
+    ctx = ep.CreateDefaultContext()
+    port = ep.get_spatial_forces_output_port()
+    port.Eval(ctx)
+    ctx.SetTime(3.0)
+    assert not port.cache_entry().is_out_of_date(ctx)
+    ep.set_eta(ctx, 1e-12)
+    assert port.cache_entry().is_out_of_date(ctx)
 
 
 def test_tidal_tensor_properties():
@@ -79,8 +91,8 @@ def test_earth_gradient_wrench_against_point_cloud():
     ctx = sys_.CreateDefaultContext()
     poses = [RigidTransform()] + [RigidTransform(RotationMatrix(_rot(10 + k)), [0.01 * k, -0.02, 0.03])
                                   for k in range(3)]
-    sys_.get_input_port(0).FixValue(ctx, AbstractValue.Make(poses))
-    out = sys_.GetOutputPort("spatial_forces").Eval(ctx)
+    sys_.get_body_poses_input_port().FixValue(ctx, AbstractValue.Make(poses))
+    out = sys_.get_spatial_forces_output_port().Eval(ctx)
     for k, F in enumerate(out):
         P, m = clouds[k]
         X = poses[k + 1]
@@ -92,3 +104,19 @@ def test_earth_gradient_wrench_against_point_cloud():
         assert np.allclose(F.F_Bq_W.rotational(), tau, rtol=1e-10, atol=1e-12 * np.abs(tau).max())
         t2, f2 = sys_.wrench_W(R, p, k)                    # the generic (AutoDiff-capable) path
         assert np.allclose(f2, f, rtol=1e-12) and np.allclose(t2, tau, rtol=1e-10, atol=1e-12 * np.abs(tau).max())
+
+
+def test_earth_gradient_depends_on_the_body_poses_only():
+    from pydrake.common.value import AbstractValue
+    from pydrake.math import RigidTransform
+
+    sys_ = EarthGravityGradient(tidal_tensor(40e3), [(1, 1.0, np.zeros(3), np.eye(3) * 1e-3)])
+    ctx = sys_.CreateDefaultContext()
+    u = sys_.get_body_poses_input_port()
+    u.FixValue(ctx, AbstractValue.Make([RigidTransform(), RigidTransform([0.0, 0.0, 0.1])]))
+    port = sys_.get_spatial_forces_output_port()
+    port.Eval(ctx)
+    ctx.SetTime(2.0)
+    assert not port.cache_entry().is_out_of_date(ctx)
+    u.FixValue(ctx, AbstractValue.Make([RigidTransform(), RigidTransform([0.0, 0.0, 0.2])]))
+    assert port.cache_entry().is_out_of_date(ctx)
