@@ -26,7 +26,8 @@ Tested in: tests/test_systems_gravity.py::test_taylor_shift_matches_engine_at_th
 The wrench per order k is the contraction of :func:`eptest_drake.multipole.wrench_by_order` with the body's
 integrals rotated into K (``J_K``, from a moment-matching point set, :mod:`eptest_drake.moment_points`):
 
-    F_a^(k) = Σ_{|α|=k} (α_a + 1) A_p[α + e_a] J_K[α],     τ_a^(k) = ε_abc Σ_{|β|=k−1} (β_c + 1) A_p[β + e_c] J_K[β + e_b].
+    F_a^(k) = Σ_{|α|=k} (α_a + 1) A_p[α + e_a] J_K[α],
+    τ_a^(k) = ε_abc Σ_{|β|=k−1} (β_c + 1) A_p[β + e_c] J_K[β + e_b].
 
 :class:`WrenchEvaluator` folds the shift into the contraction: ``(F, τ)_a = Σ_m J_K[m] GW[m, a]`` with the
 weights ``GW = mon(d) @ H`` a polynomial in d whose matrix H is precomputed per centre.  The wrench is linear in
@@ -266,6 +267,7 @@ class WrenchEvaluator:
         orders 0 … n, or with ``per_order`` each (B, n + 1, 3), the part of order k in row k.
         """
         f, tb = self.field, self.tb
+        R_KB, p_KB = np.asarray(R_KB), np.asarray(p_KB)
         q = np.rint((_values(p_KB) - f.anchor_K) / f.lattice_m).astype(int)       # lattice indices (values)
         JK = self.rotated_integrals(R_KB)
         N = self.N

@@ -187,7 +187,9 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
     ``lumps``: capsule lumps to use instead of ``capsule_lumps(cfg.gravity.capsule)``.  The Diagram has no
     input ports; its output ports are :data:`OUTPUT_PORTS` (``gravity_per_order`` only with capsule gravity).
     Every LeafSystem is a TemplateSystem, so ``diagram.ToAutoDiffXd()`` works (linearisation).
-    Raises :class:`~eptest_drake.config.ConfigError` naming a bad field.
+    Raises :class:`~eptest_drake.config.ConfigError` naming a bad field (and ``ValueError`` naming the body if a
+    gravity body's mass or CM disagreed with the plant's:
+    :func:`~eptest_drake.systems.capsule_gravity.check_gravity_bodies`).
     """
 
 

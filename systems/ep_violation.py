@@ -70,7 +70,8 @@ def EpViolation_(T):
             self._eta_index = self.DeclareNumericParameter(BasicVector_[T]([self._eta0]))
             self._spatial_forces_port = self.DeclareAbstractOutputPort(
                 "spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce_[T]()]),
-                self.CalcSpatialForces, prerequisites_of_calc={self.numeric_parameter_ticket(NumericParameterIndex(self._eta_index))})
+                self.CalcSpatialForces,
+                prerequisites_of_calc={self.numeric_parameter_ticket(NumericParameterIndex(self._eta_index))})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._body_index, other._m, other._p, other._eta0, other._g, other._down,

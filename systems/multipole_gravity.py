@@ -102,8 +102,8 @@ def MultipoleGravity_(T):
 
     Construction: ``MultipoleGravity(field, bodies, max_order)`` with ``field`` a
     :class:`~eptest_drake.capsule_field.CapsuleField` (order ≥ max_order + 1) and ``bodies`` a sequence of
-    :class:`GravityBody`.  Both outputs come from one
-    :class:`~eptest_drake.capsule_field.WrenchEvaluator`, shared with the scalar-converted copies.
+    :class:`GravityBody`.  Both outputs come from one :class:`~eptest_drake.capsule_field.WrenchEvaluator`
+    (the keyword ``evaluator`` passes an existing one: the scalar-converted copies share it and its caches).
     """
 
     class Impl(LeafSystem_[T]):
