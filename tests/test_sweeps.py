@@ -1,4 +1,4 @@
-"""Release-tolerance sweeps (analysis/sweeps.py, eptest_drake/app/commands/sweep.py).
+"""Release-tolerance sweeps (analysis/sweeps/, eptest_drake/app/commands/sweep.py, the sweep bench).
 
 Fast tests use 2-3 s falls and coarse grids; every number is checked against something computed
 independently: the suspension's static compliance (a 6x6 stiffness matrix built here from the attachment
@@ -13,12 +13,14 @@ import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from eptest_drake.app.commands import sweep as SC
 from eptest_drake.analysis import sweeps as S
+from eptest_drake.app.bench import bench_sweep
+from eptest_drake.app.commands import sweep as SC
 from eptest_drake.config import dump_config, load_config
 
 SHORT = "sweep: {duration_s: 3.0}\n"
@@ -164,6 +166,85 @@ def test_tolerance_from_grid_on_a_known_power_law():
     tol = S.tolerance_from_grid(np.r_[0.0, grid[:4]], np.r_[5e-8, 5e-8 + peaks[:4]], 1e-6)
     assert not tol["bounded"] and tol["max_tolerable"] == 30.0
     assert tol["extrapolated"] == pytest.approx((0.95e-6 / 1e-9) ** (1 / 1.5), rel=1e-9)
+
+
+def test_power_law_fit_is_the_least_squares_line_in_log_log():
+    x = np.array([0.0, 0.5, 1.0, 2.0, 4.0, 8.0, -1.0])
+    y = 3e-9 * np.abs(x) ** 1.7
+    y[-1] = 1.0                                     # x <= 0 or y <= 0: left out
+    fit = S.power_law_fit(x, y)
+    assert fit["n"] == 5
+    assert fit["exponent"] == pytest.approx(1.7, rel=1e-12) and fit["coefficient"] == pytest.approx(3e-9, rel=1e-12)
+    # with scatter: the closed-form OLS slope cov(ln x, ln y) / var(ln x) and intercept
+    rng = np.random.default_rng(4)
+    x = np.geomspace(0.01, 10.0, 9)
+    y = 2.0 * x ** 0.8 * np.exp(rng.normal(0, 0.1, x.size))
+    lx, ly = np.log(x), np.log(y)
+    p = np.sum((lx - lx.mean()) * (ly - ly.mean())) / np.sum((lx - lx.mean()) ** 2)
+    fit = S.power_law_fit(x, y)
+    assert fit["exponent"] == pytest.approx(p, rel=1e-12)
+    assert fit["coefficient"] == pytest.approx(math.exp(ly.mean() - p * lx.mean()), rel=1e-12)
+    assert math.isnan(S.power_law_fit([1.0], [1.0])["exponent"])
+
+
+def _rec(index, overrides, **result):
+    return {"index": index, "seed": index, "hash": f"h{index}", "overrides": overrides, "result": result,
+            "wall_s": 0.1}
+
+
+def test_summary_of_records_that_follow_known_laws():
+    """Records made here (no simulation) whose peaks follow closed forms: y = k d v in the rate error v at the
+    configured CM offset d, y = s δ in the CM offset δ; the summary's tolerances are those of the closed forms."""
+    cfg = load_config(text="sweep: {cm_offset_directions: [[0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]}")
+    eos = cfg.budget.end_of_scale_m
+    d_ref = float(np.linalg.norm(np.subtract(cfg.detector.A.p_BoBcm_B_m, cfg.detector.B.p_BoBcm_B_m)))
+    k, w0sq, g = 8.9e-7, 1.9e4, 9.7                 # [m per m per deg/s], [1/s^2], [m/s^2]
+    common = {"duration_s": 28.0, "omega0_sq": w0sq, "g_local_m_s2": g, "release_springs": "equilibrium",
+              "eta_equivalent_fs": 0.0}
+    rates = [0.0, 0.03, 0.3, 3.0]
+    rate_recs = [_rec(i, {"rate_error_deg_s": v, "rate_error_direction_deg": 0.0}, rate_error_deg_s=v,
+                      peak_m=k * d_ref * v, peak_rigid_band_m=k * d_ref * v, **common) for i, v in enumerate(rates)]
+    s_y, s_x = 1.9e-4, 7e-7
+    mags = [1e-4, 1e-3, 1e-2, 1e-1]
+    cm_recs = []
+    for dvec, slope in (([0.0, 1.0, 0.0], s_y), ([1.0, 0.0, 0.0], s_x)):
+        for m in mags:
+            cm_recs.append(_rec(len(cm_recs), {}, cm_offset_A_m=[m * u for u in dvec], peak_m=slope * m, **common))
+    f_s = cfg.release.spin_rate_hz
+    lam = 2 * math.pi * f_s / 2                      # 2 lambda on f_s
+    inertia_recs = [_rec(0, {"inertia_scale_Cx": 0.59}, package={"lambda_rad_s": -lam, "ratio": 0.5},
+                         amplitude_fs_m=2e-15, peak_m=1e-12, passed=True, **common),
+                    _rec(1, {"inertia_scale_Cx": 1.0}, package={"lambda_rad_s": -0.3 * lam, "ratio": 0.72},
+                         amplitude_fs_m=3e-20, peak_m=1e-12, passed=True, **common)]
+    mc_peaks = [1e-9, 2e-9, 3e-9, 4e-6]
+    mc_recs = [_rec(i, {}, peak_m=p, amplitude_fs_m=0.0, passed=p <= eos, **common) for i, p in enumerate(mc_peaks)]
+    out = S.summarize(cfg, {"rate_error": rate_recs, "cm_offset": cm_recs, "inertia_ratio": inertia_recs,
+                            "monte_carlo": mc_recs})
+    r = out["rate_error"]
+    assert not r["bounded"] and r["max_tolerable_deg_s"] == 3.0
+    assert r["worst_peak_at_paper_m"] == pytest.approx(k * d_ref * 0.1, rel=1e-12)     # exact for a power law
+    assert r["margin_at_paper"] == pytest.approx(eos / (k * d_ref * 0.1), rel=1e-12)
+    assert r["end_of_scale_reproducing_paper"]["g"] == pytest.approx(k * d_ref * 0.1 * w0sq / g, rel=1e-12)
+    assert r["precession_related"]["exponent"] == pytest.approx(1.0, rel=1e-12)
+    assert r["precession_related"]["coefficient_m"] == pytest.approx(k * d_ref, rel=1e-12)
+    assert r["extrapolated_deg_s"] == pytest.approx(eos / (k * d_ref), rel=1e-9)
+    for row in r["cm_offset_tolerance_at_rate"]:                       # y = k d v  =>  d_tol = EoS / (k v)
+        v = row["rate_error_deg_s"]
+        assert (row["cm_offset_diff_tolerable_m"] is None) if v == 0 else \
+            row["cm_offset_diff_tolerable_m"] == pytest.approx(eos / (k * v), rel=1e-12)
+    c = out["cm_offset"]
+    assert c["bounded"] and c["max_tolerable_m"] == 1e-3 and c["most_sensitive_direction"] == [0.0, 1.0, 0.0]
+    assert c["interpolated_m"] == pytest.approx(eos / s_y, rel=1e-12)
+    x_dir = c["directions"][1]
+    assert not x_dir["bounded"] and x_dir["extrapolated_m"] == pytest.approx(eos / s_x, rel=1e-9)
+    assert x_dir["scaling"]["exponent"] == pytest.approx(1.0, rel=1e-12)
+    i = out["inertia_ratio"]
+    assert i["largest_amplitude_fs"]["inertia_scale_Cx"] == 0.59 and i["all_passed"]
+    assert i["cases"][0]["nearest_precession_harmonic"]["k"] == 2
+    assert i["cases"][0]["nearest_precession_harmonic"]["bins_from_fs"] == pytest.approx(0.0, abs=1e-12)
+    m = out["monte_carlo"]
+    assert m["pass_fraction"] == 0.75 and m["peak_m"]["max"] == 4e-6 and m["peak_m"]["median"] == pytest.approx(2.5e-9, rel=1e-12)
+    assert m["margin"] == pytest.approx(eos / 4e-6, rel=1e-12)
 
 
 def test_case_seeds_and_monte_carlo_draws_are_deterministic_per_case():
@@ -409,10 +490,24 @@ def test_sweep_command_writes_outputs_and_finds_the_cm_tolerance(tmp_path):
     assert json.dumps(again["rate_error"]["cases"]) == json.dumps(res["rate_error"]["cases"])
 
 
-def test_bench_reports_parallel_efficiency():
-    b = S.bench_sweep(load_config(), workers=2, n_cases=4, duration_s=1.0, progress=None)
-    assert b["workers"] == 2 and b["identical_results"]
-    assert b["one_worker_s"] > 0 and b["n_workers_s"] > 0  # the timings themselves are the bench's output
+def test_bench_runs_the_same_cases_on_one_and_two_workers_and_its_clock_encloses_them():
+    cfg = load_config()
+    b = bench_sweep(cfg, None, workers=2, n_cases=4, duration_s=1.0)
+    one, two = b["case_results"]["one_worker"], b["case_results"]["n_workers"]
+    assert b["workers"] == 2 and len(one) == len(two) == len(b["case_overrides"]) == 4
+    assert b["identical_results"] and all(x == y for x, y in zip(one, two))     # case by case
+    assert len({r["peak_m"] for r in one}) == 4                                  # four different cases
+    # each equal to the same case run in this process, outside Dask
+    text = dump_config(cfg)
+    assert [S.run_case(text, ov, 0) for ov in b["case_overrides"]] == one
+    # the efficiency is t1 / (N tN) of the returned timings
+    assert b["parallel_efficiency"] == pytest.approx(b["one_worker_s"] / (2 * b["n_workers_s"]), rel=1e-12)
+    assert b["speedup"] == pytest.approx(b["one_worker_s"] / b["n_workers_s"], rel=1e-12)
+    # the timed interval holds the work measured on the workers: one worker runs the cases one after another,
+    # two workers need at least the longest case and half the total
+    w1, w2 = b["case_wall_s"]["one_worker"], b["case_wall_s"]["n_workers"]
+    assert b["one_worker_s"] >= sum(w1)
+    assert b["n_workers_s"] >= max(max(w2), sum(w2) / 2)
 
 
 @pytest.mark.slow
@@ -443,3 +538,18 @@ def test_store_key_ignores_the_case_seed_without_noise_and_keeps_it_with_noise()
     assert a.sensor.noise_seed != b.sensor.noise_seed and S.config_hash(a) == S.config_hash(b)
     noisy = dump_config(load_config(text="sensor: {white_noise_m_per_rthz: 1.0e-15}"))
     assert S.config_hash(S.effective_config(noisy, {}, seed=1)) != S.config_hash(S.effective_config(noisy, {}, seed=2))
+
+
+def test_code_fingerprint_covers_every_module_a_case_runs():
+    """Every module of the package imported once a case has run in this process (the app layer aside) is in
+    the fingerprint's file list, the sweeps subpackage's own modules included; names are unique."""
+    S.run_case(base_text(short="sweep: {duration_s: 0.2}\n"), {"rate_error_deg_s": 0.1}, 0)
+    files = S.fingerprint_files()
+    covered = {f.resolve() for _, f in files}
+    ran = {Path(m.__file__).resolve() for name, m in list(sys.modules.items())
+           if name.startswith("eptest_drake") and not name.startswith("eptest_drake.app")
+           and getattr(m, "__file__", None)}
+    assert {Path(S.__file__).resolve().parent / f"{n}.py" for n in ("cases", "engine", "metrics", "store")} <= ran
+    assert ran <= covered, sorted(str(p) for p in ran - covered)
+    assert len({f for _, f in files}) == len(files)
+    assert not any("app" in Path(n).parts for n, _ in files)

@@ -8,6 +8,7 @@ lump, no expansion).  The brute force is timed on a subset of the angles and sca
 """
 
 import dataclasses
+import os
 import time
 from typing import Callable, Optional
 
@@ -20,7 +21,7 @@ from eptest_drake.analysis.linearize import linearize_detector
 from eptest_drake.analysis.modes import modes_at_rest, modes_at_spin
 from eptest_drake.analysis.simulate import configure_integrator, print_to_stderr, run_fall
 from eptest_drake.capsule import capsule_lumps
-from eptest_drake.config import Config
+from eptest_drake.config import Config, dump_config
 from eptest_drake.gravity import capsule_field
 from eptest_drake.harmonics import spin_angles
 from eptest_drake.multipole import rotations_about_x, wrench_brute_force, wrench_per_element, wrench_tensor_method
@@ -152,7 +153,45 @@ def bench_simulate(cfg, progress: Callable[[str], None] = print_to_stderr) -> di
             "integrator": rec.integrator}
 
 
-def bench_sweep(cfg: Config, progress: Optional[Callable[[str], None]] = S._stderr_progress) -> dict:
-    """Parallel efficiency of the sweep engine on this machine's cores (1 worker vs N, same small sweep, same
-    run): {"one_worker_s", "n_workers_s", "workers", "parallel_efficiency", …}."""
-    return S.bench_sweep(cfg, progress=progress)
+def bench_sweep(cfg: Config, progress: Optional[Callable[[str], None]] = S.stderr_progress, *,
+                workers: Optional[int] = None, n_cases: Optional[int] = None, duration_s: float = 4.0) -> dict:
+    """Parallel efficiency of the sweep engine on this machine: the same small sweep (``n_cases`` rate-error
+    cases of ``duration_s`` falls, no store) on a 1-worker and on an N-worker local cluster (N = ``workers`` or
+    the number of cores), in this run.  Cluster start-up is timed separately (and a warm-up task imports
+    pydrake on every worker before the clock starts).  ``parallel_efficiency`` = t₁ / (N · t_N); the 1-minute
+    load average before each run is reported beside it (other processes compete for the same cores).
+
+    Returns the timings [s] (``one_worker_s``, ``n_workers_s``, start-ups), ``speedup``,
+    ``parallel_efficiency``, the cases (``case_overrides``) with their results and worker wall times from
+    both runs (``case_results``, ``case_wall_s``: {"one_worker": [...], "n_workers": [...]}) and
+    ``identical_results`` (the two result lists are equal)."""
+    workers = S.check_workers(workers) or (os.cpu_count() or 1)
+    n_cases = n_cases or 4 * workers
+    progress = progress or (lambda m: None)
+    text = dump_config(cfg)
+    base = {"sweep.duration_s": float(duration_s)}
+    sw = S.grid_sweep("bench", {"rate_error_deg_s": list(np.linspace(0.05, 0.5, n_cases))}, seed=cfg.sweep.seed,
+                      base=base)
+    times, results, walls, load = {}, {}, {}, {}
+    for n in (1, workers):
+        load[n] = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+        t0 = time.perf_counter()
+        with S.Cluster(n, None) as cl:
+            cl.client.run(S.warm_up)
+            t1 = time.perf_counter()
+            recs = S.run_cases(text, sw.cases, client=cl.client, progress=progress, label=f"bench {n} worker(s)")
+            t2 = time.perf_counter()
+        times[n] = (t1 - t0, t2 - t1)
+        results[n] = [r["result"] for r in recs]
+        walls[n] = [r["wall_s"] for r in recs]
+    t_one, t_n = times[1][1], times[workers][1]
+    return {"one_worker_s": t_one, "n_workers_s": t_n, "workers": workers, "cases": n_cases,
+            "case_duration_s": float(duration_s), "cores": os.cpu_count(),
+            "startup_one_worker_s": times[1][0], "startup_n_workers_s": times[workers][0],
+            "speedup": t_one / t_n, "parallel_efficiency": t_one / (workers * t_n),
+            "identical_results": results[1] == results[workers],
+            "case_overrides": [dict(c.overrides) for c in sw.cases],
+            "case_results": {"one_worker": results[1], "n_workers": results[workers]},
+            "case_wall_s": {"one_worker": walls[1], "n_workers": walls[workers]},
+            "load_average_before": {"one_worker": load[1], "n_workers": load[workers]},
+            "note": "other processes on the machine share the cores: read the efficiency with the load average"}

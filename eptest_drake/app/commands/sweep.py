@@ -1,4 +1,4 @@
-"""``eptest-drake sweep`` and ``eptest-drake bench sweep``: the default release-tolerance sweeps.
+"""``eptest-drake sweep``: the default release-tolerance sweeps (``bench sweep`` is in :mod:`eptest_drake.app.bench`).
 
 :func:`run` builds four sweeps from ``cfg.sweep`` (see :class:`~eptest_drake.config.SweepConfig`), runs them in
 one Dask session with :func:`~eptest_drake.analysis.sweeps.run_sweeps` (store: ``sweep.store_dir`` or
@@ -20,12 +20,12 @@ from pathlib import Path
 from typing import Callable, Optional
 
 from eptest_drake.analysis import sweeps as S
-from eptest_drake.analysis.sweep_summary import build_default_sweeps, summarize
+from eptest_drake.analysis.sweeps import PAPER_RATE_TOLERANCE_DEG_S, build_default_sweeps, summarize
 from eptest_drake.config import Config, dump_config, validate_sweep_grid
 
 from ..figures import plt
 
-__all__ = ["build_default_sweeps", "summarize", "run", "bench", "PAPER_RATE_TOLERANCE_DEG_S"]
+__all__ = ["build_default_sweeps", "summarize", "run", "PAPER_RATE_TOLERANCE_DEG_S"]
 
 _CSV_FIELDS = ["sweep", "index", "seed", "hash", "rate_error_deg_s", "rate_error_direction_deg",
                "cm_offset_A_x_m", "cm_offset_A_y_m", "cm_offset_A_z_m", "cm_offset_B_x_m", "cm_offset_B_y_m",
@@ -111,7 +111,7 @@ def _plots(out: Path, summary: dict) -> None:
 
 
 def run(cfg: Config, out_dir, workers: Optional[int] = None, scheduler: Optional[str] = None,
-        progress: Optional[Callable[[str], None]] = S._stderr_progress) -> dict:
+        progress: Optional[Callable[[str], None]] = S.stderr_progress) -> dict:
     """Run the default sweeps (:func:`build_default_sweeps`) on a local cluster of ``workers`` processes
     (default: cores) or on ``scheduler``; write the figures, ``sweeps.json`` and ``sweeps.csv`` to ``out_dir``
     and return the JSON dict (keys ``rate_error``, ``cm_offset``, ``inertia_ratio``, ``monte_carlo``, …)."""

@@ -1,6 +1,6 @@
-"""The default release-tolerance sweeps and their summary: which cases the four sweeps hold, and what their
-records say (the largest tolerable rate error and CM offset, the paper comparison, the Monte Carlo's pass
-fraction)."""
+"""The default release-tolerance sweeps and their summary: which cases the four sweeps hold
+(:func:`build_default_sweeps`), and what their records say (:func:`summarize`: the largest tolerable rate error
+and CM offset, the paper comparison, the Monte Carlo's pass fraction)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ import numpy as np
 
 from eptest_drake.config import Config
 
-from . import sweeps as S
+from .cases import cm_offset_sweep, grid_sweep, monte_carlo_sweep
+from .tolerances import power_law_fit, tolerance_from_grid
 
 __all__ = ["build_default_sweeps", "summarize", "PAPER_RATE_TOLERANCE_DEG_S"]
 
@@ -24,13 +25,13 @@ def build_default_sweeps(cfg: Config) -> list:
     ``monte_carlo``; every other parameter at its configured (paper) value."""
     sw = cfg.sweep
     out = [
-        S.grid_sweep("rate_error", {"rate_error_deg_s": sw.rate_error_deg_s,
+        grid_sweep("rate_error", {"rate_error_deg_s": sw.rate_error_deg_s,
                                     "rate_error_direction_deg": sw.rate_error_direction_deg}, seed=sw.seed),
-        S.cm_offset_sweep("cm_offset", sw.cm_offset_body, sw.cm_offset_m, sw.cm_offset_directions, seed=sw.seed),
-        S.grid_sweep("inertia_ratio", {"inertia_scale_Cx": sw.inertia_scale_Cx}, seed=sw.seed),
+        cm_offset_sweep("cm_offset", sw.cm_offset_body, sw.cm_offset_m, sw.cm_offset_directions, seed=sw.seed),
+        grid_sweep("inertia_ratio", {"inertia_scale_Cx": sw.inertia_scale_Cx}, seed=sw.seed),
     ]
     if sw.mc_cases > 0:
-        out.append(S.monte_carlo_sweep("monte_carlo", sw.mc_cases, seed=sw.seed,
+        out.append(monte_carlo_sweep("monte_carlo", sw.mc_cases, seed=sw.seed,
                                        rate_sigma_deg_s=sw.mc_rate_error_sigma_deg_s,
                                        cm_sigma_m=sw.mc_cm_offset_sigma_m,
                                        inertia_halfwidth=sw.mc_inertia_scale_halfwidth))
@@ -76,14 +77,14 @@ def summarize(cfg: Config, results: dict) -> dict:
     if rc:
         T = rc[0]["duration_s"]
     rates = [c["overrides"].get("rate_error_deg_s", c["rate_error_deg_s"]) for c in rc]   # the grid's own values
-    tol = S.tolerance_from_grid(rates, [c["peak_m"] for c in rc], eos)
-    tol_rb = S.tolerance_from_grid(rates, [c["peak_rigid_band_m"] for c in rc], eos)
+    tol = tolerance_from_grid(rates, [c["peak_m"] for c in rc], eos)
+    tol_rb = tolerance_from_grid(rates, [c["peak_rigid_band_m"] for c in rc], eos)
     zero = [c for v, c in zip(rates, rc) if v == 0.0]
     rb0 = zero[0]["peak_rigid_band_m"] if zero else 0.0
     pos = [(v, c) for v, c in zip(rates, rc) if v > 0]
     excess = [max(c["peak_rigid_band_m"] - rb0, 0.0) for _, c in pos]
-    scaling = S.power_law_fit([v for v, _ in pos], excess)
-    tol_eta = S.tolerance_from_grid(rates, [c["eta_equivalent_fs"] for c in rc], float(cfg.budget.eta_goal))
+    scaling = power_law_fit([v for v, _ in pos], excess)
+    tol_eta = tolerance_from_grid(rates, [c["eta_equivalent_fs"] for c in rc], float(cfg.budget.eta_goal))
     at_paper = _interp_loglog(tol["grid"], tol["worst_peak_m"], PAPER_RATE_TOLERANCE_DEG_S)
     at_paper_rb = _interp_loglog(tol_rb["grid"], tol_rb["worst_peak_m"], PAPER_RATE_TOLERANCE_DEG_S)
     # CM-offset tolerance at each rate, from the linearity of the response in the CM offset
@@ -128,8 +129,8 @@ def summarize(cfg: Config, results: dict) -> dict:
         u = np.asarray(d, float) / np.linalg.norm(d)
         sel = [c for c in cc if _same_direction(c[f"cm_offset_{body}_m"], u)]
         mags = [float(np.linalg.norm(c[f"cm_offset_{body}_m"])) for c in sel]
-        t = S.tolerance_from_grid(mags, [c["peak_m"] for c in sel], eos)
-        fit = S.power_law_fit(mags, [c["peak_m"] for c in sel])
+        t = tolerance_from_grid(mags, [c["peak_m"] for c in sel], eos)
+        fit = power_law_fit(mags, [c["peak_m"] for c in sel])
         for c in sel:
             c["cm_offset_direction"] = u.round(12).tolist()
             c["cm_offset_magnitude_m"] = float(np.linalg.norm(c[f"cm_offset_{body}_m"]))
