@@ -67,7 +67,16 @@ def _same_direction(v, u) -> bool:
 
 def summarize(cfg: Config, results: dict) -> dict:
     """The sweeps' JSON from their records (sweep name → records): per sweep its cases and the tolerance
-    found, with the paper comparison for the rate error."""
+    found, with the paper comparison for the rate error.
+
+    The peak at the paper's 0.1 deg/s is the log-log interpolation of the worst-case curve; the tolerable
+    |p_A − p_B| at each rate uses the response's linearity in the CM offset, d_tol = EoS · d_ref / y(v); an
+    end-of-scale in g is ω0² y / g.
+
+    Source: linear response of the precession-related displacement in the CM offset (rigid-body model, see
+    :mod:`.metrics`); log-log interpolation, exact for a power law.
+    Tested in: tests/test_sweeps.py::test_summary_of_records_that_follow_known_laws
+    """
     eos = float(cfg.budget.end_of_scale_m)
     T = None
     out = {"end_of_scale_m": eos, "criterion": "peak |y_A - y_B| <= budget.end_of_scale_m over the whole fall"}
