@@ -239,8 +239,9 @@ class ReleaseConfig:
 
 @dataclass
 class SensorConfig:
-    """Capacitive pickups (DESIGN.md §4): gap ``gap_m`` at lever arm ``lever_arm_m`` from the pivot, electrode
-    area ``electrode_area_m2``; readout noise: white [m/√Hz] and 1/f corner [Hz], seeded."""
+    """Capacitive pickups on a measurement bridge (paper "Introduction"): gap ``gap_m`` at lever arm
+    ``lever_arm_m`` from the pivot, electrode area ``electrode_area_m2``; readout noise: white [m/√Hz] and 1/f
+    corner [Hz], seeded."""
     gap_m: float = 1e-4
     lever_arm_m: float = 0.04
     electrode_area_m2: float = 4e-4

@@ -1,5 +1,5 @@
 """The three-body detector as a continuous Drake MultibodyPlant (paper "Equations of motion", "Elastic forces",
-"Elastic torques", "Numerical cases"; DESIGN.md §4 "Detector plant").
+"Elastic torques", "Numerical cases").
 
 Bodies and frames (Drake monogram notation, SI units):
 

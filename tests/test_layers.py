@@ -95,8 +95,11 @@ def test_imports_stand_at_module_top_unless_a_comment_says_why(path):
     for ln, m, is_top, node in _imports(path):
         if is_top:
             continue
-        before = lines[ln - 2] if ln >= 2 else ""
-        if "Deferred" not in before and "Deferred" not in lines[ln - 1]:
+        k, comment = ln - 2, [lines[ln - 1]]           # the import line and the comment block right above it
+        while k >= 0 and lines[k].strip().startswith("#"):
+            comment.append(lines[k])
+            k -= 1
+        if not any("Deferred" in c for c in comment):
             bad.append(f"{path.relative_to(ROOT)}:{ln} imports {m} inside a function with no comment saying why")
     assert not bad, "\n".join(bad)
 
