@@ -30,7 +30,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from eptest_drake.config import ConfigError
+from eptest_drake.config import MAX_COMBINATION_LINES, ConfigError
 
 __all__ = ["F_S", "LAMBDA", "Line", "format_terms", "combinations", "precession_combinations",
            "combination_lines", "harmonics", "elastic_names", "elastic_lines", "elastic_sidebands"]
@@ -115,7 +115,7 @@ def elastic_sidebands(mode: Line, f_s: float, lam_hz: float) -> List[Line]:
 
 
 def combinations(f_s: float, bases: Sequence[Tuple[str, float]], order: int, *,
-                 max_lines: int = 500_000) -> List[Line]:
+                 max_lines: int = MAX_COMBINATION_LINES) -> List[Line]:
     """Every line ``|n_0 f_s + Σ_k n_k b_k|`` with ``Σ|n| ≤ order`` and some ``n_k ≠ 0`` (k ≥ 1), one per ± pair
     (the commensurability set: pure multiples of f_s are the signal and its harmonics, not lines).
 

@@ -11,7 +11,7 @@ import numpy as np
 from .schema import ConfigError, ProofMassConfig, RigidBodyConfig, SuspensionConfig
 
 __all__ = ["positive", "nonnegative", "vector", "validate_proof_mass", "validate_rigid_body",
-           "validate_suspension", "suspension_stiffness"]
+           "validate_suspension", "suspension_stiffness", "combination_line_count"]
 
 
 def positive(name, value):
@@ -125,3 +125,18 @@ def validate_suspension(name: str, s: SuspensionConfig) -> None:
                               f"rotate about {np.round(free[3:] / np.linalg.norm(free[3:]), 3).tolist()}")
         raise ConfigError(f"{name}.spring_stiffness_N_per_m: zero stiffness leaves the proof mass free to translate "
                           f"along {np.round(free[:3] / np.linalg.norm(free[:3]), 3).tolist()}")
+
+
+def combination_line_count(n_bases: int, order: int) -> int:
+    """How many lines ``|n_0 f_s + Σ_k n_k b_k|`` (``n_bases`` bases b_k besides f_s, Σ|n| ≤ ``order``, some
+    n_k ≠ 0 for k ≥ 1, one per ± pair) the commensurability set holds, without building it.
+
+    The integer points of Z^d with L1 norm ≤ n number D(d, n) = Σ_i 2^i C(d, i) C(n, i) (choose the i non-zero
+    coordinates and their signs, then a composition of at most n into i positive parts); removing the 2n + 1
+    pure multiples of f_s and halving for the ± pairs gives the count.
+    Source: the cross-polytope lattice-point count (Ehrhart polynomial of the L1 ball).
+    Tested in: tests/test_lines.py::test_combination_line_count_matches_the_enumeration
+    """
+    d, n = int(n_bases) + 1, int(order)
+    D = sum(2 ** i * math.comb(d, i) * math.comb(n, i) for i in range(min(d, n) + 1))
+    return (D - (2 * n + 1)) // 2

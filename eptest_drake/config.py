@@ -20,7 +20,8 @@ import yaml
 
 from .capsule import capsule_lumps, check_inside
 from .checks import *  # noqa: F401,F403  (the section checks are part of this module's API)
-from .checks import nonnegative, positive, validate_proof_mass, validate_rigid_body, validate_suspension, vector
+from .checks import (combination_line_count, nonnegative, positive, validate_proof_mass, validate_rigid_body,
+                     validate_suspension, vector)
 from .multipole import check_convergence
 from .package import package_mass_properties
 from .schema import *  # noqa: F401,F403  (the schema is part of this module's API)
@@ -248,6 +249,10 @@ def validate(cfg: Config) -> None:
     positive("modes.record_length_s", m.record_length_s)
     if m.combination_order < 1:
         raise ConfigError(f"modes.combination_order: must be >= 1, got {m.combination_order}")
+    if m.combination_order > 64 or combination_line_count(NUM_ELASTIC_MODES + 1, m.combination_order) > \
+            MAX_COMBINATION_LINES:
+        raise ConfigError(f"modes.combination_order: {m.combination_order} gives more than {MAX_COMBINATION_LINES} "
+                          f"combination lines of f_s, λ and the {NUM_ELASTIC_MODES} elastic modes; lower it")
     positive("modes.flag_within_bins", m.flag_within_bins)
     if m.rational_max_denominator < 1:
         raise ConfigError(f"modes.rational_max_denominator: must be >= 1, got {m.rational_max_denominator}")

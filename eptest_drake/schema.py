@@ -21,7 +21,7 @@ __all__ = [
     "RigidBodyConfig", "SuspensionConfig", "DetectorConfig", "ReleaseConfig", "SensorConfig",
     "SimulationConfig", "ModesConfig", "BudgetConfig", "SweepConfig", "Config", "SimulatorConfig",
     "default_config", "default_simulator_config", "pair_proof_masses", "SPECTRAL_WINDOWS", "RELEASE_SPRINGS", "INTEGRATION_SCHEMES",
-    "FIXED_STEP_ONLY_SCHEMES",
+    "FIXED_STEP_ONLY_SCHEMES", "MAX_COMBINATION_LINES", "NUM_ELASTIC_MODES",
 ]
 
 
@@ -38,6 +38,12 @@ class ConfigError(ValueError):
 #: no error estimate (fixed steps only).
 INTEGRATION_SCHEMES = tuple(GetIntegrationSchemes())
 FIXED_STEP_ONLY_SCHEMES = ("explicit_euler", "runge_kutta2", "semi_explicit_euler")
+
+#: Resource bound on the commensurability set (``modes.combination_order``): lines built and compared at most.
+MAX_COMBINATION_LINES = 500_000
+#: Elastic modes of the three-body detector (A and B, 6 degrees of freedom each relative to C): the bases of the
+#: combination set beside λ.
+NUM_ELASTIC_MODES = 12
 
 #: The proof masses' state at release (``simulation.release_springs``).
 RELEASE_SPRINGS = ("relaxed", "equilibrium")

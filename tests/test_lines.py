@@ -3,6 +3,7 @@ force and hand enumeration, names read back to their frequencies, and the peak l
 
 import dataclasses
 import itertools
+import math
 import re
 
 import pytest
@@ -18,7 +19,8 @@ from eptest_drake.analysis.lines import (
     harmonics,
     precession_combinations,
 )
-from eptest_drake.config import ConfigError
+from eptest_drake.checks import combination_line_count
+from eptest_drake.config import ConfigError, load_config
 
 _TERM = re.compile(r"([+-]?)(\d*)(f_s|λ|f\[[^\]]*\]|[a-z])")
 
@@ -155,3 +157,17 @@ def test_linear_frequencies_name_every_fitted_line():
         total, coeffs = _read(name, {"f_s": f_s, "λ": lam})
         d = dict((b, n) for n, b in coeffs)
         assert f == brute[(d.get("f_s", 0), d["λ"])] and abs(total) == pytest.approx(f, abs=1e-15)
+
+
+@pytest.mark.parametrize("n_bases, order", [(1, 1), (1, 4), (2, 3), (3, 2), (4, 3), (13, 2)])
+def test_combination_line_count_matches_the_enumeration(n_bases, order):
+    """The closed-form count (used to refuse an explosive ``modes.combination_order`` at load time) against the
+    lines the builder actually enumerates (incommensurate bases, so no two lines coincide)."""
+    bases = [(f"b{k}", math.sqrt(2.0 + k)) for k in range(n_bases)]
+    assert combination_line_count(n_bases, order) == len(combinations(0.3, bases, order))
+
+
+def test_an_explosive_combination_order_is_refused_at_load_time():
+    with pytest.raises(ConfigError, match=r"^modes.combination_order: 8 gives more than"):
+        load_config(text="modes: {combination_order: 8}")
+    assert load_config(text="modes: {combination_order: 4}").modes.combination_order == 4
