@@ -20,8 +20,15 @@ import yaml
 
 from .capsule import capsule_lumps, check_inside
 from .checks import *  # noqa: F401,F403  (the section checks are part of this module's API)
-from .checks import (combination_line_count, nonnegative, positive, validate_proof_mass, validate_rigid_body,
-                     validate_suspension, vector)
+from .checks import (
+    combination_line_count,
+    nonnegative,
+    positive,
+    validate_proof_mass,
+    validate_rigid_body,
+    validate_suspension,
+    vector,
+)
 from .multipole import check_convergence
 from .package import package_mass_properties
 from .schema import *  # noqa: F401,F403  (the schema is part of this module's API)
