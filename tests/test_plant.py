@@ -4,8 +4,9 @@ import copy
 
 import numpy as np
 import pytest
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-from eptest_drake.config import ConfigError, default_config, load_config
+from eptest_drake.config import ConfigError, default_config, load_config, suspension_stiffness
 from eptest_drake.systems import build_detector_plant, release_state, steady_spin_state
 from eptest_drake.systems.plant import package_inertia
 
@@ -80,6 +81,29 @@ def test_spring_forces_at_attachment_points(dp, cfg):
     assert moment == pytest.approx(-(kt + 2 * k[1] * d2) * alpha, rel=1e-6)
 
 
+def test_bushings_match_the_small_motion_stiffness_of_the_springs(dp, cfg):
+    """A generic small motion (δp, δθ) of each proof mass relative to C (C at the identity in W): the wrench of
+    its two bushings, summed about Po, is −K (δp, δθ) with K the suspension's 6×6 stiffness built by hand from
+    the spring law (each spring's k at its attachment point, which moves by δp + δθ × r, plus kθ per proof mass),
+    :func:`eptest_drake.checks.suspension_stiffness`, to first order in the motion (RPY ≈ rotation vector)."""
+    plant = dp.plant
+    d_p = np.array([2e-8, -1e-8, 3e-8])
+    d_th = np.array([1e-8, -2e-8, 1.5e-8])
+    for name in ("A", "B"):
+        K = suspension_stiffness(getattr(cfg.detector, f"suspension_{name}"))
+        ctx = plant.CreateDefaultContext()
+        dp.joints[name].SetPose(ctx, RigidTransform(RollPitchYaw(*d_th), d_p))
+        R_WP = plant.EvalBodyPoseInWorld(ctx, dp.bodies[name]).rotation()
+        f, tau = np.zeros(3), np.zeros(3)
+        for bush in dp.bushings[name]:
+            F = bush.CalcBushingSpatialForceOnFrameC(ctx)          # on the frame on P, at the attachment point
+            p_PoQ_W = R_WP.multiply(bush.frameC().GetFixedPoseInBodyFrame().translation())
+            f += F.translational()
+            tau += F.rotational() + np.cross(p_PoQ_W, F.translational())
+        ref = -K @ np.concatenate([d_p, d_th])
+        np.testing.assert_allclose(np.concatenate([f, tau]), ref, rtol=0, atol=1e-6 * np.abs(ref).max())
+
+
 def test_relative_coordinates_are_the_state(dp):
     """A's pose relative to C is read straight from the state, whatever C's pose in W."""
     from pydrake.math import RigidTransform, RollPitchYaw
@@ -131,7 +155,7 @@ def test_package_inertia_parallel_axis(dp, cfg):
 
 
 def test_autodiff_conversion(dp, cfg):
-    from pydrake.autodiffutils import InitializeAutoDiff, ExtractGradient
+    from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
     ad = dp.plant.ToAutoDiffXd()
     ctx = ad.CreateDefaultContext()
@@ -149,6 +173,30 @@ def test_steady_spin_phase_places_C(dp):
     dp.plant.SetPositionsAndVelocities(ctx, x)
     R = dp.plant.EvalBodyPoseInWorld(ctx, dp.bodies["C"]).rotation()
     np.testing.assert_allclose(R.matrix(), RotationMatrix.MakeXRotation(0.4).matrix(), atol=1e-15)
+
+
+def test_steady_spin_state_kinematics_with_phase_and_rate_error(dp):
+    """Against Drake's own kinematics: every body turns with w_WC_W = Rx(φ) (ω x̂ + e_C), the package CM is at
+    Wo and at rest (CalcCenterOfMass*InWorld), and without a rate error C's angular acceleration vanishes (a
+    steady spin; only the springs' centrifugal deflection, O(ω² δ) per proof mass, is not balanced)."""
+    plant = dp.plant
+    ws, phi = 2 * np.pi * 0.3, 0.7
+    R_WC = RotationMatrix.MakeXRotation(phi).matrix()
+    for err in ((0.0, 0.0, 0.0), (1e-3, -2e-3, 5e-4)):
+        x = steady_spin_state(dp, ws, rate_error_rad_s=err, spin_phase_rad=phi)
+        ctx = plant.CreateDefaultContext()
+        plant.SetPositionsAndVelocities(ctx, x)
+        w_W = R_WC @ (np.array([ws, 0.0, 0.0]) + np.asarray(err))
+        for n in "CAB":
+            np.testing.assert_allclose(plant.EvalBodySpatialVelocityInWorld(ctx, dp.bodies[n]).rotational(), w_W,
+                                       rtol=0, atol=1e-15 * ws)
+        assert np.abs(plant.CalcCenterOfMassPositionInWorld(ctx)).max() < 1e-20
+        assert np.abs(plant.CalcCenterOfMassTranslationalVelocityInWorld(ctx)).max() < 1e-20
+    x = steady_spin_state(dp, ws, spin_phase_rad=phi)
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(ctx, x)
+    wdot_C = plant.EvalTimeDerivatives(ctx).CopyToVector()[plant.num_positions():][:3]
+    assert np.abs(wdot_C).max() < 1e-20 * ws ** 2
 
 
 def test_copies_and_rigid_and_lone_pair(cfg):

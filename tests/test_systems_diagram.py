@@ -7,7 +7,13 @@ import numpy as np
 import pytest
 
 from eptest_drake.config import ConfigError, default_config, load_config, validate
-from eptest_drake.systems.diagram import OUTPUT_PORTS, build_fall_diagram, equilibrate_proof_masses
+from eptest_drake.systems.diagram import (
+    OUTPUT_PORTS,
+    build_fall_diagram,
+    ellipsoid_integrals,
+    equilibrate_proof_masses,
+    gravity_bodies,
+)
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +43,40 @@ def test_release_state_package_cm_at_rest_at_origin(fd):
     w = plant.GetVelocities(pc)[:3]
     assert np.allclose(w, [2 * np.pi * 0.3, 1e-2, 0.0], rtol=1e-15)
     assert np.all(np.asarray(fd.outputs["gap_changes"].Eval(ctx)) == 0)   # springs unstretched
+
+
+def test_ellipsoid_integrals_against_the_textbook_ellipsoid():
+    """C's gravity body is the uniform solid ellipsoid with C's mass, CM and principal inertia: its semi-axes
+    solve the textbook I_x = m (b² + c²)/5 (and cyclic), and about its centre ∫x² dm = m a²/5,
+    ∫x⁴ dm = 3 m a⁴/35, ∫x²y² dm = m a² b²/35, odd moments zero; placed at the CM offset."""
+    m, c, I = 3.0, np.array([1e-4, -2e-4, 3e-4]), np.array([0.05, 0.07, 0.09])
+    J = ellipsoid_integrals(m, c, I, 4)
+    # semi-axes from the textbook inertia of an ellipsoid: [[0,1,1],[1,0,1],[1,1,0]] (a², b², c²) = 5 I / m
+    a2 = np.linalg.solve(np.ones((3, 3)) - np.eye(3), 5.0 * I / m)
+    Jc = J.translated(-c)
+    assert J.mass == pytest.approx(m, rel=1e-14)
+    np.testing.assert_allclose(J.com, c, rtol=1e-13)
+    np.testing.assert_allclose(Jc.inertia_tensor, np.diag(I), rtol=1e-13, atol=1e-16)
+    e = np.eye(3, dtype=int)
+    for i in range(3):
+        assert Jc.J[tuple(2 * e[i])] == pytest.approx(m * a2[i] / 5, rel=1e-13)
+        assert Jc.J[tuple(4 * e[i])] == pytest.approx(3 * m * a2[i] ** 2 / 35, rel=1e-13)
+        j = (i + 1) % 3
+        assert Jc.J[tuple(2 * e[i] + 2 * e[j])] == pytest.approx(m * a2[i] * a2[j] / 35, rel=1e-13)
+    odd = np.add.outer(np.add.outer(np.arange(5), np.arange(5)), np.arange(5)) % 2 == 1
+    assert np.abs(Jc.J[odd]).max() < 1e-12 * m * np.sqrt(a2.max()) ** 3
+    with pytest.raises(ConfigError, match="no ellipsoid"):
+        ellipsoid_integrals(m, c, [0.05, 0.07, 0.2], 4)              # violates the triangle inequality
+
+
+def test_gravity_bodies_have_the_plant_bodies_mass_and_cm():
+    """Orders 0 and 1 of every gravity body are the configuration's mass and CM offset (what the plant holds)."""
+    cfg = default_config()
+    J = gravity_bodies(cfg, 4)
+    for n in "ABC":
+        rb = getattr(cfg.detector, n)
+        assert J[n].order == 4 and J[n].mass == pytest.approx(rb.mass_kg, rel=1e-15)
+        np.testing.assert_allclose(J[n].com, rb.p_BoBcm_B_m, rtol=1e-12, atol=1e-20)
 
 
 def test_bad_simulation_config_names_the_field_at_load_time():

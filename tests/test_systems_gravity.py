@@ -4,12 +4,15 @@ helper add_capsule_gravity."""
 
 import numpy as np
 import pytest
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform, RotationMatrix
 
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.capsule_field import CapsuleField, WrenchEvaluator, shift_coefficients
 from eptest_drake.config import default_config
 from eptest_drake.moment_points import moment_point_set
 from eptest_drake.multipole import potential_derivatives, wrench_by_order, wrench_tensor_method
+from eptest_drake.systems import CapsulePoseSource, GravityBody, MultipoleGravity
 from eptest_drake.systems.multipole_gravity import pose_to_vector12, vector12_to_pose
 
 
@@ -201,6 +204,62 @@ def test_diagram_gravity_matches_standalone_engine_at_the_same_pose(setup):
         fB, tB = wrench_tensor_method(T, J[name], R_KB[None], 4)
         assert np.abs(per[k, :, 3:] - fB[0]).max() < 1e-12 * Fmag, name
         assert np.abs(per[k, :, :3] - tB[0]).max() < 1e-12 * Fmag * 0.05, name
+
+
+def test_multipole_gravity_frame_changes_with_a_rotated_capsule(setup):
+    """A capsule turned and moved in W (R_WK ≠ I): the system's W-frame wrench and its body-frame per-order
+    diagnostics against the engine at the pose in K computed with Drake's RigidTransform algebra
+    (X_KB = X_WK⁻¹ X_WB), the result re-expressed with R_WK (forces in W) and R_KB (per order, in B)."""
+    _, lumps, J, p0, _ = setup
+    X_WK = RigidTransform(RotationMatrix(_random_rotation(21)), [0.3, -0.2, 0.1])
+    field = CapsuleField(lumps.p_KL_K, lumps.mass_kg, 5, anchor_K=p0)
+    g = MultipoleGravity(field, [GravityBody(1, "A", J["A"]), GravityBody(2, "C", J["C"])], 4)
+    ctx = g.CreateDefaultContext()
+    X_KB = {1: RigidTransform(RotationMatrix(_random_rotation(22)), p0 + [1e-3, -2e-3, 5e-4]),
+            2: RigidTransform(RotationMatrix(_random_rotation(23)), p0 + [-4e-3, 1e-3, 2e-3])}
+    poses = [RigidTransform()] + [X_WK.multiply(X_KB[i]) for i in (1, 2)]
+    g.get_body_poses_input_port().FixValue(ctx, AbstractValue.Make(poses))
+    g.get_capsule_pose_input_port().FixValue(ctx, pose_to_vector12(X_WK))
+    forces = g.get_spatial_forces_output_port().Eval(ctx)
+    per = np.asarray(g.get_per_order_output_port().Eval(ctx)).reshape(2, 5, 6)
+    R_WK = X_WK.rotation().matrix()
+    for k, (i, name) in enumerate(((1, "A"), (2, "C"))):
+        X = X_WK.inverse().multiply(poses[i])                       # X_KB as Drake composes it
+        R_KB, p_KB = X.rotation().matrix(), X.translation()
+        T = potential_derivatives(lumps.p_KL_K, lumps.mass_kg, p_KB, 5)
+        Fr, taur = wrench_by_order(T, J[name].truncated(4).rotated(R_KB).J, 4)      # (5, 3) in K
+        Fmag = np.linalg.norm(Fr.sum(0))
+        assert int(forces[k].body_index) == i
+        assert np.abs(forces[k].F_Bq_W.translational() - R_WK @ Fr.sum(0)).max() < 1e-12 * Fmag, name
+        assert np.abs(forces[k].F_Bq_W.rotational() - R_WK @ taur.sum(0)).max() < 1e-12 * Fmag * 0.05, name
+        assert np.abs(per[k, :, 3:] - Fr @ R_KB).max() < 1e-12 * Fmag, name              # rows R_KBᵀ F_K
+        assert np.abs(per[k, :, :3] - taur @ R_KB).max() < 1e-12 * Fmag * 0.05, name
+
+
+def test_capsule_pose_source_is_uniformly_accelerated():
+    """X_WK(t) keeps R_WK0 and its origin moves with constant acceleration: central differences of p_WK(t)
+    give v0 + a t and a (exact for a quadratic), p_WK(0) = p0; the AutoDiffXd copy gives the same values."""
+    R0 = _random_rotation(30)
+    p0, v0, a = np.array([0.1, -0.2, 0.3]), np.array([1e-3, 2e-3, -1e-3]), np.array([0.0, 1e-4, 2e-2])
+    src = CapsulePoseSource(R0, p0, v0, a)
+    ctx = src.CreateDefaultContext()
+
+    def pose(t):
+        ctx.SetTime(t)
+        return vector12_to_pose(src.get_capsule_pose_output_port().Eval(ctx))
+
+    R, p = pose(0.0)
+    assert np.array_equal(R, R0) and np.array_equal(p, p0)
+    t, h = 1.7, 0.25
+    (Rm, pm), (R1, p1), (Rp, pp) = pose(t - h), pose(t), pose(t + h)
+    assert all(np.array_equal(Rx, R0) for Rx in (Rm, R1, Rp))
+    np.testing.assert_allclose((pp - pm) / (2 * h), v0 + a * t, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose((pp - 2 * p1 + pm) / h ** 2, a, rtol=1e-9, atol=1e-12)
+    ad = src.ToAutoDiffXd()
+    actx = ad.CreateDefaultContext()
+    actx.SetTime(t)
+    v = np.array([e.value() for e in ad.get_capsule_pose_output_port().Eval(actx)])
+    np.testing.assert_allclose(v, np.concatenate([R1, p1[:, None]], axis=1).reshape(-1), rtol=1e-15, atol=0)
 
 
 def test_autodiff_gravity_values_and_gradient():

@@ -8,6 +8,7 @@ from eptest_drake.constants import EPSILON_0
 from eptest_drake.systems.capacitive_sensor import (
     CapacitiveSensor,
     electrode_point,
+    pivot_point,
     readout_noise,
     rotation_minus_identity,
     static_compliance,
@@ -148,3 +149,22 @@ def test_static_compliance_closed_form():
     assert c == pytest.approx(1 / (2 * ky) + l * d / kx, rel=1e-12)
     K = suspension_stiffness(s)
     assert np.allclose(K, K.T) and np.all(np.linalg.eigvalsh(K) > 0)
+
+
+def test_electrode_point_geometry():
+    """The pivot is the midpoint of the two attachment points; E lies at the lever arm from it on the segment
+    towards Po (|E − pivot| = l, E − pivot parallel to −pivot), or straight down (−z) when the pivot is Po."""
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        pts = rng.normal(scale=0.05, size=(2, 3))
+        piv = pivot_point(pts)
+        assert np.allclose(piv, 0.5 * (pts[0] + pts[1]), rtol=0, atol=1e-17)
+        assert np.linalg.norm(pts[0] - piv) == pytest.approx(np.linalg.norm(pts[1] - piv), rel=1e-12)
+        l = 0.3 * np.linalg.norm(piv)
+        E = electrode_point(pts, l)
+        d = E - piv
+        assert np.linalg.norm(d) == pytest.approx(l, rel=1e-12)
+        assert np.linalg.norm(np.cross(d, piv)) < 1e-12 * l * np.linalg.norm(piv) and d @ piv < 0
+        assert np.linalg.norm(E) == pytest.approx(np.linalg.norm(piv) - l, rel=1e-12)
+    E = electrode_point([[0.05, 0.0, 0.0], [-0.05, 0.0, 0.0]], 0.02)
+    assert np.array_equal(E, [0.0, 0.0, -0.02])

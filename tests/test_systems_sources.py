@@ -3,7 +3,9 @@
 import numpy as np
 import pytest
 
+from eptest_drake.config import default_config
 from eptest_drake.constants import EARTH_GM, EARTH_RADIUS
+from eptest_drake.systems.diagram import build_fall_diagram
 from eptest_drake.systems.earth_gradient import EarthGravityGradient, second_moments_about_origin, tidal_tensor
 from eptest_drake.systems.ep_violation import EpViolation, EpViolation_, local_gravity
 
@@ -38,6 +40,23 @@ def test_ep_force_value_point_and_parameter():
     assert isinstance(ad, EpViolation_[AutoDiffXd])
     (Fa,) = ad.get_spatial_forces_output_port().Eval(ad.CreateDefaultContext())
     assert Fa.F_Bq_W.translational()[2].value() == pytest.approx(F.F_Bq_W.translational()[2], rel=1e-15)
+
+
+def test_ep_force_accelerates_the_package_cm_by_eta_g_m_over_M():
+    """In the free-fall Diagram with only the EP source (capsule gravity and Earth's gradient off), every other
+    force is internal (springs), so by the momentum theorem the package CM accelerates by F/M = −η g m_A/M ẑ
+    (Drake's CalcCenterOfMassTranslationalAccelerationInWorld: the plant's forward dynamics with the Diagram's
+    applied forces), g the local gravity GM_E/(R_E + h)² at the configured altitude."""
+    cfg = default_config()
+    fd = build_fall_diagram(cfg, include_capsule_gravity=False, include_earth_gradient=False)
+    assert fd.g_local == pytest.approx(EARTH_GM / (EARTH_RADIUS + cfg.simulation.altitude_m) ** 2, rel=1e-15)
+    M = sum(getattr(cfg.detector, n).mass_kg for n in "ABC")
+    for eta in (0.0, 1e-10, -3e-9):
+        ctx = fd.release_context(springs="relaxed", eta=eta)
+        pc = fd.plant.GetMyContextFromRoot(ctx)
+        a_cm = fd.plant.CalcCenterOfMassTranslationalAccelerationInWorld(pc)     # plant's forward dynamics
+        ref = np.array([0.0, 0.0, -eta * fd.g_local * cfg.detector.A.mass_kg / M])
+        assert np.abs(a_cm - ref).max() <= 1e-9 * abs(ref[2]) + 1e-22, eta
 
 
 def test_ep_force_is_computed_once_per_parameter_change():
