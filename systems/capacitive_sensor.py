@@ -25,6 +25,11 @@ corrections are applied by the estimator, :mod:`eptest_drake.analysis.simulate`)
 Readout noise (optional, fixed seed): a displacement noise n_P(t) added to each reading with one-sided PSD
 ``S(f) = w² (1 + f_c / f)`` (white level w [m/√Hz], 1/f corner f_c [Hz]), generated once on the output sample
 grid and held piecewise constant (:func:`readout_noise`), so the outputs stay a pure function of (t, x).
+
+Source: textbook parallel-plate capacitor and rigid-body small-motion kinematics; the paper's "Introduction"
+and "Equations of motion" for the pickups' role, "Numerical cases" for the conversion of the differential
+displacement into acceleration through the accelerometer's transfer function.  Each function and output below
+names its test.
 """
 
 from __future__ import annotations
@@ -48,14 +53,28 @@ SENSOR_OUTPUTS = {"gap_changes": 3, "capacitances": 4, "bridge": 2, "measured_di
 
 # ============================================================================================ geometry
 def pivot_point(attachment_points) -> np.ndarray:
-    """The pivot: midpoint of a proof mass's two spring attachment points, from Po in P [m] (3,)."""
+    """The pivot: midpoint of a proof mass's two spring attachment points, p_PoPivot_P (3,) [m], from
+    ``attachment_points`` (2, 3) [m] in P.
+
+    Source: geometry (the paper's "Equations of motion": the masses "pivot about an axis that is parallel to the
+    axis of symmetry", the line through the two attachment points).
+    Tested in: tests/test_systems_sensor.py::test_electrode_point_geometry
+    """
     p = np.asarray(attachment_points, dtype=float).reshape(-1, 3)
     return p.mean(axis=0)
 
 
 def electrode_point(attachment_points, lever_arm_m: float) -> np.ndarray:
-    """The sensed point E of a proof mass, p_PoE_P (3,) [m]: at ``lever_arm_m`` from the pivot point towards the
-    proof mass's centre Po (or along −z when the pivot passes through Po)."""
+    """The sensed point E of a proof mass, p_PoE_P (3,) [m]: at ``lever_arm_m`` l [m] from the pivot point towards
+    the proof mass's centre Po (or along −z when the pivot passes through Po):
+
+        p_PoE_P = p_piv + l (−p_piv / |p_piv|)        (p_piv = :func:`pivot_point`; −l ẑ if |p_piv| ≤ 1e-12 m).
+
+    Source: geometry, a documented choice (the paper gives no pickup geometry; "Equations of motion": a rotation
+    of the proof mass changes the gap to the case).
+    Tested in: tests/test_systems_sensor.py::test_electrode_point_geometry,
+    tests/test_systems_sensor.py::test_static_compliance_closed_form
+    """
     piv = pivot_point(attachment_points)
     d = -piv
     nd = np.linalg.norm(d)
@@ -66,7 +85,19 @@ def electrode_point(attachment_points, lever_arm_m: float) -> np.ndarray:
 def static_compliance(susp, mass_kg: float, p_PoPcm_P, p_PoE_P, axis_C=(0.0, 1.0, 0.0)) -> float:
     """Static reading y_E per unit acceleration of the proof mass along ``axis_C`` [m per m/s² = s²], with C
     held fixed: solve K δ = (f, p_cm × f) for f = m·axis, then y_E = axis · (δp + δθ × p_PoE).  Its inverse is
-    the accelerometer's ω0² below resonance."""
+    the accelerometer's ω0² below resonance.
+
+    ``susp``: the proof mass's SuspensionConfig (K its 6×6 small-motion stiffness about Po in C,
+    :func:`eptest_drake.checks.suspension_stiffness`); ``mass_kg`` m; ``p_PoPcm_P`` (3,) [m] its CM;
+    ``p_PoE_P`` (3,) [m] the electrode point; ``axis_C`` (3,) the sensitive axis (Cy), unit.
+
+    Source: linear elastostatics of the suspension (the spring law of the paper's "Elastic Forces" and "Elastic
+    torques" at small motion: a force f = m a at the CM, as a differential acceleration a of the proof mass
+    such as the EP force exerts, deflects it by δ = K⁻¹ (f, p_cm × f)) and the accelerometer's transfer function
+    below resonance, y = a/ω0² ("Numerical cases").
+    Tested in: tests/test_systems_sensor.py::test_static_compliance_closed_form,
+    tests/test_systems_diagram.py::test_ports_and_sizes (1/ω0² against Drake's linearised response at 1 mHz)
+    """
     a = np.asarray(axis_C, float).reshape(3)
     f = float(mass_kg) * a
     c = np.asarray(p_PoPcm_P, float).reshape(3)
@@ -79,7 +110,15 @@ def readout_noise(n_samples: int, sample_rate_hz: float, white_m_per_rthz: float
                   seed: int, channels: int = 2) -> np.ndarray:
     """Readout noise samples (n_samples, channels) [m] with one-sided PSD w² (1 + f_c/f), reproducible from
     ``seed`` (each channel its own stream).  White: per-sample σ = w √(fs/2); the 1/f part is shaped in the
-    frequency domain (the DC bin gets the lowest nonzero bin's gain).  All zeros when w = 0."""
+    frequency domain (the DC bin gets the lowest nonzero bin's gain).  All zeros when w = 0.
+
+    ``sample_rate_hz`` fs [Hz]; ``white_m_per_rthz`` w [m/√Hz]; ``corner_hz`` f_c [Hz] (0: white only).
+
+    Source: textbook sampled white noise (variance = one-sided PSD × fs/2, the Nyquist band) and spectral shaping
+    by the amplitude gain √(1 + f_c/f).
+    Tested in: tests/test_systems_sensor.py::test_readout_noise_level_seed_and_flicker (Welch PSD: the white
+    level and the 1/f ratio between two bands)
+    """
     n = int(n_samples)
     out = np.zeros((n, channels))
     if white_m_per_rthz <= 0 or n == 0:
@@ -115,8 +154,13 @@ def _cos(a):
 def rotation_minus_identity(kind: str, q) -> np.ndarray:
     """R − I (3, 3) of a floating joint's orientation coordinates without cancellation for small rotations.
 
-    ``kind``: ``"rpy"`` (q = roll, pitch, yaw; R = Rz(y) Ry(p) Rx(r), Drake's RollPitchYaw) or
-    ``"quaternion"`` (q = w, x, y, z, unit).  Diagonal terms use cos a − 1 = −2 sin²(a/2).
+    ``kind``: ``"rpy"`` (q = roll, pitch, yaw [rad]; R = Rz(y) Ry(p) Rx(r), Drake's RollPitchYaw) or
+    ``"quaternion"`` (q = w, x, y, z, unit).  Diagonal terms use cos a − 1 = −2 sin²(a/2); for the quaternion
+    R − I = 2 ([v]×² + w [v]×), v = (x, y, z).  Entries may be float or AutoDiffXd.
+
+    Source: textbook closed forms of the roll-pitch-yaw and unit-quaternion rotation matrices.
+    Tested in: tests/test_systems_sensor.py::test_rotation_minus_identity_precise_and_right (against Drake's
+    RollPitchYaw and Quaternion, and full relative precision at 1e-17 rad)
     """
     if kind == "quaternion":
         w, x, y, z = q
@@ -164,6 +208,18 @@ def CapacitiveSensor_(T):
     - ``bridge`` (2): b_A, b_B = (C+ − C−)/(C+ + C−) with readout noise [1];
     - ``measured_displacement`` (3): g0 b_A, g0 b_B and their difference [m];
     - ``differential_acceleration`` (1): ω0² (measured y_A − y_B) [m/s²].
+
+    Formulas (P = A, B; C_P+ the electrode on the +Cy side, whose gap shrinks as y_P grows):
+
+        y_P = ĉ_y · (p_CoPo_C + (R_CP − I) p_PoE_P),    C_P± = ε0 A / (g0 ∓ y_P),
+        b_P = (C_P+ − C_P−)/(C_P+ + C_P−) = y_P/g0 (+ n_P/g0),    a_diff = ω0² g0 (b_A − b_B).
+
+    Source: textbook parallel-plate capacitor and rigid-body kinematics (the electrode point moves by
+    δp + (R − I) p_PoE); the bridge identity is exact algebra; ω0² from "Numerical cases" (the accelerometer's
+    transfer function), see :func:`static_compliance`.
+    Tested in: tests/test_systems_sensor.py::test_gap_changes_from_joint_state,
+    tests/test_systems_sensor.py::test_capacitances_bridge_and_acceleration,
+    tests/test_systems_sensor.py::test_noise_enters_the_readout_only
     """
 
     class Impl(LeafSystem_[T]):
@@ -230,7 +286,8 @@ def CapacitiveSensor_(T):
             return self._w0sq
 
         def gaps(self, x):
-            """(y_A, y_B) [m] from the plant state x."""
+            """(y_A, y_B) [m] from the plant state x (nx,): y_P = ĉ_y · (p_CoPo_C + (R_CP − I) p_PoE_P), read
+            from P's joint block (orientation coordinates, then p_CoPo_C) with :func:`rotation_minus_identity`."""
             out = []
             for (kind, i0), E in zip(self._blocks, self._E):
                 nrot = 4 if kind == "quaternion" else 3
@@ -241,6 +298,7 @@ def CapacitiveSensor_(T):
             return out
 
         def noise_at(self, t):
+            """(n_A, n_B) [m]: the readout-noise sample nearest to t (round(t · rate), clamped), or zeros."""
             if self._noise is None or not len(self._noise):
                 return 0.0, 0.0
             tv = t if isinstance(t, float) else t.value()

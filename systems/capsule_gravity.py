@@ -39,6 +39,9 @@ def check_gravity_bodies(plant, bodies: Sequence[GravityBody], rtol: float = MAS
     ``|c_J − c| ≤ rtol·ℓ`` with ``c = default_com()`` (p_BoBcm_B) and ℓ the body's RMS radius about Bo,
     ``√(tr G_BBo_B / 2)`` from its default unit inertia (a length no smaller than |c|).  Raises ``ValueError``
     with a one-line message naming the body on a mismatch.
+
+    Source: textbook (tr I_BBo = 2 ∫|ρ|² dm, so ℓ² = ∫|ρ|² dm / m ≥ |∫ρ dm / m|² = |c|²).
+    Tested in: tests/test_systems_gravity.py::test_gravity_body_mass_or_cm_mismatch_names_the_body
     """
     for b in bodies:
         body = plant.get_body(b.body_index)

@@ -58,8 +58,19 @@ OUTPUT_PORTS = ("gap_changes", "capacitances", "bridge", "measured_displacement"
 
 def ellipsoid_integrals(mass_kg: float, p_BoBcm_B, inertia_principal, order: int):
     """Inertia integrals about Bo (in B) of a uniform solid ellipsoid with the given mass, CM offset and central
-    principal moments (Ix, Iy, Iz) along B's axes: semi-axes a_i = √(5 S_ii / m), S = ½ tr(I) 1 − I."""
+    principal moments (Ix, Iy, Iz) along B's axes: semi-axes a_i = √(5 S_ii / m), S = ½ tr(I) 1 − I.
 
+    ``mass_kg`` m; ``p_BoBcm_B`` (3,) [m] the ellipsoid's centre from Bo; ``inertia_principal`` (3,) [kg m²];
+    ``order``: highest order of the integrals.  Returns an :class:`~eptest_drake.inertia.InertiaIntegrals`
+    (J[p,q,r] [kg m^(p+q+r)]): the unit ball of density m/(a_x a_y a_z), stretched by the semi-axes, then
+    translated to the CM.  :class:`~eptest_drake.config.ConfigError` if the moments violate the triangle
+    inequality (no ellipsoid has them).
+
+    Source: textbook uniform solid ellipsoid (I_x = m (b² + c²)/5 and cyclic, so S_ii = ∫x_i² dm = m a_i²/5;
+    about its centre ∫x⁴ dm = 3 m a⁴/35, ∫x²y² dm = m a² b²/35); higher orders exact by the change of
+    variables of :func:`eptest_drake.shapes.stretched`.
+    Tested in: tests/test_systems_diagram.py::test_ellipsoid_integrals_against_the_textbook_ellipsoid
+    """
     I = np.asarray(inertia_principal, float)
     S = 0.5 * I.sum() - I
     if np.any(S <= 0):
@@ -72,8 +83,15 @@ def ellipsoid_integrals(mass_kg: float, p_BoBcm_B, inertia_principal, order: int
 
 def gravity_bodies(cfg: Config, order: int) -> Dict[str, object]:
     """The gravity inertia integrals (to ``order``) of A, B and C about their plant body origins, in their body
-    frames, as used in the Diagram (see the module docstring).  Returns ``{"A": J, "B": J, "C": J}``."""
+    frames, as used in the Diagram (see the module docstring).  Returns ``{"A": J, "B": J, "C": J}``
+    (:class:`~eptest_drake.inertia.InertiaIntegrals`, J[p,q,r] = ∫x^p y^q z^r dm about Bo in B).
 
+    Source: the paper's "Gravitational Model" (the bodies enter the mutual potential through their inertia
+    integrals); A and B from their shapes (:func:`eptest_drake.shapes.body_from_config`), C from
+    :func:`ellipsoid_integrals`.
+    Tested in: tests/test_systems_diagram.py::test_gravity_bodies_have_the_plant_bodies_mass_and_cm,
+    tests/test_systems_gravity.py::test_diagram_gravity_matches_standalone_engine_at_the_same_pose
+    """
     out = {}
     for name in ("A", "B"):
         rb = getattr(cfg.detector, name)
@@ -137,9 +155,13 @@ class FallDiagram:
         package CM at Wo at rest); ``springs`` (default ``cfg.simulation.release_springs``): ``"relaxed"`` keeps
         the proof masses at their rest pose in C (springs unstretched, the paper's case) and ``"equilibrium"``
         moves them to their quasi-static equilibrium (:func:`equilibrate_proof_masses`).  ``eta`` overrides the
-        EP violation held in the context (default ``cfg.simulation.eta``).
-        """
+        EP violation held in the context (default ``cfg.simulation.eta``).  ``context``: a Diagram context to
+        fill (default: a new one); time is set to 0.  Returns the Diagram context.
 
+        Source: paper "Numerical cases" (the initial conditions at release).
+        Tested in: tests/test_systems_diagram.py::test_release_state_package_cm_at_rest_at_origin,
+        tests/test_systems_diagram.py::test_equilibrium_release_zero_relative_acceleration_and_closed_form_rocking
+        """
         ctx = self.diagram.CreateDefaultContext() if context is None else context
         ctx.SetTime(0.0)
         x0 = release_state(self.detector, self.cfg.release if release is None else release)
@@ -174,6 +196,17 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
     Raises :class:`~eptest_drake.config.ConfigError` naming a bad field (and ``ValueError`` naming the body if a
     gravity body's mass or CM disagreed with the plant's:
     :func:`~eptest_drake.systems.capsule_gravity.check_gravity_bodies`).
+
+    The sensor's ω0² [1/s²] is ``sensor.accel_omega0_rad_s``² when set (> 0), else the inverse of the mean static
+    compliance of the two readings, ω0² = 2 / (c_A + c_B) (:func:`static_compliance`, [s²]); the readout noise is
+    drawn on ⌈duration · fs⌉ + 2 samples of the output grid.
+
+    Source: the accelerometer's transfer function below resonance (paper "Numerical cases": the differential
+    displacement "converted into acceleration through the accelerometer's transfer function"); the Diagram's
+    forces as in the modules of its systems.
+    Tested in: tests/test_systems_diagram.py::test_ports_and_sizes (1/ω0² against Drake's linearised
+    response of the reading to an acceleration, at rest, far below resonance),
+    tests/test_systems_diagram.py::test_whole_diagram_linearises_and_contains_the_gravity_gradients
     """
     sim = cfg.simulation
     n = int(sim.gravity_order if gravity_order is None else gravity_order)
@@ -267,7 +300,8 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
 
 
 def _rel_indices(fd: FallDiagram):
-    """For A and B: position indices of the 6 minimal unknowns in x and of the 6 relative velocities."""
+    """For A and B: (JointBlock, indices in x of the 6 minimal position unknowns (rpy and p_CoPo_C, or the
+    quaternion's vector part and p_CoPo_C), indices in x of the 6 relative velocities)."""
     plant = fd.plant
     nq = plant.num_positions()
     out = []
@@ -291,7 +325,13 @@ def equilibrate_proof_masses(fd: FallDiagram, context, *, iterations: int = 3, d
     this keeps a transient of relative size (ω_drive/ω_mode)² of its quasi-static response (released from rest at
     its static deflection it would keep ω_drive/ω_mode; unstretched, 1): ≈ 8e-4 for the 3 Hz torsion driven at
     the 0.085 Hz precession.  Newton with a finite-difference Jacobian (the relative dynamics are linear at this
-    scale).  Returns ``{"residual_accel", "residual_jerk", "iterations"}``.
+    scale).  Returns ``{"residual_accel", "residual_jerk", "iterations"}`` (the residuals' max-norms
+    [rad/s², m/s²] and [rad/s³, m/s³]).
+
+    Source: quasi-static equilibrium of a slowly driven oscillator (textbook); the 4th-order central difference
+    (a(−2h) − 8 a(−h) + 8 a(h) − a(2h))/(12 h) (textbook); Newton's method.
+    Tested in: tests/test_systems_diagram.py::test_equilibrium_release_zero_relative_acceleration_and_closed_form_rocking
+    (against the closed-form yaw deflection I_A ω̇_z / κ_z from Euler's equations of the package)
     """
     plant = fd.plant
     pctx = plant.GetMyMutableContextFromRoot(context)

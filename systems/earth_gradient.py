@@ -38,7 +38,14 @@ __all__ = ["EarthGravityGradient_", "EarthGravityGradient", "tidal_tensor", "sec
 
 
 def tidal_tensor(altitude_m: float, up_W=(0.0, 0.0, 1.0)) -> np.ndarray:
-    """Γ_W = (GM_E/r³)(3 û ûᵀ − I) [1/s²], r = R_E + ``altitude_m``, û the local vertical ``up_W`` (3, 3)."""
+    """Γ_W = (GM_E/r³)(3 û ûᵀ − I) (3, 3) [1/s²], expressed in W; r = R_E + ``altitude_m`` [m], û the local
+    vertical ``up_W`` (3,) (normalised; default Wz).  Symmetric and traceless, eigenvalues (2, −1, −1) GM_E/r³.
+
+    Source: closed form, the Hessian of the point-mass potential GM_E/|x − x_E| at Wo (textbook tidal tensor);
+    GM_E and R_E from :mod:`eptest_drake.constants` (IERS 2010).
+    Tested in: tests/test_systems_sources.py::test_tidal_tensor_properties (against the difference of exact
+    point-mass fields)
+    """
     u = np.asarray(up_W, dtype=float).reshape(3)
     u = u / np.linalg.norm(u)
     r = EARTH_RADIUS + float(altitude_m)
@@ -46,8 +53,13 @@ def tidal_tensor(altitude_m: float, up_W=(0.0, 0.0, 1.0)) -> np.ndarray:
 
 
 def second_moments_about_origin(mass_kg: float, p_BoBcm_B, I_BBcm_B) -> np.ndarray:
-    """S_B = ∫ ρ ρᵀ dm about Bo (in B) from the mass, the CM offset and the central inertia I_BBcm_B (3, 3):
-    S = ½ tr(I) 1 − I + m c cᵀ [kg m²]."""
+    """S_B = ∫ ρ ρᵀ dm about Bo (in B) from the mass [kg], the CM offset p_BoBcm_B = c (3,) [m] and the central
+    inertia I_BBcm_B (3, 3) [kg m²]: S = ½ tr(I) 1 − I + m c cᵀ (3, 3) [kg m²].
+
+    Source: textbook (I = tr(S) 1 − S inverted, and the parallel-axis shift S_Bo = S_Bcm + m c cᵀ).
+    Tested in: tests/test_systems_sources.py::test_earth_gradient_wrench_against_point_cloud (S of random point
+    clouds)
+    """
     I = np.asarray(I_BBcm_B, dtype=float).reshape(3, 3)
     c = np.asarray(p_BoBcm_B, dtype=float).reshape(3)
     return 0.5 * np.trace(I) * np.eye(3) - I + float(mass_kg) * np.outer(c, c)
@@ -70,7 +82,17 @@ def EarthGravityGradient_(T):
 
     Input port ``body_poses``: the plant's ``List[RigidTransform_[T]]`` (X_WB by BodyIndex).
     Output port ``spatial_forces`` (depends on ``body_poses`` only): ``List[ExternallyAppliedSpatialForce_[T]]``,
-    one per body, applied at Bo, ``F_Bo_W`` = (torque about Bo, force) in W [N m, N].
+    one per body, applied at Bo, ``F_Bo_W`` = (torque about Bo, force) in W [N m, N]:
+
+        f = m Γ (p + R c),    τ = (m R c) × (Γ p) + ε_abc (S_W Γ)_bc,    S_W = R S_B Rᵀ,
+
+    (p = p_WBo_W, R = R_WB; exact for the linear field a = Γ x).  The float path evaluates the same bilinear
+    forms from tensors precomputed at construction; the AutoDiffXd path calls :meth:`wrench_W`.
+
+    Source: closed form, the force ∫ Γ x dm and torque ∫ ρ × Γ x dm of a rigid mass distribution in a linear
+    field (module docstring).
+    Tested in: tests/test_systems_sources.py::test_earth_gradient_wrench_against_point_cloud (both paths against
+    brute-force sums over point clouds at random poses)
     """
 
     class Impl(LeafSystem_[T]):
@@ -103,7 +125,12 @@ def EarthGravityGradient_(T):
 
         def _precompute(self):
             """Tensors of the float path: with r = vec(R_WB) (row-major, r[3b+i] = R_bi),
-            τ_a = r·Tq[a]·r + r·(Tp[a] p)  and  F = m Γ p + Fr r."""
+            τ_a = r·Tq[a]·r + r·(Tp[a] p)  and  F = m Γ p + Fr r.  Shapes (B bodies): ``_Tq`` (B, 27, 9),
+            ``_Tp`` (B, 27, 3), ``_Fr`` (B, 3, 9).
+
+            Source: the wrench of the class docstring written index by index (einsum below).
+            Tested in: tests/test_systems_sources.py::test_earth_gradient_wrench_against_point_cloud
+            """
             G = self._G
             eps = np.zeros((3, 3, 3))
             eps[0, 1, 2] = eps[1, 2, 0] = eps[2, 0, 1] = 1.0
@@ -125,7 +152,12 @@ def EarthGravityGradient_(T):
             self._Fr = Fr
 
         def wrench_W(self, R_WB, p_WBo, body: int):
-            """(τ_Bo_W, F_Bo_W) on body number ``body`` (position in the list) at pose (R_WB, p_WBo)."""
+            """(τ_Bo_W, F_Bo_W), each (3,) in W [N m, N], on body number ``body`` (position in the list) at pose
+            (R_WB (3, 3), p_WBo_W (3,) [m]); any scalar type (the AutoDiffXd path).
+
+            Source: the closed form of the class docstring.
+            Tested in: tests/test_systems_sources.py::test_earth_gradient_wrench_against_point_cloud
+            """
             _, m, c, S = self._bodies[body]
             G = self._G
             mc_W = R_WB @ (m * c)

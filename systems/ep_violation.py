@@ -31,8 +31,14 @@ __all__ = ["EpViolation_", "EpViolation", "local_gravity"]
 
 
 def local_gravity(altitude_m: float) -> float:
-    """Magnitude of Earth's gravity at ``altitude_m`` above the equatorial radius, spherical Earth:
-    ``GM_E / (R_E + h)²`` [m/s²] (IERS 2010 GM_E and a_E; 9.677 m/s² at 40 km)."""
+    """Magnitude of Earth's gravity at ``altitude_m`` h [m] above the equatorial radius, spherical Earth:
+    ``GM_E / (R_E + h)²`` [m/s²] (IERS 2010 GM_E and a_E; 9.677 m/s² at 40 km).
+
+    Source: Newton's law of gravitation for a spherical Earth (textbook); the release altitude "typically 40 km"
+    (paper "Introduction").
+    Tested in: tests/test_systems_sources.py::test_local_gravity_closed_form,
+    tests/test_systems_sources.py::test_ep_force_accelerates_the_package_cm_by_eta_g_m_over_M
+    """
     r = EARTH_RADIUS + float(altitude_m)
     return EARTH_GM / (r * r)
 
@@ -54,6 +60,12 @@ def EpViolation_(T):
     No input port.  Output port ``spatial_forces``: ``List[ExternallyAppliedSpatialForce_[T]]`` with one entry,
     the force ``F_Bcm_W = η m g down_W`` [N] applied at Bcm, zero torque.  It depends on the parameter only, so
     Drake computes it once per parameter change, not at every derivative evaluation.
+
+    Source: the definition of the Eötvös ratio η = Δg/g (paper "Introduction": the differential acceleration of
+    two falling bodies), Newton's second law F = m Δg.
+    Tested in: tests/test_systems_sources.py::test_ep_force_value_point_and_parameter,
+    tests/test_systems_sources.py::test_ep_force_accelerates_the_package_cm_by_eta_g_m_over_M (the momentum
+    theorem: the package CM accelerates by η g m_A / M)
     """
 
     class Impl(LeafSystem_[T]):
@@ -93,7 +105,7 @@ def EpViolation_(T):
             context.get_mutable_numeric_parameter(self._eta_index).SetAtIndex(0, eta)
 
         def force_W(self, eta):
-            """The force F_Bcm_W [N] for a given η, (3,)."""
+            """The force F_Bcm_W = η m g down_W, (3,) in W [N], for a given η (float or AutoDiffXd)."""
             return eta * self._m * self._g * self._down
 
         def CalcSpatialForces(self, context, output):

@@ -40,7 +40,10 @@ __all__ = [
 # ============================================================================================ pose vectors
 def pose_to_vector12(X) -> np.ndarray:
     """A RigidTransform X_WK as the 12-vector Drake's ``GetAsMatrix34()`` gives, flattened row-major:
-    ``[R00 R01 R02 p0, R10 R11 R12 p1, R20 R21 R22 p2]``."""
+    ``[R00 R01 R02 p0, R10 R11 R12 p1, R20 R21 R22 p2]`` (R = R_WK, p = p_WKo_W [m]).
+
+    Tested in: tests/test_systems_gravity.py::test_pose_vector_round_trip
+    """
     return np.asarray(X.GetAsMatrix34()).reshape(-1)
 
 
@@ -104,6 +107,17 @@ def MultipoleGravity_(T):
     :class:`~eptest_drake.capsule_field.CapsuleField` (order ≥ max_order + 1) and ``bodies`` a sequence of
     :class:`GravityBody`.  Both outputs come from one :class:`~eptest_drake.capsule_field.WrenchEvaluator`
     (the keyword ``evaluator`` passes an existing one: the scalar-converted copies share it and its caches).
+
+    Frame changes around the evaluator (which works in K, with each body's pose X_KB):
+
+        R_KB = R_WKᵀ R_WB,   p_KBo_K = R_WKᵀ (p_WBo_W − p_WKo_W);   F_W = R_WK F_K, τ_W = R_WK τ_K;
+        per order: F_B = R_KBᵀ F_K, τ_B = R_KBᵀ τ_K.
+
+    Source: the multipole expansion of the mutual potential (paper "Gravitational Model", "Analysis of
+    Higher-order Mass Moments"; the core's evaluator) and textbook rigid-transform algebra for the frames.
+    Tested in: tests/test_systems_gravity.py::test_multipole_gravity_frame_changes_with_a_rotated_capsule,
+    tests/test_systems_gravity.py::test_diagram_gravity_matches_standalone_engine_at_the_same_pose,
+    tests/test_systems_gravity.py::test_autodiff_gravity_values_and_gradient
     """
 
     class Impl(LeafSystem_[T]):
@@ -173,7 +187,8 @@ def MultipoleGravity_(T):
 
         # ---- calculations
         def _body_states(self, context):
-            """(R_WK (3, 3), R_KB (B, 3, 3), p_KB (B, 3)) of the bodies in the context."""
+            """(R_WK (3, 3), R_KB (B, 3, 3), p_KBo_K (B, 3) [m]) of the bodies in the context (the rows of
+            ``(p_WBo − p_WKo) @ R_WK`` are R_WKᵀ (p_WBo − p_WKo))."""
             poses = self._body_poses_port.Eval(context)
             R_WK, p_WK = vector12_to_pose(self._capsule_pose_port.Eval(context))
             M = np.array([poses[i].GetAsMatrix34() for i in self._indices])      # (B, 3, 4)
@@ -216,6 +231,9 @@ def CapsulePoseSource_(T):
     :func:`pose_to_vector12`.
 
     Construction: ``CapsulePoseSource(R_WK0 (3, 3), p_WK0 (3,) [m], v_WK0 (3,) [m/s], a_WK (3,) [m/s²])``.
+
+    Source: textbook uniformly accelerated translation.
+    Tested in: tests/test_systems_gravity.py::test_capsule_pose_source_is_uniformly_accelerated
     """
 
     class Impl(LeafSystem_[T]):

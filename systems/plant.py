@@ -1,4 +1,4 @@
-"""The three-body detector as a continuous Drake MultibodyPlant (paper "Equations of motion", "Elastic forces",
+"""The three-body detector as a continuous Drake MultibodyPlant (paper "Equations of motion", "Elastic Forces",
 "Elastic torques", "Numerical cases").
 
 Bodies and frames (Drake monogram notation, SI units):
@@ -14,8 +14,11 @@ Bodies and frames (Drake monogram notation, SI units):
   :class:`SpatialInertia` about its origin.
 - Each proof mass P hangs from C on two springs, each a :class:`LinearBushingRollPitchYaw` between a frame on C
   and a frame on P at the same attachment point (zero rest length, so the rest pose is force-free).  Each
-  bushing has the per-spring translational stiffness ``k = (kx, ky, kz)`` [N/m] along P's axes and half of the
-  proof mass's torsional stiffness ``kθ/2`` [N m/rad] (paper: kθ is per proof mass, k per spring).
+  bushing has the per-spring translational stiffness ``k = (kx, ky, kz)`` [N/m] and half of the proof mass's
+  torsional stiffness ``kθ/2`` [N m/rad] (paper: kθ is per proof mass, k per spring), along the axes of
+  Drake's bushing frame, halfway between the two frames (P's axes, and C's, to first order in the motion).
+  For a small motion (δp, δθ) of P relative to C the four elements add up to the 6×6 stiffness
+  :func:`eptest_drake.checks.suspension_stiffness` (see :func:`add_detector`).
 
 There is no uniform gravity (W falls freely with the detector) and ``time_step = 0`` (continuous), so the
 plant and its context convert to AutoDiffXd for :mod:`eptest_drake.analysis.linearize`.
@@ -126,9 +129,14 @@ class DetectorPlant:
 
 
 def _spatial_inertia(b: RigidBodyConfig):
-    """SpatialInertia about the body origin Bo (geometric centre), expressed in B: mass, CM offset p_BoBcm_B,
-    central principal moments along B's axes."""
+    """SpatialInertia M_BBo_B about the body origin Bo (geometric centre), expressed in B, from the mass [kg],
+    the CM offset p_BoBcm_B (3,) [m] and the central principal moments (Ix, Iy, Iz) along B's axes [kg m²].
 
+    Source: textbook parallel-axis theorem, I_BBo = I_BBcm + m (|c|² 1 − c cᵀ) (Drake's
+    ``SpatialInertia.MakeFromCentralInertia``); the paper's "Equations of motion" (body frames at the geometric
+    centre, the CM at (x_CM, y_CM, z_CM) in it, principal axes).
+    Tested in: tests/test_plant.py::test_structure (mass, CM and central moments read back from the plant).
+    """
     Ix, Iy, Iz = (float(v) for v in b.inertia_kg_m2)
     return SpatialInertia.MakeFromCentralInertia(
         mass=float(b.mass_kg), p_PScm_E=np.asarray(b.p_BoBcm_B_m, float),
@@ -142,7 +150,23 @@ def add_detector(plant, cfg: DetectorConfig, name: str = "detector", *, rigid: b
     ``name`` names the model instance (bodies are ``C``, ``A``, ``B`` inside it).  ``rigid``: weld A and B to C
     at their rest pose instead of springs (rigid package).  ``proof_mass_joint``: ``"rpy"`` or
     ``"quaternion"`` for the A–C and B–C floating joints.  ``proof_masses``: which of A, B to include (a
-    lone spring–mass pair C + A for tests).
+    lone spring–mass pair C + A for tests).  Returns the :class:`DetectorHandles`.
+
+    The spring law: spring i of P joins the point r_i (``attachment_points_m[i]``, the same coordinates in C and
+    in P at rest) of both bodies with zero natural length; the bushing's force on P is −k ⊙ (the separation of
+    the two points, in components along the bushing frame's axes) [N], and its "gimbal" torques are
+    −(kθ/2) ⊙ (roll, pitch, yaw of P's frame relative to C's) [N m] (Drake's LinearBushingRollPitchYaw law; the
+    torque vector equals them to first order).  For a small motion (δp, δθ) of P about Po relative to C, summed
+    about Po:
+
+        (F_P, τ_Po) = −K (δp, δθ),   K = Σ_i Bᵢᵀ diag(k) Bᵢ + diag(0, kθ),   Bᵢ = [1 | −[r_i]×]   (6×6, in C).
+
+    Source: paper "Elastic Forces" (eq. 8: the attachment points' separation, projected in P's frame, times the
+    stiffness vector, natural lengths l_i = 0), "Elastic torques" (eq. 11: their moments about P's origin) and
+    "Numerical cases" (k per spring, kθ per proof mass).
+    Tested in: tests/test_plant.py::test_spring_forces_at_attachment_points,
+    tests/test_plant.py::test_bushings_match_the_small_motion_stiffness_of_the_springs,
+    tests/test_plant.py::test_bushings_have_per_spring_and_half_torsion_stiffness
     """
 
     if proof_mass_joint not in ("rpy", "quaternion"):
@@ -188,8 +212,6 @@ def build_detector_plant(detector_cfg: DetectorConfig, builder=None, *, copies: 
     The configuration is validated first (:class:`~eptest_drake.config.ConfigError` naming the field).
     Returns a :class:`DetectorPlant`.
     """
-
-
     for n in ("A", "B", "C"):
         validate_rigid_body(f"detector.{n}", getattr(detector_cfg, n))
     for n in proof_masses:
@@ -234,13 +256,24 @@ class PackageInertia:
 
 
 def _rest_context(dp: DetectorPlant):
-    ctx = dp.plant.CreateDefaultContext()   # default: every floating joint at identity pose, zero velocity
+    """A default plant context: every floating joint at the identity pose with zero velocity (A, B at rest in C)."""
+    ctx = dp.plant.CreateDefaultContext()
     return ctx
 
 
 def package_inertia(dp: DetectorPlant, detector: int = 0) -> PackageInertia:
     """The package's mass, CM and inertia about its CM, computed by the plant (``CalcSpatialInertia``) at the
-    rest configuration (A, B at their rest pose in C)."""
+    rest configuration (A, B at their rest pose in C); ``detector`` picks the copy.  Returns a
+    :class:`PackageInertia` (in C, about the package CM Scm).
+
+    The spin axis is the principal axis with the largest x component (|V[0, k]|); the paper's package is a
+    minor-axis spinner (I_spin = 0.95 + 2 × 0.17 < I_t = 1.46 + 2 × 0.17 kg m²).
+
+    Source: textbook parallel-axis theorem, I_SScm = Σ_b [I_b + m_b (|r_b|² 1 − r_b r_bᵀ)], r_b = p_ScmBcm
+    (Drake's ``CalcSpatialInertia`` and ``SpatialInertia.Shift``); masses and moments from the paper's
+    "Numerical cases".
+    Tested in: tests/test_plant.py::test_package_inertia_parallel_axis
+    """
     plant = dp.plant
     ctx = _rest_context(dp)
     det = dp.detectors[detector]
@@ -268,6 +301,15 @@ def steady_spin_state(dp: DetectorPlant, spin_rate_rad_s: float, *, rate_error_r
     placed at Wo and given zero velocity (v_WCo = w × p_WCo), so with zero rate error the state lies on the
     orbit of the symmetry "rotate about Wx" and the motion is a steady spin (up to the tiny centrifugal
     deflection of the springs by the CM offsets, O(m ω² δ / k) ≈ 1e-10 m).
+
+    ``spin_rate_rad_s`` ω [rad/s]; ``spin_phase_rad`` φ [rad].  Returns x (nq + nv,), the plant's
+    ``GetPositionsAndVelocities`` layout (:meth:`DetectorPlant.joint_blocks`).  Per detector:
+
+        R_WC = Rx(φ),   p_WCo_W = −R_WC p_CoScm_C,   w_WC_W = R_WC (ω x̂ + e_C),   v_WCo_W = w_WC_W × p_WCo_W.
+
+    Source: textbook rigid-body kinematics (a rigid rotation about a fixed CM, v = ω × p).
+    Tested in: tests/test_plant.py::test_steady_spin_state_kinematics_with_phase_and_rate_error,
+    tests/test_plant.py::test_steady_spin_phase_places_C
     """
 
     plant = dp.plant
@@ -289,6 +331,11 @@ def release_state(dp: DetectorPlant, release: ReleaseConfig, *, steady: bool = F
     """The state at release from a :class:`ReleaseConfig`: spin ``2π spin_rate_hz`` about Cx (= Wx at
     release) plus ``rate_error_rad_s`` in C (paper: ω_y = 1e-2 rad/s), zero initial nutation, proof masses at
     rest in C.  ``steady=True`` drops the rate error (the steady-spin state linearised by
-    :mod:`~eptest_drake.analysis.modes`)."""
+    :mod:`~eptest_drake.analysis.modes`).  Returns x (nq + nv,) as :func:`steady_spin_state`.
+
+    Source: paper "Numerical cases" (the initial conditions at release: ω_x = 1.885 rad/s (0.3 Hz),
+    ω_y = 1e-2 rad/s, initial nutation angle 0).
+    Tested in: tests/test_plant.py::test_release_state
+    """
     err = (0.0, 0.0, 0.0) if steady else tuple(release.rate_error_rad_s)
     return steady_spin_state(dp, 2.0 * np.pi * release.spin_rate_hz, rate_error_rad_s=err)
