@@ -1,10 +1,32 @@
-"""Analyses of the Drake systems (imported as ``eptest_drake.analysis``).
+"""Analyses of the Drake systems (installed as ``eptest_drake.analysis``; imports only the core and
+``eptest_drake.systems``, never the app layer).  One module per job:
 
-Detector dynamics (issue 3): :mod:`.linearize` (Drake AutoDiff linearisation, minimal and spinning-frame
-coordinates), :mod:`.modes` (natural frequencies, shapes, labels; attachment-geometry search),
-:mod:`.precession`, :mod:`.commensurability`, :mod:`.modes_command` (``eptest-drake modes``).
+Detector dynamics (paper "Equations of motion", "Numerical cases"):
 
-Free fall (issue 4): :mod:`.simulate` (run the full Diagram, EP template and estimate, accelerometer response,
-torque-free invariants), :mod:`.spectra` (windowed amplitude spectra, peaks, least-squares line fits, lock-in),
-:mod:`.simulate_command` (``eptest-drake simulate`` / ``bench simulate``: Figures 10-12).
+- :mod:`.linearize`: Drake AutoDiff linearisation of the detector plant in minimal coordinates, in W and in the
+  spinning frame;
+- :mod:`.modes`: natural frequencies, mode shapes and shape-derived labels at rest and at spin; the
+  attachment-geometry search;
+- :mod:`.precession`: rigid-body precession (formula, linearisations, a rigid-body simulation);
+- :mod:`.lines`: spectral lines as integer combinations of f_s, λ and the elastic modes;
+- :mod:`.commensurability`: distances of every line to f_s and 2 f_s in resolution bins, exact relations;
+- :mod:`.linear_analysis`: all of the above in one call (what ``eptest-drake modes`` reports).
+
+Free fall (paper "Detector Dynamics", Figures 10-12):
+
+- :mod:`.fall`: run the full Diagram into a :class:`~.fall.FallRecord` with Drake's SimulatorConfig;
+- :mod:`.accelerometer`: the accelerometer response from the linearisation;
+- :mod:`.ep_estimate`: the EP template, the least-squares estimator and its noise Monte Carlo;
+- :mod:`.fall_checks`: torque-free invariants and step-halving convergence;
+- :mod:`.simulate`: the four above under one import path;
+- :mod:`.spectra`: windowed amplitude spectra, peaks, least-squares line fits, lock-in;
+- :mod:`.fall_analysis`: spectrum, labelled peaks and EP estimate of a record (what ``eptest-drake simulate``
+  reports).
+
+Requirements (paper "Conclusions"):
+
+- :mod:`.budget`: the error budget at f_s;
+- :mod:`.sweeps` (package): release-tolerance sweeps and campaigns on Dask.
+
+The commands that write these results are in the app layer (``eptest_drake.app.commands``).
 """

@@ -1,4 +1,4 @@
-"""Error budget at the signal frequency f_s (issue 5; paper Conclusions and "Numerical cases").
+"""Error budget at the signal frequency f_s (paper "Conclusions" and "Numerical cases"; docs/budget.md).
 
 Each term is given as a differential acceleration at f_s [m/s² and g] and as the equivalent η (the EP signal
 is η g_local along W's vertical, so η_equiv = a / g_local):
@@ -11,16 +11,15 @@ is η g_local along W's vertical, so η_equiv = a / g_local):
    line of that fall would leak into a plain windowed lock-in at f_s for the record length and window;
 3. **Earth's gravity gradient**: the EP fit of the response to EarthGravityGradient (difference of falls), beside
    a closed-form upper bound: the tidal tensor (GM/r³)(3 ẑẑ − 1) acting on the A–B CM separation Δp_AB gives
-   P0 and 2 f_s in the spinning frame (tested against its closed form 1.5 (GM/r³) z_CMA |H(2 f_s)|); it reaches
+   P0 and 2 f_s in the spinning frame (its closed form 1.5 (GM/r³) z_CMA |H(2 f_s)|); it reaches
    f_s only through the tilt of the spin axis out of the horizontal, at most the nutation half-angle θ, so the
    f_s content is at most 3 (GM/r³)|Δp_AB| sin θ (how much of it lands on f_s itself rather than in the
    f_s ± λ sidebands depends on the release attitude);
 4. **sensor noise**: σ_η of the EP fit for readout noise of ASD s [m/√Hz] on each of the two electrode
    channels (the reading y_A − y_B carries √2 s), by Monte Carlo of the sensor's noise through the estimator
-   on the η = 0 fall (:func:`~eptest_drake.analysis.simulate.noise_sigma_mc`); beside it the single-line
-   least-squares bound σ_a = sqrt(S f_s Σw²)/Σw (S = 2 s², f_s the sample rate, w the window) through the
-   accelerometer response.  The nuisance lines 1.1–1.4 bins from f_s (3λ, 4λ) make the fit's noise error
-   tens of times the single-line bound; also the largest per-channel s that fits in what the goal leaves.
+   on the η = 0 fall (:func:`~eptest_drake.analysis.ep_estimate.noise_sigma_mc`); beside it the single-line
+   least-squares bound σ_a = sqrt(S f_samp Σw²)/Σw (S = 2 s², f_samp the sample rate, w the window) through
+   the accelerometer response; also the largest per-channel s that fits in what the goal leaves.
 
 Totals: the linear sum of the systematic terms' magnitudes (worst case) and the RSS with the noise, against
 ``budget.eta_goal`` (paper: 5e-15).  Terms from simulations use linear superposition: each source is a small
@@ -38,23 +37,36 @@ from eptest_drake.constants import EARTH_GM, EARTH_RADIUS, STANDARD_GRAVITY
 from eptest_drake.gravity import capsule_field, differential_P1, proof_mass_gravity
 from eptest_drake.systems.ep_violation import local_gravity
 
+from .accelerometer import accelerometer_response
+from .ep_estimate import estimate_eta, noise_sigma_mc
+from .fall import run_fall
 from .fall_analysis import analyse_record
 from .linear_analysis import linear_analysis as analyse
-from .simulate import accelerometer_response, estimate_eta, noise_sigma_mc, run_fall
 from .spectra import window
 
 __all__ = ["leakage_factor", "noise_sigma_amplitude", "earth_gradient_estimate", "error_budget", "g_local"]
 
 
 def g_local(altitude_m: float) -> float:
-    """Earth's gravity GM/(R+h)² at the release altitude [m/s²] (the EpViolation system's own value)."""
+    """Earth's gravity GM/(R+h)² at the release altitude ``altitude_m`` [m], in m/s² (the EpViolation system's
+    own value).
+
+    Source: textbook closed form (Newton's law of gravitation).
+    Tested in: tests/test_budget.py::test_earth_gradient_numbers
+    """
 
     return local_gravity(altitude_m)
 
 
 def leakage_factor(delta_f_hz, T_s: float, win: str = "hann", n: int = 4096) -> np.ndarray:
     """Fraction of a line's amplitude that a lock-in at f with window ``win`` over ``T_s`` picks up from a line
-    at f + Δf: |Σ w_k e^{i 2π Δf t_k}| / Σ w_k (1 at Δf = 0).  ``delta_f_hz``: scalar or (m,)."""
+    at f + Δf: |Σ w_k e^{i 2π Δf t_k}| / Σ w_k (1 at Δf = 0), with n samples of the window over [0, T_s].
+    ``delta_f_hz`` [Hz]: scalar or (m,); returns the same shape [1].
+
+    Source: textbook closed form (spectral leakage of a window; continuous limits |sinc(ΔfT)| for the
+    rectangular window, |sinc(d)|/|1 − d²| for Hann).
+    Tested in: tests/test_budget.py::test_leakage_factor_closed_forms
+    """
 
     w = window(win, n)
     t = np.linspace(0.0, T_s, n)
@@ -65,7 +77,12 @@ def leakage_factor(delta_f_hz, T_s: float, win: str = "hann", n: int = 4096) -> 
 
 def noise_sigma_amplitude(asd: float, sample_rate_hz: float, T_s: float, win: str = "hann2") -> float:
     """Standard error of one quadrature amplitude of a windowed least-squares sinusoid fit to white noise of
-    one-sided ASD ``asd`` [unit/√Hz] sampled at ``sample_rate_hz`` over ``T_s``: sqrt(S fs Σw²)/Σw."""
+    one-sided ASD ``asd`` [unit/√Hz] sampled at ``sample_rate_hz`` [Hz] over ``T_s`` [s]: sqrt(S fs Σw²)/Σw
+    [unit], S = asd² the one-sided PSD, w the window's n = T_s fs + 1 weights.
+
+    Source: textbook closed form (covariance of weighted least squares in white noise).
+    Tested in: tests/test_budget.py::test_noise_sigma_matches_monte_carlo
+    """
 
     n = int(round(T_s * sample_rate_hz)) + 1
     w = window(win, n)
@@ -75,7 +92,16 @@ def noise_sigma_amplitude(asd: float, sample_rate_hz: float, T_s: float, win: st
 def earth_gradient_estimate(cfg, package_I_x: float, package_I_t: float) -> dict:
     """Upper bound of the Earth-gradient content at f_s, 3 (GM/r³)|Δp_AB| sin θ [m/s²], with Δp_AB the CM
     separation of A and B and tan θ = I_t |ω_⊥| / (I_x ω_s) the nutation half-angle of the spin axis; also the
-    2 f_s line's acceleration 1.5 (GM/r³)|Δp_⊥| (Δp_⊥: the part of Δp_AB across the spin axis)."""
+    2 f_s line's acceleration 1.5 (GM/r³)|Δp_⊥| (Δp_⊥: the part of Δp_AB across the spin axis).
+    ``package_I_x``, ``package_I_t`` [kg m²]: the package moments about its CM; Δp_AB from the configured CM
+    offsets in C [m]; ω_⊥ from ``release.rate_error_rad_s``.  Returns the numbers in SI (``theta`` in rad).
+
+    Source: textbook closed form (the tidal tensor (GM/r³)(3 ẑẑᵀ − 1) of a point mass; the nutation
+    half-angle of a torque-free axisymmetric body).
+    Tested in: tests/test_budget.py::test_earth_gradient_numbers,
+    tests/test_budget.py::test_earth_gradient_response_at_2fs_matches_closed_form (the 2 f_s line from two falls)
+    and tests/test_budget.py::test_budget_short_fall_is_consistent (the fitted Earth term stays below the bound).
+    """
     r = EARTH_RADIUS + cfg.simulation.altitude_m
     gm_r3 = EARTH_GM / r**3
     dp = np.asarray(cfg.detector.A.p_BoBcm_B_m) - np.asarray(cfg.detector.B.p_BoBcm_B_m)
@@ -93,7 +119,8 @@ def _term(name, accel_m_s2, gl, source, sigma_eta=None):
 
 
 def pair_differential(cfg) -> dict:
-    """The gravity engine's differential A − B P1 of the configured pair, as the gravity command reports it."""
+    """The gravity engine's differential A − B P1 of the configured pair, as the gravity command reports it
+    (``{"differential_P1_accel_g"}`` in g; :func:`eptest_drake.gravity.differential_P1`)."""
     g = cfg.gravity
     lumps = capsule_lumps(g.capsule)
     T = capsule_field(g, lumps)
@@ -107,7 +134,13 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
     """The budget on ``cfg``: runs three η = 0 falls (no gravity sources; + Earth gradient; + capsule gravity).
 
     ``gravity_result``: the JSON of ``eptest-drake gravity`` (for the differential P1 of the pair).
-    Returns {"terms": [...], "leakage": [...], "total_linear_eta", "total_rss_eta", "goal_eta", "ok", ...}.
+    Returns {"terms": [...], "leakage": [...], "total_linear_eta", "total_rss_eta", "goal_eta", "ok", ...}:
+    accelerations in m/s² and g, η's dimensionless, the sensor noise in m/√Hz per channel.
+
+    Source: paper "Conclusions" (the goal η = 5e-15 in ``budget.eta_goal``).
+    Tested in: tests/test_budget.py::test_budget_short_fall_is_consistent (the totals, the noise term against a
+    Monte Carlo of a plain sinusoid fit) and tests/test_budget.py::test_the_budget_page_quotes_the_default_budget
+    (the 28 s default, against docs/budget.md).
     """
 
     sim = cfg.simulation
@@ -164,7 +197,8 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
         _term("Earth's gravity gradient (EP fit of its response)", ee.eta * gl, gl,
               "fall with EarthGravityGradient on minus fall without, fitted", sigma_eta=float(ee.sigma)),
         _term("sensor noise (1 σ)", sigma_noise_eta * gl, gl,
-              f"white readout noise {s:g} m/√Hz per channel, window hann2, T = {T:g} s", sigma_eta=float(sigma_noise_eta)),
+              f"white readout noise {s:g} m/√Hz per channel, window hann2, T = {T:g} s",
+              sigma_eta=float(sigma_noise_eta)),
     ]
     # the Diagram's capsule term duplicates the engine's for the detector bodies: count the larger once
     systematic = [abs(terms[0]["eta_equiv"]) if abs(terms[0]["eta_equiv"]) > abs(terms[1]["eta_equiv"])

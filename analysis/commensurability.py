@@ -5,14 +5,16 @@ it).
 Base lines (all as seen in the spinning frame, where the sensor is): the spin f_s, the body-frame precession λ,
 and the elastic modes f_i at steady spin.  A *line* (:class:`~eptest_drake.analysis.lines.Line`) is a
 combination ``Σ n_k b_k`` with integer n_k, ``Σ|n_k| ≤ order``, not a pure multiple of f_s (those are the signal
-and its harmonics); its frequency is the absolute value (:func:`~eptest_drake.analysis.lines.combinations`).  For each line the distance to f_s and to 2 f_s is given in Hz and in frequency-resolution bins
-``1/T`` of a record of length T (paper: 28 s of free fall); a line within ``flag_within_bins`` bins of either is
+and its harmonics); its frequency is the absolute value (:func:`~eptest_drake.analysis.lines.combinations`).
+For each line the distance to f_s and to 2 f_s is given in Hz and in frequency-resolution bins ``1/T`` of a
+record of length T (paper: 28 s of free fall); a line within ``flag_within_bins`` bins of either is
 flagged as commensurate.  The rigid-body translations and tilt seen at f_s in the spinning frame are not lines:
 they move no proof mass relative to C, so the sensor cannot see them.
 
 Exact relations: ``λ/f_s`` (and each elastic f_i/f_s) is reported as a rational p/q when a q up to
 ``rational_max_denominator`` matches to ``rational_rtol``; then the q-th harmonic of λ falls exactly on the
-p-th harmonic of f_s, i.e. the combination ``q λ − (p − 1) f_s`` lands on f_s at order ``q + |p − 1|``.
+p-th harmonic of f_s, i.e. the combination ``q λ − (p − 1) f_s`` lands on f_s at order ``q + |p − 1|``
+(tested in: tests/test_commensurability.py::test_commensurate_precession_is_flagged).
 """
 
 from __future__ import annotations
@@ -69,7 +71,11 @@ class LineDistance:
 
 
 def rational_relation(ratio: float, max_denominator: int, rtol: float) -> Optional[Tuple[int, int]]:
-    """``(p, q)`` with ``ratio ≈ p/q`` to relative tolerance ``rtol`` and ``q ≤ max_denominator``, else None."""
+    """``(p, q)`` with ``ratio ≈ p/q`` to relative tolerance ``rtol`` and ``q ≤ max_denominator``, else None
+    (the best rational approximation, :meth:`fractions.Fraction.limit_denominator`).
+
+    Tested in: tests/test_commensurability.py::test_rational_relation
+    """
     if not np.isfinite(ratio) or ratio <= 0:
         return None
     fr = Fraction(ratio).limit_denominator(int(max_denominator))
@@ -98,6 +104,10 @@ def commensurability(f_s: float, precession_hz: float, elastic: Sequence[Tuple[s
     to the order is flagged), ``closest_bins`` and ``closest_line`` (and ``paper_closest_*`` among the
     paper's lines), ``bin_hz``, ``flagged`` (lines),
     ``lines`` (all, sorted by distance in bins), ``rational`` (exact relations found).
+
+    Source: paper "Conclusions" (the precession frequency non-commensurate with f_s, no elastic frequency on it).
+    Tested in: tests/test_commensurability.py::test_default_design_verdict and
+    tests/test_commensurability.py::test_commensurate_precession_is_flagged
     """
     _check(modes_cfg)
     T = float(modes_cfg.record_length_s)

@@ -5,9 +5,10 @@ from __future__ import annotations
 
 from typing import Callable, List, Optional
 
+from .accelerometer import accelerometer_response
+from .ep_estimate import estimate_eta
 from .linear_analysis import linear_analysis
 from .lines import Line, combination_lines, elastic_lines, elastic_sidebands, harmonics, precession_combinations
-from .simulate import accelerometer_response, estimate_eta
 from .spectra import amplitude_spectrum
 
 __all__ = ["analyse_record", "identify_lines", "candidate_lines", "REPORT_REL"]
@@ -19,8 +20,13 @@ REPORT_REL = 1e-4
 def candidate_lines(f_s: float, lam_hz: float, elastic, *, order: int = 3) -> List[Line]:
     """Lines the linear analysis predicts in the spinning frame: harmonics k f_s (k ≤ 4), |n f_s + m λ|
     (|n| + |m| ≤ ``order``, :func:`~eptest_drake.analysis.lines.combination_lines`), and each elastic mode f_i
-    (at spin, body frame) with ±λ, ±f_s.  ``elastic``: ``[(label, f_hz)]``.  Returns
-    :class:`~eptest_drake.analysis.lines.Line` s."""
+    (at spin, body frame) with ±λ, ±f_s.  ``elastic``: ``[(label, f_hz)]``; frequencies in Hz.  Returns
+    :class:`~eptest_drake.analysis.lines.Line` s.
+
+    Source: paper "Numerical cases" (the lines of Figures 11 and 12: precession, elastic modes, their
+    combinations with the spin).
+    Tested in: tests/test_lines.py::test_peaks_are_labelled_with_the_lowest_order_line_near_them
+    """
 
     out = harmonics(f_s, 4) + combination_lines(f_s, lam_hz, order=order)
     for mode in elastic_lines(elastic):
@@ -31,8 +37,12 @@ def candidate_lines(f_s: float, lam_hz: float, elastic, *, order: int = 3) -> Li
 
 def identify_lines(peaks, candidates: List[Line], T: float) -> List[dict]:
     """Label each peak ``{"frequency_hz"}`` with the predicted line nearest in frequency within
-    max(0.5/T, 2e-3 f) (the lowest order among those within it; ``candidates``: :func:`candidate_lines`).  Returns per peak ``{"label", "linear_frequency_hz", "rel_frequency_diff"}``
-    (label ``"unidentified"`` when none is near)."""
+    max(0.5/T, 2e-3 f) (the lowest order among those within it; ``candidates``: :func:`candidate_lines`;
+    ``T``: the record length [s]).  Returns per peak ``{"label", "linear_frequency_hz", "rel_frequency_diff"}``
+    (label ``"unidentified"`` when none is near).
+
+    Tested in: tests/test_lines.py::test_peaks_are_labelled_with_the_lowest_order_line_near_them
+    """
     out = []
     for p in peaks:
         f = p["frequency_hz"]
@@ -48,14 +58,17 @@ def identify_lines(peaks, candidates: List[Line], T: float) -> List[dict]:
 
 
 def analyse_record(cfg, rec, *, modes=None, response=None, progress: Optional[Callable] = None) -> dict:
-    """Spectrum, identified peaks, EP estimate of a :class:`~eptest_drake.analysis.simulate.FallRecord`.
+    """Spectrum, identified peaks, EP estimate of a :class:`~eptest_drake.analysis.fall.FallRecord`.
 
     ``modes``: the result of :func:`eptest_drake.analysis.linear_analysis.linear_analysis` (computed if None);
-    ``response``: :func:`~eptest_drake.analysis.simulate.accelerometer_response` at f_s (computed if None).
-    ``peaks``: the fitted lines (:func:`~eptest_drake.analysis.simulate.estimate_eta`'s model) at least
+    ``response``: :func:`~eptest_drake.analysis.accelerometer.accelerometer_response` at f_s (computed if None).
+    ``peaks``: the fitted lines (:func:`~eptest_drake.analysis.ep_estimate.estimate_eta`'s model) at least
     :data:`REPORT_REL` of the strongest and 3 σ, each labelled with the linear-analysis line it is
     (``label``, ``linear_frequency_hz``, ``rel_frequency_diff``); ``signal``: the fitted f_s line (the EP fit).
-    Returns ``{"f", "A", "peaks", "signal", "estimate", "lam_linear_hz", "elastic", "response", "modes"}``.
+    Returns ``{"f", "A", "peaks", "signal", "estimate", "lam_linear_hz", "elastic", "response", "modes"}``
+    (``f`` [Hz] and ``A`` [m]: the 4-term Nuttall amplitude spectrum of the measured y_A − y_B; amplitudes in m).
+
+    Tested in: tests/test_simulate.py::test_simulated_lines_match_linear_analysis_short
     """
 
     f_s = float(cfg.release.spin_rate_hz)
@@ -96,7 +109,10 @@ def analyse_record(cfg, rec, *, modes=None, response=None, progress: Optional[Ca
 
 def _linear_frequencies(f_s, lam, elastic) -> dict:
     """Line name → frequency from the linear analysis (λ from the linearised detector, elastic modes at spin),
-    for the names :func:`~eptest_drake.analysis.simulate.estimate_eta` gives its lines."""
+    for the names :func:`~eptest_drake.analysis.ep_estimate.estimate_eta` gives its lines.
+
+    Tested in: tests/test_lines.py::test_linear_frequencies_name_every_fitted_line
+    """
 
     lines = harmonics(f_s, 2)[1:] + precession_combinations(f_s, lam, 4) + elastic_lines(elastic)
     return {ln.name: ln.frequency_hz for ln in lines}

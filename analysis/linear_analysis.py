@@ -22,8 +22,17 @@ TWO_PI = 2.0 * np.pi
 
 
 def linear_analysis(cfg) -> dict:
-    """Compute everything ``run`` reports (no files): plant, linearisations at rest and at steady spin, modes,
-    precession (formula, rigid-package and elastic linearisations), commensurability, checks."""
+    """Compute everything ``eptest-drake modes`` reports (no files): plant, linearisations at rest and at steady
+    spin, modes, precession (formula, rigid-package and elastic linearisations), commensurability, checks.
+
+    Returns ``{"dp", "lin_rest", "lin_spin", "rest", "spin", "precession", "commensurability", "checks",
+    "torsion"}``: frequencies in Hz, rates in rad/s, moments in kg m², the checks' real parts in 1/s.  The
+    paper's torsion pair (2.999, 3.486 Hz, "Numerical cases") is the reference of ``torsion_rel_error``.
+
+    Tested in: tests/test_modes.py::test_modes_command_outputs,
+    tests/test_modes.py::test_precession_found_with_the_package_cm_away_from_co and
+    tests/test_commensurability.py::test_default_design_verdict
+    """
     f_s = float(cfg.release.spin_rate_hz)
     ws = TWO_PI * f_s
     dp = build_detector_plant(cfg.detector)

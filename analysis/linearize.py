@@ -18,6 +18,9 @@ time derivatives in its own state ``x = [q; v]``.  Two reductions follow, both e
    ``A_body = A_z(0) − ω_s G_W`` (``G_W``: ``[x̂]×`` on the four 3-vectors of each W-parented joint), whose
    eigenvalues are the spectrum seen in the spinning case (what the sensor sees); rotating A's and B's blocks
    to W instead gives ``A_inertial = A_z(0) + ω_s G_C`` (the spectrum seen from W).
+
+Units of z: rad and m (positions), rad/s and m/s (velocities); the Jacobians are in 1/s, s⁻² etc. accordingly.
+Source of the detector model: the paper's "Equations of motion" (six DOF per body, Euler's equations).
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ __all__ = [
 
 
 def skew(a) -> np.ndarray:
-    """The 3×3 cross-product matrix ``[a]×`` (``[a]× b = a × b``)."""
+    """The 3×3 cross-product matrix ``[a]×`` (``[a]× b = a × b``) of a 3-vector ``a``.  Source: textbook."""
     a = np.asarray(a, float)
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
@@ -44,7 +47,10 @@ def skew(a) -> np.ndarray:
 def drake_jacobian(system, context) -> np.ndarray:
     """``∂ẋ/∂x`` (nx × nx) of a continuous ``system`` at ``context`` by Drake's AutoDiffXd
     ``FirstOrderTaylorApproximation`` (no input and no output port: the plant's first input port is abstract,
-    and the steady spin is not an equilibrium, so ``Linearize`` would refuse it)."""
+    and the steady spin is not an equilibrium, so ``Linearize`` would refuse it).
+
+    Tested in: tests/test_modes.py::test_autodiff_matches_finite_differences
+    """
 
     affine = FirstOrderTaylorApproximation(system, context, InputPortSelection.kNoInput,
                                            OutputPortSelection.kNoOutput)
@@ -53,7 +59,11 @@ def drake_jacobian(system, context) -> np.ndarray:
 
 def finite_difference_jacobian(plant, x0, *, rel_step: float = 1e-6) -> np.ndarray:
     """Central finite differences of the plant's time derivatives about the state ``x0`` (nx × nx); the step
-    for coordinate i is ``rel_step · max(1, |x0_i|)``.  Independent check of :func:`drake_jacobian`."""
+    for coordinate i is ``rel_step · max(1, |x0_i|)``.  Independent check of :func:`drake_jacobian`.
+
+    Source: textbook (central differences, error O(h²)).
+    Tested in: tests/test_modes.py::test_autodiff_matches_finite_differences
+    """
     ctx = plant.CreateDefaultContext()
     x0 = np.asarray(x0, float)
     n = x0.size
@@ -72,7 +82,11 @@ def finite_difference_jacobian(plant, x0, *, rel_step: float = 1e-6) -> np.ndarr
 
 
 def _quat_tangent(q):
-    """4×3 map dθ_F → dq for q_FM = (w, x, y, z): dq = ½ [0, dθ] ⊗ q, and its left inverse (3×4)."""
+    """4×3 map dθ_F → dq for q_FM = (w, x, y, z): dq = ½ [0, dθ] ⊗ q, and its left inverse (3×4).
+
+    Source: textbook closed form (quaternion kinematics).
+    Tested in: tests/test_modes.py::test_quaternion_proof_mass_joints_give_the_same_modes
+    """
     q = np.asarray(q, float)
     n2 = float(q @ q)
     w, v = q[0], q[1:]
@@ -81,7 +95,11 @@ def _quat_tangent(q):
 
 
 def _rpy_rate_map(rpy):
-    """``E(rpy)`` (3×3): rpy rates → angular velocity in the parent F, for Drake's R = Rz(y) Ry(p) Rx(r)."""
+    """``E(rpy)`` (3×3): rpy rates [rad/s] → angular velocity in the parent F, for Drake's R = Rz(y) Ry(p) Rx(r).
+
+    Source: textbook closed form (body-fixed roll-pitch-yaw rates).
+    Tested in: tests/test_modes.py::test_quaternion_proof_mass_joints_give_the_same_modes
+    """
     r, p, y = (float(a) for a in rpy)
     cp, sp, cy, sy = np.cos(p), np.sin(p), np.cos(y), np.sin(y)
     return np.array([[cy * cp, -sy, 0.0], [sy * cp, cy, 0.0], [-sp, 0.0, 1.0]])
@@ -108,7 +126,11 @@ def tangent_map(dp, x0, xdot0=None):
     perturbations at ``x0``, a left inverse ``T_plus`` (nz × nx, ``T_plus @ T = I``), and the rate of change of
     ``T_plus`` along the motion ``ẋ0 = xdot0`` (zeros if ``xdot0`` is None).  Because ``z = T⁺(x0(t)) δx``,
     the reduced Jacobian is ``T⁺ A_x T + (dT⁺/dt) T``; the second term is what makes the kinematics read
-    ``dθ̇ = δw + w0 × dθ`` at spin.  See module doc."""
+    ``dθ̇ = δw + w0 × dθ`` at spin.  See module doc.
+
+    Tested in: tests/test_modes.py::test_spin_mode_frequency_by_nonlinear_simulation (maps the nonlinear state to
+    z and back) and tests/test_modes.py::test_quaternion_proof_mass_joints_give_the_same_modes
+    """
     plant = dp.plant
     nq, nv = plant.num_positions(), plant.num_velocities()
     x0 = np.asarray(x0, float)
@@ -218,7 +240,13 @@ def linearize_detector(dp, x0, *, jacobian: Optional[np.ndarray] = None, system=
     an already computed ``∂ẋ/∂x`` (else Drake's AutoDiff one).  ``system``: a Diagram holding ``dp.plant``
     (built with ``build_detector_plant(cfg, builder)``) whose continuous state is the plant's; the Jacobian is
     then taken of the whole Diagram (every system in it must support AutoDiffXd).
-    Returns a :class:`LinearizedDetector`.
+    Returns a :class:`LinearizedDetector` with ``A_body = A_z − ω_s G_W`` and ``A_inertial = A_z + ω_s G_C``.
+
+    Source: textbook (a problem invariant under rotation about the spin axis has a constant Jacobian in the
+    co-rotating frame).
+    Tested in: tests/test_modes.py::test_spinning_frame_jacobian_is_phase_invariant,
+    tests/test_modes.py::test_diagram_linearisation_equals_plant and
+    tests/test_modes.py::test_six_rigid_body_modes_at_rest (at rest: 12 zero eigenvalues, ±iω for the rest)
     """
     plant = dp.plant
     ctx = plant.CreateDefaultContext()

@@ -1,5 +1,5 @@
 """Modal analysis of the detector from Drake's linearisation: frequencies, mode shapes and shape-derived labels,
-at rest and at steady spin (paper "Numerical cases", Figure 9; DESIGN.md §4 "Linearisation").
+at rest and at steady spin (paper "Numerical cases", Figure 9; "Equations of motion": six DOF per body).
 
 At rest the linearisation in minimal coordinates (:mod:`~eptest_drake.analysis.linearize`) has the form
 ``ż = [[0, I], [−M⁻¹K, 0]] z``; ``K = −M A₂₁`` (N/m, N m/rad, N/rad blocks) and the plant's mass matrix ``M``
@@ -141,6 +141,8 @@ def label_shape(lin, z: np.ndarray, *, rigid_threshold: float = 1e-3) -> tuple:
 
     ``energy`` holds the shares of the weighted squared amplitudes ``w_i |z_i|²`` (position part):
     ``relative`` (A and B relative to C), each elastic class, ``C translation``, ``C rotation``.
+
+    Tested in: tests/test_modes.py::test_labels_follow_the_shapes
     """
     li = _label_index(lin)
     n = lin.num_dof
@@ -208,8 +210,12 @@ def label_shape(lin, z: np.ndarray, *, rigid_threshold: float = 1e-3) -> tuple:
 
 # ---------------------------------------------------------------------------------------------- rest
 def stiffness_matrix(lin) -> tuple:
-    """``(K, asymmetry)``: the nv × nv stiffness ``K = −M A₂₁`` from the linearisation at rest (symmetrised),
-    and ``max|K − Kᵀ| / max|K|`` (a check that the bushings' linearisation is conservative)."""
+    """``(K, asymmetry)``: the nv × nv stiffness ``K = −M A₂₁`` [N/m, N m/rad, N/rad blocks] from the
+    linearisation at rest (symmetrised), and ``max|K − Kᵀ| / max|K|`` (the bushings' linearisation is conservative).
+
+    Source: textbook (at rest M q̈ + K q = 0, so ż = [[0, I], [−M⁻¹K, 0]] z).
+    Tested in: tests/test_modes.py::test_lone_spring_mass_pair_all_six_modes
+    """
     n = lin.num_dof
     K = -lin.mass_matrix @ lin.A[n:, :n]
     scale = float(np.abs(K).max()) or 1.0
@@ -240,7 +246,12 @@ def _normalise(z, n):
 
 def modes_at_rest(lin, *, zero_tol_hz: float = 1e-4, rigid_threshold: float = 1e-3) -> List[Mode]:
     """All nv modes of the detector linearised at rest (``lin.spin_rate_rad_s`` should be 0), ascending in
-    frequency; rigid-body modes (|f| < ``zero_tol_hz``) get a C-aligned basis."""
+    frequency [Hz]: ``K φ = ω² M φ`` (scipy ``eigh``); rigid-body modes (|f| < ``zero_tol_hz``) get a C-aligned basis.
+
+    Source: textbook closed form (the generalised symmetric eigenproblem of an undamped linear system).
+    Tested in: tests/test_modes.py::test_pivot_through_cm_torsion_closed_forms (√(k/I) forms) and
+    tests/test_modes.py::test_lone_spring_mass_pair_all_six_modes
+    """
     n = lin.num_dof
     K, _ = stiffness_matrix(lin)
     w2, Phi = sla.eigh(K, lin.mass_matrix)
@@ -288,7 +299,11 @@ def modes_at_spin(lin, frame: str = "body", *, rigid_threshold: float = 1e-3,
     """Modes of the gyroscopic linearisation at steady spin in ``frame`` (``"body"``: the spinning frame the
     sensor sees; ``"inertial"``: W).  One mode per eigenvalue with Im λ > 0 plus half the eigenvalues at 0,
     ascending in frequency (nv modes in all).  Near-repeated eigenvalues (within ``cluster_rtol·max|λ|``)
-    share a Schur invariant-subspace basis."""
+    share a Schur invariant-subspace basis.  Eigenvalues in rad/s, frequencies Im λ/2π in Hz.
+
+    Tested in: tests/test_modes.py::test_spin_mode_frequency_by_nonlinear_simulation (the nonlinear plant turns at
+    Im λ) and tests/test_modes.py::test_gyroscopic_splitting_and_labels_at_spin
+    """
     A = _clean(lin.frame(frame))
     n = lin.num_dof
     vals, V = sla.eig(A)
@@ -363,7 +378,10 @@ def torsion_pair(modes: Sequence[Mode]) -> Dict[str, float]:
 
 
 def torsion_frequencies(detector_cfg) -> tuple:
-    """``(f_differential, f_common)`` [Hz] of ``detector_cfg`` at rest."""
+    """``(f_differential, f_common)`` [Hz] of ``detector_cfg`` at rest.
+
+    Tested in: tests/test_modes.py::test_offset_pivot_matches_rigid_pin_model (an independent pinned model)
+    """
     p = torsion_pair(detector_modes(detector_cfg))
     return p.get("differential torsion", float("nan")), p.get("common torsion", float("nan"))
 
@@ -402,7 +420,11 @@ def fit_pivot_offset(detector_cfg, family: str, *, half_separation_m: float = 0.
     """Search the pivot offset d [m] of a geometry ``family`` (see ``GEOMETRY_FAMILIES``, or ``"independent"``
     for separate d_A, d_B on the same side) that minimises the larger relative error of the two torsion
     frequencies against ``target`` (paper: 2.999, 3.486 Hz).  Returns ``{"family", "d_A_m", "d_B_m",
-    "f_differential_hz", "f_common_hz", "max_rel_error"}``."""
+    "f_differential_hz", "f_common_hz", "max_rel_error"}`` (lengths in m).
+
+    Source: paper "Numerical cases" (the target frequencies; Figure 8's attachment points are not given).
+    Tested in: tests/test_modes.py::test_default_geometry_is_the_best_family
+    """
 
     if family == "independent":
         def fun(v):

@@ -1,5 +1,6 @@
 """Rigid-body precession of the spinning detector package (paper "Numerical cases": "a minor-inertia-axis spinner
-that exhibits a prograde precession"; DESIGN.md §4 "Lines and commensurability").
+that exhibits a prograde precession"; "Conclusions": the precession frequency must be non-commensurate with the
+spin frequency).
 
 For a torque-free body spinning at ω_s about its principal axis x with transverse moments I_y, I_z:
 
@@ -15,6 +16,7 @@ says; a major-axis spinner (I_x largest) precesses *retrograde*; an intermediate
 The package inertia comes from the plant (:func:`~eptest_drake.systems.plant.package_inertia`); the linearised
 rates come from the rigid-package plant (A and B welded to C) and from the elastic detector, in the spinning frame
 (λ) and in W (inertial nutation); a short Drake simulation of one rigid body is an independent check of λ.
+Rates in rad/s, frequencies in Hz, moments in kg m² about the package CM, axes those of C (x the spin axis).
 """
 
 from __future__ import annotations
@@ -54,6 +56,7 @@ class Precession:
 
     @property
     def I_t(self) -> float:
+        """The mean transverse moment ½ (I_y + I_z) [kg m²]."""
         return 0.5 * (self.I_y + self.I_z)
 
     @property
@@ -72,8 +75,16 @@ class Precession:
 
 
 def precession_formula(I_x: float, I_transverse: Sequence[float], spin_rate_rad_s: float) -> Precession:
-    """Closed-form precession of a torque-free body spinning at ``spin_rate_rad_s`` about its principal axis of
-    moment ``I_x`` [kg m²], transverse principal moments ``I_transverse = (I_y, I_z)``."""
+    """Closed-form precession of a torque-free body spinning at ``spin_rate_rad_s`` [rad/s] about its principal
+    axis of moment ``I_x`` [kg m²], transverse principal moments ``I_transverse = (I_y, I_z)`` [kg m²]:
+    λ = ω_s √(|(I_y − I_x)(I_z − I_x)| / (I_y I_z)) (the growth rate instead when I_x is intermediate) and the
+    inertial nutation rate I_x ω_s / I_t, I_t = ½ (I_y + I_z) (exact for I_y = I_z).
+
+    Source: textbook closed form (Euler's equations of a torque-free rigid body linearised about steady spin).
+    Tested in: tests/test_precession.py::test_default_package_by_hand (the paper's package),
+    tests/test_precession.py::test_asymmetric_formula_reduces_and_intermediate_is_unstable and
+    tests/test_precession.py::test_simulated_rigid_body_confirms_lambda (a Drake simulation).
+    """
     Iy, Iz = (float(v) for v in I_transverse)
     ws = float(spin_rate_rad_s)
     prod = (Iy - I_x) * (Iz - I_x)
@@ -90,14 +101,20 @@ def precession_formula(I_x: float, I_transverse: Sequence[float], spin_rate_rad_
 
 
 def package_precession(dp, spin_rate_rad_s: float, detector: int = 0) -> Precession:
-    """:func:`precession_formula` with the package inertia about the common CM computed by the plant."""
+    """:func:`precession_formula` with the package inertia about the common CM computed by the plant
+    (:func:`~eptest_drake.systems.plant.package_inertia` of ``detector``; ``spin_rate_rad_s`` [rad/s]).
+
+    Tested in: tests/test_precession.py::test_default_package_by_hand
+    """
 
     pi = package_inertia(dp, detector)
     return precession_formula(pi.I_spin, pi.I_transverse, spin_rate_rad_s)
 
 
 def _body_rate_perturbation(lin, z):
-    """Body-frame angular-velocity perturbation of detector 0's C in the mode vector ``z`` (3, complex)."""
+    """Body-frame angular-velocity perturbation of detector 0's C in the mode vector ``z`` (nz, complex):
+    δw_B = δw + ω_s ŝ × dθ (3, complex) [rad/s per unit mode amplitude], ŝ the spin axis in W (the rate seen
+    in a frame that turns with the perturbed attitude)."""
     n = lin.num_dof
     th = np.array([z[[i for i, k in enumerate(lin.keys[:n]) if k[0] == 0 and k[1] == "C" and k[2] == f"theta_{a}"][0]]
                    for a in "xyz"])
@@ -112,7 +129,12 @@ def precession_from_linearization(lin) -> dict:
     Returns ``{"body_frame_rad_s", "inertial_nutation_rad_s", "direction", "body_frame_growth_1_per_s"}``:
     λ from ``A_body``, the nutation rate from ``A_inertial`` (exact for an axisymmetric package), and the
     direction from the sense in which the mode's transverse body-frame angular velocity turns relative to the
-    spin (opposite: prograde; same: retrograde)."""
+    spin (opposite: prograde; same: retrograde).  ``lin``: a
+    :class:`~eptest_drake.analysis.linearize.LinearizedDetector` at steady spin; rates in rad/s.
+
+    Tested in: tests/test_precession.py::test_linearisation_matches_formula (rigid package against the formula,
+    both senses) and tests/test_precession.py::test_elastic_detector_precession_converges_to_rigid.
+    """
 
     body = [m for m in modes_at_spin(lin, "body") if m.label == "rigid-body precession"]
     inert = [m for m in modes_at_spin(lin, "inertial") if m.label == "rigid-body precession"]
@@ -134,7 +156,11 @@ def precession_from_linearization(lin) -> dict:
 
 def rigid_package_precession(detector_cfg, spin_rate_rad_s: float) -> dict:
     """Linearise the rigid package (A and B welded to C at their rest pose) at steady spin and read its
-    precession (:func:`precession_from_linearization`); also returns the formula from the same plant."""
+    precession (:func:`precession_from_linearization`); also returns the formula from the same plant
+    (``"formula"``: a :class:`Precession`).  ``spin_rate_rad_s`` [rad/s].
+
+    Tested in: tests/test_precession.py::test_linearisation_matches_formula
+    """
 
     dp = build_detector_plant(detector_cfg, rigid=True)
     lin = linearize_detector(dp, steady_spin_state(dp, spin_rate_rad_s))
@@ -151,7 +177,12 @@ def simulate_rigid_body_precession(I_x: float, I_t: float, spin_rate_rad_s: floa
     transverse body-frame angular velocity turns (a fit of the unwrapped phase of ω_y + i ω_z).
 
     Returns ``{"body_frame_rad_s": |slope|, "sense": "opposite to spin"|"with spin", "residual_rad": max fit
-    residual}``.  Euler's equations make this rate exactly λ for any amplitude."""
+    residual}``.  Euler's equations make this rate exactly λ for any amplitude (axisymmetric body).
+    ``duration_s``, ``sample_dt_s`` [s]; ``accuracy``: the error-controlled integrator's target accuracy.
+
+    Source: textbook closed form (Euler's equations: ω_y + i ω_z turns at ω_s (I_t − I_x)/I_t in the body).
+    Tested in: tests/test_precession.py::test_simulated_rigid_body_confirms_lambda
+    """
 
     plant = MultibodyPlant(0.0)
     plant.mutable_gravity_field().set_gravity_vector(np.zeros(3))

@@ -1,19 +1,28 @@
 """The free fall: invariants, symmetry, the simulated lines against the linear analysis and closed forms, integrator
 convergence, end-to-end EP recovery, the simulate command and its benchmark.
 
-Fast tests use short falls; the 28 s falls the issue asks for are marked slow (``pytest -m slow``).
+Fast tests use short falls; the 28 s falls of the default configuration are marked slow (``pytest -m slow``).
 """
 
 import dataclasses
 import json
 
 import numpy as np
-from pydrake.systems.analysis import SimulatorConfig
 import pytest
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.math import RotationMatrix
+from pydrake.systems.analysis import SimulatorConfig
 
-from eptest_drake.analysis.simulate import (accelerometer_response, ep_template, estimate_eta, run_fall,
-                                            torque_free_invariants)
-from eptest_drake.config import default_config
+from eptest_drake.analysis.simulate import (
+    accelerometer_response,
+    attitudes_from_states,
+    ep_template,
+    fall_simulator_config,
+    run_fall,
+    step_convergence,
+    torque_free_invariants,
+)
+from eptest_drake.config import ConfigError, default_config
 from eptest_drake.systems.diagram import build_fall_diagram
 
 
@@ -56,6 +65,59 @@ def test_torque_free_invariants_28s():
     E, L = inv["energy_J"], inv["angular_momentum"]
     assert np.abs(E - E[0]).max() / E[0] < 1e-10
     assert np.linalg.norm(L - L[0], axis=1).max() / np.linalg.norm(L[0]) < 1e-10
+
+
+def test_fixed_step_divides_the_sample_period():
+    """With fixed steps the step becomes the largest dt/k not above the requested one (dt the sample period), so
+    every sample falls on a step boundary; with error control it is left alone; a scheme without an error
+    estimate refuses error control."""
+    cfg = default_config()
+    for h, fs, expect in ((0.002, 100.0, 0.002), (0.003, 100.0, 0.0025), (0.0007, 100.0, 0.01 / 15),
+                          (0.004, 60.0, (1 / 60) / 5), (0.05, 100.0, 0.01)):
+        sc = fall_simulator_config(cfg, step_s=h, sample_rate_hz=fs)
+        assert sc.max_step_size == pytest.approx(expect, rel=1e-12)
+        k = (1.0 / fs) / sc.max_step_size
+        assert abs(k - round(k)) < 1e-9 and sc.max_step_size <= h * (1 + 1e-12)
+    sc = fall_simulator_config(cfg, integrator="runge_kutta5", step_s=0.003, fixed_step=False, accuracy=1e-9)
+    assert sc.max_step_size == 0.003 and sc.use_error_control and sc.accuracy == 1e-9
+    with pytest.raises(ConfigError, match="use_error_control"):
+        fall_simulator_config(cfg, integrator="runge_kutta2", fixed_step=False)
+
+
+def test_attitudes_match_drakes_rotation_matrix():
+    """R_WC from the recorded states against Drake's own pose of C (same states), and the quaternion formula
+    against Drake's RotationMatrix on random, unnormalised quaternions."""
+    cfg = default_config()
+    fd = build_fall_diagram(cfg, include_capsule_gravity=False, include_earth_gradient=False)
+    rec = run_fall(cfg, fd=fd, duration_s=1.0, progress=None, springs="relaxed")
+    ctx = fd.plant.CreateDefaultContext()
+    bodyC = fd.plant.GetBodyByName("C")
+    for i in (0, 37, 100):
+        fd.plant.SetPositionsAndVelocities(ctx, rec.x[i])
+        R = fd.plant.EvalBodyPoseInWorld(ctx, bodyC).rotation().matrix()
+        assert np.abs(rec.R_WC[i] - R).max() < 1e-15
+    assert np.abs(rec.R_WC[100] - np.eye(3)).max() > 0.5            # it did turn (1 s at 0.3 Hz)
+    rng = np.random.default_rng(3)
+    X = np.zeros((20, rec.x.shape[1]))
+    b = [b for b in fd.detector.joint_blocks() if b.body == "C"][0]
+    X[:, b.q_start:b.q_start + 4] = rng.normal(size=(20, 4)) * 3.0
+    R = attitudes_from_states(fd, X)
+    for x, Ri in zip(X, R):
+        q = x[b.q_start:b.q_start + 4]
+        Rd = RotationMatrix(Quaternion(q / np.linalg.norm(q))).matrix()
+        assert np.abs(Ri - Rd).max() < 1e-14
+
+
+def test_step_convergence_shrinks_at_the_schemes_order():
+    """The default RK3 in its asymptotic range: halving the step divides the change of y_A − y_B by 2³ (the
+    paper's relaxed release rings the 42-50 Hz modes, ωh ≤ 0.3 at 1 ms and below; measured 7.9)."""
+    cfg = _sim(default_config(), include_capsule_gravity=False, include_earth_gradient=False,
+               release_springs="relaxed")
+    a = step_convergence(cfg, 0.001, duration_s=1.0)
+    b = step_convergence(cfg, 0.0005, duration_s=1.0)
+    assert a["fine"].integrator["step_s"] == pytest.approx(0.0005) and b["fine"].integrator["step_s"] == 0.00025
+    assert a["max_abs_change_m"] == np.abs(a["coarse"].dy - a["fine"].dy).max()
+    assert a["rms_change_m"] / b["rms_change_m"] == pytest.approx(8.0, rel=0.1)
 
 
 def test_identical_proof_masses_give_zero_differential():

@@ -1,0 +1,89 @@
+"""The accelerometer's linear response: the sensor reading y_A − y_B [m] per unit acceleration of proof mass A
+[m/s²] at a frequency, from Drake's linearisation of the detector plant (paper "Detector Dynamics": "the
+displacement is then converted into acceleration through the accelerometer's transfer function").
+
+Used by the EP template (:mod:`~eptest_drake.analysis.ep_estimate`), the fall analysis and the budget.
+"""
+
+from __future__ import annotations
+
+from typing import Dict
+
+import numpy as np
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+
+from eptest_drake.systems.capacitive_sensor import electrode_point
+from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
+
+from .linearize import linearize_detector
+
+__all__ = ["accelerometer_response"]
+
+
+def accelerometer_response(cfg, f_hz, *, electrodes=None, spinning: bool = True) -> Dict[str, complex]:
+    """Linear response of the sensor reading y_A − y_B [m] to an acceleration of A along Cy and along Cz
+    [per m/s², i.e. s²] at frequency ``f_hz`` [Hz], from Drake's linearisation of the detector plant.
+
+    The force ``m_A a`` acts at A's CM.  ``spinning``: linearise about the steady spin and use the spinning-frame
+    Jacobian ``A_body`` (what the body-fixed sensor sees: centrifugal and gyroscopic terms included); else at
+    rest.  ``H(iω) = c (iω I − A)⁻¹ b`` (nz = 2 nv minimal coordinates) with ``b`` the plant's velocity response
+    to the force (central finite difference of its time derivatives through the applied-force input) and ``c``
+    the electrode reading in minimal coordinates: ĉ_y · (dp + dθ × E) of A minus that of B, E the electrode
+    point in P [m] (``electrodes``: ``{"A": E_A, "B": E_B}``, default from the sensor's lever arm).  Returns
+    ``{"y": H_y, "z": H_z}`` [s²] (complex; the imaginary parts are the phase lag the gyroscopic coupling adds,
+    ~1e-4 of the real part at f_s).
+
+    Source: textbook closed form (transfer function of a linear state-space model, c (sI − A)⁻¹ b at s = iω).
+    Tested in: tests/test_simulate.py::test_ep_template_amplitude_and_phase (below the 3 Hz torsion: the
+    static compliance, lifted by the torsion's dynamic factor) and
+    tests/test_budget.py::test_earth_gradient_response_at_2fs_matches_closed_form (at 2 f_s).
+    """
+    dp = build_detector_plant(cfg.detector)
+    plant = dp.plant
+    ws = 2 * np.pi * cfg.release.spin_rate_hz if spinning else 0.0
+    x0 = steady_spin_state(dp, ws)
+    lin = linearize_detector(dp, x0)
+    A = lin.A_body if spinning else lin.A
+    nv = plant.num_velocities()
+    if electrodes is None:
+        electrodes = {k: electrode_point(getattr(cfg.detector, f"suspension_{k}").attachment_points_m,
+                                         cfg.sensor.lever_arm_m) for k in ("A", "B")}
+    c = np.zeros(2 * nv)
+    for i, (d, body, qty) in enumerate(lin.keys[:nv]):
+        if d != 0 or body not in ("A", "B"):
+            continue
+        sgn = 1.0 if body == "A" else -1.0
+        E = np.asarray(electrodes[body], float)
+        ax = "xyz".index(qty[-1])
+        if qty.startswith("p_"):
+            c[i] = sgn * (1.0 if ax == 1 else 0.0)
+        else:                                    # ĉ_y · (dθ × E) = dθ · (E × ĉ_y)
+            c[i] = sgn * np.cross(E, [0.0, 1.0, 0.0])[ax]
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(ctx, x0)
+    port = plant.get_applied_spatial_force_input_port()
+    bodyA = dp.bodies["A"]
+    p_cm = np.asarray(cfg.detector.A.p_BoBcm_B_m, float)
+    m = float(cfg.detector.A.mass_kg)
+
+    def vdot(f_W):
+        F = ExternallyAppliedSpatialForce()
+        F.body_index = bodyA.index()
+        F.p_BoBq_B = p_cm
+        F.F_Bq_W = SpatialForce(np.zeros(3), np.asarray(f_W, float))
+        port.FixValue(ctx, [F])
+        return plant.EvalTimeDerivatives(ctx).CopyToVector()[plant.num_positions():]
+
+    out = {}
+    eps = 1e-3
+    # In the spinning frame a uniform translation of the whole package in W is a mode at exactly ±i ω_s, so
+    # (iω − A) is singular at the spin frequency; the relative reading does not couple to that mode, and the
+    # response is evaluated as the mean at ω (1 ± 1e-3) (smooth there: error O(1e-6) relative).
+    w0 = 2 * np.pi * float(f_hz)
+    ws_ = (w0 * (1 - 1e-3), w0 * (1 + 1e-3)) if spinning and w0 > 0 else (w0,)
+    for name, axis in (("y", [0.0, 1.0, 0.0]), ("z", [0.0, 0.0, 1.0])):
+        bv = (vdot(eps * m * np.asarray(axis)) - vdot(-eps * m * np.asarray(axis))) / (2 * eps)
+        b = np.concatenate([np.zeros(nv), bv])
+        out[name] = complex(np.mean([c @ np.linalg.solve(1j * w * np.eye(2 * nv) - A, b) for w in ws_]))
+    return out
