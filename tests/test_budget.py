@@ -1,15 +1,48 @@
 """Error budget: leakage and noise formulas against closed forms / Monte Carlo; the budget's terms end to end."""
 
 import dataclasses
+import re
+from decimal import Decimal
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from eptest_drake.analysis.budget import (
-    earth_gradient_estimate, g_local, leakage_factor, noise_sigma_amplitude,
+    earth_gradient_estimate,
+    error_budget,
+    g_local,
+    leakage_factor,
+    noise_sigma_amplitude,
+    pair_differential,
 )
 from eptest_drake.config import default_config
 from eptest_drake.constants import EARTH_GM, EARTH_RADIUS
+
+BUDGET_PAGE = Path(__file__).resolve().parent.parent / "docs" / "budget.md"
+#: a table row ``| quantity | `field` | value … |``: the field of the budget's JSON and the number quoted for it
+_FIELD_ROW = re.compile(r"^\|[^|]*\|\s*`([\w\[\].]+)`\s*\|\s*\**\s*([-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?)")
+
+
+def _field_rows(page: Path) -> list:
+    """``(field, quoted number as written)`` for every row of the page's tables that names a JSON field."""
+    return [(m.group(1), m.group(2)) for ln in page.read_text(encoding="utf-8").splitlines()
+            if (m := _FIELD_ROW.match(ln))]
+
+
+def _field(result, path: str):
+    """The value at ``path`` (``terms[1].sigma_eta``) in a JSON-like result."""
+    for part in re.findall(r"\w+|\[\d+\]", path):
+        result = result[int(part[1:-1])] if part.startswith("[") else result[part]
+    return result
+
+
+def _as_quoted(value: float, quoted: str) -> bool:
+    """``value`` rounded to the significant digits of ``quoted`` is ``quoted`` (0 only for an exact 0)."""
+    if float(quoted) == 0.0:
+        return value == 0.0
+    digits = len(Decimal(quoted).as_tuple().digits)
+    return float(f"{value:.{digits - 1}e}") == float(quoted)
 
 
 def test_leakage_factor_closed_forms():
@@ -143,3 +176,27 @@ def test_noise_monte_carlo_matches_falls_with_the_sensors_noise():
         etas.append(estimate_eta(rec, H, 0.3, lam, elastic=elastic).eta)
     mc = noise_sigma_mc(rec, H, 0.3, lam, asd, elastic=elastic, n=16)
     assert np.std(etas, ddof=1) == pytest.approx(mc, rel=0.6)
+
+
+def test_the_page_check_reads_its_rows_and_compares_to_the_digits_quoted():
+    """The checker behind the slow page test: every table row of docs/budget.md that names a field is read, and a
+    value agrees with a quote only when it rounds to it."""
+    rows = dict(_field_rows(BUDGET_PAGE))
+    assert len(rows) >= 20 and rows["total_linear_eta"] == "6.9e-16" and rows["terms[4].eta_equiv"] == "0"
+    assert _as_quoted(2.3720380808e-16, "2.37e-16") and not _as_quoted(2.3649e-16, "2.37e-16")
+    assert _as_quoted(-6.01995, "-6.0") and not _as_quoted(-6.06, "-6.0")
+    assert _as_quoted(718.4257, "718") and _as_quoted(0.0, "0") and not _as_quoted(1e-30, "0")
+    assert _field({"a": [{"b": 1.5}, {"b": 2.5}]}, "a[1].b") == 2.5
+
+
+@pytest.mark.slow
+def test_the_budget_page_quotes_the_default_budget():
+    """docs/budget.md quotes the 28 s default budget (`eptest-drake --json budget`): each number it gives for a
+    field agrees with the code to the digits quoted."""
+    cfg = default_config()
+    b = error_budget(cfg, pair_differential(cfg))
+    rows = _field_rows(BUDGET_PAGE)
+    assert len(rows) >= 20
+    stale = [f"{f}: page {q}, code {_field(b, f)!r}" for f, q in rows if not _as_quoted(_field(b, f), q)]
+    assert not stale, "docs/budget.md is stale:\n" + "\n".join(stale)
+    assert b["ok"]

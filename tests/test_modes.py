@@ -3,15 +3,24 @@ independent rigid-pivot model, the paper's numbers and a nonlinear simulation.""
 
 import copy
 import json
+import re
+from decimal import Decimal
+from pathlib import Path
 
 import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from eptest_drake.analysis.linearize import (drake_jacobian, finite_difference_jacobian, linearize_detector,
-                                             tangent_map)
-from eptest_drake.analysis.modes import (GEOMETRY_FAMILIES, fit_pivot_offset, modes_at_rest, modes_at_spin,
-                                         pivot_geometry, torsion_frequencies, torsion_pair)
+from eptest_drake.analysis.linearize import drake_jacobian, finite_difference_jacobian, linearize_detector, tangent_map
+from eptest_drake.analysis.modes import (
+    GEOMETRY_FAMILIES,
+    fit_pivot_offset,
+    modes_at_rest,
+    modes_at_spin,
+    pivot_geometry,
+    torsion_frequencies,
+    torsion_pair,
+)
 from eptest_drake.config import default_config
 from eptest_drake.systems import build_detector_plant, release_state, steady_spin_state
 
@@ -357,3 +366,47 @@ def test_precession_found_with_the_package_cm_away_from_co():
     pre = analyse(cfg)["precession"]
     assert pre["linearized_rigid_package"]["body_frame_hz"] == pytest.approx(pre["body_frame_hz"], rel=1e-6)
     assert pre["linearized_elastic_detector"]["body_frame_hz"] == pytest.approx(pre["body_frame_hz"], rel=1e-3)
+
+
+DETECTOR_PAGE = Path(__file__).resolve().parent.parent / "docs" / "detector.md"
+
+
+def _as_quoted(value: float, quoted: str) -> bool:
+    """``value`` rounded to the significant digits of ``quoted`` is ``quoted`` (0 only for an exact 0)."""
+    if float(quoted) == 0.0:
+        return value == 0.0
+    digits = len(Decimal(quoted).as_tuple().digits)
+    return float(f"{value:.{digits - 1}e}") == float(quoted)
+
+
+def test_the_detector_page_quotes_the_default_modes(cfg):
+    """docs/detector.md's table of the default modes (at rest and at steady spin, spinning frame) and its
+    precession rates are what the linear analysis (`eptest-drake modes`) gives, to the digits quoted."""
+    from eptest_drake.analysis.linear_analysis import linear_analysis
+
+    res = linear_analysis(cfg)
+    text = DETECTOR_PAGE.read_text(encoding="utf-8")
+    table = text[text.index("| # | at rest [Hz]"):text.index("At spin, the torsion modes drop")]
+    stale, n = [], 0
+    for row in [r for r in table.splitlines()[2:] if r.startswith("|")]:
+        cells = [c.strip() for c in row.strip().strip("|").split("|")]
+        idx = [int(v) - 1 for v in re.findall(r"\d+", cells[0])]
+        if "–" in cells[0]:
+            idx = list(range(idx[0], idx[1] + 1))
+        for col, modes in ((1, res["rest"]), (3, res["spin"])):
+            quoted = re.findall(r"\d+(?:\.\d+)?", cells[col])
+            quoted = quoted * len(idx) if len(quoted) == 1 else quoted
+            assert len(quoted) == len(idx), row
+            for i, q in zip(idx, quoted):
+                n += 1
+                if not _as_quoted(modes[i].frequency_hz, q):
+                    stale.append(f"mode {i + 1} ({'rest' if col == 1 else 'spin'}): page {q}, code "
+                                 f"{modes[i].frequency_hz!r}")
+    assert n == 36
+    lam = re.search(r"gives \*\*([\d.]+) Hz\*\* in the body frame", text).group(1)
+    nut = re.search(r"I_x ω_s/I_t is\s+\*\*([\d.]+) Hz\*\*", text).group(1)
+    for name, q, v in (("λ", lam, res["precession"]["body_frame_hz"]),
+                       ("nutation", nut, res["precession"]["inertial_nutation_hz"])):
+        if not _as_quoted(v, q):
+            stale.append(f"{name}: page {q}, code {v!r}")
+    assert not stale, "docs/detector.md is stale:\n" + "\n".join(stale)

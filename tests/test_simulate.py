@@ -6,6 +6,9 @@ Fast tests use short falls; the 28 s falls of the default configuration are mark
 
 import dataclasses
 import json
+import re
+from decimal import Decimal
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -203,11 +206,10 @@ def test_eta_recovery_end_to_end(falls):
     assert abs(e0) < 1e-15
 
 
-@pytest.mark.slow
-def test_eta_floor_is_the_capsule_gravity_systematic(falls):
-    """With η = 0 the estimate is the capsule's differential (A − B) acceleration at f_s: its W-fixed part along
-    −Wz over g, from the gravity system at the release pose averaged over one spin turn (a prediction that does
-    not use the fall)."""
+def _capsule_prediction(falls):
+    """η the capsule's gravity alone predicts for the η = 0 fall: the W-fixed part of the differential (A − B)
+    acceleration along −Wz over g, from the gravity system at the release pose averaged over one spin turn (no
+    simulation)."""
     from pydrake.math import RotationMatrix
 
     fd = falls["fd"]
@@ -223,7 +225,15 @@ def test_eta_floor_is_the_capsule_gravity_systematic(falls):
         fd.plant.SetPositionsAndVelocities(pc, x)
         F = fd.gravity.GetOutputPort("spatial_forces").Eval(gctx)
         acc.append(F[0].F_Bq_W.translational() / 1.0 - F[1].F_Bq_W.translational() / 1.0)
-    eta_pred = -np.mean(acc, axis=0)[2] / fd.g_local
+    return -np.mean(acc, axis=0)[2] / fd.g_local
+
+
+@pytest.mark.slow
+def test_eta_floor_is_the_capsule_gravity_systematic(falls):
+    """With η = 0 the estimate is the capsule's differential (A − B) acceleration at f_s: its W-fixed part along
+    −Wz over g, from the gravity system at the release pose averaged over one spin turn (a prediction that does
+    not use the fall)."""
+    eta_pred = _capsule_prediction(falls)
     e0 = _analyse(falls, "0")["estimate"].eta
     assert abs(eta_pred) > 1e-16                    # a real systematic (the hexadecapoles of the two shapes)
     # agreement to the numerical floor (±1e-16: spin-locked rounding of the plant's relative poses, see docs)
@@ -248,16 +258,11 @@ def test_halving_the_step_changes_lines_by_less_than_one_percent(falls):
     assert abs(a["estimate"].eta - b["estimate"].eta) < 1e-16      # within the numerical floor
 
 
-@pytest.mark.slow
-def test_precession_line_amplitude_closed_form(falls):
-    """x_CMA makes A's CM feel a body-frame acceleration x ω_s ω_⊥ (I_x/I_t) cos λt along Cy (torque-free
-    axisymmetric package, ω_⊥ = ω_y at release); the suspension turns it into y_E through the static compliance
-    1/(2 k_y) + l d/κ_x, lifted by the pendulum's dynamic factor 1/(1 − (λ/f_p)²) on its part."""
-    cfg, fd = falls["cfg"], falls["fd"]
-    a = _analyse(falls, "0")
-    lam = [p for p in a["peaks"] if p["label"] == "λ"][0]
+def _precession_line_closed_form(falls, lam_hz):
+    """x_CMA ω_s ω_⊥ (I_x/I_t) [1/(2 k_y) + l d/κ_x/(1 − (λ/f_p)²)] [m] (see the test below)."""
     from eptest_drake.systems.plant import package_inertia
 
+    cfg, fd = falls["cfg"], falls["fd"]
     pk = package_inertia(fd.detector)
     ws, wperp = 2 * np.pi * cfg.release.spin_rate_hz, cfg.release.rate_error_rad_s[1]
     x = cfg.detector.A.p_BoBcm_B_m[0]
@@ -265,9 +270,69 @@ def test_precession_line_amplitude_closed_form(falls):
     ky, kx = s.spring_stiffness_N_per_m[1], s.torsion_stiffness_Nm_per_rad[0]
     d, l = s.attachment_points_m[0][2], cfg.sensor.lever_arm_m
     f_p = np.sqrt(kx / (cfg.detector.A.inertia_kg_m2[0] + d * d)) / (2 * np.pi)
-    comp = 1 / (2 * ky) + l * d / kx / (1 - (lam["frequency_hz"] / f_p) ** 2)
-    closed = x * ws * wperp * pk.I_spin / pk.I_t * comp
+    comp = 1 / (2 * ky) + l * d / kx / (1 - (lam_hz / f_p) ** 2)
+    return x * ws * wperp * pk.I_spin / pk.I_t * comp
+
+
+@pytest.mark.slow
+def test_precession_line_amplitude_closed_form(falls):
+    """x_CMA makes A's CM feel a body-frame acceleration x ω_s ω_⊥ (I_x/I_t) cos λt along Cy (torque-free
+    axisymmetric package, ω_⊥ = ω_y at release); the suspension turns it into y_E through the static compliance
+    1/(2 k_y) + l d/κ_x, lifted by the pendulum's dynamic factor 1/(1 − (λ/f_p)²) on its part."""
+    a = _analyse(falls, "0")
+    lam = [p for p in a["peaks"] if p["label"] == "λ"][0]
+    closed = _precession_line_closed_form(falls, lam["frequency_hz"])
     assert lam["amplitude_m"] == pytest.approx(closed, rel=1e-3)
+
+
+SIMULATION_PAGE = Path(__file__).resolve().parent.parent / "docs" / "simulation.md"
+_NUMBER = re.compile(r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
+
+
+def _result_numbers(check: str) -> list:
+    """The numbers written in the result cell of the one row of the page's "Numbers" table whose check starts
+    with ``check``."""
+    rows = [ln.strip().strip("|").split("|") for ln in SIMULATION_PAGE.read_text(encoding="utf-8").splitlines()
+            if ln.startswith("| " + check)]
+    assert len(rows) == 1, check
+    return _NUMBER.findall(rows[0][1])
+
+
+def _as_quoted(value: float, quoted: str) -> bool:
+    """``value`` rounded to the significant digits of ``quoted`` is ``quoted``."""
+    digits = len(Decimal(quoted).as_tuple().digits)
+    return float(f"{value:.{digits - 1}e}") == float(quoted)
+
+
+@pytest.mark.slow
+def test_the_simulation_page_quotes_the_default_falls(falls):
+    """docs/simulation.md quotes the 28 s default falls: the recovered η's and their errors, λ simulated and
+    linear, the precession line and its closed form, the capsule prediction, the step-halving change of η̂, and
+    the accelerometer response; each agrees with the code to the digits quoted."""
+    a = {k: _analyse(falls, k) for k in ("0", "1e-13", "1e-14", "0_half")}
+    eta = {k: v["estimate"].eta for k, v in a.items()}
+    lam = [p for p in a["0"]["peaks"] if p["label"] == "λ"][0]
+    pred = _capsule_prediction(falls)
+    expect = {
+        "η = 1e-13": [eta["1e-13"], eta["1e-13"] - 1e-13, 100 * (eta["1e-13"] / 1e-13 - 1)],
+        "η = 1e-14": [eta["1e-14"], eta["1e-14"] - 1e-14, 100 * (eta["1e-14"] / 1e-14 - 1)],
+        "η = 0 ": [eta["0"]],
+        "precession λ simulated": [lam["frequency_hz"], lam["linear_frequency_hz"], lam["rel_frequency_diff"]],
+        "precession line driven by x_CMA": None,
+        "capsule-gravity prediction": [pred, abs(eta["0"] - pred)],
+        "η̂ change when halving": [abs(eta["0"] - eta["0_half"])],
+    }
+    closed = _precession_line_closed_form(falls, lam["frequency_hz"])
+    expect["precession line driven by x_CMA"] = [lam["amplitude_m"], closed, lam["amplitude_m"] / closed - 1]
+    stale = []
+    for check, values in expect.items():
+        quoted = _result_numbers(check)
+        assert len(quoted) >= len(values), (check, quoted)
+        stale += [f"{check}: page {q}, code {v!r}" for q, v in zip(quoted, values) if not _as_quoted(v, q)]
+    H, C = falls["H"]["y"].real, falls["fd"].static_compliance["A"]
+    m = re.search(r"\(([\d.e-]+) s², ([\d.]+) × the static compliance", SIMULATION_PAGE.read_text(encoding="utf-8"))
+    stale += [f"H_y: page {q}, code {v!r}" for q, v in zip(m.groups(), (H, H / C)) if not _as_quoted(v, q)]
+    assert not stale, "docs/simulation.md is stale:\n" + "\n".join(stale)
 
 
 @pytest.mark.slow
@@ -275,8 +340,8 @@ def test_simulated_lines_match_linear_analysis():
     """The paper's release (springs unstretched) rings every elastic mode; λ and each clearly excited mode (at
     spin, spinning frame) must match the linear analysis to 1e-3 in frequency.  RK5 at 1 ms: the 42 Hz lines
     are integrated accurately enough that their frequencies are not shifted."""
-    from eptest_drake.analysis.linear_analysis import linear_analysis as analyse
     from eptest_drake.analysis.fall_analysis import analyse_record
+    from eptest_drake.analysis.linear_analysis import linear_analysis as analyse
 
     cfg = _sim(default_config(), release_springs="relaxed", simulator=_scheme("runge_kutta5", 0.001))
     rec = run_fall(cfg, progress=None)
