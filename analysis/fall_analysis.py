@@ -66,7 +66,8 @@ def analyse_record(cfg, rec, *, modes=None, response=None, progress: Optional[Ca
     :data:`REPORT_REL` of the strongest and 3 σ, each labelled with the linear-analysis line it is
     (``label``, ``linear_frequency_hz``, ``rel_frequency_diff``); ``signal``: the fitted f_s line (the EP fit).
     Returns ``{"f", "A", "peaks", "signal", "estimate", "lam_linear_hz", "elastic", "response", "modes"}``
-    (``f`` [Hz] and ``A`` [m]: the 4-term Nuttall amplitude spectrum of the measured y_A − y_B; amplitudes in m).
+    (``f`` [Hz] and ``A`` [m]: the 4-term Nuttall amplitude spectrum of the measured y_A − y_B; amplitudes in m;
+    the signal line's amplitude is |η̂| |H_y| g_local, the EP template's at f_s).
 
     Tested in: tests/test_simulate.py::test_simulated_lines_match_linear_analysis_short
     """

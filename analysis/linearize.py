@@ -106,7 +106,8 @@ def _rpy_rate_map(rpy):
 
 
 def _rpy_rate_map_dot(rpy, rpy_dot):
-    """Time derivative of :func:`_rpy_rate_map` along ``rpy_dot``."""
+    """Time derivative of :func:`_rpy_rate_map` along ``rpy_dot`` [rad/s] (3×3, in 1/s).  Source: textbook
+    (differentiating E(rpy)).  Tested in: tests/test_modes.py::test_spin_mode_frequency_by_nonlinear_simulation"""
     r, p, y = (float(a) for a in rpy)
     _, pd, yd = (float(a) for a in rpy_dot)
     cp, sp, cy, sy = np.cos(p), np.sin(p), np.cos(y), np.sin(y)
@@ -197,8 +198,12 @@ class LinearizedDetector:
 
 
 def _rotation_generators(dp, axis):
-    """``(G_W, G_C)``: nz × nz generators of a rotation about ``axis`` acting on the W-parented and the
-    C-parented joints' 3-vector blocks (dθ, dp, w, v) respectively."""
+    """``(G_W, G_C)``: nz × nz generators of a rotation about ``axis`` (unit 3-vector) acting on the W-parented
+    and the C-parented joints' 3-vector blocks (dθ, dp, w, v) respectively: ``[axis]×`` on each block.
+
+    Source: textbook (d/dφ of R(φ) v is [axis]× v).
+    Tested in: tests/test_modes.py::test_spinning_frame_jacobian_is_phase_invariant
+    """
     nv = dp.plant.num_velocities()
     S = skew(axis)
     GW = np.zeros((2 * nv, 2 * nv))

@@ -301,7 +301,7 @@ def modes_at_spin(lin, frame: str = "body", *, rigid_threshold: float = 1e-3,
     ascending in frequency (nv modes in all).  Near-repeated eigenvalues (within ``cluster_rtol·max|λ|``)
     share a Schur invariant-subspace basis.  Eigenvalues in rad/s, frequencies Im λ/2π in Hz.
 
-    Tested in: tests/test_modes.py::test_spin_mode_frequency_by_nonlinear_simulation (the nonlinear plant turns at
+    Source: textbook (a conservative gyroscopic system's eigenvalues are ±iω).  Tested in: tests/test_modes.py::test_spin_mode_frequency_by_nonlinear_simulation (the nonlinear plant turns at
     Im λ) and tests/test_modes.py::test_gyroscopic_splitting_and_labels_at_spin
     """
     A = _clean(lin.frame(frame))

@@ -132,6 +132,8 @@ def precession_from_linearization(lin) -> dict:
     spin (opposite: prograde; same: retrograde).  ``lin``: a
     :class:`~eptest_drake.analysis.linearize.LinearizedDetector` at steady spin; rates in rad/s.
 
+    Source: textbook (a minor-axis spinner's transverse body rate turns against the spin: prograde precession;
+    paper "Numerical cases").
     Tested in: tests/test_precession.py::test_linearisation_matches_formula (rigid package against the formula,
     both senses) and tests/test_precession.py::test_elastic_detector_precession_converges_to_rigid.
     """
