@@ -1,19 +1,31 @@
 """The free fall: invariants, symmetry, the simulated lines against the linear analysis and closed forms, integrator
 convergence, end-to-end EP recovery, the simulate command and its benchmark.
 
-Fast tests use short falls; the 28 s falls the issue asks for are marked slow (``pytest -m slow``).
+Fast tests use short falls; the 28 s falls of the default configuration are marked slow (``pytest -m slow``).
 """
 
 import dataclasses
 import json
+import re
+from decimal import Decimal
+from pathlib import Path
 
 import numpy as np
-from pydrake.systems.analysis import SimulatorConfig
 import pytest
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.math import RotationMatrix
+from pydrake.systems.analysis import SimulatorConfig
 
-from eptest_drake.analysis.simulate import (accelerometer_response, ep_template, estimate_eta, run_fall,
-                                            torque_free_invariants)
-from eptest_drake.config import default_config
+from eptest_drake.analysis.simulate import (
+    accelerometer_response,
+    attitudes_from_states,
+    ep_template,
+    fall_simulator_config,
+    run_fall,
+    step_convergence,
+    torque_free_invariants,
+)
+from eptest_drake.config import ConfigError, default_config
 from eptest_drake.systems.diagram import build_fall_diagram
 
 
@@ -56,6 +68,59 @@ def test_torque_free_invariants_28s():
     E, L = inv["energy_J"], inv["angular_momentum"]
     assert np.abs(E - E[0]).max() / E[0] < 1e-10
     assert np.linalg.norm(L - L[0], axis=1).max() / np.linalg.norm(L[0]) < 1e-10
+
+
+def test_fixed_step_divides_the_sample_period():
+    """With fixed steps the step becomes the largest dt/k not above the requested one (dt the sample period), so
+    every sample falls on a step boundary; with error control it is left alone; a scheme without an error
+    estimate refuses error control."""
+    cfg = default_config()
+    for h, fs, expect in ((0.002, 100.0, 0.002), (0.003, 100.0, 0.0025), (0.0007, 100.0, 0.01 / 15),
+                          (0.004, 60.0, (1 / 60) / 5), (0.05, 100.0, 0.01)):
+        sc = fall_simulator_config(cfg, step_s=h, sample_rate_hz=fs)
+        assert sc.max_step_size == pytest.approx(expect, rel=1e-12)
+        k = (1.0 / fs) / sc.max_step_size
+        assert abs(k - round(k)) < 1e-9 and sc.max_step_size <= h * (1 + 1e-12)
+    sc = fall_simulator_config(cfg, integrator="runge_kutta5", step_s=0.003, fixed_step=False, accuracy=1e-9)
+    assert sc.max_step_size == 0.003 and sc.use_error_control and sc.accuracy == 1e-9
+    with pytest.raises(ConfigError, match="use_error_control"):
+        fall_simulator_config(cfg, integrator="runge_kutta2", fixed_step=False)
+
+
+def test_attitudes_match_drakes_rotation_matrix():
+    """R_WC from the recorded states against Drake's own pose of C (same states), and the quaternion formula
+    against Drake's RotationMatrix on random, unnormalised quaternions."""
+    cfg = default_config()
+    fd = build_fall_diagram(cfg, include_capsule_gravity=False, include_earth_gradient=False)
+    rec = run_fall(cfg, fd=fd, duration_s=1.0, progress=None, springs="relaxed")
+    ctx = fd.plant.CreateDefaultContext()
+    bodyC = fd.plant.GetBodyByName("C")
+    for i in (0, 37, 100):
+        fd.plant.SetPositionsAndVelocities(ctx, rec.x[i])
+        R = fd.plant.EvalBodyPoseInWorld(ctx, bodyC).rotation().matrix()
+        assert np.abs(rec.R_WC[i] - R).max() < 1e-15
+    assert np.abs(rec.R_WC[100] - np.eye(3)).max() > 0.5            # it did turn (1 s at 0.3 Hz)
+    rng = np.random.default_rng(3)
+    X = np.zeros((20, rec.x.shape[1]))
+    b = [b for b in fd.detector.joint_blocks() if b.body == "C"][0]
+    X[:, b.q_start:b.q_start + 4] = rng.normal(size=(20, 4)) * 3.0
+    R = attitudes_from_states(fd, X)
+    for x, Ri in zip(X, R):
+        q = x[b.q_start:b.q_start + 4]
+        Rd = RotationMatrix(Quaternion(q / np.linalg.norm(q))).matrix()
+        assert np.abs(Ri - Rd).max() < 1e-14
+
+
+def test_step_convergence_shrinks_at_the_schemes_order():
+    """The default RK3 in its asymptotic range: halving the step divides the change of y_A − y_B by 2³ (the
+    paper's relaxed release rings the 42-50 Hz modes, ωh ≤ 0.3 at 1 ms and below; measured 7.9)."""
+    cfg = _sim(default_config(), include_capsule_gravity=False, include_earth_gradient=False,
+               release_springs="relaxed")
+    a = step_convergence(cfg, 0.001, duration_s=1.0)
+    b = step_convergence(cfg, 0.0005, duration_s=1.0)
+    assert a["fine"].integrator["step_s"] == pytest.approx(0.0005) and b["fine"].integrator["step_s"] == 0.00025
+    assert a["max_abs_change_m"] == np.abs(a["coarse"].dy - a["fine"].dy).max()
+    assert a["rms_change_m"] / b["rms_change_m"] == pytest.approx(8.0, rel=0.1)
 
 
 def test_identical_proof_masses_give_zero_differential():
@@ -141,11 +206,10 @@ def test_eta_recovery_end_to_end(falls):
     assert abs(e0) < 1e-15
 
 
-@pytest.mark.slow
-def test_eta_floor_is_the_capsule_gravity_systematic(falls):
-    """With η = 0 the estimate is the capsule's differential (A − B) acceleration at f_s: its W-fixed part along
-    −Wz over g, from the gravity system at the release pose averaged over one spin turn (a prediction that does
-    not use the fall)."""
+def _capsule_prediction(falls):
+    """η the capsule's gravity alone predicts for the η = 0 fall: the W-fixed part of the differential (A − B)
+    acceleration along −Wz over g, from the gravity system at the release pose averaged over one spin turn (no
+    simulation)."""
     from pydrake.math import RotationMatrix
 
     fd = falls["fd"]
@@ -161,7 +225,15 @@ def test_eta_floor_is_the_capsule_gravity_systematic(falls):
         fd.plant.SetPositionsAndVelocities(pc, x)
         F = fd.gravity.GetOutputPort("spatial_forces").Eval(gctx)
         acc.append(F[0].F_Bq_W.translational() / 1.0 - F[1].F_Bq_W.translational() / 1.0)
-    eta_pred = -np.mean(acc, axis=0)[2] / fd.g_local
+    return -np.mean(acc, axis=0)[2] / fd.g_local
+
+
+@pytest.mark.slow
+def test_eta_floor_is_the_capsule_gravity_systematic(falls):
+    """With η = 0 the estimate is the capsule's differential (A − B) acceleration at f_s: its W-fixed part along
+    −Wz over g, from the gravity system at the release pose averaged over one spin turn (a prediction that does
+    not use the fall)."""
+    eta_pred = _capsule_prediction(falls)
     e0 = _analyse(falls, "0")["estimate"].eta
     assert abs(eta_pred) > 1e-16                    # a real systematic (the hexadecapoles of the two shapes)
     # agreement to the numerical floor (±1e-16: spin-locked rounding of the plant's relative poses, see docs)
@@ -186,16 +258,11 @@ def test_halving_the_step_changes_lines_by_less_than_one_percent(falls):
     assert abs(a["estimate"].eta - b["estimate"].eta) < 1e-16      # within the numerical floor
 
 
-@pytest.mark.slow
-def test_precession_line_amplitude_closed_form(falls):
-    """x_CMA makes A's CM feel a body-frame acceleration x ω_s ω_⊥ (I_x/I_t) cos λt along Cy (torque-free
-    axisymmetric package, ω_⊥ = ω_y at release); the suspension turns it into y_E through the static compliance
-    1/(2 k_y) + l d/κ_x, lifted by the pendulum's dynamic factor 1/(1 − (λ/f_p)²) on its part."""
-    cfg, fd = falls["cfg"], falls["fd"]
-    a = _analyse(falls, "0")
-    lam = [p for p in a["peaks"] if p["label"] == "λ"][0]
+def _precession_line_closed_form(falls, lam_hz):
+    """x_CMA ω_s ω_⊥ (I_x/I_t) [1/(2 k_y) + l d/κ_x/(1 − (λ/f_p)²)] [m] (see the test below)."""
     from eptest_drake.systems.plant import package_inertia
 
+    cfg, fd = falls["cfg"], falls["fd"]
     pk = package_inertia(fd.detector)
     ws, wperp = 2 * np.pi * cfg.release.spin_rate_hz, cfg.release.rate_error_rad_s[1]
     x = cfg.detector.A.p_BoBcm_B_m[0]
@@ -203,9 +270,69 @@ def test_precession_line_amplitude_closed_form(falls):
     ky, kx = s.spring_stiffness_N_per_m[1], s.torsion_stiffness_Nm_per_rad[0]
     d, l = s.attachment_points_m[0][2], cfg.sensor.lever_arm_m
     f_p = np.sqrt(kx / (cfg.detector.A.inertia_kg_m2[0] + d * d)) / (2 * np.pi)
-    comp = 1 / (2 * ky) + l * d / kx / (1 - (lam["frequency_hz"] / f_p) ** 2)
-    closed = x * ws * wperp * pk.I_spin / pk.I_t * comp
+    comp = 1 / (2 * ky) + l * d / kx / (1 - (lam_hz / f_p) ** 2)
+    return x * ws * wperp * pk.I_spin / pk.I_t * comp
+
+
+@pytest.mark.slow
+def test_precession_line_amplitude_closed_form(falls):
+    """x_CMA makes A's CM feel a body-frame acceleration x ω_s ω_⊥ (I_x/I_t) cos λt along Cy (torque-free
+    axisymmetric package, ω_⊥ = ω_y at release); the suspension turns it into y_E through the static compliance
+    1/(2 k_y) + l d/κ_x, lifted by the pendulum's dynamic factor 1/(1 − (λ/f_p)²) on its part."""
+    a = _analyse(falls, "0")
+    lam = [p for p in a["peaks"] if p["label"] == "λ"][0]
+    closed = _precession_line_closed_form(falls, lam["frequency_hz"])
     assert lam["amplitude_m"] == pytest.approx(closed, rel=1e-3)
+
+
+SIMULATION_PAGE = Path(__file__).resolve().parent.parent / "docs" / "simulation.md"
+_NUMBER = re.compile(r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
+
+
+def _result_numbers(check: str) -> list:
+    """The numbers written in the result cell of the one row of the page's "Numbers" table whose check starts
+    with ``check``."""
+    rows = [ln.strip().strip("|").split("|") for ln in SIMULATION_PAGE.read_text(encoding="utf-8").splitlines()
+            if ln.startswith("| " + check)]
+    assert len(rows) == 1, check
+    return _NUMBER.findall(rows[0][1])
+
+
+def _as_quoted(value: float, quoted: str) -> bool:
+    """``value`` rounded to the significant digits of ``quoted`` is ``quoted``."""
+    digits = len(Decimal(quoted).as_tuple().digits)
+    return float(f"{value:.{digits - 1}e}") == float(quoted)
+
+
+@pytest.mark.slow
+def test_the_simulation_page_quotes_the_default_falls(falls):
+    """docs/simulation.md quotes the 28 s default falls: the recovered η's and their errors, λ simulated and
+    linear, the precession line and its closed form, the capsule prediction, the step-halving change of η̂, and
+    the accelerometer response; each agrees with the code to the digits quoted."""
+    a = {k: _analyse(falls, k) for k in ("0", "1e-13", "1e-14", "0_half")}
+    eta = {k: v["estimate"].eta for k, v in a.items()}
+    lam = [p for p in a["0"]["peaks"] if p["label"] == "λ"][0]
+    pred = _capsule_prediction(falls)
+    expect = {
+        "η = 1e-13": [eta["1e-13"], eta["1e-13"] - 1e-13, 100 * (eta["1e-13"] / 1e-13 - 1)],
+        "η = 1e-14": [eta["1e-14"], eta["1e-14"] - 1e-14, 100 * (eta["1e-14"] / 1e-14 - 1)],
+        "η = 0 ": [eta["0"]],
+        "precession λ simulated": [lam["frequency_hz"], lam["linear_frequency_hz"], lam["rel_frequency_diff"]],
+        "precession line driven by x_CMA": None,
+        "capsule-gravity prediction": [pred, abs(eta["0"] - pred)],
+        "η̂ change when halving": [abs(eta["0"] - eta["0_half"])],
+    }
+    closed = _precession_line_closed_form(falls, lam["frequency_hz"])
+    expect["precession line driven by x_CMA"] = [lam["amplitude_m"], closed, lam["amplitude_m"] / closed - 1]
+    stale = []
+    for check, values in expect.items():
+        quoted = _result_numbers(check)
+        assert len(quoted) >= len(values), (check, quoted)
+        stale += [f"{check}: page {q}, code {v!r}" for q, v in zip(quoted, values) if not _as_quoted(v, q)]
+    H, C = falls["H"]["y"].real, falls["fd"].static_compliance["A"]
+    m = re.search(r"\(([\d.e-]+) s², ([\d.]+) × the static compliance", SIMULATION_PAGE.read_text(encoding="utf-8"))
+    stale += [f"H_y: page {q}, code {v!r}" for q, v in zip(m.groups(), (H, H / C)) if not _as_quoted(v, q)]
+    assert not stale, "docs/simulation.md is stale:\n" + "\n".join(stale)
 
 
 @pytest.mark.slow
@@ -213,8 +340,8 @@ def test_simulated_lines_match_linear_analysis():
     """The paper's release (springs unstretched) rings every elastic mode; λ and each clearly excited mode (at
     spin, spinning frame) must match the linear analysis to 1e-3 in frequency.  RK5 at 1 ms: the 42 Hz lines
     are integrated accurately enough that their frequencies are not shifted."""
-    from eptest_drake.analysis.linear_analysis import linear_analysis as analyse
     from eptest_drake.analysis.fall_analysis import analyse_record
+    from eptest_drake.analysis.linear_analysis import linear_analysis as analyse
 
     cfg = _sim(default_config(), release_springs="relaxed", simulator=_scheme("runge_kutta5", 0.001))
     rec = run_fall(cfg, progress=None)
