@@ -54,7 +54,7 @@ def package_mass_properties(cfg: Config) -> dict:
     precession ω_s (I_t − I_x)/I_t, negative = retrograde) and ``lambda_over_spin``.
 
     Source: parallel-axis theorem I = Σ_b [I_b + m_b (|r_b|² 1 − r_b r_bᵀ)], r_b = p_b − p_cm; body-frame
-    precession rate of a torque-free axisymmetric body (Goldstein, Classical Mechanics, §5.6).
+    precession rate of a torque-free axisymmetric body (Goldstein, Classical Mechanics, section 5.6).
     Tested in: tests/test_sweeps.py::test_package_mass_properties_match_drake
     """
     pk = package_inertia_from_config(cfg.detector)        # the core's parallel-axis sum
