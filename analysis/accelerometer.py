@@ -18,7 +18,7 @@ from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
 
 from .linearize import linearize_detector
 
-__all__ = ["accelerometer_response"]
+__all__ = ["accelerometer_response", "accelerometer_responses", "template_response"]
 
 
 def accelerometer_response(cfg, f_hz, *, electrodes=None, spinning: bool = True) -> Dict[str, complex]:
@@ -39,6 +39,33 @@ def accelerometer_response(cfg, f_hz, *, electrodes=None, spinning: bool = True)
     static compliance, lifted by the torsion's dynamic factor) and
     tests/test_budget.py::test_earth_gradient_response_at_2fs_matches_closed_form (at 2 f_s).
     """
+    return accelerometer_responses(cfg, [f_hz], electrodes=electrodes, spinning=spinning)[0]
+
+
+def template_response(cfg, f_s: float, lam_hz: float, *, k_max: int = 2, electrodes=None) -> Dict[str, object]:
+    """The accelerometer response the EP template needs: ``{"y", "z"}`` at ``f_s`` (as
+    :func:`accelerometer_response`) and ``"lines"``: ``[(f, H_y(f), H_z(f))]`` at the spin frequency and its
+    precession sidebands f = f_s + k λ, |k| ≤ ``k_max`` (frequencies [Hz], responses [s²], complex).
+
+    The EP acceleration seen in C is a line at f_s whose amplitude and phase the nutation of the spin axis
+    modulates at the body-frame precession λ: sidebands at f_s ± λ, f_s ± 2λ of relative size θ, θ² (θ the
+    nutation half-angle).  The response at a sideband differs from H(f_s) by the slope of H (the 3 Hz torsion's
+    dynamic factor): using H(f_s) for all of it makes the template's gain wrong by ≈ 1e-4 for the paper's release
+    error; :func:`~eptest_drake.analysis.ep_estimate.ep_template` applies each line's own response.
+
+    Source: textbook (superposition of the steady-state responses of a linear system to its input's lines).
+    Tested in: tests/test_simulate.py::test_eta_recovery_end_to_end_short (η̂ linear in η to 1e-5 of η)
+    """
+    freqs = [f_s + k * lam_hz for k in range(-int(k_max), int(k_max) + 1)]
+    H = accelerometer_responses(cfg, freqs, electrodes=electrodes)
+    out = dict(H[int(k_max)])
+    out["lines"] = [(f, h["y"], h["z"]) for f, h in zip(freqs, H)]
+    return out
+
+
+def accelerometer_responses(cfg, freqs, *, electrodes=None, spinning: bool = True):
+    """:func:`accelerometer_response` at each frequency of ``freqs`` [Hz] from one linearisation: a list of
+    ``{"y": H_y, "z": H_z}`` [s²]."""
     dp = build_detector_plant(cfg.detector)
     plant = dp.plant
     ws = 2 * np.pi * cfg.release.spin_rate_hz if spinning else 0.0
@@ -75,15 +102,19 @@ def accelerometer_response(cfg, f_hz, *, electrodes=None, spinning: bool = True)
         port.FixValue(ctx, [F])
         return plant.EvalTimeDerivatives(ctx).CopyToVector()[plant.num_positions():]
 
-    out = {}
     eps = 1e-3
-    # In the spinning frame a uniform translation of the whole package in W is a mode at exactly ±i ω_s, so
-    # (iω − A) is singular at the spin frequency; the relative reading does not couple to that mode, and the
-    # response is evaluated as the mean at ω (1 ± 1e-3) (smooth there: error O(1e-6) relative).
-    w0 = 2 * np.pi * float(f_hz)
-    ws_ = (w0 * (1 - 1e-3), w0 * (1 + 1e-3)) if spinning and w0 > 0 else (w0,)
+    bs = {}
     for name, axis in (("y", [0.0, 1.0, 0.0]), ("z", [0.0, 0.0, 1.0])):
         bv = (vdot(eps * m * np.asarray(axis)) - vdot(-eps * m * np.asarray(axis))) / (2 * eps)
-        b = np.concatenate([np.zeros(nv), bv])
-        out[name] = complex(np.mean([c @ np.linalg.solve(1j * w * np.eye(2 * nv) - A, b) for w in ws_]))
+        bs[name] = np.concatenate([np.zeros(nv), bv])
+    out = []
+    eye = np.eye(2 * nv)
+    for f_hz in freqs:
+        # In the spinning frame a uniform translation of the whole package in W is a mode at exactly ±i ω_s, so
+        # (iω − A) is singular at the spin frequency; the relative reading does not couple to that mode, and the
+        # response is evaluated as the mean at ω (1 ± 1e-3) (smooth there: error O(1e-6) relative).
+        w0 = 2 * np.pi * float(f_hz)
+        ws_ = (w0 * (1 - 1e-3), w0 * (1 + 1e-3)) if spinning and w0 > 0 else (w0,)
+        out.append({name: complex(np.mean([c @ np.linalg.solve(1j * w * eye - A, b) for w in ws_]))
+                    for name, b in bs.items()})
     return out

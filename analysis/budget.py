@@ -37,7 +37,7 @@ from eptest_drake.constants import EARTH_GM, EARTH_RADIUS, STANDARD_GRAVITY
 from eptest_drake.gravity import capsule_field, differential_P1, proof_mass_gravity
 from eptest_drake.systems.ep_violation import local_gravity
 
-from .accelerometer import accelerometer_response
+from .accelerometer import template_response
 from .ep_estimate import estimate_eta, noise_sigma_mc
 from .fall import run_fall
 from .fall_analysis import analyse_record
@@ -148,9 +148,8 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
     f_s = cfg.release.spin_rate_hz
     T = sim.duration_s
     modes = analyse(cfg) if modes is None else modes
-    response = accelerometer_response(cfg, f_s)
-
     lam = float(modes["precession"]["linearized_elastic_detector"]["body_frame_hz"])
+    response = template_response(cfg, f_s, lam)
     elastic = [(m.label, m.frequency_hz) for m in modes["spin"] if m.kind == "elastic"]
 
     def fall(label, capsule, earth):

@@ -22,20 +22,41 @@ from .spectra import amplitude_spectrum, find_peaks, fit_lines, local_floor, win
 __all__ = ["ep_template", "EtaEstimate", "estimate_eta", "noise_sigma_mc"]
 
 
-def ep_template(rec: FallRecord, response_y: float, response_z: float = 0.0, down_W=(0.0, 0.0, -1.0)) -> np.ndarray:
+def ep_template(rec: FallRecord, response_y: float, response_z: float = 0.0, down_W=(0.0, 0.0, -1.0), *,
+                lines=None) -> np.ndarray:
     """The expected y_A − y_B per unit η (n,) [m]: the EP acceleration g·down_W (unit vector in W; default
     −Wz) seen in C, a_C(t) = g R_WC(t)ᵀ down_W [m/s²] with ``rec.R_WC`` (n, 3, 3) and g = ``rec.g_local``,
-    through the accelerometer's response at the spin frequency to an acceleration of A along Cy
-    (``response_y`` [s²]) and along Cz (``response_z`` [s²]): s(t) = H_y a_Cy(t) + H_z a_Cz(t).
+    through the accelerometer's response to an acceleration of A along Cy and along Cz.
+
+    Without ``lines``: s(t) = H_y a_Cy(t) + H_z a_Cz(t) with the real responses ``response_y``, ``response_z``
+    [s²] at the spin frequency.  With ``lines`` ``[(f, H_y(f), H_z(f))]`` (complex [s²],
+    :func:`~eptest_drake.analysis.accelerometer.template_response`): each component of a_C is fitted (plain least
+    squares) with cosines and sines at those frequencies, c_f e^{2πift} + c.c., each line goes through its own
+    response, s = Σ_f Re(H(f) ĉ_f e^{2πift}) with ĉ_f = a_f − i b_f, and what the lines leave (of relative size θ³
+    for the nutation half-angle θ) through ``response_y``/``response_z``.
 
     Source: paper "Introduction" (the violation is η g fixed in the inertial frame; the spinning sensor sees it
-    at the spin frequency) and "Detector Dynamics" (displacement to acceleration through the transfer function).
-    Tested in: tests/test_simulate.py::test_ep_template_amplitude_and_phase
+    at the spin frequency) and "Detector Dynamics" (displacement to acceleration through the transfer function);
+    textbook superposition of a linear system's steady-state responses.
+    Tested in: tests/test_simulate.py::test_ep_template_amplitude_and_phase,
+    tests/test_simulate.py::test_eta_recovery_end_to_end_short
     """
     d = np.asarray(down_W, float)
     a_C = rec.g_local * np.einsum("nji,j->ni", rec.R_WC, d)
-    return response_y * a_C[:, 1] + response_z * a_C[:, 2]
-
+    if not lines:
+        return response_y * a_C[:, 1] + response_z * a_C[:, 2]
+    t = rec.t
+    f = np.array([ln[0] for ln in lines], float)
+    ph = 2.0 * np.pi * np.outer(t, f)
+    X = np.concatenate([np.cos(ph), np.sin(ph)], axis=1)
+    coef, *_ = np.linalg.lstsq(X, a_C[:, 1:3], rcond=None)                 # (2 nf, 2): y and z
+    out = np.zeros(t.size)
+    for j, (H0, col) in enumerate(((response_y, 1), (response_z, 2))):
+        resid = a_C[:, col] - X @ coef[:, j]
+        Hf = np.array([ln[1 + j] for ln in lines], complex)
+        chat = coef[:f.size, j] - 1j * coef[f.size:, j]
+        out += np.real(H0) * resid + np.real((Hf * chat)[None, :] * np.exp(1j * ph)).sum(axis=1)
+    return out
 
 
 @dataclass
@@ -118,11 +139,12 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
     fs = (t.size - 1) / T
     b = 1.0 / T
     band = 2 * f_s + 12 * b if band_hz is None else float(band_hz)
-    s = ep_template(rec, response["y"].real, response["z"].real)
+    lines_H = response.get("lines")
+    s = ep_template(rec, response["y"].real, response["z"].real, lines=lines_H)
     # the same signal for a force along the horizontal Wy: in quadrature with the EP signal at f_s.  An EP
     # violation cannot put anything there; what the fit finds there measures the coherent junk at f_s
     # (numerical rounding that follows the spin phase, the capsule's horizontal differential pull)
-    sq = ep_template(rec, response["y"].real, response["z"].real, down_W=(0.0, 1.0, 0.0))
+    sq = ep_template(rec, response["y"].real, response["z"].real, down_W=(0.0, 1.0, 0.0), lines=lines_H)
     tmpl = [s, sq]
 
     # lines as (name, kind, n, m, f): frequency |n f_s + m λ| for λ and its combinations, f otherwise

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Callable, List, Optional
 
-from .accelerometer import accelerometer_response
+from .accelerometer import template_response
 from .ep_estimate import estimate_eta
 from .linear_analysis import linear_analysis
 from .lines import Line, combination_lines, elastic_lines, elastic_sidebands, harmonics, precession_combinations
@@ -61,7 +61,8 @@ def analyse_record(cfg, rec, *, modes=None, response=None, progress: Optional[Ca
     """Spectrum, identified peaks, EP estimate of a :class:`~eptest_drake.analysis.fall.FallRecord`.
 
     ``modes``: the result of :func:`eptest_drake.analysis.linear_analysis.linear_analysis` (computed if None);
-    ``response``: :func:`~eptest_drake.analysis.accelerometer.accelerometer_response` at f_s (computed if None).
+    ``response``: :func:`~eptest_drake.analysis.accelerometer.template_response` at f_s and its precession
+    sidebands (computed if None).
     ``peaks``: the fitted lines (:func:`~eptest_drake.analysis.ep_estimate.estimate_eta`'s model) at least
     :data:`REPORT_REL` of the strongest and 3 σ, each labelled with the linear-analysis line it is
     (``label``, ``linear_frequency_hz``, ``rel_frequency_diff``); ``signal``: the fitted f_s line (the EP fit).
@@ -80,7 +81,7 @@ def analyse_record(cfg, rec, *, modes=None, response=None, progress: Optional[Ca
     lam = float(modes["precession"]["linearized_elastic_detector"]["body_frame_hz"])
     elastic = [(m.label, m.frequency_hz) for m in modes["spin"] if m.kind == "elastic"]
     if response is None:
-        response = accelerometer_response(cfg, f_s)
+        response = template_response(cfg, f_s, lam)
     est = estimate_eta(rec, response, f_s, lam, elastic=elastic)
     T = rec.t[-1] - rec.t[0]
     fs = (rec.t.size - 1) / T

@@ -10,6 +10,9 @@ from typing import Dict, Optional
 import numpy as np
 from pydrake.math import RollPitchYaw
 
+from eptest_drake.systems.detector_forces import spring_laws
+from eptest_drake.systems.suspension import spring_potential
+
 from .fall import run_fall
 
 __all__ = ["torque_free_invariants", "step_convergence"]
@@ -17,9 +20,11 @@ __all__ = ["torque_free_invariants", "step_convergence"]
 
 def torque_free_invariants(fd, X) -> Dict[str, np.ndarray]:
     """Energy [J] and angular momentum about the package CM in W [kg m²/s], (n,) and (n, 3), of plant states
-    X (n, nx) — for the torque-free conservation checks.  Energy = kinetic + the bushings' spring energy
-    ½ Σ k p² + ½ Σ kθ rpy² (p [m], rpy [rad]: each bushing's frame on P relative to its frame on C, k [N/m],
-    kθ [N m/rad]; Drake does not implement LinearBushingRollPitchYaw::CalcPotentialEnergy).
+    X (n, nx) — for the torque-free conservation checks.  Energy = kinetic + the springs' energy
+    ½ Σ k p² + ½ Σ kθ rpy² (p [m], rpy [rad]: each spring's displacement and the roll-pitch-yaw of P relative to
+    C, k [N/m], kθ [N m/rad]): Drake's bushings' (it does not implement
+    LinearBushingRollPitchYaw::CalcPotentialEnergy) or the joint-coordinate springs'
+    (:func:`~eptest_drake.systems.suspension.spring_potential`).
 
     Source: textbook closed forms (energy and angular momentum are conserved in torque-free motion; the
     potential of a linear spring is ½ k x²).
@@ -30,9 +35,11 @@ def torque_free_invariants(fd, X) -> Dict[str, np.ndarray]:
     E = np.zeros(X.shape[0])
     L = np.zeros((X.shape[0], 3))
     bushings = [b for bs in fd.detector.bushings.values() for b in bs]
+    laws = spring_laws(fd.cfg.detector) if fd.detector.springs == "joint" else {}
+    blocks = {b.body: b for b in fd.relative_blocks()}
     for i, x in enumerate(X):
         plant.SetPositionsAndVelocities(ctx, x)
-        U = 0.0
+        U = sum(spring_potential(law, x[blocks[k].q_start:blocks[k].q_start + 6]) for k, law in laws.items())
         for b in bushings:
             X_AC = b.frameC().CalcPose(ctx, b.frameA())
             p = X_AC.translation()

@@ -218,7 +218,12 @@ class WrenchEvaluator:
         H = self._H.get(index)
         if H is not None:
             return H
-        C = self.field.centre_coefficients(index)
+        H = self._H[index] = self.H_from_coefficients(self.field.centre_coefficients(index))
+        return H
+
+    def H_from_coefficients(self, C) -> np.ndarray:
+        """(n_δ, 6 nm) matrix of a potential with Taylor coefficients ``C`` ((N+1,)^3, ``C[γ] = ∂^γ U/γ!``)
+        about a centre: the gradient and torque weights of the module docstring as a polynomial in d."""
         N, tb = self.N, self.tb
         nd = self.deltas.shape[0]
         EG = np.zeros((nd, tb.nm, 3))
@@ -233,9 +238,7 @@ class WrenchEvaluator:
                     coef = (al[a] + 1) * math.comb(g[0], dl[0]) * math.comb(g[1], dl[1]) * math.comb(g[2], dl[2])
                     EG[j, m, a] = coef * C[g]
         EW = (EG.reshape(nd, -1) @ self.L.T).reshape(nd, tb.nm, 3)
-        H = np.concatenate([EG, EW], axis=2).reshape(nd, tb.nm * 6)
-        self._H[index] = H
-        return H
+        return np.concatenate([EG, EW], axis=2).reshape(nd, tb.nm * 6)
 
     def rotated_integrals(self, R_KB) -> np.ndarray:
         """J_K[α] (B, nm) for orientations R_KB (B, 3, 3), exact orders 0 and 1 (the bodies' own mass and first

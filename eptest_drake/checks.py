@@ -96,7 +96,8 @@ def suspension_stiffness(s: SuspensionConfig):
 
 
 def validate_suspension(name: str, s: SuspensionConfig) -> None:
-    """Two distinct finite attachment points, non-negative stiffnesses, not all zero on any one proof mass."""
+    """Two distinct finite attachment points, non-negative stiffnesses and dampings, stiffnesses not all zero on
+    any one proof mass."""
     if len(s.attachment_points_m) != 2:
         raise ConfigError(f"{name}.attachment_points_m: must hold 2 points, got {len(s.attachment_points_m)}")
     for i, p in enumerate(s.attachment_points_m):
@@ -106,6 +107,11 @@ def validate_suspension(name: str, s: SuspensionConfig) -> None:
         raise ConfigError(f"{name}.attachment_points_m: the two attachment points coincide")
     vector(f"{name}.spring_stiffness_N_per_m", s.spring_stiffness_N_per_m)
     vector(f"{name}.torsion_stiffness_Nm_per_rad", s.torsion_stiffness_Nm_per_rad)
+    for field_name in ("spring_damping_N_s_per_m", "torsion_damping_Nm_s_per_rad"):
+        vals = getattr(s, field_name)
+        vector(f"{name}.{field_name}", vals)
+        if not all(v >= 0 for v in vals):
+            raise ConfigError(f"{name}.{field_name}: must be >= 0 (a damping), got {vals}")
     for k in s.spring_stiffness_N_per_m:
         if not k >= 0:
             raise ConfigError(f"{name}.spring_stiffness_N_per_m: must be >= 0, got {s.spring_stiffness_N_per_m}")

@@ -202,6 +202,12 @@ class SuspensionConfig:
     are C's and Po is at Co, so these are also the case points in C) [m].  ``spring_stiffness_N_per_m``:
     per-spring translational stiffness along (x, y, z) of P.  ``torsion_stiffness_Nm_per_rad``: torsional
     stiffness of the proof mass's suspension about (x, y, z), shared equally by its two springs.
+    ``spring_damping_N_s_per_m`` (per spring, along x, y, z of the spring's frame) and
+    ``torsion_damping_Nm_s_per_rad`` (per proof mass, about x, y, z, shared equally by its two springs): the
+    springs' viscous damping, applied by the same law as the stiffness (Drake's LinearBushingRollPitchYaw: on
+    the rate of the springs' displacement and of the roll-pitch-yaw angles); 0 (default) is the paper's
+    undamped suspension.  A mode dominated by one axis of stiffness k and damping c on a mass m has
+    Q ≈ √(k m)/c.
 
     Default geometry (this project's choice; the paper's Figure 8 gives none, see ``docs/detector.md``): the
     springs sit at x = ±0.05 m on a pivot line parallel to x, offset by d = 0.06 m along +z (perpendicular to
@@ -212,6 +218,8 @@ class SuspensionConfig:
         default_factory=lambda: [[-0.05, 0.0, 0.06], [0.05, 0.0, 0.06]])
     spring_stiffness_N_per_m: list[float] = _vec(45000.0, 35000.0, 35000.0)
     torsion_stiffness_Nm_per_rad: list[float] = _vec(61.68, 1000.0, 1000.0)
+    spring_damping_N_s_per_m: list[float] = _vec(0.0, 0.0, 0.0)
+    torsion_damping_Nm_s_per_rad: list[float] = _vec(0.0, 0.0, 0.0)
 
 
 @dataclass

@@ -35,8 +35,9 @@ names its test.
 from __future__ import annotations
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.math import cos, sin
-from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.framework import LeafSystem_, ValueProducer
 
 from eptest_drake.config import suspension_stiffness
 from eptest_drake.constants import EPSILON_0
@@ -239,6 +240,10 @@ def CapacitiveSensor_(T):
             self._plant_state_port = self.DeclareVectorInputPort("plant_state", self._nx)
             x = {self.input_port_ticket(self._plant_state_port.get_index())}
             x_t = x | {self.time_ticket()}
+            # (y_A, y_B) computed once per plant state and shared by every output (Drake's cache)
+            self._gaps_cache = self.DeclareCacheEntry(
+                "gaps", ValueProducer(allocate=lambda: AbstractValue.Make((0.0, 0.0)), calc=self._calc_gaps),
+                prerequisites_of_calc=x)
             size = SENSOR_OUTPUTS
             self._gap_changes_port = self.DeclareVectorOutputPort(
                 "gap_changes", size["gap_changes"], self.CalcGapChanges, prerequisites_of_calc=x)
@@ -305,9 +310,11 @@ def CapacitiveSensor_(T):
             k = min(max(int(np.rint(tv * self._rate)), 0), len(self._noise) - 1)  # nearest sample
             return self._noise[k, 0], self._noise[k, 1]
 
+        def _calc_gaps(self, context, value):
+            value.set_value(tuple(self.gaps(self._plant_state_port.Eval(context))))
+
         def _y(self, context):
-            x = self._plant_state_port.Eval(context)
-            return self.gaps(x)
+            return self._gaps_cache.Eval(context)
 
         def _meas(self, context):
             yA, yB = self._y(context)

@@ -35,6 +35,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
 from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
 
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.capsule_field import CapsuleField
@@ -43,13 +44,19 @@ from eptest_drake.shapes import body_from_config, sphere, stretched
 
 from .capacitive_sensor import CapacitiveSensor, electrode_point, readout_noise, static_compliance
 from .capsule_gravity import add_capsule_gravity
-from .earth_gradient import EarthGravityGradient, second_moments_about_origin, tidal_tensor
+from .detector_forces import DetectorForces, detector_forces_layout, spring_laws, tidal_bodies
+from .earth_gradient import EarthGravityGradient, second_moments_about_origin
 from .ep_violation import EpViolation, local_gravity
 from .multipole_gravity import GravityBody
 from .plant import build_detector_plant, release_state
 
 __all__ = ["FallDiagram", "build_fall_diagram", "gravity_bodies", "ellipsoid_integrals", "equilibrate_proof_masses",
-           "OUTPUT_PORTS"]
+           "OUTPUT_PORTS", "FORCE_PATHS"]
+
+#: How the Diagram applies its forces: ``"lean"`` (one DetectorForces system: the springs from the joint
+#: coordinates and every source, as generalized forces) or ``"reference"`` (Drake's bushings in the plant and one
+#: system per source through a spatial-force multiplexer).
+FORCE_PATHS = ("lean", "reference")
 
 #: Diagram output ports (name → source).
 OUTPUT_PORTS = ("gap_changes", "capacitances", "bridge", "measured_displacement", "differential_acceleration",
@@ -137,6 +144,8 @@ class FallDiagram:
     gravity_integrals: Dict[str, object]
     cfg: Config
     body_indices: Dict[str, object] = field(default_factory=dict)
+    forces: Optional[object] = None
+    force_path: str = "reference"
 
     @property
     def plant(self):
@@ -185,7 +194,8 @@ class FallDiagram:
 
 
 def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, include_capsule_gravity=None,
-                       include_earth_gradient=None, proof_mass_joint: str = "rpy", lumps=None) -> FallDiagram:
+                       include_earth_gradient=None, proof_mass_joint: str = "rpy", lumps=None,
+                       force_path: str = "lean", springs: Optional[str] = None) -> FallDiagram:
     """Assemble plant + MultipoleGravity + EpViolation + EarthGravityGradient + CapacitiveSensor into one Diagram.
 
     Options default to ``cfg.simulation`` (``gravity_order``, ``include_capsule_gravity``,
@@ -213,12 +223,16 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
     use_grav = bool(sim.include_capsule_gravity if include_capsule_gravity is None else include_capsule_gravity)
     use_earth = bool(sim.include_earth_gradient if include_earth_gradient is None else include_earth_gradient)
 
+    if force_path not in FORCE_PATHS:
+        raise ValueError(f"force_path: must be one of {FORCE_PATHS}, got {force_path!r}")
+    springs = ("joint" if force_path == "lean" else "bushing") if springs is None else springs
+    if force_path == "reference" and springs != "bushing":
+        raise ValueError("force_path='reference' applies the springs with Drake's bushings (springs='bushing')")
     builder = DiagramBuilder()
-    dp = build_detector_plant(cfg.detector, builder, proof_mass_joint=proof_mass_joint)
+    dp = build_detector_plant(cfg.detector, builder, proof_mass_joint=proof_mass_joint, springs=springs)
     plant = dp.plant
     bodies = dp.bodies
     idx = {k: bodies[k].index() for k in ("A", "B", "C")}
-    sources = []
 
     gravity = capsule_src = None
     J = gravity_bodies(cfg, n)
@@ -230,31 +244,50 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
         cg = add_capsule_gravity(builder, plant, [GravityBody(idx[k], k, J[k]) for k in ("A", "B", "C")], fld, n,
                                  X_WK=RigidTransform(-p0), a_WK_W=sim.capsule_accel_W_m_s2, connect=False)
         gravity, capsule_src = cg.gravity, cg.capsule_pose_source
-        sources.append(cg.spatial_forces_output_port)
 
     g_loc = local_gravity(sim.altitude_m)
     A = cfg.detector.A
-    ep = builder.AddSystem(EpViolation(idx["A"], A.mass_kg, A.p_BoBcm_B_m, float(sim.eta), g_loc))
-    ep.set_name("ep_violation")
-    sources.append(ep.get_spatial_forces_output_port())
-
-    earth = None
-    if use_earth:
-        eb = []
-        for k in ("A", "B", "C"):
-            rb = getattr(cfg.detector, k)
-            S = second_moments_about_origin(rb.mass_kg, rb.p_BoBcm_B_m, np.diag(rb.inertia_kg_m2))
-            eb.append((idx[k], rb.mass_kg, rb.p_BoBcm_B_m, S))
-        earth = builder.AddSystem(EarthGravityGradient(tidal_tensor(sim.altitude_m), eb))
-        earth.set_name("earth_gravity_gradient")
-        builder.Connect(plant.get_body_poses_output_port(), earth.get_body_poses_input_port())
-        sources.append(earth.get_spatial_forces_output_port())
-
-    mux = builder.AddSystem(ExternallyAppliedSpatialForceMultiplexer(len(sources)))
-    mux.set_name("force_multiplexer")
-    for i, s in enumerate(sources):
-        builder.Connect(s, mux.get_input_port(i))
-    builder.Connect(mux.get_output_port(), plant.get_applied_spatial_force_input_port())
+    tidal = tidal_bodies(cfg, sim.altitude_m) if use_earth else None
+    forces = earth = None
+    if force_path == "lean":
+        # one system, one Python call per derivative: springs (from the joint coordinates), capsule gravity
+        # (MultipoleGravity's evaluator; MultipoleGravity itself then only feeds the per-order diagnostics),
+        # Earth's tidal field and the EP force, as generalized forces
+        # a capsule at rest in W (a constant source) is given as a fixed pose: no input to read per derivative
+        fixed = None
+        if isinstance(capsule_src, ConstantVectorSource):
+            src_ctx = capsule_src.CreateDefaultContext()
+            fixed = np.array(capsule_src.get_source_value(src_ctx).CopyToVector())
+        forces = builder.AddSystem(DetectorForces(
+            detector_forces_layout(dp), spring_laws(cfg.detector) if springs == "joint" else None,
+            gravity.evaluator if gravity is not None else None, tidal,
+            (A.mass_kg, A.p_BoBcm_B_m, float(sim.eta), g_loc, (0.0, 0.0, -1.0)), capsule_pose=fixed))
+        forces.set_name("detector_forces")
+        builder.Connect(plant.get_state_output_port(), forces.get_plant_state_input_port())
+        if gravity is not None and fixed is None:
+            builder.Connect(capsule_src.get_output_port(0), forces.get_capsule_pose_input_port())
+        builder.Connect(forces.get_generalized_forces_output_port(), plant.get_applied_generalized_force_input_port())
+        ep = forces
+    else:
+        sources = [] if gravity is None else [cg.spatial_forces_output_port]
+        ep = builder.AddSystem(EpViolation(idx["A"], A.mass_kg, A.p_BoBcm_B_m, float(sim.eta), g_loc))
+        ep.set_name("ep_violation")
+        sources.append(ep.get_spatial_forces_output_port())
+        if tidal is not None:
+            eb = []
+            for k in ("A", "B", "C"):
+                rb = getattr(cfg.detector, k)
+                S = second_moments_about_origin(rb.mass_kg, rb.p_BoBcm_B_m, np.diag(rb.inertia_kg_m2))
+                eb.append((idx[k], rb.mass_kg, rb.p_BoBcm_B_m, S))
+            earth = builder.AddSystem(EarthGravityGradient(tidal.Gamma, eb))
+            earth.set_name("earth_gravity_gradient")
+            builder.Connect(plant.get_body_poses_output_port(), earth.get_body_poses_input_port())
+            sources.append(earth.get_spatial_forces_output_port())
+        mux = builder.AddSystem(ExternallyAppliedSpatialForceMultiplexer(len(sources)))
+        mux.set_name("force_multiplexer")
+        for i, src in enumerate(sources):
+            builder.Connect(src, mux.get_input_port(i))
+        builder.Connect(mux.get_output_port(), plant.get_applied_spatial_force_input_port())
 
     # sensor
     sc = cfg.sensor
@@ -296,7 +329,7 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
     return FallDiagram(diagram=diagram, detector=dp, gravity=gravity, ep=ep, earth=earth, sensor=sensor,
                        capsule_source=capsule_src, outputs=outputs, g_local=g_loc, omega0_sq=w0sq,
                        static_compliance=comp, electrodes=electrodes, gravity_integrals=J, cfg=cfg,
-                       body_indices=idx)
+                       body_indices=idx, forces=forces, force_path=force_path)
 
 
 def _rel_indices(fd: FallDiagram):

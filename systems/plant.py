@@ -53,10 +53,13 @@ from eptest_drake.config import (
 
 __all__ = [
     "JointBlock", "DetectorHandles", "DetectorPlant", "build_detector_plant", "add_detector",
-    "steady_spin_state", "release_state", "package_inertia", "PackageInertia",
+    "steady_spin_state", "release_state", "package_inertia", "PackageInertia", "SPRING_FORMULATIONS",
 ]
 
 PROOF_MASSES = ("A", "B")
+#: How the suspension springs are applied: Drake's LinearBushingRollPitchYaw in the plant (relative pose from
+#: world poses), or the same law from the joint coordinates by a system outside the plant.
+SPRING_FORMULATIONS = ("bushing", "joint")
 
 
 @dataclass(frozen=True)
@@ -101,6 +104,7 @@ class DetectorPlant:
     rigid: bool = False
     proof_mass_joint: str = "rpy"
     proof_masses: Tuple[str, ...] = PROOF_MASSES
+    springs: str = "bushing"
 
     @property
     def bodies(self):
@@ -144,13 +148,16 @@ def _spatial_inertia(b: RigidBodyConfig):
 
 
 def add_detector(plant, cfg: DetectorConfig, name: str = "detector", *, rigid: bool = False,
-                 proof_mass_joint: str = "rpy", proof_masses: Sequence[str] = PROOF_MASSES) -> DetectorHandles:
+                 proof_mass_joint: str = "rpy", proof_masses: Sequence[str] = PROOF_MASSES,
+                 springs: str = "bushing") -> DetectorHandles:
     """Add one detector (bodies C, A, B; joints; four bushings) to an un-finalized ``plant``.
 
     ``name`` names the model instance (bodies are ``C``, ``A``, ``B`` inside it).  ``rigid``: weld A and B to C
     at their rest pose instead of springs (rigid package).  ``proof_mass_joint``: ``"rpy"`` or
     ``"quaternion"`` for the A–C and B–C floating joints.  ``proof_masses``: which of A, B to include (a
-    lone spring–mass pair C + A for tests).  Returns the :class:`DetectorHandles`.
+    lone spring–mass pair C + A for tests).  ``springs``: ``"bushing"`` (Drake's bushings in the plant) or
+    ``"joint"`` (no bushings: the same law is applied from the joint coordinates by a system outside the plant,
+    :mod:`eptest_drake.systems.suspension`; ``bushings`` is then empty).  Returns the :class:`DetectorHandles`.
 
     The spring law: spring i of P joins the point r_i (``attachment_points_m[i]``, the same coordinates in C and
     in P at rest) of both bodies with zero natural length; the bushing's force on P is −k ⊙ (the separation of
@@ -171,6 +178,10 @@ def add_detector(plant, cfg: DetectorConfig, name: str = "detector", *, rigid: b
 
     if proof_mass_joint not in ("rpy", "quaternion"):
         raise ValueError(f"proof_mass_joint: must be 'rpy' or 'quaternion', got {proof_mass_joint!r}")
+    if springs not in SPRING_FORMULATIONS:
+        raise ValueError(f"springs: must be one of {SPRING_FORMULATIONS}, got {springs!r}")
+    if springs == "joint" and proof_mass_joint != "rpy":
+        raise ValueError("springs='joint' needs roll-pitch-yaw proof-mass joints (proof_mass_joint='rpy')")
     if not proof_masses or any(p not in PROOF_MASSES for p in proof_masses):
         raise ValueError(f"proof_masses: must be a non-empty subset of {PROOF_MASSES}, got {proof_masses}")
     mi = plant.AddModelInstance(name)
@@ -185,30 +196,34 @@ def add_detector(plant, cfg: DetectorConfig, name: str = "detector", *, rigid: b
             continue
         J = RpyFloatingJoint if proof_mass_joint == "rpy" else QuaternionFloatingJoint
         joints[p] = plant.AddJoint(J(f"{p}_floating", C.body_frame(), P.body_frame()))
+        if springs == "joint":                  # the springs are computed from the joint coordinates outside
+            continue
         s: SuspensionConfig = getattr(cfg, f"suspension_{p}")
         k = np.asarray(s.spring_stiffness_N_per_m, float)
         kt = 0.5 * np.asarray(s.torsion_stiffness_Nm_per_rad, float)   # per proof mass, shared by 2 springs
+        c = np.asarray(s.spring_damping_N_s_per_m, float)
+        ct = 0.5 * np.asarray(s.torsion_damping_Nm_s_per_rad, float)
         items = []
         for i, pt in enumerate(s.attachment_points_m, start=1):
             X = RigidTransform(np.asarray(pt, float))
             # At rest R_CP = I and Po = Co, so the point's coordinates are the same in P and in C.
             f_C = plant.AddFrame(FixedOffsetFrame(f"{p}_spring{i}_on_C", C.body_frame(), X))
             f_P = plant.AddFrame(FixedOffsetFrame(f"{p}_spring{i}_on_{p}", P.body_frame(), X))
-            items.append(plant.AddForceElement(LinearBushingRollPitchYaw(
-                f_C, f_P, kt, np.zeros(3), k, np.zeros(3))))
+            items.append(plant.AddForceElement(LinearBushingRollPitchYaw(f_C, f_P, kt, ct, k, c)))
         bushings[p] = tuple(items)
     return DetectorHandles(model_instance=mi, bodies=bodies, joints=joints, bushings=bushings)
 
 
 def build_detector_plant(detector_cfg: DetectorConfig, builder=None, *, copies: int = 1, rigid: bool = False,
                          proof_mass_joint: str = "rpy", proof_masses: Sequence[str] = PROOF_MASSES,
-                         finalize: bool = True) -> DetectorPlant:
+                         finalize: bool = True, springs: str = "bushing") -> DetectorPlant:
     """Build the continuous (time_step = 0), gravity-free MultibodyPlant of the detector.
 
     ``builder``: a :class:`DiagramBuilder` to add the plant to (else a stand-alone plant).  ``copies``: number
     of independent detectors in the one plant (model instances ``detector``, ``detector_1``, …; for
     benchmarks).  ``rigid``: weld A and B to C.  ``proof_masses``: subset of ("A", "B") to include.
-    ``finalize``: call ``plant.Finalize()``.
+    ``finalize``: call ``plant.Finalize()``.  ``springs``: ``"bushing"`` (default) or ``"joint"``
+    (:func:`add_detector`).
     The configuration is validated first (:class:`~eptest_drake.config.ConfigError` naming the field).
     Returns a :class:`DetectorPlant`.
     """
@@ -224,11 +239,12 @@ def build_detector_plant(detector_cfg: DetectorConfig, builder=None, *, copies: 
     plant.set_name("detector_plant")
     plant.mutable_gravity_field().set_gravity_vector(np.zeros(3))
     dets = [add_detector(plant, detector_cfg, "detector" if i == 0 else f"detector_{i}", rigid=rigid,
-                         proof_mass_joint=proof_mass_joint, proof_masses=proof_masses) for i in range(int(copies))]
+                         proof_mass_joint=proof_mass_joint, proof_masses=proof_masses, springs=springs)
+            for i in range(int(copies))]
     if finalize:
         plant.Finalize()
     return DetectorPlant(plant=plant, config=detector_cfg, detectors=dets, rigid=rigid,
-                         proof_mass_joint=proof_mass_joint, proof_masses=tuple(proof_masses))
+                         proof_mass_joint=proof_mass_joint, proof_masses=tuple(proof_masses), springs=springs)
 
 
 # ---------------------------------------------------------------------------------------------- states

@@ -5,8 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from eptest_drake.app.animation import body_poses, write_animation
 from eptest_drake.analysis.simulate import run_fall
+from eptest_drake.app.animation import body_poses, write_animation
 from eptest_drake.config import default_config
 
 

@@ -190,7 +190,8 @@ def test_every_system_documents_its_ports_and_has_accessors(fd):
     has its ``get_<name>_input_port()``/``get_<name>_output_port()`` accessor returning that port."""
     from eptest_drake.systems import CapsulePoseSource
 
-    systems = [fd.gravity, fd.ep, fd.earth, fd.sensor, CapsulePoseSource(np.eye(3), np.zeros(3))]
+    ref = build_fall_diagram(default_config(), force_path="reference")
+    systems = [fd.gravity, fd.forces, fd.sensor, ref.ep, ref.earth, CapsulePoseSource(np.eye(3), np.zeros(3))]
     for s in systems:
         block = _pydrake_system_block(type(s).__doc__)
         assert block["name"] + "_" in type(s).__name__, block["name"]

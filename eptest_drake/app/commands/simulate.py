@@ -72,7 +72,7 @@ def _figures(cfg, rec, ana, out: pathlib.Path) -> None:
     sel = f <= 3 * f_s
     ax.semilogy(f[sel], np.maximum(A[sel], 1e-30), lw=0.8, label="y_A − y_B (Nuttall window)")
     # what is left once the fitted nuisance lines are removed, with the fitted f_s (EP) line put back
-    s_t = ep_template(rec, ana["response"]["y"].real, ana["response"]["z"].real)
+    s_t = ep_template(rec, ana["response"]["y"].real, ana["response"]["z"].real, lines=ana["response"].get("lines"))
     fs_ = (rec.t.size - 1) / (rec.t[-1] - rec.t[0])
     fr, Ar = amplitude_spectrum(est.fit.residual + est.eta * s_t, fs_, win="hann2")
     rsel = fr <= 3 * f_s
@@ -177,4 +177,4 @@ def run(cfg, out_dir, progress: Callable[[str], None] = print_to_stderr, modes: 
 
 def _template(rec, ana):
 
-    return ep_template(rec, ana["response"]["y"].real, ana["response"]["z"].real)
+    return ep_template(rec, ana["response"]["y"].real, ana["response"]["z"].real, lines=ana["response"].get("lines"))
