@@ -19,7 +19,7 @@ from .fall import FallRecord
 from .lines import F_S, LAMBDA, elastic_lines, harmonics, precession_combinations
 from .spectra import amplitude_spectrum, find_peaks, fit_lines, local_floor, window
 
-__all__ = ["ep_template", "EtaEstimate", "estimate_eta", "noise_sigma_mc"]
+__all__ = ["ep_template", "EtaEstimate", "estimate_eta", "noise_sigma_mc", "local_noise_ratio"]
 
 
 def ep_template(rec: FallRecord, response_y: float, response_z: float = 0.0, down_W=(0.0, 0.0, -1.0), *,
@@ -62,13 +62,15 @@ def ep_template(rec: FallRecord, response_y: float, response_z: float = 0.0, dow
 @dataclass
 class EtaEstimate:
     """The EP estimate from one fall.  ``eta``: estimated η; ``sigma``: its uncertainty (see
-    :func:`estimate_eta`), from ``sigma_floor`` (the residual's floor around f_s) and ``eta_quadrature`` (the
-    same fit for a horizontal Wy force, in quadrature with the EP signal: junk at f_s);
+    :func:`estimate_eta`), from ``sigma_noise`` (the noise at f_s) and ``eta_quadrature`` (the same fit for a
+    horizontal Wy force, in quadrature with the EP signal: junk at f_s); ``sigma_floor``: the residual's floor
+    around f_s as a lone line's error;
     ``sigma_formal``: the least-squares sandwich value; ``response``:
     the accelerometer response used [s²]; ``lines``: the nuisance lines fitted (``[(f_hz, amplitude_m,
     tied)]``); ``named_lines``: ``[(name, f_hz, amplitude_m, amplitude_sigma_m, kind)]`` with kind
     ``lambda``/``comb``/``fixed``/``elastic``/``extra``; ``precession_hz``: λ refined from the record;
-    ``residual_floor_m``: the residual's amplitude floor near f_s; ``fit``: the final LineFit."""
+    ``residual_floor_m``: the residual's amplitude floor near f_s; ``fit``: the final LineFit; ``unresolved``:
+    the model's lines left out for lying within a bin of f_s ``[(name, f_hz, bins)]``."""
     eta: float
     sigma: float
     sigma_formal: float
@@ -80,9 +82,12 @@ class EtaEstimate:
     named_lines: list = field(default_factory=list)
     eta_quadrature: float = 0.0
     sigma_floor: float = 0.0
+    sigma_noise: float = 0.0
+    unresolved: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return {"eta": self.eta, "sigma": self.sigma, "sigma_formal": self.sigma_formal,
+                "sigma_noise": self.sigma_noise,
                 "sigma_floor": self.sigma_floor, "eta_quadrature": self.eta_quadrature,
                 "response_s2": [self.response.real, self.response.imag], "precession_hz": self.precession_hz,
                 "residual_floor_m": self.residual_floor_m,
@@ -93,7 +98,8 @@ class EtaEstimate:
 def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_hz: float, *,
                  elastic: Sequence = (), signal: Optional[np.ndarray] = None, win: str = "hann2",
                  comb_order: int = 4, poly: int = 2, extra_rel: float = 1e-6,
-                 band_hz: Optional[float] = None, resolve: float = 1.0) -> EtaEstimate:
+                 band_hz: Optional[float] = None, resolve: float = 1.0,
+                 pinned: Optional["EtaEstimate"] = None) -> EtaEstimate:
     """Least-squares estimate of η from y_A − y_B in one fall, fitting the known lines with it.
 
     Model (weights: the window ``win``):  ``y(t) = η s(t) + Σ_k (a_k cos + b_k sin)(2π f_k t) + P(t)`` with
@@ -112,19 +118,28 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
     Lines closer than ``resolve``/T to f_s or to a line already in the model (listed in that order: λ, then the
     combinations by order, 2 f_s, the elastic modes) are left out: they cannot be told apart in one record and
     would make the fit degenerate (for the 28 s fall the nearest kept to f_s are 4λ and 3λ, 1.1 and 1.3 bins
-    away).  ``signal``: the record to fit (default ``rec.measured[:, 2]``, the bridge reading with its readout
+    away); those dropped for being near f_s are listed in ``unresolved`` (name, f [Hz], bins from f_s): their
+    content lands in η̂.  ``signal``: the record to fit (default ``rec.measured[:, 2]``, the bridge reading with its readout
     noise).  A second template, the response to a *horizontal* force (along Wy, in quadrature with the EP
     signal at f_s), is fitted too: no EP violation puts anything there, so its coefficient ``eta_quadrature``
     measures the coherent junk at f_s that a line fit cannot separate from the signal (the spin-phase-locked
     rounding of the plant's relative poses; the capsule's horizontal differential pull).
 
-    Uncertainty: ``sigma = hypot(max(sigma_floor, sigma_formal), eta_quadrature)``.  ``sigma_floor`` is the
-    residual's amplitude floor around f_s (:func:`~eptest_drake.analysis.spectra.local_floor`, ±8 bins) divided
-    by √2 |s|, the per-quadrature error of a line fit in noise at that floor; ``sigma_formal`` is the
-    least-squares sandwich value (it counts residual power anywhere, including far lines the window rejects).
-    The local floor is read after the lines next to f_s were fitted, which also removed part of any noise
-    there, so the formal value is its lower limit.  Shapes and units: ``rec.t`` (n,) [s], ``signal`` (n,) [m],
-    ``response`` [s²], ``f_s``, ``lam_hz``, ``band_hz`` [Hz]; η and its σ are dimensionless.
+    Uncertainty: ``sigma = hypot(sigma_noise, eta_quadrature)``.  ``sigma_noise`` is the noise at f_s: the
+    least-squares sandwich error ``sigma_formal`` (which counts residual power anywhere in the band the same,
+    including far lines the window rejects, e.g. a relaxed release's 42 Hz ringing) scaled by
+    :func:`local_noise_ratio`, the residual's spectral level around f_s over its whole-band level; for a white
+    residual the two agree.  ``sigma_floor`` (the residual's amplitude floor around f_s, ±8 bins, over √2 |s|:
+    the error of a lone line fit at that floor) is reported beside it.  Shapes and units: ``rec.t`` (n,) [s],
+    ``signal`` (n,) [m], ``response`` [s²], ``f_s``, ``lam_hz``, ``band_hz`` [Hz]; η and its σ are
+    dimensionless.
+
+    ``pinned``: the estimate of another fall (the dynamics fall of the budget) whose fitted lines are used at
+    their fitted frequencies, none refined: for a *difference* of two falls, which holds no λ line to place λ
+    with (refined on it, λ moves until 4λ nears f_s and the fit degenerates).  Peaks of this record clear of
+    those lines are added at their peak frequencies.  The σ of such a fit is ``sigma_noise`` alone: a source's
+    component in quadrature with the EP signal (``eta_quadrature``) is part of that source, which the fit
+    separates from the EP phase, not junk left at f_s.
 
     Source: textbook closed forms (window-weighted linear least squares; the error of one quadrature of a line
     fitted in noise of amplitude floor A_n is A_n/√2); the lines are the paper's ("Detector Dynamics",
@@ -147,6 +162,9 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
     sq = ep_template(rec, response["y"].real, response["z"].real, down_W=(0.0, 1.0, 0.0), lines=lines_H)
     tmpl = [s, sq]
 
+    if pinned is not None:
+        return _pinned_fit(rec, y, s, tmpl, f_s, pinned, response, win=win, poly=poly, extra_rel=extra_rel,
+                           band=band)
     # lines as (name, kind, n, m, f): frequency |n f_s + m λ| for λ and its combinations, f otherwise
     lines = [(LAMBDA, "lambda", 0, 1, lam_hz)]
     for ln in precession_combinations(f_s, lam_hz, comb_order):
@@ -157,9 +175,12 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
     lines.append((two_fs.name, "fixed", 2, 0, two_fs.frequency_hz))
     for ln in elastic_lines(elastic):
         lines.append((ln.name, "elastic", 0, 0, ln.frequency_hz))
-    kept = []
+    kept, unresolved = [], []
     for ln in lines:                       # drop unresolved lines: within `resolve` bins of f_s or of a kept line
-        if ln[4] < 0.5 * b or abs(ln[4] - f_s) < resolve * b or any(abs(ln[4] - o[4]) < resolve * b for o in kept):
+        if abs(ln[4] - f_s) < resolve * b:
+            unresolved.append((ln[0], float(ln[4]), float((ln[4] - f_s) * T)))
+            continue
+        if ln[4] < 0.5 * b or any(abs(ln[4] - o[4]) < resolve * b for o in kept):
             continue
         kept.append(ln)
     lines = kept
@@ -205,21 +226,86 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
     lam = float(sol.x[0])
     final = [(ln[0], fr, ln[1]) for ln, fr in zip(lines, freqs_of(sol.x))]
     fit = fit_lines(t, y, [ln[1] for ln in final], templates=tmpl, poly=poly, win=win)
+    est = _estimate(rec, s, fit, final, f_s, lam, response, win)
+    est.unresolved = unresolved
+    return est
+
+
+def _pinned_fit(rec, y, s, tmpl, f_s, pinned, response, *, win, poly, extra_rel, band) -> "EtaEstimate":
+    """The fit of a difference of falls: every line of ``pinned`` (the dynamics fall's estimate) at its fitted
+    frequency, held fixed, plus any peak of this record clear of them (at its peak frequency); no frequency is
+    refined, since a difference record holds too little of λ to place it."""
+    t = rec.t
+    T = t[-1] - t[0]
+    fs = (t.size - 1) / T
+    b = 1.0 / T
+    final = [(name, fr, kind) for name, fr, _, _, kind in pinned.named_lines]
+    f, A = amplitude_spectrum(y, fs, win="nuttall_c1")
+    pk = find_peaks(f, A, min_rel=extra_rel, max_peaks=60, win="nuttall_c1", n_samples=t.size,
+                    min_separation_hz=1.5 * b, fmin=0.5 * b)
+    inband = (f > 0.5 * b) & (f < band)
+    broadband = float(np.median(A[inband])) if np.any(inband) else 0.0
+    for p in pk:
+        if p.amplitude >= 5.0 * broadband and abs(p.frequency_hz - f_s) > 1.5 * b and \
+                all(abs(p.frequency_hz - ln[1]) > 1.5 * b for ln in final):
+            final.append((f"unexplained {p.frequency_hz:.4f} Hz", p.frequency_hz, "extra"))
+    fit = fit_lines(t, y, [ln[1] for ln in final], templates=tmpl, poly=poly, win=win)
+    # a source's own component in quadrature with the EP signal is part of that source (the EP fit separates it),
+    # not junk the fit leaves: here σ is the noise at f_s alone
+    return _estimate(rec, s, fit, final, f_s, pinned.precession_hz, response, win, quadrature_in_sigma=False)
+
+
+def local_noise_ratio(t, residual, f_s: float, line_hz, *, win: str = "hann2", halfwidth_bins: float = 8.0) -> float:
+    """How much of the residual's weighted RMS is noise at f_s: the RMS of its windowed amplitude spectrum over
+    f_s ± ``halfwidth_bins`` (without ±1 bin about f_s and about every fitted line in ``line_hz``, where the fit
+    removed it, when that leaves a quarter of the band), divided by the RMS amplitude white noise of the
+    residual's weighted variance would show, 2 σ_r √(Σw²)/Σw.  1 for a white residual; ≪ 1 when the residual is
+    far lines (the 42 Hz ringing of a relaxed release) rather than noise near f_s.
+
+    Source: textbook (the windowed spectrum of white noise of variance σ² has mean square amplitude
+    4 σ² Σw²/(Σw)²).
+    Tested in: tests/test_estimator.py::test_sigma_is_the_noise_at_fs_for_a_relaxed_release
+    """
+    t = np.asarray(t, float)
+    r = np.asarray(residual, float)
+    T = t[-1] - t[0]
+    fsamp = (t.size - 1) / T
+    w = window(win, t.size)
+    sigma_r = float(np.sqrt(np.sum(w * r * r) / np.sum(w)))
+    white = 2.0 * sigma_r * float(np.sqrt(np.sum(w * w))) / float(np.sum(w))
+    if white <= 0.0:
+        return 0.0
+    f, A = amplitude_spectrum(r, fsamp, win=win)
+    d = (f - f_s) * T
+    sel = np.abs(d) <= halfwidth_bins
+    keep = sel & (np.abs(d) > 1.0)
+    for fl in line_hz:
+        keep &= np.abs(f - fl) * T > 1.0
+    use = keep if keep.sum() >= 0.25 * sel.sum() else sel
+    return float(np.sqrt(np.mean(A[use] ** 2))) / white
+
+
+def _estimate(rec, s, fit, final, f_s, lam, response, win, *, quadrature_in_sigma: bool = True) -> "EtaEstimate":
+    """The :class:`EtaEstimate` of a finished line fit (η, its σ from the noise at f_s, the named lines)."""
+    t = rec.t
     eta = float(fit.templates[0])
     eta_q = float(fit.templates[1])
     wts = window(win, t.size)
     smag = float(np.sqrt(2.0 * np.sum(wts * s * s) / np.sum(wts)))
     floor = local_floor(t, fit.residual, f_s, halfwidth_bins=8.0, win=win)
     sigma_floor = floor / np.sqrt(2.0) / max(smag, 1e-300)
-    # the local floor is read from the residual after the lines near f_s were fitted, which also removed part
-    # of any noise there: never report less than the fit's formal (sandwich) error
-    sigma = float(np.hypot(max(sigma_floor, float(fit.template_sigma[0])), eta_q))
+    # the noise at f_s, not over the whole band: the formal (sandwich) error, which counts every residual the
+    # same wherever it is, scaled by how much of the residual is noise near f_s
+    sigma_formal = float(fit.template_sigma[0])
+    ratio = local_noise_ratio(t, fit.residual, f_s, [fr for _, fr, _ in final], win=win)
+    sigma_noise = sigma_formal * ratio
+    sigma = float(np.hypot(sigma_noise, eta_q)) if quadrature_in_sigma else float(sigma_noise)
     out_lines = [(name, float(fr), float(a), float(sa), kind)
                  for (name, fr, kind), a, sa in zip(final, fit.amplitudes, fit.amplitude_sigma)]
-    est = EtaEstimate(eta=eta, sigma=sigma, sigma_formal=float(fit.template_sigma[0]),
+    est = EtaEstimate(eta=eta, sigma=sigma, sigma_formal=sigma_formal,
                       response=response["y"], lines=[(l[1], l[2], l[4] == "comb") for l in out_lines],
                       precession_hz=lam, residual_floor_m=floor, fit=fit, eta_quadrature=eta_q,
-                      sigma_floor=float(sigma_floor))
+                      sigma_floor=float(sigma_floor), sigma_noise=float(sigma_noise))
     est.named_lines = out_lines
     return est
 

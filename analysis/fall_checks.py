@@ -5,17 +5,22 @@ gravity perturbations"; the integrator settings are in docs/simulation.md).
 
 from __future__ import annotations
 
-from typing import Dict, Optional
+from typing import Dict, Optional, Sequence
 
 import numpy as np
 from pydrake.math import RollPitchYaw
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.primitives import LinearSystem
 
 from eptest_drake.systems.detector_forces import spring_laws
 from eptest_drake.systems.suspension import spring_potential
 
-from .fall import run_fall
+from .fall import configure_integrator, fall_simulator_config, run_fall
 
-__all__ = ["torque_free_invariants", "step_convergence"]
+__all__ = ["torque_free_invariants", "step_convergence", "integrator_damping", "DAMPING_WARN"]
+
+#: Integrator damping (or growth) of an elastic mode over the record above which a fall warns.
+DAMPING_WARN = 0.01
 
 
 def torque_free_invariants(fd, X) -> Dict[str, np.ndarray]:
@@ -66,3 +71,44 @@ def step_convergence(cfg, step_s: float, *, duration_s: Optional[float] = None, 
     d = a.dy - b.dy
     return {"coarse": a, "fine": b, "max_abs_change_m": float(np.abs(d).max()),
             "rms_change_m": float(np.sqrt(np.mean(d * d)))}
+
+
+def integrator_damping(cfg, freqs_hz: Sequence[float], *, duration_s: Optional[float] = None,
+                       simulator_config=None) -> list:
+    """The integrator's own change of an undamped oscillation's amplitude over the record, per frequency:
+    ``[{"frequency_hz", "amplitude_change"}]`` (the final over the initial amplitude, minus 1: negative when the
+    scheme damps, positive when it amplifies).
+
+    Measured with the fall's own integrator (``simulator_config``, default
+    :func:`~eptest_drake.analysis.fall.fall_simulator_config` of ``cfg``: same scheme, step and error control)
+    on harmonic oscillators ẍ = −ω² x, one per frequency in one Drake LinearSystem, released at x = 1, v = 0 and
+    integrated for ``duration_s`` (default ``simulation.duration_s``); the amplitude is read from the energy,
+    a = √(x² + (v/ω)²).  For a fixed-step explicit Runge-Kutta scheme of stability polynomial R the change is
+    |R(iωh)|^(T/h) − 1 (RK3: |R|² = 1 − y⁴/12 + y⁶/36, y = ωh).
+
+    Source: textbook (linear stability of Runge-Kutta schemes on y' = iω y).
+    Tested in: tests/test_estimator.py::test_integrator_damping_against_the_stability_polynomial
+    """
+    freqs = np.asarray(list(freqs_hz), float)
+    T = float(cfg.simulation.duration_s if duration_s is None else duration_s)
+    sc = fall_simulator_config(cfg) if simulator_config is None else simulator_config
+    n = freqs.size
+    if n == 0:
+        return []
+    w = 2.0 * np.pi * freqs
+    A = np.zeros((2 * n, 2 * n))
+    for i, wi in enumerate(w):
+        A[2 * i, 2 * i + 1] = 1.0
+        A[2 * i + 1, 2 * i] = -wi * wi
+    sys_ = LinearSystem(A, np.zeros((2 * n, 0)), np.eye(2 * n), np.zeros((2 * n, 0)))
+    sim = Simulator(sys_)
+    ctx = sim.get_mutable_context()
+    x0 = np.zeros(2 * n)
+    x0[0::2] = 1.0
+    ctx.SetContinuousState(x0)
+    configure_integrator(sim, sc)
+    sim.Initialize()
+    sim.AdvanceTo(T)
+    x = ctx.get_continuous_state_vector().CopyToVector()
+    amp = np.hypot(x[0::2], x[1::2] / w)
+    return [{"frequency_hz": float(f), "amplitude_change": float(a - 1.0)} for f, a in zip(freqs, amp)]

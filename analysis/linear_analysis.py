@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from eptest_drake.config import ConfigError
+from eptest_drake.config import ConfigError, intermediate_axis_message
 from eptest_drake.systems.plant import build_detector_plant, package_inertia, release_state, steady_spin_state
 
 from .commensurability import commensurability
@@ -26,10 +26,17 @@ def linear_analysis(cfg) -> dict:
     spin, modes, precession (formula, rigid-package and elastic linearisations), commensurability, checks.
 
     Returns ``{"dp", "lin_rest", "lin_spin", "rest", "spin", "precession", "commensurability", "checks",
-    "torsion"}``: frequencies in Hz, rates in rad/s, moments in kg m², the checks' real parts in 1/s.  The
-    paper's torsion pair (2.999, 3.486 Hz, "Numerical cases") is the reference of ``torsion_rel_error``.
+    "torsion", "warnings"}``: frequencies in Hz, rates in rad/s, moments in kg m², the checks' real parts in 1/s.
+    The paper's torsion pair (2.999, 3.486 Hz, "Numerical cases") is the reference of ``torsion_rel_error``.
+
+    A package spinning about its intermediate principal axis has no precession: ``precession`` then gives its
+    ``divergence_rate_1_per_s`` (closed form ω_s √((I_x − I_y)(I_z − I_x)/(I_y I_z)), beside the linearisation's
+    largest real part), ``commensurability`` is None and ``warnings`` says so.  ``precession.nutation_figure``
+    names where ``inertial_nutation_hz`` comes from: the closed form I_x ω_s/I_t for an axially symmetric package
+    (``axisymmetric``: transverse moments equal to 1e-9), the elastic detector's linearisation otherwise.
 
     Tested in: tests/test_modes.py::test_modes_command_outputs,
+    tests/test_modes.py::test_intermediate_axis_package_gets_its_divergence_and_modes_with_a_warning,
     tests/test_modes.py::test_precession_found_with_the_package_cm_away_from_co and
     tests/test_commensurability.py::test_default_design_verdict
     """
@@ -42,21 +49,25 @@ def linear_analysis(cfg) -> dict:
     spin = modes_at_spin(lin, "body")
 
     formula = package_precession(dp, ws)
+    warnings = []
     if formula.spinner == "intermediate-axis":
-        raise ConfigError(f"detector.C.inertia_kg_m2: the package spins about its intermediate principal axis "
-                          f"(I_x = {formula.I_x:.4g} kg m^2 between the transverse moments): unstable, no precession")
-    try:
-        rigid = rigid_package_precession(cfg.detector, ws)
-        elastic = precession_from_linearization(lin)
-    except RuntimeError:
-        c = float(np.linalg.norm(package_inertia(dp).p_CoScm_C_m))
-        raise ConfigError(f"detector: no rigid-body precession mode could be told apart in the linearisation at "
-                          f"spin; the package CM is {c:.3g} m from Co, where rigid and elastic shapes mix (tested "
-                          f"to 0.19 m; see detector.C.p_BoBcm_B_m)") from None
-    elastic_lines = [(m.label, m.frequency_hz) for m in spin if m.kind == "elastic"]
-    comm = commensurability(f_s, elastic["body_frame_rad_s"] / TWO_PI, elastic_lines, cfg.modes,
-                            exact_precession_hz=formula.body_frame_hz)
-
+        # no precession: the transverse motion grows; the modes at rest and at spin are still the detector's
+        rate = formula.body_frame_rad_s
+        warnings.append(f"{intermediate_axis_message(cfg)}: it diverges at {rate:.4g} 1/s (e-folding in "
+                        f"{1.0 / rate:.3g} s); no precession line, no commensurability")
+        rigid = elastic = comm = None
+    else:
+        try:
+            rigid = rigid_package_precession(cfg.detector, ws)
+            elastic = precession_from_linearization(lin)
+        except RuntimeError:
+            c = float(np.linalg.norm(package_inertia(dp).p_CoScm_C_m))
+            raise ConfigError(f"detector: no rigid-body precession mode could be told apart in the linearisation "
+                              f"at spin; the package CM is {c:.3g} m from Co, where rigid and elastic shapes mix "
+                              f"(tested to 0.19 m; see detector.C.p_BoBcm_B_m)") from None
+        elastic_lines = [(m.label, m.frequency_hz) for m in spin if m.kind == "elastic"]
+        comm = commensurability(f_s, elastic["body_frame_rad_s"] / TWO_PI, elastic_lines, cfg.modes,
+                                exact_precession_hz=formula.body_frame_hz)
     pair = torsion_pair(rest)
     _, asym = stiffness_matrix(lin0)
     ev = np.linalg.eigvals(lin.A_body)
@@ -69,20 +80,30 @@ def linear_analysis(cfg) -> dict:
         "torsion_rel_error": {k: pair[k] / p - 1.0 for k, p in zip(("differential torsion", "common torsion"),
                                                                    PAPER_TORSION_HZ) if k in pair},
     }
+    # the closed form's nutation is exact for an axially symmetric package only; otherwise the linearisation's
+    axisym = abs(formula.I_y - formula.I_z) <= 1e-9 * formula.I_t
+    unstable = formula.spinner == "intermediate-axis"
+    use_lin = not axisym and elastic is not None
     prec = {
-        "body_frame_hz": formula.body_frame_hz,
-        "inertial_nutation_hz": formula.inertial_nutation_hz,
+        "body_frame_hz": None if unstable else formula.body_frame_hz,
+        "inertial_nutation_hz": (None if unstable else elastic["inertial_nutation_rad_s"] / TWO_PI if use_lin
+                                 else formula.inertial_nutation_hz),
         "spinner": formula.spinner,
         "direction": formula.direction,
+        "axisymmetric": bool(axisym),
+        "nutation_figure": None if unstable else "linearisation" if use_lin else "formula",
         "spin_hz": f_s,
         "I_x_kg_m2": formula.I_x, "I_t_kg_m2": formula.I_t,
-        "ratio_to_fs": formula.body_frame_hz / f_s,
-        "linearized_rigid_package": {"body_frame_hz": rigid["body_frame_rad_s"] / TWO_PI,
-                                     "inertial_nutation_hz": rigid["inertial_nutation_rad_s"] / TWO_PI,
-                                     "direction": rigid["direction"]},
-        "linearized_elastic_detector": {"body_frame_hz": elastic["body_frame_rad_s"] / TWO_PI,
-                                        "inertial_nutation_hz": elastic["inertial_nutation_rad_s"] / TWO_PI,
-                                        "direction": elastic["direction"]},
+        "ratio_to_fs": None if unstable else formula.body_frame_hz / f_s,
+        "linearized_rigid_package": None if rigid is None else {
+            "body_frame_hz": rigid["body_frame_rad_s"] / TWO_PI,
+            "inertial_nutation_hz": rigid["inertial_nutation_rad_s"] / TWO_PI, "direction": rigid["direction"]},
+        "linearized_elastic_detector": None if elastic is None else {
+            "body_frame_hz": elastic["body_frame_rad_s"] / TWO_PI,
+            "inertial_nutation_hz": elastic["inertial_nutation_rad_s"] / TWO_PI, "direction": elastic["direction"]},
     }
+    if unstable:
+        prec["divergence_rate_1_per_s"] = formula.body_frame_rad_s
+        prec["divergence_rate_linearised_1_per_s"] = float(ev.real.max())
     return {"dp": dp, "lin_rest": lin0, "lin_spin": lin, "rest": rest, "spin": spin, "precession": prec,
-            "commensurability": comm, "checks": checks, "torsion": pair}
+            "commensurability": comm, "checks": checks, "torsion": pair, "warnings": warnings}

@@ -44,7 +44,7 @@ from .schema import (
 from .shapes import body_from_config, bounding_radius
 
 __all__ = ["load_config", "dump_config", "validate", "validate_sweep_grid", "replace", "MAX_CAPSULE_NODES",
-           "shipped_configs", "config_text"]
+           "shipped_configs", "config_text", "intermediate_axis_message"]
 
 #: Resource bound on the capsule discretisation (2e4 lumps, the default, converge to 1e-15).
 MAX_CAPSULE_NODES = 2_000_000
@@ -240,6 +240,8 @@ def validate(cfg: Config) -> None:
 
     positive("release.spin_rate_hz", cfg.release.spin_rate_hz)
     vector("release.rate_error_rad_s", cfg.release.rate_error_rad_s)
+    if not math.isfinite(cfg.release.spin_phase_deg):
+        raise ConfigError(f"release.spin_phase_deg: must be finite, got {cfg.release.spin_phase_deg}")
 
     s = cfg.sensor
     positive("sensor.gap_m", s.gap_m)
@@ -367,13 +369,21 @@ def _validate_placement(cfg: Config) -> None:
 
 
 def _validate_package(cfg: Config) -> None:
-    """The package must spin about its minor or major principal axis: about the intermediate one the spin is
-    unstable and there is no precession to label (the linear analysis needs one)."""
+    """A package spinning about its intermediate principal axis is a valid configuration (the linear analysis
+    gives its divergence rate and its modes, with a warning: :func:`intermediate_axis_message`); the analyses that
+    need a precession line (simulate, budget) refuse it themselves."""
+    package_mass_properties(cfg.detector)
+
+
+def intermediate_axis_message(cfg: Config):
+    """None for a minor- or major-axis spinner; else the one-line warning (naming ``detector.C.inertia_kg_m2``)
+    that the spin about the intermediate principal axis is unstable and has no precession line."""
     pkg = package_mass_properties(cfg.detector)
-    if pkg.spinner == "intermediate-axis":
-        raise ConfigError(f"detector.C.inertia_kg_m2: the package spins about its intermediate principal axis "
-                          f"(I_x = {pkg.I_spin:.4g} kg m^2 between the transverse moments "
-                          f"{pkg.I_transverse[0]:.4g} and {pkg.I_transverse[1]:.4g}): unstable, no precession")
+    if pkg.spinner != "intermediate-axis":
+        return None
+    return (f"detector.C.inertia_kg_m2: the package spins about its intermediate principal axis "
+            f"(I_x = {pkg.I_spin:.4g} kg m^2 between the transverse moments {pkg.I_transverse[0]:.4g} and "
+            f"{pkg.I_transverse[1]:.4g}): unstable, no precession")
 
 
 def replace(obj, **changes):

@@ -246,9 +246,11 @@ def pair_proof_masses(detector: DetectorConfig) -> dict:
 @dataclass
 class ReleaseConfig:
     """Release state (paper "Numerical cases"): spin about Cx at ``spin_rate_hz`` (0.3 Hz = 1.885 rad/s) plus an
-    angular-rate error ``rate_error_rad_s`` (in C at release, paper ω_y = 1e-2 rad/s); initial nutation 0."""
+    angular-rate error ``rate_error_rad_s`` (in C at release, paper ω_y = 1e-2 rad/s); initial nutation 0;
+    ``spin_phase_deg``: C's attitude at release, a rotation by this angle about Wx [deg] (0: C aligned with W)."""
     spin_rate_hz: float = 0.3
     rate_error_rad_s: list[float] = _vec(0.0, 1e-2, 0.0)
+    spin_phase_deg: float = 0.0
 
 
 @dataclass

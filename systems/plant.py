@@ -346,7 +346,7 @@ def steady_spin_state(dp: DetectorPlant, spin_rate_rad_s: float, *, rate_error_r
 def release_state(dp: DetectorPlant, release: ReleaseConfig, *, steady: bool = False) -> np.ndarray:
     """The state at release from a :class:`ReleaseConfig`: spin ``2π spin_rate_hz`` about Cx (= Wx at
     release) plus ``rate_error_rad_s`` in C (paper: ω_y = 1e-2 rad/s), zero initial nutation, proof masses at
-    rest in C.  ``steady=True`` drops the rate error (the steady-spin state linearised by
+    rest in C, C turned by ``spin_phase_deg`` about Wx.  ``steady=True`` drops the rate error (the steady-spin state linearised by
     :mod:`~eptest_drake.analysis.modes`).  Returns x (nq + nv,) as :func:`steady_spin_state`.
 
     Source: paper "Numerical cases" (the initial conditions at release: ω_x = 1.885 rad/s (0.3 Hz),
@@ -354,4 +354,5 @@ def release_state(dp: DetectorPlant, release: ReleaseConfig, *, steady: bool = F
     Tested in: tests/test_plant.py::test_release_state
     """
     err = (0.0, 0.0, 0.0) if steady else tuple(release.rate_error_rad_s)
-    return steady_spin_state(dp, 2.0 * np.pi * release.spin_rate_hz, rate_error_rad_s=err)
+    return steady_spin_state(dp, 2.0 * np.pi * release.spin_rate_hz, rate_error_rad_s=err,
+                             spin_phase_rad=np.radians(release.spin_phase_deg))

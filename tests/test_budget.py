@@ -114,21 +114,43 @@ def test_earth_gradient_response_at_2fs_matches_closed_form():
 
 
 def test_budget_short_fall_is_consistent():
-    from eptest_drake.analysis.budget import error_budget
+    """A 10 s budget with readout noise: the terms in their keyed order, each σ the quadrature sum of its fit σ
+    and its numerical error (step halving), the 95 % bounds, the totals recomputed here from the terms, the noise
+    term against a Monte Carlo of a plain sinusoid fit of the sensor's own noise; a record shorter than 2/λ is
+    warned about; an 8 s record is refused in one line."""
+    from eptest_drake.analysis.budget import TERM_KEYS, error_budget
+    from eptest_drake.config import ConfigError
 
     cfg = default_config()
-    cfg = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, duration_s=8.0),
+    cfg = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, duration_s=10.0),
                               sensor=dataclasses.replace(cfg.sensor, white_noise_m_per_rthz=1e-15))
     b = error_budget(cfg, {"differential_P1_accel_g": 1e-16})
     t = b["terms"]
+    assert [x["key"] for x in t] == list(TERM_KEYS)
     assert t[0]["eta_equiv"] == pytest.approx(1e-16 * 9.80665 / b["g_local_m_s2"], rel=1e-12)
+    for x in t[1:4]:
+        assert x["sigma_eta"] == pytest.approx(np.hypot(x["fit_sigma_eta"], x["numerical_error_eta"]), rel=1e-12)
+        assert x["numerical_error_eta"] >= 0 and x["fit_sigma_eta"] > 0
+    for x in t:
+        assert x["upper_95_eta"] == pytest.approx(abs(x["eta_equiv"]) + 1.959964 * x["sigma_eta"], rel=1e-6)
+        assert x["resolved"] == (abs(x["eta_equiv"]) >= 3 * x["sigma_eta"])
+    # totals, recomputed: the capsule term of larger magnitude, signed sum, σ in quadrature with the noise
+    caps = max(t[0], t[1], key=lambda x: abs(x["eta_equiv"]))
+    syst = [caps, t[2], t[3]]
+    total = sum(x["eta_equiv"] for x in syst)
+    sigma = np.sqrt(sum(x["sigma_eta"] ** 2 for x in syst) + t[4]["sigma_eta"] ** 2)
+    assert b["total_eta"] == pytest.approx(total, rel=1e-12)
+    assert b["total_sigma_eta"] == pytest.approx(sigma, rel=1e-12)
+    assert b["total_upper_95_eta"] == pytest.approx(abs(total) + 1.959964 * sigma, rel=1e-6)
+    assert b["ok"] == (b["total_upper_95_eta"] < b["goal_eta"]) and b["verdict"] == ("met" if b["ok"] else "NOT met")
+    assert b["total_linear_eta"] == pytest.approx(sum(abs(x["eta_equiv"]) for x in syst) + t[4]["sigma_eta"])
     # the noise term: at least the single-line least-squares bound (a Monte Carlo of the sensor's own two-channel
-    # noise through a plain sinusoid fit), and linear in the ASD
+    # noise through a plain sinusoid fit)
     from eptest_drake.analysis.spectra import window
     from eptest_drake.systems.capacitive_sensor import readout_noise
 
     fs = cfg.simulation.sample_rate_hz
-    n = int(round(8.0 * fs)) + 1
+    n = int(round(10.0 * fs)) + 1
     tt = np.arange(n) / fs
     w = window("hann2", n)
     X = np.stack([np.cos(2 * np.pi * 0.3 * tt), np.sin(2 * np.pi * 0.3 * tt), np.ones(n)], axis=1)
@@ -140,18 +162,52 @@ def test_budget_short_fall_is_consistent():
     single = np.std(amps) / b["response_y_m_per_m_s2"] / b["g_local_m_s2"]
     assert b["noise_eta_per_asd_single_line"] * 1e-15 == pytest.approx(single, rel=0.12)
     assert t[4]["sigma_eta"] >= 0.9 * single
-    # at the largest tolerable noise, the noise term uses up what the goal leaves
-    remaining = b["goal_eta"] - (b["total_linear_eta"] - t[4]["sigma_eta"])
-    if remaining > 0:
-        assert b["noise_sigma_eta_at_max"] == pytest.approx(remaining, rel=0.3)
-    else:  # an 8 s record cannot separate λ from f_s: the systematic terms alone exceed the goal
-        assert b["max_sensor_noise_m_per_rthz"] == 0.0
-    syst = max(abs(t[0]["eta_equiv"]), abs(t[1]["eta_equiv"])) + abs(t[2]["eta_equiv"]) + abs(t[3]["eta_equiv"])
-    assert b["total_linear_eta"] == pytest.approx(syst + t[4]["sigma_eta"], rel=1e-12)
-    assert b["ok"] == (b["total_linear_eta"] < b["goal_eta"])
-    assert abs(t[3]["eta_equiv"]) <= b["earth_gradient_closed_form"]["eta_equiv"]  # the closed-form bound
+    if b["max_sensor_noise_m_per_rthz"] == 0.0:     # a 10 s record: the systematic terms alone exceed the goal
+        assert abs(b["total_eta"]) + 1.959964 * np.sqrt(b["total_sigma_eta"] ** 2 - t[4]["sigma_eta"] ** 2) \
+            > b["goal_eta"]
+    # 10 s < 2/λ: the f_s ± λ sidebands sit 0.85 bins from f_s, and the budget says so (the Earth term then
+    # exceeds its closed-form bound: checked on the 28 s fall)
+    assert any("sidebands f_s ± λ" in w for w in b["warnings"])
     for row in b["leakage"]:
         assert 0 <= row["leakage_factor"] <= 1
+    with pytest.raises(ConfigError, match=r"^simulation\.duration_s: a 8 s record cannot tell"):
+        error_budget(dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, duration_s=8.0)),
+                     {"differential_P1_accel_g": 1e-16})
+
+
+def _centred(cfg, T):
+    """The default detector with proof mass A's CM offset removed (the pair the gravity engine computes)."""
+    det = dataclasses.replace(cfg.detector, A=dataclasses.replace(cfg.detector.A, p_BoBcm_B_m=[0.0, 0.0, 0.0]))
+    return dataclasses.replace(cfg, detector=det, simulation=dataclasses.replace(cfg.simulation, duration_s=T))
+
+
+def test_diagram_capsule_term_is_the_engine_s_for_the_centred_pair_short():
+    """10 s: with the CM offsets the gravity engine leaves out (its pair is centred), the Diagram's capsule term —
+    a difference of falls fitted with the dynamics fall's frequencies — is the engine's differential P1 to 2 %
+    (measured 0.2 %), resolved; the Earth term's σ is below 1e-17."""
+    cfg = _centred(default_config(), 10.0)
+    b = error_budget(cfg, pair_differential(cfg))
+    t = {x["key"]: x for x in b["terms"]}
+    assert t["capsule_diagram"]["eta_equiv"] == pytest.approx(t["capsule_engine"]["eta_equiv"], rel=0.02)
+    assert t["capsule_diagram"]["resolved"] and t["capsule_engine"]["resolved"]
+    assert t["earth_gradient"]["sigma_eta"] < 1e-17
+
+
+@pytest.mark.slow
+def test_diagram_capsule_term_is_the_engine_s_for_the_centred_pair_28s():
+    """The same on the 28 s fall; and on the default (A's CM 1 µm off along x and z) the Earth term's σ is below
+    1e-17, its 95 % bound below the closed-form bound, and the Diagram's capsule term within 10 % of the engine's
+    (measured −6 %: z_CMA)."""
+    cfg = _centred(default_config(), 28.0)
+    t = {x["key"]: x for x in error_budget(cfg, pair_differential(cfg))["terms"]}
+    assert t["capsule_diagram"]["eta_equiv"] == pytest.approx(t["capsule_engine"]["eta_equiv"], rel=0.02)
+    d = default_config()
+    b = error_budget(d, pair_differential(d))
+    t = {x["key"]: x for x in b["terms"]}
+    assert t["earth_gradient"]["sigma_eta"] < 1e-17
+    assert t["earth_gradient"]["upper_95_eta"] <= b["earth_gradient_closed_form"]["eta_equiv"]
+    assert not any("sidebands" in w for w in b["warnings"])
+    assert t["capsule_diagram"]["eta_equiv"] == pytest.approx(t["capsule_engine"]["eta_equiv"], rel=0.10)
 
 
 def test_noise_monte_carlo_matches_falls_with_the_sensors_noise():

@@ -347,12 +347,15 @@ def test_bench_modes(cfg):
     assert b["default_s"] > 0 and b["ten_detectors_s"] > 0
 
 
-@pytest.mark.parametrize("yaml_text, field", [
-    ("detector: {C: {inertia_kg_m2: [1.2, 0.9, 1.46]}}", "detector.C.inertia_kg_m2"),
-    ("detector: {C: {p_BoBcm_B_m: [0.0, 0.0, 0.5]}}", "detector"),
+@pytest.mark.parametrize("yaml_text, field, command", [
+    ("detector: {C: {inertia_kg_m2: [1.0, 0.9, 1.46]}}", "detector.C.inertia_kg_m2", "simulate"),
+    ("detector: {C: {inertia_kg_m2: [1.0, 0.9, 1.46]}}", "detector.C.inertia_kg_m2", "budget"),
+    ("detector: {C: {p_BoBcm_B_m: [0.0, 0.0, 0.5]}}", "detector", "modes"),
 ])
-def test_unusable_packages_give_one_line_errors(cli_errors, yaml_text, field):
-    err = cli_errors(yaml_text, "modes")
+def test_unusable_packages_give_one_line_errors(cli_errors, yaml_text, field, command):
+    """An intermediate-axis package has no precession line: the fall analyses refuse it in one line (the modes
+    command gives its divergence instead); a package CM too far from Co is refused by the modes command."""
+    err = cli_errors(yaml_text, command)
     assert len(err) == 1 and err[0].startswith(f"error: {field}:")
 
 
@@ -410,3 +413,37 @@ def test_the_detector_page_quotes_the_default_modes(cfg):
         if not _as_quoted(v, q):
             stale.append(f"{name}: page {q}, code {v!r}")
     assert not stale, "docs/detector.md is stale:\n" + "\n".join(stale)
+
+
+def test_intermediate_axis_package_gets_its_divergence_and_modes_with_a_warning(tmp_path):
+    """A spin about the intermediate principal axis: the modes command gives the modes at rest (the same
+    torsion, set by the suspension) and the divergence rate, which is the closed form
+    ω_s √((I_x − I_y)(I_z − I_x)/(I_y I_z)) and the linearisation's largest growth rate, with a warning (in the JSON
+    and on stderr) instead of refusing; no commensurability.  A package without axial symmetry reports its
+    nutation from the linearisation and says so."""
+    import dataclasses
+
+    from eptest_drake.app.commands.modes import run
+    from eptest_drake.package import package_mass_properties
+
+    cfg = default_config()
+    mid = dataclasses.replace(cfg.detector, C=dataclasses.replace(cfg.detector.C, inertia_kg_m2=[1.2, 1.0, 1.46]))
+    c = dataclasses.replace(cfg, detector=mid)
+    r = run(c, tmp_path / "mid")
+    p = r["precession"]
+    pkg = package_mass_properties(mid)
+    Iy, Iz = pkg.I_transverse
+    ws = 2 * np.pi * cfg.release.spin_rate_hz
+    expect = ws * np.sqrt((pkg.I_spin - Iy) * (Iz - pkg.I_spin) / (Iy * Iz))
+    assert p["spinner"] == "intermediate-axis" and p["body_frame_hz"] is None
+    assert p["divergence_rate_1_per_s"] == pytest.approx(expect, rel=1e-12)
+    assert p["divergence_rate_linearised_1_per_s"] == pytest.approx(expect, rel=1e-4)
+    assert r["commensurability"] is None and "intermediate principal axis" in r["warnings"][0]
+    torsion = {m["label"]: m["frequency_hz"] for m in r["modes"]}
+    assert torsion["differential torsion"] == pytest.approx(2.9998, rel=1e-4)
+    asy = dataclasses.replace(cfg.detector, C=dataclasses.replace(cfg.detector.C, inertia_kg_m2=[0.95, 1.30, 1.46]))
+    q = run(dataclasses.replace(cfg, detector=asy), tmp_path / "asy")["precession"]
+    assert not q["axisymmetric"] and q["nutation_figure"] == "linearisation"
+    assert q["inertial_nutation_hz"] == q["linearized_elastic_detector"]["inertial_nutation_hz"]
+    d = run(cfg, tmp_path / "default")["precession"]
+    assert d["axisymmetric"] and d["nutation_figure"] == "formula"

@@ -31,14 +31,22 @@ def test_package_inertia_matches_drakes_composite_inertia(detector):
 
 
 def test_intermediate_axis_package_is_named():
-    """I_x between the transverse moments: the configuration is refused at load time, naming C's inertia; a
-    minor- and a major-axis package pass, classified like the precession formula of the analysis."""
+    """I_x between the transverse moments: the configuration loads (the linear analysis gives its divergence,
+    with a warning naming C's inertia), the fall analyses refuse it; a minor- and a major-axis package pass,
+    classified like the precession formula of the analysis."""
+    from eptest_drake.analysis.fall_analysis import precession_line_hz
+    from eptest_drake.config import intermediate_axis_message
+
     cfg = default_config()
     assert package_mass_properties(cfg.detector).spinner == "minor-axis"
+    assert intermediate_axis_message(cfg) is None
     mid = dataclasses.replace(cfg.detector, C=dataclasses.replace(cfg.detector.C, inertia_kg_m2=[1.2, 1.0, 1.46]))
     assert package_mass_properties(mid).spinner == "intermediate-axis"
+    validate(dataclasses.replace(cfg, detector=mid))                      # a valid configuration
+    assert intermediate_axis_message(dataclasses.replace(cfg, detector=mid)).startswith(
+        "detector.C.inertia_kg_m2: the package spins about its intermediate")
     with pytest.raises(ConfigError, match=r"detector\.C\.inertia_kg_m2: the package spins about its intermediate"):
-        validate(dataclasses.replace(cfg, detector=mid))
+        precession_line_hz(dataclasses.replace(cfg, detector=mid), {"precession": {"linearized_elastic_detector": None}})
     major = dataclasses.replace(cfg.detector, C=dataclasses.replace(cfg.detector.C, inertia_kg_m2=[2.0, 1.46, 1.46]))
     p = package_mass_properties(major)
     assert p.spinner == "major-axis" and p.precession_rad_s(1.0) < 0      # retrograde body-frame precession

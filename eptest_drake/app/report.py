@@ -160,11 +160,13 @@ def _simulation_sections(page: Page, results: dict, animation, out_dir: Path):
 
     b = results["budget"]
     page.h(1, "Error budget at the signal frequency")
-    page.table(["term", "accel [g]", "equivalent η", "source"],
-               [[t["term"], fmt(t["accel_g"]), fmt(t["eta_equiv"]), t["source"]] for t in b["terms"]])
-    page.p(f"Total (linear sum of the systematic terms, the capsule counted once, plus 1 σ noise): "
-           f"{fmt(b['total_linear_eta'])}; RSS {fmt(b['total_rss_eta'])}; goal {fmt(b['goal_eta'])}: "
-           f"{'met' if b['ok'] else 'NOT met'}. Largest white readout noise that fits in what the goal leaves: "
+    page.table(["term", "accel [g]", "equivalent η", "σ (η)", "95 % upper bound", "source"],
+               [[t["term"], fmt(t["accel_g"]), fmt(t["eta_equiv"]), fmt(t["sigma_eta"]), fmt(t["upper_95_eta"]),
+                 t["source"]] for t in b["terms"]])
+    page.p(f"Total (signed sum of the systematic terms, the capsule counted once): {fmt(b['total_eta'])} ± "
+           f"{fmt(b['total_sigma_eta'])} (noise included), 95 % upper bound {fmt(b['total_upper_95_eta'])}; goal "
+           f"{fmt(b['goal_eta'])}: {'met' if b['ok'] else 'NOT met'}. Worst case (linear sum of the magnitudes): "
+           f"{fmt(b['total_linear_eta'])}. Largest white readout noise that fits in what the goal leaves: "
            f"{fmt(b['max_sensor_noise_m_per_rthz'])} m/√Hz. Closed-form upper bound of the Earth-gradient term: "
            f"{fmt(b['earth_gradient_closed_form']['eta_equiv'])} (η).")
     page.p(f"What each line of the η = 0 fall would leak into a plain {b['leakage_window']}-windowed lock-in at f_s "

@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import json
 import pathlib
+import sys
 
 import numpy as np
 
@@ -25,8 +26,10 @@ TWO_PI = 2.0 * np.pi
 
 def _summary(res: dict) -> dict:
     comm = res["commensurability"]
-    short = {k: v for k, v in comm.items() if k not in ("lines",)}
-    short["flagged"] = comm["flagged"][:20]
+    short = None
+    if comm is not None:                       # None: no precession (an intermediate-axis spin)
+        short = {k: v for k, v in comm.items() if k not in ("lines",)}
+        short["flagged"] = comm["flagged"][:20]
     return {
         "modes": [{"frequency_hz": m.frequency_hz, "label": m.label} for m in res["rest"]],
         "modes_at_spin": [{"frequency_hz": m.frequency_hz, "label": m.label, "growth_rate_1_per_s":
@@ -35,6 +38,7 @@ def _summary(res: dict) -> dict:
         "commensurability": short,
         "torsion_hz": res["torsion"],
         "checks": res["checks"],
+        "warnings": res.get("warnings", []),
     }
 
 
@@ -53,7 +57,8 @@ def _figure(res: dict, path: pathlib.Path, f_s: float) -> None:
         ax.set_yticks(ys, [f"{m.label}  ({m.frequency_hz:.5g} Hz)" for m in shown], fontsize=8)
         ax.set_xscale("log")
         ax.set_xlim(2e-2, 100)
-        for f, name, ls in ((f_s, "f_s", "--"), (2 * f_s, "2 f_s", ":"), (lam, "λ", "-.")):
+        marks = ((f_s, "f_s", "--"), (2 * f_s, "2 f_s", ":")) + (() if lam is None else ((lam, "λ", "-."),))
+        for f, name, ls in marks:
             ax.axvline(f, color="tab:red", ls=ls, lw=1)
             ax.text(f, 0.5, f" {name} = {f:.4g} Hz", color="tab:red", fontsize=8, rotation=90, va="center",
                     ha="right", transform=ax.get_xaxis_transform())
@@ -70,7 +75,9 @@ def run(cfg, out_dir: pathlib.Path, analysis: dict | None = None) -> dict:
     write ``fig9_modes.png``, ``modes.json``, ``modes.csv`` and ``lines.csv`` in ``out_dir``, and return the
     JSON-able summary ``{"modes": [{"frequency_hz", "label"}, ...] (at rest), "modes_at_spin": [...],
     "precession": {"body_frame_hz", "inertial_nutation_hz", "spinner", "direction", ...},
-    "commensurability": {"ok", "closest_bins", "paper_condition", ...}, "torsion_hz", "checks"}``."""
+    "commensurability": {"ok", "closest_bins", "paper_condition", ...}, "torsion_hz", "checks", "warnings"}``
+    (an intermediate-axis spin: ``precession.divergence_rate_1_per_s``, no commensurability (null), a warning,
+    also printed on stderr)."""
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     res = linear_analysis(cfg) if analysis is None else analysis
@@ -91,8 +98,10 @@ def run(cfg, out_dir: pathlib.Path, analysis: dict | None = None) -> dict:
     with open(out_dir / "lines.csv", "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(["name", "frequency_hz", "order", "dist_fs_hz", "bins_fs", "dist_2fs_hz", "bins_2fs", "flagged"])
-        for l in res["commensurability"]["lines"]:
+        for l in (res["commensurability"] or {}).get("lines", []):
             w.writerow([l["name"], f"{l['frequency_hz']:.9g}", l["order"], f"{l['dist_fs_hz']:.6g}",
                         f"{l['bins_fs']:.4g}", f"{l['dist_2fs_hz']:.6g}", f"{l['bins_2fs']:.4g}", l["flagged"]])
     _figure(res, out_dir / "fig9_modes.png", float(cfg.release.spin_rate_hz))
+    for msg in summary["warnings"]:                  # on stderr even with -q: they qualify the result
+        print(f"warning: {msg}", file=sys.stderr, flush=True)
     return summary

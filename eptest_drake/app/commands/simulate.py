@@ -17,6 +17,7 @@ from __future__ import annotations
 import csv
 import json
 import pathlib
+import sys
 import time
 from typing import Callable, Optional
 
@@ -26,6 +27,7 @@ from eptest_drake.analysis.fall_analysis import analyse_record
 from eptest_drake.analysis.lines import combination_lines
 from eptest_drake.analysis.simulate import ep_template, noise_sigma_mc, print_to_stderr, run_fall
 from eptest_drake.analysis.spectra import amplitude_spectrum
+from eptest_drake.config import ConfigError, intermediate_axis_message
 from eptest_drake.systems.diagram import build_fall_diagram
 
 from ..figures import plt
@@ -72,7 +74,7 @@ def _figures(cfg, rec, ana, out: pathlib.Path) -> None:
     sel = f <= 3 * f_s
     ax.semilogy(f[sel], np.maximum(A[sel], 1e-30), lw=0.8, label="y_A − y_B (Nuttall window)")
     # what is left once the fitted nuisance lines are removed, with the fitted f_s (EP) line put back
-    s_t = ep_template(rec, ana["response"]["y"].real, ana["response"]["z"].real, lines=ana["response"].get("lines"))
+    s_t = _template(rec, ana)
     fs_ = (rec.t.size - 1) / (rec.t[-1] - rec.t[0])
     fr, Ar = amplitude_spectrum(est.fit.residual + est.eta * s_t, fs_, win="hann2")
     rsel = fr <= 3 * f_s
@@ -104,11 +106,19 @@ def run(cfg, out_dir, progress: Callable[[str], None] = print_to_stderr, modes: 
     """Simulate the fall for ``cfg`` (``simulation.duration_s``, ``simulation.eta``), write the figures and data
     into ``out_dir`` and return the JSON-able summary::
 
-        {"peaks": [{"frequency_hz", "amplitude_m", "label", "linear_frequency_hz", "rel_frequency_diff", ...}],
-         "eta_estimate", "eta_uncertainty", "eta_injected", "wall_time_s", "integrator": {...}, ...}
+        {"peaks": [{"frequency_hz", "amplitude_m", "label", "linear_frequency_hz", "rel_frequency_diff",
+                    "off_prediction_bins", "flagged", ...}],
+         "eta_estimate", "eta_uncertainty", "eta_injected", "wall_time_s", "integrator": {...},
+         "lines_identified", "record_too_short", "warnings": [...], "integrator_damping": [...], ...}
+
+    Every warning (a record too short to tell λ from f_s, a line a bin or more from its prediction, an elastic
+    mode the integrator damps by more than 1 % over the record) is also printed on stderr.
     """
 
 
+    refusal = intermediate_axis_message(cfg)
+    if refusal:                                      # before the fall: it has no precession line to analyse
+        raise ConfigError(f"{refusal}: a fall's lines and EP estimate need a precession line")
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -151,6 +161,13 @@ def run(cfg, out_dir, progress: Callable[[str], None] = print_to_stderr, modes: 
         "eta_injected": rec.eta,
         "eta_error": est.eta - rec.eta,
         "eta_uncertainty_formal": est.sigma_formal,
+        "eta_uncertainty_at_fs": est.sigma_noise,
+        "eta_quadrature": est.eta_quadrature,
+        "eta_estimate_valid": ana["lines_identified"],
+        "lines_identified": ana["lines_identified"],
+        "record_too_short": ana["refusal"],
+        "warnings": ana["warnings"],
+        "integrator_damping": ana["integrator_damping"],
         "peak_dy_m": float(np.abs(rec.dy).max()),
         "release_rate_error_rad_s": float(np.hypot(cfg.release.rate_error_rad_s[1], cfg.release.rate_error_rad_s[2])),
         "precession_hz": {"simulated": est.precession_hz, "linear": ana["lam_linear_hz"],
@@ -172,9 +189,12 @@ def run(cfg, out_dir, progress: Callable[[str], None] = print_to_stderr, modes: 
     }
     (out / "peaks.json").write_text(json.dumps(result, indent=1, default=float, ensure_ascii=False),
                                     encoding="utf-8")
+    for w in ana["warnings"]:                       # on stderr even with -q: they qualify the result
+        print(f"warning: {w}", file=sys.stderr, flush=True)
     return result
 
 
 def _template(rec, ana):
 
-    return ep_template(rec, ana["response"]["y"].real, ana["response"]["z"].real, lines=ana["response"].get("lines"))
+    return ep_template(rec, ana["response"]["y"].real, ana["response"]["z"].real,
+                       lines=ana["response"].get("lines"))
