@@ -353,8 +353,9 @@ def equilibrate_proof_masses(fd: FallDiagram, context, *, iterations: int = 3, d
 
     Unknowns: the 12 relative coordinates and the 12 relative velocities of A and B; equations: the relative
     accelerations v̇_rel = 0 and their rate of change along the flow d/dt v̇_rel = 0 (4th-order stencil at
-    ±``dt``, ±2 ``dt`` along ẋ: truncation ~ dt⁴ ω_s⁵, rounding ~ 3e-13/dt — Drake's bushing torques carry
-    ~1e-16 rad of rounding, 3e-13 rad/s² of relative acceleration).  A slowly driven oscillator released like
+    ±``dt``, ±2 ``dt`` along ẋ: truncation ~ dt⁴ ω_s⁵, rounding ~ ε_a/dt with ε_a the rounding of the relative
+    acceleration: 9e-19 rad/s² with the springs from the joint coordinates, 3e-13 with Drake's bushings, whose
+    torques carry ~1e-16 rad of world-pose rounding: the residuals the Newton steps reach, measured).  A slowly driven oscillator released like
     this keeps a transient of relative size (ω_drive/ω_mode)² of its quasi-static response (released from rest at
     its static deflection it would keep ω_drive/ω_mode; unstretched, 1): ≈ 8e-4 for the 3 Hz torsion driven at
     the 0.085 Hz precession.  Newton with a finite-difference Jacobian (the relative dynamics are linear at this

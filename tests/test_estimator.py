@@ -4,6 +4,8 @@ too short to tell λ from f_s refused, labels far from their prediction flagged,
 of the elastic modes measured against the schemes' stability polynomials."""
 
 import dataclasses
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +15,16 @@ from eptest_drake.analysis.fall_analysis import analyse_record, min_record_lengt
 from eptest_drake.analysis.fall_checks import integrator_damping
 from eptest_drake.analysis.linear_analysis import linear_analysis
 from eptest_drake.config import config_text, default_config, load_config
+
+_NUMBER = re.compile(r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
+
+
+def _as_quoted(value: float, quoted: str) -> bool:
+    """``value`` rounded to the significant digits of ``quoted`` is ``quoted``."""
+    from decimal import Decimal
+
+    digits = len(Decimal(quoted).as_tuple().digits)
+    return float(f"{value:.{digits - 1}e}") == float(quoted)
 
 
 def _no_sources(T, **sim):
@@ -52,13 +64,49 @@ def test_estimator_floor_short():
     assert any("4λ" in w and "left out of the fit" in w for w in ana["warnings"])
 
 
+README = Path(__file__).resolve().parent.parent / "README.md"
+
+
+def _readme_floor_rows() -> dict:
+    """``{quantity: (numbers in the floor cell, the checked-by cell)}`` of the README's floors table."""
+    text = README.read_text(encoding="utf-8").split("## Numerical floors reached", 1)[1].split("\n## ", 1)[0]
+    rows = {}
+    for ln in text.splitlines():
+        cells = [c.strip() for c in ln.strip().strip("|").split("|")]
+        if len(cells) == 3 and cells[0] not in ("quantity", "---"):
+            rows[cells[0]] = (_NUMBER.findall(cells[1]), cells[2])
+    return rows
+
+
+def test_readme_floors_table_names_its_tests():
+    """Every row of the README's floors table names at least one test that exists."""
+    from test_tested_in_references import _missing
+
+    rows = _readme_floor_rows()
+    assert len(rows) >= 8
+    for quantity, (_, where) in rows.items():
+        assert re.search(r"tests/test_\w+\.py::test_\w+", where), quantity
+        assert not _missing(where), (quantity, _missing(where))
+
+
 @pytest.mark.slow
 def test_estimator_floor_28s():
-    """The default 28 s fall without gravity sources: the floor the README quotes, held at 1e-17 (measured
-    ≲ 1e-19), with every model line resolved from f_s."""
+    """The default 28 s fall without gravity sources: the floor, held at 1e-17 (measured ≲ 1e-19), with every
+    model line resolved from f_s; the README's EP rows quote it (and the all-sources η̂) to the digits given."""
     cfg = _no_sources(28.0)
-    _assert_floor(estimator_floor(cfg), 1e-17)
+    f = estimator_floor(cfg)
+    _assert_floor(f, 1e-17)
     assert not any("left out of the fit" in w for w in analyse_record(cfg, run_fall(cfg, progress=None))["warnings"])
+    full = default_config()
+    physical = analyse_record(full, run_fall(full, progress=None))["estimate"].eta
+    rows = _readme_floor_rows()
+    quoted = {"EP estimate without gravity sources": [f["eta_hat_0"]],
+              "EP estimate, linearity": [f["linearity_plus"], f["linearity_minus"]],
+              "EP estimate, halving the step": [f["step_halving"]],
+              "EP estimate, physical": [physical]}
+    for prefix, values in quoted.items():
+        (nums, _), = [v for k, v in rows.items() if k.startswith(prefix)]
+        assert all(_as_quoted(v, q) for v, q in zip(values, nums)), (prefix, nums, values)
 
 
 def _phase_scatter(T, phases):

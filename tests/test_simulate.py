@@ -16,6 +16,7 @@ from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RotationMatrix
 from pydrake.systems.analysis import SimulatorConfig
 
+from eptest_drake.analysis.accelerometer import template_response
 from eptest_drake.analysis.simulate import (
     accelerometer_response,
     attitudes_from_states,
@@ -180,7 +181,9 @@ def falls():
     cfg = default_config()
     fd = build_fall_diagram(cfg)
     ctx0 = fd.release_context()
-    out = {"cfg": cfg, "fd": fd, "modes": analyse(cfg), "H": accelerometer_response(cfg, 0.3)}
+    modes = analyse(cfg)
+    lam = modes["precession"]["linearized_elastic_detector"]["body_frame_hz"]
+    out = {"cfg": cfg, "fd": fd, "modes": modes, "H": template_response(cfg, 0.3, lam)}
     for key, eta, h in (("0", 0.0, None), ("1e-13", 1e-13, None), ("1e-14", 1e-14, None),
                         ("0_half", 0.0, cfg.simulation.simulator.max_step_size / 2)):
         c = fd.diagram.CreateDefaultContext()
@@ -236,7 +239,8 @@ def test_eta_floor_is_the_capsule_gravity_systematic(falls):
     eta_pred = _capsule_prediction(falls)
     e0 = _analyse(falls, "0")["estimate"].eta
     assert abs(eta_pred) > 1e-16                    # a real systematic (the hexadecapoles of the two shapes)
-    # agreement to the numerical floor (±1e-16: spin-locked rounding of the plant's relative poses, see docs)
+    # agreement to 1e-16: the rest is the detector's own response to the pull with A's CM offset along z (−6 %,
+    # docs/budget.md) and Earth's gradient (−7e-18); the numerical floor is below 1e-19
     assert abs(e0 - eta_pred) < 1e-16
 
 
@@ -255,7 +259,21 @@ def test_halving_the_step_changes_lines_by_less_than_one_percent(falls):
     f = np.fft.rfftfreq(d.size, 0.01)
     D[f > 1.5] = 0
     assert np.abs(np.fft.irfft(D, d.size)).max() < 0.01 * smallest
-    assert abs(a["estimate"].eta - b["estimate"].eta) < 1e-16      # within the numerical floor
+    assert abs(a["estimate"].eta - b["estimate"].eta) < 1e-18      # the numerical floor (it was 1e-16)
+
+
+def _halving_numbers(a, b, falls) -> list:
+    """The step-halving row of docs/simulation.md: the largest change of a reported line, the changes of λ, 2λ,
+    2 f_s and the torsion line, the smallest line, and the largest sample-by-sample change of y_A − y_B below
+    1.5 Hz and over the full band [m]."""
+    la = {p["label"]: p["amplitude_m"] for p in a["peaks"]}
+    lb = {p["label"]: p["amplitude_m"] for p in b["peaks"]}
+    ch = {k: abs(la[k] - lb[k]) for k in la}
+    d = falls["0"].dy - falls["0_half"].dy
+    D = np.fft.rfft(d)
+    D[np.fft.rfftfreq(d.size, 0.01) > 1.5] = 0
+    return [max(ch.values()), ch["λ"], ch["2λ"], ch["2f_s"], ch["f[differential torsion]"], min(la.values()),
+            float(np.abs(np.fft.irfft(D, d.size)).max()), float(np.abs(d).max())]
 
 
 def _precession_line_closed_form(falls, lam_hz):
@@ -306,11 +324,13 @@ def _as_quoted(value: float, quoted: str) -> bool:
 
 @pytest.mark.slow
 def test_the_simulation_page_quotes_the_default_falls(falls):
-    """docs/simulation.md quotes the 28 s default falls: the recovered η's and their errors, λ simulated and
-    linear, the precession line and its closed form, the capsule prediction, the step-halving change of η̂, and
-    the accelerometer response; each agrees with the code to the digits quoted."""
+    """docs/simulation.md quotes the 28 s default falls: the recovered η's and their errors, the σ of the η = 0
+    estimate and its parts, λ simulated and linear, the precession line and its closed form, the capsule
+    prediction, the step-halving changes of η̂ and of the lines, and the accelerometer response; each agrees with
+    the code to the digits quoted."""
     a = {k: _analyse(falls, k) for k in ("0", "1e-13", "1e-14", "0_half")}
     eta = {k: v["estimate"].eta for k, v in a.items()}
+    e0 = a["0"]["estimate"]
     lam = [p for p in a["0"]["peaks"] if p["label"] == "λ"][0]
     pred = _capsule_prediction(falls)
     expect = {
@@ -321,6 +341,8 @@ def test_the_simulation_page_quotes_the_default_falls(falls):
         "precession line driven by x_CMA": None,
         "capsule-gravity prediction": [pred, abs(eta["0"] - pred)],
         "η̂ change when halving": [abs(eta["0"] - eta["0_half"])],
+        "σ of the η = 0 estimate": [e0.sigma, e0.sigma_noise, e0.eta_quadrature, e0.sigma_formal],
+        "halving the step: the largest change": _halving_numbers(a["0"], a["0_half"], falls),
     }
     closed = _precession_line_closed_form(falls, lam["frequency_hz"])
     expect["precession line driven by x_CMA"] = [lam["amplitude_m"], closed, lam["amplitude_m"] / closed - 1]

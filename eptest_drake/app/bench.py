@@ -110,11 +110,15 @@ def bench_modes(cfg, repeats: int = 3) -> dict:
 
 
 def bench_simulate(cfg, progress: Callable[[str], None] = print_to_stderr) -> dict:
-    """Wall time of the default fall (``simulation.duration_s``) with the full Diagram and with the bare plant
-    (same integrator, step, release state and output sampling, no force sources, no sensor), in the same run.
+    """Wall time of the default fall (``simulation.duration_s``) with the full Diagram (its lean force path: one
+    DetectorForces system) and with the bare plant (Drake's bushings, no force sources, no sensor; same
+    integrator, step, release state and output sampling), in the same run; the one-time set-up (the capsule
+    field about the release point) is done before the clock starts.
 
-    Returns ``{"full_diagram_s", "bare_plant_s", "ratio_full_vs_bare", "real_time_factor", "duration_s",
-    "target_full_diagram_s", "num_derivative_evaluations", "integrator"}``.
+    Returns ``{"full_diagram_s", "bare_plant_s", "ratio_full_vs_bare", "cpu_ratio_full_vs_bare" (the same in
+    process CPU time, less sensitive to other load), "target_ratio_full_vs_bare" (4), "force_path",
+    "load_average", "real_time_factor", "duration_s", "target_full_diagram_s", "num_derivative_evaluations",
+    "integrator"}``.
     """
 
 
@@ -127,8 +131,10 @@ def bench_simulate(cfg, progress: Callable[[str], None] = print_to_stderr) -> di
     # one-time set-up outside the clock: the capsule field's coefficients about the release point (one sum over
     # the lumps) and the force path's tables are built on the first derivative evaluation
     fd.diagram.EvalTimeDerivatives(ctx)
+    c0 = time.process_time()
     rec = run_fall(cfg, fd=fd, context=ctx, progress=None)
     full = rec.wall_time_s
+    full_cpu = time.process_time() - c0
 
     progress("bench simulate: bare plant")
     b = DiagramBuilder()
@@ -142,12 +148,15 @@ def bench_simulate(cfg, progress: Callable[[str], None] = print_to_stderr) -> di
     simulator.Initialize()
     n = rec.t.size
     port = dp.plant.get_state_output_port()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for i in range(1, n):
         simulator.AdvanceTo(rec.t[i])
         port.Eval(pctx)
     bare = time.perf_counter() - t0
+    bare_cpu = time.process_time() - c0
     return {"full_diagram_s": full, "bare_plant_s": bare, "ratio_full_vs_bare": full / bare,
+            "cpu_ratio_full_vs_bare": full_cpu / bare_cpu, "target_ratio_full_vs_bare": 4.0,
+            "force_path": fd.force_path, "load_average": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
             "real_time_factor": T / full, "duration_s": T, "target_full_diagram_s": T,
             "full_faster_than_real_time": full < T,
             "num_derivative_evaluations": {"full": rec.integrator["num_derivative_evaluations"],
