@@ -1,6 +1,14 @@
 """The free-fall Diagram: detector plant + capsule gravity + EP violation + Earth's gravity gradient + sensor
 (paper "Detector Dynamics", Figures 10-12).
 
+Lean force path (default)::
+
+    plant state ─┬► DetectorForces (springs, capsule gravity, tidal field, EP force) ─► plant generalized force
+                 └► CapacitiveSensor ─► gap_changes, capacitances, bridge, measured_displacement, …
+    capsule pose ──► MultipoleGravity ─► gravity_per_order (diagnostics)
+
+Reference force path (``force_path="reference"``, Drake's bushings in the plant)::
+
     capsule pose ──► MultipoleGravity ─┐          (added by add_capsule_gravity)
     plant body_poses ─┬────────────────┤
                       ├► EarthGravityGradient ─┤► ExternallyAppliedSpatialForceMultiplexer ─► plant
@@ -122,8 +130,12 @@ class FallDiagram:
     """The built free-fall Diagram and handles into it.
 
     ``diagram``: the Drake Diagram (float); ``detector``: the :class:`~eptest_drake.systems.plant.DetectorPlant`
-    (``.plant`` is the MultibodyPlant in the Diagram); ``gravity``, ``ep``, ``earth``, ``sensor``,
-    ``capsule_source``: the LeafSystems (``gravity``/``earth``/``capsule_source`` are None when switched off);
+    (``.plant`` is the MultibodyPlant in the Diagram); ``forces``: the DetectorForces system that applies every
+    force of the lean path (None for ``force_path="reference"``); ``gravity``: the MultipoleGravity (the
+    reference path's capsule force, the lean path's per-order diagnostics); ``ep``: the system holding η
+    (DetectorForces, or EpViolation for the reference path); ``earth``: EarthGravityGradient (reference path
+    only); ``sensor``, ``capsule_source``: the LeafSystems (``gravity``/``earth``/``capsule_source`` are None when
+    switched off); ``force_path``: ``"lean"`` or ``"reference"``;
     ``outputs``: Diagram output-port names → their OutputPort; ``g_local``: local gravity at the release
     altitude [m/s²]; ``omega0_sq``: the sensor's ω0² [1/s²]; ``static_compliance``: the electrode reading per
     unit acceleration along Cy for A and B [s²]; ``electrodes``: p_PoE_P for A, B [m];
@@ -200,8 +212,14 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
 
     Options default to ``cfg.simulation`` (``gravity_order``, ``include_capsule_gravity``,
     ``include_earth_gradient``); ``proof_mass_joint``: the A–C/B–C joint type (``"rpy"``/``"quaternion"``);
-    ``lumps``: capsule lumps to use instead of ``capsule_lumps(cfg.gravity.capsule)``.  The Diagram has no
-    input ports; its output ports are :data:`OUTPUT_PORTS` (``gravity_per_order`` only with capsule gravity).
+    ``lumps``: capsule lumps to use instead of ``capsule_lumps(cfg.gravity.capsule)``; ``force_path``
+    (:data:`FORCE_PATHS`): ``"lean"`` (default: the plant without bushings and one DetectorForces system giving
+    the springs from the joint coordinates, capsule gravity, Earth's tidal field and the EP force as generalized
+    forces, one Python call per derivative) or ``"reference"`` (Drake's bushings in the plant, MultipoleGravity,
+    EpViolation and EarthGravityGradient through a spatial-force multiplexer); ``springs``: ``"joint"`` or
+    ``"bushing"`` (default: the path's own; the lean path can keep Drake's bushings, e.g. to compare).  The
+    Diagram has no input ports; its output ports are :data:`OUTPUT_PORTS` (``gravity_per_order`` only with capsule
+    gravity).
     Every LeafSystem is a TemplateSystem, so ``diagram.ToAutoDiffXd()`` works (linearisation).
     Raises :class:`~eptest_drake.config.ConfigError` naming a bad field (and ``ValueError`` naming the body if a
     gravity body's mass or CM disagreed with the plant's:
@@ -216,7 +234,8 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
     forces as in the modules of its systems.
     Tested in: tests/test_systems_diagram.py::test_ports_and_sizes (1/ω0² against Drake's linearised
     response of the reading to an acceleration, at rest, far below resonance),
-    tests/test_systems_diagram.py::test_whole_diagram_linearises_and_contains_the_gravity_gradients
+    tests/test_systems_diagram.py::test_whole_diagram_linearises_and_contains_the_gravity_gradients,
+    tests/test_detector_forces.py::test_lean_and_reference_diagrams_fall_alike
     """
     sim = cfg.simulation
     n = int(sim.gravity_order if gravity_order is None else gravity_order)

@@ -18,7 +18,11 @@ Bodies and frames (Drake monogram notation, SI units):
   torsional stiffness ``kθ/2`` [N m/rad] (paper: kθ is per proof mass, k per spring), along the axes of
   Drake's bushing frame, halfway between the two frames (P's axes, and C's, to first order in the motion).
   For a small motion (δp, δθ) of P relative to C the four elements add up to the 6×6 stiffness
-  :func:`eptest_drake.checks.suspension_stiffness` (see :func:`add_detector`).
+  :func:`eptest_drake.checks.suspension_stiffness` (see :func:`add_detector`).  Their damping is the
+  configured per-spring ``spring_damping_N_s_per_m`` and half of ``torsion_damping_Nm_s_per_rad``.
+- ``springs="joint"`` builds the plant without the bushings: the free-fall Diagram applies the same law from
+  the proof masses' joint coordinates (:mod:`eptest_drake.systems.suspension`), free of the world-pose rounding
+  Drake's bushing carries (~1e-16 rad of relative rotation), which was the EP estimate's numerical floor.
 
 There is no uniform gravity (W falls freely with the detector) and ``time_step = 0`` (continuous), so the
 plant and its context convert to AutoDiffXd for :mod:`eptest_drake.analysis.linearize`.
@@ -95,7 +99,9 @@ class DetectorPlant:
 
     ``plant``: the :class:`MultibodyPlant` (float); ``config``: the :class:`DetectorConfig` it was built from;
     ``detectors``: one :class:`DetectorHandles` per copy (``detectors[0]`` is "the" detector);
-    ``rigid``: True if A and B were welded to C (a rigid package, used to test rigid-body precession).
+    ``rigid``: True if A and B were welded to C (a rigid package, used to test rigid-body precession);
+    ``springs``: ``"bushing"`` (Drake's bushings in the plant) or ``"joint"`` (none: the springs are applied from
+    the joint coordinates outside the plant, :mod:`eptest_drake.systems.suspension`).
     ``bodies``/``joints``/``bushings`` are those of ``detectors[0]``.
     """
     plant: object

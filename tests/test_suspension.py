@@ -151,3 +151,38 @@ def test_negative_damping_is_refused():
 
     with pytest.raises(ConfigError, match="detector.suspension_B.torsion_damping_Nm_s_per_rad"):
         load_config(text="detector: {suspension_B: {torsion_damping_Nm_s_per_rad: [0, -1, 0]}}")
+
+
+def test_damping_dissipates_what_the_damping_law_says():
+    """A relaxed release (the springs ring) with viscous damping on every spring axis: the energy (kinetic and
+    the springs' potential) falls, by the power of the damping law integrated over the fall (trapezoid on the
+    sampled states: −Σ c ẋ² − Σ cθ q̇² through the same law), while without damping it is conserved."""
+    from eptest_drake.analysis.fall import run_fall
+    from eptest_drake.analysis.fall_checks import torque_free_invariants
+    from eptest_drake.systems.diagram import build_fall_diagram
+
+    cfg = default_config()
+    s = dataclasses.replace(cfg.detector.suspension_A, spring_damping_N_s_per_m=[2.0, 2.0, 2.0],
+                            torsion_damping_Nm_s_per_rad=[0.01, 0.01, 0.01])
+    det = dataclasses.replace(cfg.detector, suspension_A=s, suspension_B=s)
+    sim = dataclasses.replace(cfg.simulation, include_capsule_gravity=False, include_earth_gradient=False,
+                              release_springs="relaxed", duration_s=0.5, sample_rate_hz=1000.0)
+    cfg = dataclasses.replace(cfg, detector=det, simulation=sim)
+    fd = build_fall_diagram(cfg)
+    rec = run_fall(cfg, fd=fd, progress=None, step_s=2.5e-4)
+    E = torque_free_invariants(fd, rec.x)["energy_J"]
+    # the damping power from the law itself: the springs' wrench with zero stiffness is the damping wrench
+    law0 = spring_law_from_config(dataclasses.replace(s, spring_stiffness_N_per_m=[0.0, 0.0, 0.0],
+                                                      torsion_stiffness_Nm_per_rad=[0.0, 0.0, 0.0]))
+    nq = fd.plant.num_positions()
+    P = []
+    for x in rec.x:
+        p = 0.0
+        for b in fd.relative_blocks():
+            q, v = x[b.q_start:b.q_start + 6], x[nq + b.v_start:nq + b.v_start + 6]
+            tau, f = spring_wrench(law0, list(q), list(v))
+            p += np.dot(tau, v[:3]) + np.dot(f, v[3:])
+        P.append(p)
+    dissipated = np.trapezoid(P, rec.t)
+    assert E[-1] < E[0] and dissipated < 0
+    assert E[-1] - E[0] == pytest.approx(dissipated, rel=1e-3)
