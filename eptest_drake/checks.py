@@ -4,6 +4,7 @@ one-line message that names the field.  They are the building blocks of :func:`e
 section checks too when used directly from Python.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -11,7 +12,54 @@ import numpy as np
 from .schema import ConfigError, ProofMassConfig, RigidBodyConfig, SuspensionConfig
 
 __all__ = ["positive", "nonnegative", "vector", "validate_proof_mass", "validate_rigid_body",
-           "validate_suspension", "suspension_stiffness", "combination_line_count"]
+           "validate_suspension", "suspension_stiffness", "combination_line_count", "check_numbers", "INT64_MAX",
+           "MAX_SPRING_N_PER_M", "MAX_TORSION_NM_PER_RAD"]
+
+#: the largest integer any field may hold (the numerical libraries index with 64-bit integers)
+INT64_MAX = 2 ** 63 - 1
+#: Plausibility bounds of the suspension: far stiffer than a 1 mm long steel rod of 1 cm² section (2e10 N/m) or
+#: a 1 cm thick one in torsion (1e6 N m/rad), i.e. beyond any spring of the detector's size.
+MAX_SPRING_N_PER_M = 1e12
+MAX_TORSION_NM_PER_RAD = 1e10
+
+
+def _fields(obj):
+    """(name, value) of a dataclass's fields, or of Drake's SimulatorConfig (``__fields__``); None otherwise."""
+    if dataclasses.is_dataclass(obj):
+        return [(f.name, getattr(obj, f.name)) for f in dataclasses.fields(obj)]
+    if hasattr(obj, "__fields__"):
+        return [(f.name, getattr(obj, f.name)) for f in obj.__fields__]
+    return None
+
+
+def _check_number(where: str, v) -> None:
+    if isinstance(v, (bool, str)) or v is None:
+        return
+    if isinstance(v, float) and not math.isfinite(v):
+        raise ConfigError(f"{where}: must be a finite number, got {v}")
+    if isinstance(v, int) and abs(v) > INT64_MAX:
+        raise ConfigError(f"{where}: {v} is beyond the 64-bit integer range (|n| <= {INT64_MAX})")
+    if isinstance(v, list):
+        if all(isinstance(x, (int, float)) for x in v):
+            bad = [x for x in v if not isinstance(x, bool) and
+                   ((isinstance(x, float) and not math.isfinite(x)) or (isinstance(x, int) and abs(x) > INT64_MAX))]
+            if bad:
+                raise ConfigError(f"{where}: every value must be a finite number, got {v}")
+            return
+        for i, x in enumerate(v):
+            _check_number(f"{where}[{i}]", x)
+        return
+    sub = _fields(v)
+    if sub is not None:
+        for name, x in sub:
+            _check_number(f"{where}.{name}", x)
+
+
+def check_numbers(cfg) -> None:
+    """Every float of the configuration finite and every integer within the 64-bit range, walking the whole
+    dataclass tree (Drake's SimulatorConfig included); the message names the dotted field."""
+    for name, v in _fields(cfg):
+        _check_number(name, v)
 
 
 def positive(name, value):
@@ -107,11 +155,13 @@ def validate_suspension(name: str, s: SuspensionConfig) -> None:
     vector(f"{name}.spring_stiffness_N_per_m", s.spring_stiffness_N_per_m)
     vector(f"{name}.torsion_stiffness_Nm_per_rad", s.torsion_stiffness_Nm_per_rad)
     for k in s.spring_stiffness_N_per_m:
-        if not k >= 0:
-            raise ConfigError(f"{name}.spring_stiffness_N_per_m: must be >= 0, got {s.spring_stiffness_N_per_m}")
+        if not 0 <= k <= MAX_SPRING_N_PER_M:
+            raise ConfigError(f"{name}.spring_stiffness_N_per_m: must be >= 0 and at most {MAX_SPRING_N_PER_M:g} N/m "
+                              f"(beyond any spring of the detector's size), got {s.spring_stiffness_N_per_m}")
     for k in s.torsion_stiffness_Nm_per_rad:
-        if not k >= 0:
-            raise ConfigError(f"{name}.torsion_stiffness_Nm_per_rad: must be >= 0, "
+        if not 0 <= k <= MAX_TORSION_NM_PER_RAD:
+            raise ConfigError(f"{name}.torsion_stiffness_Nm_per_rad: must be >= 0 and at most "
+                              f"{MAX_TORSION_NM_PER_RAD:g} N m/rad (beyond any spring of the detector's size), "
                               f"got {s.torsion_stiffness_Nm_per_rad}")
     if not any(k > 0 for k in s.spring_stiffness_N_per_m):
         raise ConfigError(f"{name}.spring_stiffness_N_per_m: zero on every axis leaves the proof mass free")

@@ -11,16 +11,15 @@ one-line message that names the offending field (e.g. ``"gravity.proof_mass.mass
 
 import dataclasses
 import math
-import typing
 from importlib import resources
 from pathlib import Path
-from typing import List
 
-import yaml
+import numpy as np
 
 from .capsule import capsule_lumps, check_inside
 from .checks import *  # noqa: F401,F403  (the section checks are part of this module's API)
 from .checks import (
+    check_numbers,
     combination_line_count,
     nonnegative,
     positive,
@@ -29,8 +28,19 @@ from .checks import (
     validate_suspension,
     vector,
 )
+from .config_keys import check_keys
 from .multipole import check_convergence
 from .package import package_mass_properties
+from .plausibility import (
+    MAX_DENSITY_KG_M3,
+    MIN_INERTIA_RATIO,
+    check_body_density,
+    check_body_extent,
+    check_case_body,
+    check_cm_inside_ellipsoid,
+    validate_plausibility,
+)
+from .resources import check_resources
 from .schema import *  # noqa: F401,F403  (the schema is part of this module's API)
 from .schema import (
     FIXED_STEP_ONLY_SCHEMES,
@@ -41,11 +51,13 @@ from .schema import (
     ConfigError,
     default_config,
 )
-from .shapes import body_from_config, bounding_radius
+from .shapes import body_from_config, body_parameters, bounding_radius
 
 __all__ = ["load_config", "dump_config", "validate", "validate_sweep_grid", "replace", "MAX_CAPSULE_NODES",
            "shipped_configs", "config_text"]
 
+#: The largest capsule (radius or height) [m].
+MAX_CAPSULE_SIZE_M = 1000.0
 #: Resource bound on the capsule discretisation (2e4 lumps, the default, converge to 1e-15).
 MAX_CAPSULE_NODES = 2_000_000
 
@@ -100,7 +112,7 @@ def load_config(path=None, text: str | None = None) -> Config:
             raise ConfigError(f"config file {path}: {e.strerror}") from None
     cfg = default_config()
     if text is not None and text.strip():
-        _check_keys(text)
+        check_keys(text)
         try:
             cfg = yaml_load_typed(schema=Config, data=text, defaults=cfg)
         except (RuntimeError, ValueError, TypeError) as e:
@@ -108,81 +120,6 @@ def load_config(path=None, text: str | None = None) -> Config:
             raise ConfigError(f"config: {msg}") from None
     validate(cfg)
     return cfg
-
-
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """PyYAML's safe loader, refusing a key given twice in one mapping (YAML leaves it undefined; PyYAML and
-    Drake would silently keep the last)."""
-
-    def construct_mapping(self, node, deep=False):
-        seen = set()
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=deep)
-            if key in seen:
-                raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
-            seen.add(key)
-        return super().construct_mapping(node, deep=deep)
-
-
-def _check_keys(text: str) -> None:
-    """Walk the YAML mapping against the schema and name the first unknown key by its dotted path."""
-    try:
-        data = yaml.load(text, Loader=_UniqueKeyLoader)
-    except yaml.YAMLError as e:
-        raise ConfigError(f"config: not valid YAML ({' '.join(str(e).split())})") from None
-    if data is None:
-        return
-    if not isinstance(data, dict):
-        raise ConfigError("config: the top level must be a mapping of section names")
-
-    def walk(schema, node, path):
-        if not isinstance(node, dict):
-            raise ConfigError(f"{path}: must be a mapping of fields")
-        hints = typing.get_type_hints(schema)
-        for key, value in node.items():
-            where = f"{path}.{key}" if path else str(key)
-            if key not in hints:
-                known = ", ".join(hints)
-                raise ConfigError(f"{where}: unknown key (known here: {known})")
-            sub = hints[key]
-            _check_scalar(where, sub, value)
-            if dataclasses.is_dataclass(sub):
-                walk(sub, value, where)
-            elif typing.get_origin(sub) in (list, List) and isinstance(value, list):
-                (item,) = typing.get_args(sub)
-                if dataclasses.is_dataclass(item):
-                    for i, v in enumerate(value):
-                        walk(item, v, f"{where}[{i}]")
-
-    walk(Config, data, "")
-
-
-def _is_number_text(v) -> bool:
-    """YAML 1.1 reads ``1e-6`` (no dot) as a string; Drake's loader converts it, so it counts as a number."""
-    if not isinstance(v, str):
-        return False
-    try:
-        float(v)
-    except ValueError:
-        return False
-    return True
-
-
-def _check_scalar(where: str, hint, value) -> None:
-    """A one-line error naming the field when a scalar (or a list of scalars) has the wrong type."""
-    names = {float: "a number", int: "an integer", bool: "true or false", str: "a string"}
-    if hint in names:
-        ok = {float: lambda v: (isinstance(v, (int, float)) and not isinstance(v, bool)) or _is_number_text(v),
-              int: lambda v: isinstance(v, int) and not isinstance(v, bool),
-              bool: lambda v: isinstance(v, bool), str: lambda v: isinstance(v, str)}[hint]
-        if not ok(value):
-            raise ConfigError(f"{where}: must be {names[hint]}, got {value!r}")
-    elif typing.get_origin(hint) is list:
-        if not isinstance(value, list):
-            raise ConfigError(f"{where}: must be a list, got {value!r}")
-        (item,) = typing.get_args(hint)
-        for i, v in enumerate(value):
-            _check_scalar(f"{where}[{i}]", item, v)
 
 
 def dump_config(cfg: Config) -> str:
@@ -201,14 +138,30 @@ def validate_sweep_grid(cfg: Config) -> None:
         if v * Ic[0] > (Ic[1] + Ic[2]) * (1 + 1e-12):
             raise ConfigError(f"sweep.inertia_scale_Cx: {v} makes C's I_x = {v * Ic[0]} exceed I_y + I_z = "
                               f"{Ic[1] + Ic[2]} (triangle inequality)")
+        if v * Ic[0] < MIN_INERTIA_RATIO * max(Ic):
+            raise ConfigError(f"sweep.inertia_scale_Cx: {v} makes C's I_x = {v * Ic[0]:g} below {MIN_INERTIA_RATIO:g} "
+                              f"of its largest moment (a case thinner than a wire)")
 
 
-def validate(cfg: Config) -> None:
-    """Check the whole configuration; raise :class:`ConfigError` naming the first bad field."""
+def validate(cfg: Config, *, sweep_case: bool = False) -> None:
+    """Check the whole configuration; raise :class:`ConfigError` naming the first bad field.
+
+    In order: every number finite and every integer within 64 bits (:func:`~.checks.check_numbers`); the sizes
+    the resource estimate reads; the pre-flight estimate of memory and CPU time against ``limits``
+    (:func:`~.resources.check_resources`); every field; the cross-field conditions; physical plausibility
+    (:func:`_validate_plausibility`).  ``sweep_case``: the configuration of one sweep case, whose CM offset may
+    leave the body (the sweep probes beyond it on purpose) but not the case C.
+    """
+    with np.errstate(all="ignore"):     # absurd inputs overflow on their way to a refusal; never a warning
+        _validate(cfg, sweep_case)
+
+
+def _validate(cfg: Config, sweep_case: bool) -> None:
+    check_numbers(cfg)
+    _validate_sizes(cfg)
+    check_resources(cfg)
     g = cfg.gravity
     vector("gravity.p_KB_K_m", g.p_KB_K_m)
-    if g.max_order < 0:
-        raise ConfigError(f"gravity.max_order: must be >= 0, got {g.max_order}")
     need = 2 * max(9, g.max_order + 2)  # P0..P8 reported, and no aliasing of the orders' harmonics
     if g.spin_angles < need:
         raise ConfigError(f"gravity.spin_angles: must be >= {need} (2 x the highest harmonic), got {g.spin_angles}")
@@ -216,16 +169,28 @@ def validate(cfg: Config) -> None:
     positive("gravity.capsule.radius_m", c.radius_m)
     positive("gravity.capsule.height_m", c.height_m)
     positive("gravity.capsule.mass_kg", c.mass_kg)
+    if max(c.radius_m, c.height_m) > MAX_CAPSULE_SIZE_M or not 1e-2 <= c.height_m / c.radius_m <= 1e2:
+        raise ConfigError(f"gravity.capsule.radius_m, gravity.capsule.height_m: R = {c.radius_m:g} m, H = "
+                          f"{c.height_m:g} m; a capsule is at most {MAX_CAPSULE_SIZE_M:g} m across with 0.01 <= H/R "
+                          f"<= 100 (its lumps are spread by the aspect ratio)")
+    m_max = MAX_DENSITY_KG_M3 * math.pi * c.radius_m ** 2 * c.height_m
+    if c.mass_kg > m_max:
+        raise ConfigError(f"gravity.capsule.mass_kg: {c.mass_kg:g} kg is more than a solid cylinder of the densest "
+                          f"material of the capsule's size holds ({m_max:.3g} kg)")
     if c.discretization not in ("gauss-legendre", "equal-cells"):
         raise ConfigError(f"gravity.capsule.discretization: must be gauss-legendre or equal-cells, "
                           f"got {c.discretization!r}")
-    if c.n_nodes < 16:
-        raise ConfigError(f"gravity.capsule.n_nodes: must be >= 16, got {c.n_nodes}")
     for i, pm in enumerate(c.extra_point_masses):
         positive(f"gravity.capsule.extra_point_masses[{i}].mass_kg", pm.mass_kg)
         vector(f"gravity.capsule.extra_point_masses[{i}].p_KM_K_m", pm.p_KM_K_m)
     validate_proof_mass("gravity.proof_mass", g.proof_mass)
+    off = math.hypot(*g.proof_mass.p_BoBcm_B_m)
+    if off >= c.radius_m:
+        raise ConfigError(f"gravity.proof_mass.p_BoBcm_B_m: the body is moved {off:g} m from its origin, farther "
+                          f"than the capsule's radius ({c.radius_m:g} m)")
     positive("gravity.allocation_g", g.allocation_g)
+    if g.allocation_g >= 1:
+        raise ConfigError(f"gravity.allocation_g: an error allocation is a small fraction of g (< 1), got {g.allocation_g}")
     nonnegative("gravity.imperfection_rel", g.imperfection_rel)
     if g.imperfection_rel >= 0.25:
         raise ConfigError(f"gravity.imperfection_rel: must be a small relative error (< 0.25), got {g.imperfection_rel}")
@@ -233,10 +198,29 @@ def validate(cfg: Config) -> None:
     d = cfg.detector
     for name in ("A", "B", "C"):
         validate_rigid_body(f"detector.{name}", getattr(d, name))
+        check_body_density(f"detector.{name}", getattr(d, name))
+        check_body_extent(f"detector.{name}", getattr(d, name), math.hypot(c.radius_m, 0.5 * c.height_m),
+                          "the capsule")
+    case_axes = check_case_body(d.C, c.radius_m, c.height_m)
+    case = "the case C's equivalent uniform ellipsoid"
+    check_cm_inside_ellipsoid("detector.C.p_BoBcm_B_m", d.C.p_BoBcm_B_m, case_axes, case)
     for name, pm in pair_proof_masses(d).items():
         validate_proof_mass(f"detector.{name}.shape", pm)
-    validate_suspension("detector.suspension_A", d.suspension_A)
-    validate_suspension("detector.suspension_B", d.suspension_B)
+        p = getattr(d, name).p_BoBcm_B_m
+        if sweep_case:
+            check_cm_inside_ellipsoid(f"detector.{name}.p_BoBcm_B_m", p, case_axes, case)
+            continue
+        r = _shape_call(f"detector.{name}.shape", bounding_radius, pm, f"detector.{name}.shape")
+        if math.hypot(*p) >= r:
+            raise ConfigError(f"detector.{name}.p_BoBcm_B_m: the CM offset {list(p)} m ({math.hypot(*p):.4g} m) lies "
+                              f"outside the body (detector.{name}.shape's bounding radius is {r:.4g} m)")
+    for name in ("A", "B"):
+        s = getattr(d, f"suspension_{name}")
+        for i, p in enumerate(s.attachment_points_m):
+            vector(f"detector.suspension_{name}.attachment_points_m[{i}]", p)
+            check_cm_inside_ellipsoid(f"detector.suspension_{name}.attachment_points_m[{i}]", p, case_axes,
+                                      "the case C's equivalent uniform ellipsoid (the springs attach to the case)")
+        validate_suspension(f"detector.suspension_{name}", s)
 
     positive("release.spin_rate_hz", cfg.release.spin_rate_hz)
     vector("release.rate_error_rad_s", cfg.release.rate_error_rad_s)
@@ -247,6 +231,8 @@ def validate(cfg: Config) -> None:
     positive("sensor.electrode_area_m2", s.electrode_area_m2)
     nonnegative("sensor.white_noise_m_per_rthz", s.white_noise_m_per_rthz)
     nonnegative("sensor.flicker_corner_hz", s.flicker_corner_hz)
+    if s.noise_seed < 0:
+        raise ConfigError(f"sensor.noise_seed: must be an integer >= 0 (a seed of NumPy's generator), got {s.noise_seed}")
 
     _validate_simulation(cfg)
     _validate_placement(cfg)
@@ -268,9 +254,42 @@ def validate(cfg: Config) -> None:
     positive("budget.end_of_scale_m", cfg.budget.end_of_scale_m)
     if cfg.budget.leakage_window not in SPECTRAL_WINDOWS:
         raise ConfigError(f"budget.leakage_window: unknown window {cfg.budget.leakage_window!r}")
+    _validate_sweep(cfg)
+    validate_plausibility(cfg, case_axes, sweep_case)
 
+
+def _validate_sizes(cfg: Config) -> None:
+    """The sizes, steps and limits the resource estimate reads (checked first, so that it can run)."""
+    g = cfg.gravity
+    if g.max_order < 0:
+        raise ConfigError(f"gravity.max_order: must be >= 0, got {g.max_order}")
+    if g.capsule.n_nodes < 16:
+        raise ConfigError(f"gravity.capsule.n_nodes: must be >= 16, got {g.capsule.n_nodes}")
+    if g.capsule.n_nodes > MAX_CAPSULE_NODES:
+        raise ConfigError(f"gravity.capsule.n_nodes: at most {MAX_CAPSULE_NODES:.0e} lumps (the field converges to "
+                          f"1e-15 by 3e3), got {g.capsule.n_nodes}")
+    sim = cfg.simulation
+    positive("simulation.duration_s", sim.duration_s)
+    positive("simulation.sample_rate_hz", sim.sample_rate_hz)
+    positive("simulation.simulator.max_step_size", sim.simulator.max_step_size)
+    if sim.gravity_order < 0:
+        raise ConfigError(f"simulation.gravity_order: must be >= 0, got {sim.gravity_order}")
+    if sim.gravity_extra_orders < 0:
+        raise ConfigError(f"simulation.gravity_extra_orders: must be >= 0, got {sim.gravity_extra_orders}")
     sw = cfg.sweep
     nonnegative("sweep.duration_s", sw.duration_s)
+    if sw.mc_cases < 0:
+        raise ConfigError(f"sweep.mc_cases: must be >= 0, got {sw.mc_cases}")
+    if sw.integrator:
+        positive("sweep.step_s", sw.step_s)
+    nonnegative("limits.max_memory_gb", cfg.limits.max_memory_gb)
+    positive("limits.max_cpu_hours", cfg.limits.max_cpu_hours)
+
+
+def _validate_sweep(cfg: Config) -> None:
+    sw = cfg.sweep
+    if sw.seed < 0:
+        raise ConfigError(f"sweep.seed: must be an integer >= 0, got {sw.seed}")
     for name in ("rate_error_deg_s", "cm_offset_m"):
         for v in getattr(sw, name):
             if not (math.isfinite(v) and v >= 0):
@@ -288,30 +307,23 @@ def validate(cfg: Config) -> None:
             raise ConfigError(f"sweep.cm_offset_directions[{i}]: must not be the zero vector")
     for v in sw.inertia_scale_Cx:
         positive("sweep.inertia_scale_Cx", v)
-    if sw.mc_cases < 0:
-        raise ConfigError(f"sweep.mc_cases: must be >= 0, got {sw.mc_cases}")
     nonnegative("sweep.mc_rate_error_sigma_deg_s", sw.mc_rate_error_sigma_deg_s)
     nonnegative("sweep.mc_cm_offset_sigma_m", sw.mc_cm_offset_sigma_m)
     if not (0 <= sw.mc_inertia_scale_halfwidth < 1):
         raise ConfigError(f"sweep.mc_inertia_scale_halfwidth: must be in [0, 1), got {sw.mc_inertia_scale_halfwidth}")
     positive("sweep.rigid_band_hz", sw.rigid_band_hz)
-    if sw.integrator:
-        if sw.integrator not in INTEGRATION_SCHEMES:
-            raise ConfigError(f"sweep.integrator: must be one of {', '.join(INTEGRATION_SCHEMES)} (or \"\" for "
-                              f"simulation.simulator), got {sw.integrator!r}")
-        positive("sweep.step_s", sw.step_s)
+    if sw.integrator and sw.integrator not in INTEGRATION_SCHEMES:
+        raise ConfigError(f"sweep.integrator: must be one of {', '.join(INTEGRATION_SCHEMES)} (or \"\" for "
+                          f"simulation.simulator), got {sw.integrator!r}")
     validate_sweep_grid(cfg)
 
 
 def _validate_simulation(cfg: Config) -> None:
     sim = cfg.simulation
-    positive("simulation.duration_s", sim.duration_s)
-    positive("simulation.sample_rate_hz", sim.sample_rate_hz)
     sc = sim.simulator
     if sc.integration_scheme not in INTEGRATION_SCHEMES:
         raise ConfigError(f"simulation.simulator.integration_scheme: must be one of {', '.join(INTEGRATION_SCHEMES)}, "
                           f"got {sc.integration_scheme!r}")
-    positive("simulation.simulator.max_step_size", sc.max_step_size)
     positive("simulation.simulator.accuracy", sc.accuracy)
     if sc.use_error_control and sc.integration_scheme in FIXED_STEP_ONLY_SCHEMES:
         raise ConfigError(f"simulation.simulator.use_error_control: {sc.integration_scheme} has no error estimate; "
@@ -319,14 +331,10 @@ def _validate_simulation(cfg: Config) -> None:
     if sc.start_time != 0.0:
         raise ConfigError(f"simulation.simulator.start_time: the fall starts at release, t = 0; got {sc.start_time}")
     nonnegative("simulation.simulator.target_realtime_rate", sc.target_realtime_rate)
-    if sim.gravity_order < 0:
-        raise ConfigError(f"simulation.gravity_order: must be >= 0, got {sim.gravity_order}")
     if sim.release_springs not in RELEASE_SPRINGS:
         raise ConfigError(f"simulation.release_springs: must be {' or '.join(RELEASE_SPRINGS)}, "
                           f"got {sim.release_springs!r}")
     vector("simulation.capsule_accel_W_m_s2", sim.capsule_accel_W_m_s2)
-    if sim.gravity_extra_orders < 0:
-        raise ConfigError(f"simulation.gravity_extra_orders: must be >= 0, got {sim.gravity_extra_orders}")
     positive("simulation.gravity_lattice_m", sim.gravity_lattice_m)
     nonnegative("simulation.altitude_m", sim.altitude_m)
     nonnegative("sensor.accel_omega0_rad_s", cfg.sensor.accel_omega0_rad_s)
@@ -337,15 +345,18 @@ def _validate_placement(cfg: Config) -> None:
     A/B pair of the differential and of the Diagram) lies inside the capsule, clear of its point masses, with
     the multipole series convergent there (bounding radius below the distance to the nearest lump)."""
     g = cfg.gravity
-    if g.capsule.n_nodes > MAX_CAPSULE_NODES:
-        raise ConfigError(f"gravity.capsule.n_nodes: at most {MAX_CAPSULE_NODES:.0e} lumps (the field converges to "
-                          f"1e-15 by 3e3), got {g.capsule.n_nodes}")
     bodies = {"gravity.proof_mass": g.proof_mass}
     bodies.update({f"detector.{n}.shape": pm for n, pm in pair_proof_masses(cfg.detector).items()})
+    name = "gravity.capsule"
     try:
         lumps = capsule_lumps(g.capsule)
         for name, pm in bodies.items():
             body_from_config(pm, 0, name=name)          # the shape can be built (its sizing solved)
+            rho = body_parameters(pm, name)["density_kg_m3"]
+            if rho > MAX_DENSITY_KG_M3:
+                mass = "gravity.proof_mass.mass_kg" if name == "gravity.proof_mass" else name[:-6] + ".mass_kg"
+                raise ConfigError(f"{mass}, {name}: {pm.mass_kg:g} kg in this shape is {rho:.3g} kg/m^3, denser than "
+                                  f"any material ({MAX_DENSITY_KG_M3:g} kg/m^3)")
             r = bounding_radius(pm, name)
             where = f"gravity.p_KB_K_m ({name})"
             check_inside(g.capsule, g.p_KB_K_m, r, field=where)
@@ -354,6 +365,8 @@ def _validate_placement(cfg: Config) -> None:
         raise
     except ValueError as e:          # the shape and engine functions name the field in their messages
         raise ConfigError(" ".join(str(e).split())) from None
+    except ArithmeticError as e:     # an overflow while sizing an absurd shape
+        raise ConfigError(f"{name}: the shape cannot be built from these sizes ({type(e).__name__})") from None
     for n in ("A", "B"):
         body = getattr(cfg.detector, n)
         if not body.inertia_differs_from_shape:
@@ -364,6 +377,18 @@ def _validate_placement(cfg: Config) -> None:
                 raise ConfigError(f"detector.{n}.inertia_kg_m2: {list(body.inertia_kg_m2)} is not the shape's central "
                                   f"inertia {np.round(I_shape, 12).tolist()}; set detector.{n}.inertia_differs_from_shape "
                                   f"to true to say they differ")
+
+
+def _shape_call(name: str, fn, *args):
+    """``fn(*args)`` of the shape functions, with an overflow while sizing an absurd shape as a one-line error."""
+    try:
+        return fn(*args)
+    except ConfigError:
+        raise
+    except ValueError as e:
+        raise ConfigError(" ".join(str(e).split())) from None
+    except ArithmeticError as e:
+        raise ConfigError(f"{name}: the shape cannot be built from these sizes ({type(e).__name__})") from None
 
 
 def _validate_package(cfg: Config) -> None:

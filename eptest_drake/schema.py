@@ -19,7 +19,7 @@ __all__ = [
     "ConfigError", "PointMassConfig", "CapsuleConfig", "ShapeConfig", "ProofMassConfig", "ProofMassBodyConfig",
     "GravityConfig",
     "RigidBodyConfig", "SuspensionConfig", "DetectorConfig", "ReleaseConfig", "SensorConfig",
-    "SimulationConfig", "ModesConfig", "BudgetConfig", "SweepConfig", "Config", "SimulatorConfig",
+    "SimulationConfig", "ModesConfig", "BudgetConfig", "SweepConfig", "LimitsConfig", "Config", "SimulatorConfig",
     "default_config", "default_simulator_config", "pair_proof_masses", "SPECTRAL_WINDOWS", "RELEASE_SPRINGS", "INTEGRATION_SCHEMES",
     "FIXED_STEP_ONLY_SCHEMES", "MAX_COMBINATION_LINES", "NUM_ELASTIC_MODES",
 ]
@@ -352,6 +352,15 @@ class SweepConfig:
 
 
 @dataclass
+class LimitsConfig:
+    """Resource limits the load-time pre-flight estimate (:mod:`eptest_drake.resources`) checks each part of a
+    run against (the gravity analysis, one fall, the whole sweep): ``max_memory_gb`` (0: the memory this machine
+    has available when the configuration is loaded) and ``max_cpu_hours`` (CPU time, summed over workers)."""
+    max_memory_gb: float = 0.0
+    max_cpu_hours: float = 24.0
+
+
+@dataclass
 class Config:
     """The whole configuration; every command reads the section it needs."""
     gravity: GravityConfig = field(default_factory=GravityConfig)
@@ -362,6 +371,7 @@ class Config:
     modes: ModesConfig = field(default_factory=ModesConfig)
     budget: BudgetConfig = field(default_factory=BudgetConfig)
     sweep: SweepConfig = field(default_factory=SweepConfig)
+    limits: LimitsConfig = field(default_factory=LimitsConfig)
 
 
 def default_config() -> Config:

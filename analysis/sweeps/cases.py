@@ -289,4 +289,4 @@ def effective_config(config_yaml: str, overrides: dict, seed: int) -> Config:
 def _validate_case(cfg: Config) -> None:
     """:func:`validate` for a case's config: the sweep's grid of inertia factors is checked against the base
     case's inertia (in the driver), not against a case whose I_x has already been scaled."""
-    validate(dataclasses.replace(cfg, sweep=dataclasses.replace(cfg.sweep, inertia_scale_Cx=[1.0])))
+    validate(dataclasses.replace(cfg, sweep=dataclasses.replace(cfg.sweep, inertia_scale_Cx=[1.0])), sweep_case=True)

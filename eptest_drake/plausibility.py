@@ -1,0 +1,327 @@
+"""Physical plausibility of a configuration, checked at load time: CM offsets inside their bodies, a spin well
+below the lowest elastic mode, an integrator step that resolves the highest one.
+
+The detector's elastic modes at rest come from the exact small-motion model of the three free bodies (C, A, B)
+joined by the suspensions: an 18×18 generalised eigenproblem K v = ω² M v (:func:`rest_elastic_frequencies`),
+six zero (rigid-body) eigenvalues and twelve elastic ones.  Every message is one line naming the field
+(:class:`~eptest_drake.schema.ConfigError`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+
+from .checks import suspension_stiffness
+from .constants import STANDARD_GRAVITY
+from .resources import runner_step
+from .schema import Config, ConfigError, DetectorConfig, RigidBodyConfig
+
+__all__ = ["rest_elastic_frequencies", "rest_elastic_modes", "check_body_density", "check_body_extent",
+           "MIN_INERTIA_RATIO", "validate_plausibility", "MIN_SAMPLES", "MIN_GAP_M", "MAX_ACCEL_OMEGA0_RAD_S",
+           "MAX_ALTITUDE_M", "MIN_LATTICE_M", "case_ellipsoid_semi_axes", "check_cm_inside_ellipsoid", "check_case_body",
+           "MAX_DENSITY_KG_M3",
+           "check_spin_below_modes", "check_step_resolves_modes", "step_growth", "MAX_SPIN_FRACTION",
+           "MAX_STEP_CYCLES", "MAX_GROWTH", "STABILITY_POLYNOMIALS"]
+
+#: the densest material (osmium, 22 590 kg/m³), rounded up: no body of the detector can be denser
+MAX_DENSITY_KG_M3 = 23000.0
+#: the smallest principal moment of a body relative to its largest (a cylinder with r/L ≈ 1e-5)
+MIN_INERTIA_RATIO = 1e-9
+#: the spin must stay below this fraction of the lowest elastic mode at rest (the paper's case: 0.3 / 3.0 Hz)
+MAX_SPIN_FRACTION = 0.5
+#: a fixed step must take at least 8 steps per period of the highest elastic mode: h · f_max ≤ 1/8
+MAX_STEP_CYCLES = 1.0 / 8.0
+#: the numerical growth of an undamped mode over the whole fall must stay below a factor 2
+MAX_GROWTH = 2.0
+
+#: Stability polynomials R(z) (coefficients of z^0, z^1, ...) of Drake's explicit schemes on y' = λ y: one step
+#: multiplies a mode by R(hλ).  Schemes not listed (implicit, semi-explicit Euler) add no growth to an undamped
+#: oscillator at a step that resolves it (semi-explicit Euler is symplectic: |R| = 1 for h ω < 2).
+#: Source: the s-stage order-s Taylor polynomials for s ≤ 3 (explicit Euler, Heun/midpoint, Kutta's third-order
+#: method; Bogacki–Shampine's third-order solution uses the same three-stage polynomial); Dormand–Prince 5(4):
+#: the order-5 Taylor polynomial plus z^6/600 (Hairer, Nørsett & Wanner, Solving Ordinary Differential
+#: Equations I, chapter II.4).
+#: Tested in: tests/test_bad_input.py::test_stability_polynomials_match_drakes_integrators
+STABILITY_POLYNOMIALS = {
+    "explicit_euler": (1.0, 1.0),
+    "runge_kutta2": (1.0, 1.0, 1 / 2),
+    "runge_kutta3": (1.0, 1.0, 1 / 2, 1 / 6),
+    "bogacki_shampine3": (1.0, 1.0, 1 / 2, 1 / 6),
+    "runge_kutta5": (1.0, 1.0, 1 / 2, 1 / 6, 1 / 24, 1 / 120, 1 / 600),
+}
+
+
+def _skew(r):
+    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+
+
+def _spatial_mass(b: RigidBodyConfig) -> np.ndarray:
+    """6×6 mass matrix of a rigid body for small motions (dp of its origin, dθ), in its own axes:
+    T = ½ m |ṗ + ω × c|² + ½ ωᵀ I_cm ω with c the CM offset and I_cm = diag(inertia_kg_m2).
+    Source: textbook rigid-body kinetic energy about a point other than the CM."""
+    m, c = float(b.mass_kg), np.asarray(b.p_BoBcm_B_m, float)
+    S = _skew(c)
+    M = np.zeros((6, 6))
+    M[:3, :3] = m * np.eye(3)
+    M[:3, 3:] = -m * S
+    M[3:, :3] = m * S
+    M[3:, 3:] = np.diag(np.asarray(b.inertia_kg_m2, float)) + m * S.T @ S
+    return M
+
+
+def _rest_matrices(d: DetectorConfig):
+    """(K, M, suspensions) of the 18-coordinate small-motion model (see :func:`rest_elastic_frequencies`)."""
+    K = np.zeros((18, 18))
+    M = scipy.linalg.block_diag(_spatial_mass(d.C), _spatial_mass(d.A), _spatial_mass(d.B))
+    susp = []
+    for j, s in ((1, d.suspension_A), (2, d.suspension_B)):
+        K6 = suspension_stiffness(s)
+        P, C = slice(6 * j, 6 * j + 6), slice(0, 6)
+        K[P, P] += K6
+        K[C, C] += K6
+        K[P, C] -= K6
+        K[C, P] -= K6
+        susp.append((P, K6))
+    return K, M, susp
+
+
+def rest_elastic_frequencies(d: DetectorConfig) -> np.ndarray:
+    """The twelve elastic natural frequencies of the detector at rest (no spin) [Hz], ascending.
+
+    Coordinates: (dp, dθ) of the origins of C, A, B (at rest Ao = Bo = Co, all axes parallel).  Each suspension
+    stores ½ (q_P − q_C)ᵀ K6 (q_P − q_C) with K6 from :func:`~eptest_drake.checks.suspension_stiffness` (the
+    attachment points are the same points on P and on C at rest); the mass matrix is block-diagonal.  The six
+    smallest eigenvalues are the rigid-body modes (zero) and are dropped.
+
+    Source: small-motion Lagrangian of three rigid bodies on linear springs (textbook); the plant's bushings.
+    Tested in: tests/test_bad_input.py::test_rest_modes_match_the_linear_analysis
+    """
+    return rest_elastic_modes(d)[0]
+
+
+def rest_elastic_modes(d: DetectorConfig):
+    """(frequencies [Hz] (12,), ascending; labels (12,)): :func:`rest_elastic_frequencies` and, per mode, where
+    it lives — the body with most of its kinetic energy and the suspension with most of its potential energy
+    (e.g. ``"detector.B on detector.suspension_B"``), so that a message can name the fields behind it.  A mass
+    matrix too ill-conditioned for Cholesky (a moment of inertia many orders below the others) is solved by QZ
+    instead: its mode is infinitely fast."""
+    K, M, susp = _rest_matrices(d)
+    D = 1.0 / np.sqrt(np.diag(M))            # Jacobi scaling: bodies of very different sizes stay well posed
+    try:
+        w2, V = scipy.linalg.eigh(D[:, None] * K * D, D[:, None] * M * D)
+    except (np.linalg.LinAlgError, ValueError):
+        w2, V = scipy.linalg.eig(np.nan_to_num(D[:, None] * K * D), D[:, None] * M * D)
+        w2 = np.where(np.isfinite(w2), np.abs(w2), np.inf).real
+        V = V.real
+    V = D[:, None] * V
+    order = np.argsort(w2)[6:]
+    f = np.sqrt(np.clip(w2[order], 0.0, None)) / (2 * math.pi)
+    labels = []
+    for k in order:
+        v = np.nan_to_num(V[:, k] / max(np.abs(V[:, k]).max(), 1e-300))
+        kin = [float(v[6 * b:6 * b + 6] @ M[6 * b:6 * b + 6, 6 * b:6 * b + 6] @ v[6 * b:6 * b + 6]) for b in range(3)]
+        pot = [float((v[P] - v[:6]) @ K6 @ (v[P] - v[:6])) for P, K6 in susp]
+        labels.append(f"detector.{'CAB'[int(np.argmax(kin))]} on detector.suspension_{'AB'[int(np.argmax(pot))]}")
+    return f, labels
+
+
+def case_ellipsoid_semi_axes(b: RigidBodyConfig) -> np.ndarray:
+    """Semi-axes (a, b, c) [m] of the uniform ellipsoid with the body's mass and principal moments (the case C's
+    gravity model): I_x = m (b² + c²)/5 and cyclic, so a² = 5 (I_y + I_z − I_x) / (2 m).
+    Source: closed form (uniform solid ellipsoid)."""
+    I = np.asarray(b.inertia_kg_m2, float)
+    m = float(b.mass_kg)
+    return np.sqrt(np.clip(5.0 * (I.sum() - 2.0 * I) / (2.0 * m), 0.0, None))
+
+
+def check_body_density(name: str, b: RigidBodyConfig) -> None:
+    """No body is denser than :data:`MAX_DENSITY_KG_M3`: its polar moment about the CM, ½ (I_x + I_y + I_z) =
+    ∫ r² dm, is then at least that of a ball of that density, (3/5) m r_b² with r_b = (3 m / (4π ρ_max))^(1/3).
+    Source: closed form (a ball of the densest material minimises ∫ r² dm at a given mass)."""
+    r_b = (3.0 * b.mass_kg / (4.0 * math.pi * MAX_DENSITY_KG_M3)) ** (1.0 / 3.0)
+    need = 0.6 * b.mass_kg * r_b ** 2
+    if 0.5 * float(sum(b.inertia_kg_m2)) < need:
+        raise ConfigError(f"{name}.mass_kg, {name}.inertia_kg_m2: {b.mass_kg:g} kg with these moments would be "
+                          f"denser than any material (half the trace of the inertia must be >= {need:.3g} kg m^2, "
+                          f"a ball of {MAX_DENSITY_KG_M3:g} kg/m^3)")
+
+
+def check_body_extent(name: str, b: RigidBodyConfig, radius_m: float, where: str) -> None:
+    """A body inside a ball of ``radius_m`` has ∫ r² dm ≤ m R² about its CM, i.e. ½ (I_x + I_y + I_z) ≤ m R²;
+    and no principal moment below :data:`MIN_INERTIA_RATIO` of the largest (thinner than a wire).
+    Source: closed form (every mass element within R of the CM)."""
+    I = np.asarray(b.inertia_kg_m2, float)
+    if 0.5 * I.sum() > b.mass_kg * radius_m ** 2:
+        raise ConfigError(f"{name}.mass_kg, {name}.inertia_kg_m2: {b.mass_kg:g} kg with these moments has a radius "
+                          f"of gyration of {math.sqrt(0.5 * I.sum() / b.mass_kg):.3g} m, larger than {where} "
+                          f"({radius_m:.3g} m)")
+    if I.min() < MIN_INERTIA_RATIO * I.max():
+        raise ConfigError(f"{name}.inertia_kg_m2: {I.tolist()} has a principal moment below {MIN_INERTIA_RATIO:g} of "
+                          f"the largest (a body thinner than a wire)")
+
+
+def check_case_body(C: RigidBodyConfig, capsule_radius_m: float, capsule_height_m: float) -> np.ndarray:
+    """The case C as its equivalent uniform ellipsoid (:func:`case_ellipsoid_semi_axes`): it must be no denser
+    than :data:`MAX_DENSITY_KG_M3` and fit inside the capsule; returns its semi-axes [m]."""
+    ax = case_ellipsoid_semi_axes(C)
+    vol = 4.0 / 3.0 * math.pi * float(np.prod(ax))
+    rho = C.mass_kg / vol if vol > 0 else math.inf
+    if rho > MAX_DENSITY_KG_M3:
+        raise ConfigError(f"detector.C.mass_kg, detector.C.inertia_kg_m2: a uniform ellipsoid with {C.mass_kg:g} kg "
+                          f"and these moments (semi-axes {np.round(ax, 9).tolist()} m) has {rho:.3g} kg/m^3, denser "
+                          f"than any material ({MAX_DENSITY_KG_M3:g} kg/m^3)")
+    if ax.max() >= min(capsule_radius_m, 0.5 * capsule_height_m):
+        raise ConfigError(f"detector.C.inertia_kg_m2, detector.C.mass_kg, gravity.capsule.radius_m, "
+                          f"gravity.capsule.height_m: the case's equivalent uniform ellipsoid (semi-axes "
+                          f"{np.round(ax, 6).tolist()} m for {C.mass_kg:g} kg) does not fit in the capsule "
+                          f"(R = {capsule_radius_m:g} m, H = {capsule_height_m:g} m)")
+    return ax
+
+
+def check_cm_inside_ellipsoid(field: str, p, semi_axes, what: str) -> None:
+    """Raise naming ``field`` unless the point ``p`` (3,) [m] lies strictly inside the ellipsoid."""
+    ax = np.asarray(semi_axes, float)
+    p = np.asarray(p, float)
+    if np.any(ax <= 0) or float(np.sum((p / ax) ** 2)) >= 1.0:
+        raise ConfigError(f"{field}: {p.tolist()} m lies outside {what} (semi-axes {np.round(ax, 6).tolist()} m)")
+
+
+def check_spin_below_modes(spin_hz: float, f_elastic, labels=None, field: str = "release.spin_rate_hz") -> None:
+    """The spin must be at most :data:`MAX_SPIN_FRACTION` of the lowest elastic mode at rest (faster, the
+    centrifugal softening m ω_s² is no longer small against the suspension and the detector is no longer the
+    paper's linear accelerometer; at ω_s = ω_e it is unstable)."""
+    i = int(np.argmin(f_elastic))
+    f_lo = float(f_elastic[i])
+    where = f", mostly {labels[i]}" if labels else ""
+    if spin_hz > MAX_SPIN_FRACTION * f_lo:
+        raise ConfigError(f"{field}: {spin_hz:g} Hz is not well below the lowest elastic mode of the detector "
+                          f"({f_lo:.4g} Hz at rest{where}); at most {MAX_SPIN_FRACTION:g} x that, "
+                          f"{MAX_SPIN_FRACTION * f_lo:.4g} Hz")
+
+
+def step_growth(scheme: str, h: float, f_elastic, duration_s: float) -> float:
+    """Factor by which the fixed-step ``scheme`` amplifies the fastest-growing undamped elastic mode over
+    ``duration_s``: max over the modes of |R(i h ω)|^(T/h) (1 for the schemes without a polynomial)."""
+    coeffs = STABILITY_POLYNOMIALS.get(scheme)
+    if coeffs is None:
+        return 1.0
+    z = 1j * h * 2 * math.pi * np.asarray(f_elastic, float)
+    R = np.abs(np.polynomial.polynomial.polyval(z, coeffs))
+    log_growth = float(np.max(np.log(R))) * duration_s / h
+    return math.exp(min(log_growth, 700.0))
+
+
+def check_step_resolves_modes(field: str, scheme: str, h: float, f_elastic, duration_s: float,
+                              labels=None) -> None:
+    """A fixed step ``h`` [s] must resolve the highest elastic mode (h · f_max ≤ :data:`MAX_STEP_CYCLES`) and
+    the explicit scheme must not amplify any undamped mode by more than :data:`MAX_GROWTH` over the fall."""
+    i = int(np.argmax(f_elastic))
+    f_max = float(f_elastic[i])
+    where = f", mostly {labels[i]}" if labels else ""
+    if not math.isfinite(f_max):
+        raise ConfigError(f"{field}: no step resolves the highest elastic mode (infinitely fast{where}: a mass or "
+                          f"moment of inertia is numerically zero against the suspension)")
+    if h * f_max > MAX_STEP_CYCLES:
+        raise ConfigError(f"{field}: a fixed step of {h:g} s does not resolve the highest elastic mode "
+                          f"({f_max:.4g} Hz{where}); at most {MAX_STEP_CYCLES / f_max:.3g} s (8 steps per period)")
+    g = step_growth(scheme, h, f_elastic, duration_s)
+    if g > MAX_GROWTH:
+        # the largest step that keeps the growth below the bound: growth ~ h^p, so bisect on log h
+        lo, hi = 0.0, h
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if step_growth(scheme, mid, f_elastic, duration_s) <= MAX_GROWTH else (lo, mid)
+        raise ConfigError(f"{field}: {scheme} at fixed steps of {h:g} s amplifies the undamped "
+                          f"{f_max:.4g} Hz mode{where} {g:.3g} times over the {duration_s:g} s fall (numerical "
+                          f"instability); at most {lo:.3g} s, or a scheme stable on the imaginary axis")
+
+
+#: Bounds of the operating point (each with its reason in docs/robustness.md).
+MIN_SAMPLES = 16                 # a fall's spectrum and line fits need a record
+MIN_GAP_M = 1e-9                 # below a nanometre a capacitor gap is atomic contact
+MAX_ACCEL_OMEGA0_RAD_S = 1e6     # a 160 kHz accelerometer; the detector's own is ~140 rad/s
+MAX_ALTITUDE_M = 1e7             # beyond, Earth's field is not the experiment's (the paper: 40 km)
+MIN_LATTICE_M = 1e-6             # finer, the O(N_lumps) centre sums dominate the fall (measured: 2x at 1e-7 m)
+
+
+def validate_plausibility(cfg: Config, case_axes, sweep_case: bool) -> None:
+    """The configuration-level plausibility checks (see the module docstring), after every field is valid:
+    the sweep's CM offsets inside the case C, |η| < 1, the spin and every release rate well below the lowest
+    elastic mode, the sampling and steps, the sensor's sizes and noise, altitude, drag, lattice, rigid band."""
+    d, sw, sim, sen = cfg.detector, cfg.sweep, cfg.simulation, cfg.sensor
+    case = "the case C's equivalent uniform ellipsoid"
+    if not sweep_case:
+        top = max(sw.cm_offset_m, default=0.0)
+        for u in sw.cm_offset_directions:
+            check_cm_inside_ellipsoid("sweep.cm_offset_m", top * np.asarray(u, float) / math.hypot(*u), case_axes,
+                                      f"{case} (largest offset {top:g} m along {list(u)})")
+        if 6 * sw.mc_cm_offset_sigma_m >= case_axes.min():
+            raise ConfigError(f"sweep.mc_cm_offset_sigma_m: {sw.mc_cm_offset_sigma_m:g} m puts Monte Carlo CM offsets "
+                              f"outside the case C (6 sigma must be below its smallest semi-axis, "
+                              f"{case_axes.min():.4g} m)")
+    if not abs(sim.eta) < 1:
+        raise ConfigError(f"simulation.eta: the EP violation is a fraction of g, |eta| < 1, got {sim.eta}")
+    f, where = rest_elastic_modes(d)
+    f_s = cfg.release.spin_rate_hz
+    check_spin_below_modes(f_s, f, where)
+    w_max = 2 * math.pi * MAX_SPIN_FRACTION * float(np.min(f))
+    w = np.asarray(cfg.release.rate_error_rad_s, float) + np.array([2 * math.pi * f_s, 0.0, 0.0])
+    deg = math.pi / 180
+    for field, rate in (("release.rate_error_rad_s", float(np.linalg.norm(w))),
+                        ("sweep.rate_error_deg_s", math.hypot(2 * math.pi * f_s, max(sw.rate_error_deg_s, default=0)
+                                                              * deg)),
+                        ("sweep.mc_rate_error_sigma_deg_s", math.hypot(2 * math.pi * f_s,
+                                                                       6 * sw.mc_rate_error_sigma_deg_s * deg))):
+        if rate > w_max:
+            raise ConfigError(f"{field}: the angular velocity at release ({rate:.4g} rad/s with the spin) is not well "
+                              f"below the lowest elastic mode ({float(np.min(f)):.4g} Hz); at most {w_max:.4g} rad/s")
+    if not sim.sample_rate_hz > 4 * f_s:
+        raise ConfigError(f"simulation.sample_rate_hz: must exceed 4 x release.spin_rate_hz = {4 * f_s:g} Hz (the "
+                          f"2 f_s line below the Nyquist frequency), got {sim.sample_rate_hz:g}")
+    T_sw = sw.duration_s if sw.duration_s > 0 else sim.duration_s
+    for name, T in (("simulation.duration_s", sim.duration_s), ("sweep.duration_s", T_sw)):
+        if T * sim.sample_rate_hz < MIN_SAMPLES:
+            raise ConfigError(f"{name}: {T:g} s at simulation.sample_rate_hz = {sim.sample_rate_hz:g} Hz records "
+                              f"fewer than {MIN_SAMPLES} samples")
+    sc = sim.simulator
+    if not sc.use_error_control:
+        check_step_resolves_modes("simulation.simulator.max_step_size", sc.integration_scheme,
+                                  runner_step(sc.max_step_size, sim.sample_rate_hz), f, sim.duration_s, where)
+    if sw.integrator:
+        check_step_resolves_modes("sweep.step_s", sw.integrator, runner_step(sw.step_s, sim.sample_rate_hz), f, T_sw,
+                                  where)
+    if sc.target_realtime_rate > 0 and sim.duration_s / sc.target_realtime_rate > 3600 * cfg.limits.max_cpu_hours:
+        raise ConfigError(f"simulation.simulator.target_realtime_rate: a {sim.duration_s:g} s fall paced at "
+                          f"{sc.target_realtime_rate:g} x real time lasts {sim.duration_s / sc.target_realtime_rate:.3g} s,"
+                          f" beyond limits.max_cpu_hours = {cfg.limits.max_cpu_hours:g}")
+    size = float(case_axes.max())
+    if not sen.gap_m >= MIN_GAP_M:
+        raise ConfigError(f"sensor.gap_m: at least {MIN_GAP_M:g} m (a capacitor gap, not atomic contact), got {sen.gap_m}")
+    for field, v in (("sensor.gap_m", sen.gap_m), ("sensor.lever_arm_m", sen.lever_arm_m),
+                     ("sensor.electrode_area_m2", math.sqrt(sen.electrode_area_m2))):
+        if v >= size:
+            raise ConfigError(f"{field}: {v:g} m does not fit in the case C (largest semi-axis {size:.4g} m)")
+    sigma = sen.white_noise_m_per_rthz * math.sqrt(0.5 * sim.sample_rate_hz)
+    if sigma >= sen.gap_m:
+        raise ConfigError(f"sensor.white_noise_m_per_rthz: {sen.white_noise_m_per_rthz:g} m/sqrt(Hz) over the "
+                          f"{0.5 * sim.sample_rate_hz:g} Hz band is {sigma:.3g} m rms, more than the gap sensor.gap_m")
+    if sen.accel_omega0_rad_s > MAX_ACCEL_OMEGA0_RAD_S:
+        raise ConfigError(f"sensor.accel_omega0_rad_s: at most {MAX_ACCEL_OMEGA0_RAD_S:g} rad/s, got "
+                          f"{sen.accel_omega0_rad_s:g}")
+    if sim.altitude_m > MAX_ALTITUDE_M:
+        raise ConfigError(f"simulation.altitude_m: at most {MAX_ALTITUDE_M:g} m (the paper's release is at 40 km), "
+                          f"got {sim.altitude_m:g}")
+    a = float(np.linalg.norm(sim.capsule_accel_W_m_s2))
+    if a > STANDARD_GRAVITY:
+        raise ConfigError(f"simulation.capsule_accel_W_m_s2: the capsule's drag deceleration cannot exceed g "
+                          f"({STANDARD_GRAVITY} m/s^2) in a fall, got {a:.4g} m/s^2")
+    if sim.gravity_lattice_m < MIN_LATTICE_M:
+        raise ConfigError(f"simulation.gravity_lattice_m: at least {MIN_LATTICE_M:g} m (finer, the capsule field is "
+                          f"recomputed at every step), got {sim.gravity_lattice_m:g}")
+    if not 2 * f_s < sw.rigid_band_hz < float(np.min(f)):
+        raise ConfigError(f"sweep.rigid_band_hz: the rigid-body band's corner must lie above 2 f_s "
+                          f"({2 * f_s:g} Hz, the lines it holds) and below the lowest elastic mode "
+                          f"({float(np.min(f)):.4g} Hz), got {sw.rigid_band_hz:g}")
