@@ -408,6 +408,7 @@ def test_store_records_are_what_a_resume_returns(tmp_path):
     f = tmp_path / f"{rec['hash']}.json"
     d = json.loads(f.read_text())
     d["result"]["peak_m"] = -1.0                                   # a marker only the store can return
+    d["checksum"] = S.result_checksum(d["hash"], d["result"], d["wall_s"])   # a sound record, re-sealed
     f.write_text(json.dumps(d))
     (again,) = S.run_cases(base_text(), sw.cases, workers=1, store=tmp_path, progress=None)
     assert again["result"]["peak_m"] == -1.0

@@ -31,9 +31,21 @@ from .cases import (
     grid_sweep,
     monte_carlo_sweep,
 )
-from .engine import Cluster, check_workers, run_case_task, run_cases, run_sweeps, stderr_progress, warm_up
+from .engine import (
+    Cluster,
+    SchedulerError,
+    SweepInterrupted,
+    check_scheduler,
+    check_workers,
+    run_case_task,
+    run_cases,
+    run_sweeps,
+    stderr_progress,
+    warm_up,
+)
 from .metrics import (
     METRIC_VERSION,
+    RESULT_KEYS,
     RUNNER_NAME,
     detected_lines,
     differential_displacement,
@@ -45,9 +57,20 @@ from .metrics import (
     run_case,
     simulate_case,
 )
-from .store import code_fingerprint, config_hash, fingerprint_files, read_record, record_path, write_record
+from .store import (
+    CaseLock,
+    check_record,
+    code_fingerprint,
+    config_hash,
+    fingerprint_files,
+    library_versions,
+    read_record,
+    record_path,
+    result_checksum,
+    write_record,
+)
 from .summary import PAPER_RATE_TOLERANCE_DEG_S, build_default_sweeps, summarize
-from .tolerances import bisect_tolerance, power_law_fit, tolerance_from_grid
+from .tolerances import bisect_tolerance, power_law_fit, tolerance_from_grid, verdict
 
 __all__ = [
     "SweepError", "SWEEP_PARAMETERS", "DEG", "METRIC_VERSION", "RUNNER_NAME", "Case", "Sweep", "grid_sweep",
@@ -55,7 +78,9 @@ __all__ = [
     "config_hash", "code_fingerprint", "fingerprint_files", "record_path", "read_record", "write_record",
     "package_mass_properties", "simulate_case", "differential_displacement", "plant_differential_displacement",
     "lockin_fit", "detected_lines", "rigid_band_peak", "evaluate_case", "run_case", "run_case_task",
-    "check_workers", "stderr_progress", "Cluster", "warm_up", "run_cases", "run_sweeps",
+    "check_workers", "check_scheduler", "stderr_progress", "Cluster", "SchedulerError", "SweepInterrupted", "warm_up",
+    "run_cases", "run_sweeps", "check_record", "result_checksum", "library_versions", "CaseLock", "RESULT_KEYS",
+    "verdict",
     "tolerance_from_grid", "power_law_fit", "bisect_tolerance",
     "build_default_sweeps", "summarize", "PAPER_RATE_TOLERANCE_DEG_S",
 ]

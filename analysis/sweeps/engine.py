@@ -11,22 +11,28 @@ single-threaded computation; per-case seeds come from the sweep seed, the sweep 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
+import signal
+import socket
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
 from distributed import Client, LocalCluster, as_completed
+from distributed.comm import parse_address
 
 from .cases import Case, Sweep, SweepError, effective_config
 from .metrics import run_case
-from .store import config_hash, read_record, record_path, write_record
+from .store import CaseLock, check_record, config_hash, record_path, write_record
 
-__all__ = ["check_workers", "stderr_progress", "Cluster", "warm_up", "run_case_task", "run_cases", "run_sweeps"]
+__all__ = ["check_workers", "check_scheduler", "stderr_progress", "Cluster", "SchedulerError", "SweepInterrupted", "warm_up",
+           "run_case_task", "run_cases", "run_sweeps"]
 
 
 def check_workers(workers) -> Optional[int]:
@@ -59,35 +65,105 @@ def warm_up() -> bool:
     return True
 
 
+class SchedulerError(SweepError):
+    """The scheduler address cannot be used (malformed, or nothing answers there); names ``scheduler``."""
+
+
+def check_scheduler(address: str, timeout_s: float = 3.0) -> str:
+    """The scheduler ``address`` must parse (``tcp://host:port``, ``tls://…``, ``inproc://…``) and, for TCP and
+    TLS, something must accept a connection there within ``timeout_s``; else a one-line
+    :class:`SchedulerError` naming ``scheduler`` (checked before any work)."""
+    if not isinstance(address, str) or not address.strip():
+        raise SchedulerError(f"scheduler: must be an address string such as tcp://host:8786, got {address!r}")
+    try:
+        proto, loc = parse_address(address)
+    except (ValueError, TypeError) as e:
+        raise SchedulerError(f"scheduler: {address!r} is not an address such as tcp://host:8786 "
+                             f"({' '.join(str(e).split())})") from None
+    if proto in ("tcp", "tls"):
+        host, _, port = loc.rpartition(":")
+        if not port.isdigit() or not host:
+            raise SchedulerError(f"scheduler: {address!r} has no host:port")
+        try:
+            with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
+                pass
+        except OSError as e:
+            raise SchedulerError(f"scheduler: nothing answers at {address!r} "
+                                 f"({e.strerror or type(e).__name__})") from None
+    return address
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a sweep, after the cluster was shut down quietly; ``cases_kept``: how many of the sweep's
+    cases are in the store (a rerun resumes from them)."""
+
+    def __init__(self, cases_kept: int):
+        super().__init__(f"{cases_kept} cases kept in the store")
+        self.cases_kept = cases_kept
+
+
+@contextlib.contextmanager
+def _sigint_ignored():
+    """SIGINT ignored while the local cluster's processes start: they inherit the disposition, so Ctrl-C at a
+    terminal (sent to the whole process group) reaches only this process, which shuts them down quietly."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 class Cluster:
     """A Dask client on a local cluster (``workers`` processes, one thread each) or on ``scheduler``; a context
-    manager that closes what it started."""
+    manager that closes what it started, quietly (Dask's shutdown logging is silenced)."""
 
     def __init__(self, workers: Optional[int], scheduler: Optional[str]):
         self.cluster = None
         if scheduler:
+            check_scheduler(scheduler)
             try:
                 self.client = Client(scheduler, timeout="20s")
-            except (OSError, TimeoutError) as e:
-                raise SweepError(f"scheduler: cannot connect to {scheduler!r} ({' '.join(str(e).split())})") from None
+            except (OSError, TimeoutError, ValueError) as e:
+                raise SchedulerError(f"scheduler: cannot connect to {scheduler!r} "
+                                     f"({' '.join(str(e).split())})") from None
         else:
             n = workers or os.cpu_count() or 1
-            self.cluster = LocalCluster(n_workers=n, processes=True, threads_per_worker=1,
-                                        silence_logs=logging.ERROR, dashboard_address=":0")
+            with _sigint_ignored():
+                self.cluster = LocalCluster(n_workers=n, processes=True, threads_per_worker=1,
+                                            silence_logs=logging.ERROR, dashboard_address=":0")
             self.client = Client(self.cluster)
 
     def close(self):
-        try:
-            self.client.close()
-        finally:
-            if self.cluster is not None:
-                self.cluster.close()
+        with _quiet_dask():
+            try:
+                self.client.close()
+            finally:
+                if self.cluster is not None:
+                    self.cluster.close()
 
     def __enter__(self):
         return self
 
     def __exit__(self, *exc):
         self.close()
+
+
+@contextlib.contextmanager
+def _quiet_dask():
+    """Dask's loggers at CRITICAL while a cluster shuts down (an interrupted sweep's cancelled tasks and closed
+    comms are not news)."""
+    loggers = [logging.getLogger(n) for n in ("distributed", "tornado", "asyncio")]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        for lg, lv in zip(loggers, levels):
+            lg.setLevel(lv)
 
 
 def _records(config_yaml: str, cases: Sequence[Case]) -> List[dict]:
@@ -99,6 +175,21 @@ def _records(config_yaml: str, cases: Sequence[Case]) -> List[dict]:
     return recs
 
 
+def _use(r: dict, old: dict) -> None:
+    r["result"] = old["result"]
+    r["wall_s"] = old.get("wall_s")
+
+
+def _stored(store, r, warn) -> Optional[dict]:
+    """The sound stored record of ``r``'s case, or None (a damaged one reported through ``warn``)."""
+    if store is None:
+        return None
+    rec, why = check_record(record_path(store, r["hash"]), r["hash"])
+    if why:
+        warn(f"stored case {r['sweep']}[{r['index']}] ({r['hash']}) is recomputed: {why}")
+    return rec
+
+
 def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int] = None,
               scheduler: Optional[str] = None, store: Optional[os.PathLike] = None,
               progress: Optional[Callable[[str], None]] = stderr_progress, client=None,
@@ -108,18 +199,28 @@ def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int]
     case's wall time on its worker when it ran, kept in the store; ``result`` is
     :func:`~.metrics.evaluate_case`'s dict).
 
-    ``store``: directory of finished cases (``<hash>.json``); cases found there are not run again, and each
-    case is written there as soon as it finishes, so an interrupted call resumes.  ``workers``: local cluster
-    size (default: cores); ``scheduler``: address of an existing scheduler; ``client``: an existing
-    ``distributed.Client`` (neither is started nor closed here).  If a case raises, the other cases still
-    finish and are stored, then the first error is raised.  Progress (cases done / total) goes to
-    ``progress``.  ``task``: the function run per case (default :func:`run_case_task`; tests wrap it).
+    ``store``: directory of finished cases (``<hash>.json``); sound records found there are not run again (a
+    damaged one is recomputed with a warning, :func:`~.store.check_record`), and each case is written there as
+    soon as it finishes, so an interrupted call resumes.  Each case is computed under its :class:`~.store.CaseLock`:
+    a case another run is computing is waited for and taken from the store, so two runs on one store never
+    compute a case twice.  ``workers``: local cluster size (default: cores); ``scheduler``: address of an existing
+    scheduler; ``client``: an existing ``distributed.Client`` (neither is started nor closed here).  If a case
+    raises, the other cases still finish and are stored, then the first error is raised.  Ctrl-C shuts the
+    cluster down and raises :class:`SweepInterrupted` (how many cases the store keeps).  Progress (cases done /
+    total) and warnings go to ``progress``.  ``task``: the function run per case (default
+    :func:`run_case_task`; tests wrap it).
     """
     task = task or run_case_task
     workers = check_workers(workers)
     if scheduler is not None and not isinstance(scheduler, str):
-        raise SweepError(f"scheduler: must be an address string such as tcp://host:8786, got {scheduler!r}")
+        raise SchedulerError(f"scheduler: must be an address string such as tcp://host:8786, got {scheduler!r}")
     progress = progress or (lambda m: None)
+
+    def warn(msg):
+        progress(f"{label}: warning: {msg}")
+        if progress is not stderr_progress:
+            print(f"[sweep] warning: {msg}", file=sys.stderr, flush=True)
+
     store = Path(store) if store is not None else None
     if store is not None:
         store.mkdir(parents=True, exist_ok=True)
@@ -127,51 +228,121 @@ def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int]
     total = len(recs)
     todo = []
     for i, r in enumerate(recs):
-        old = read_record(record_path(store, r["hash"]), r["hash"]) if store is not None else None
+        old = _stored(store, r, warn)
         if old is not None:
-            r["result"] = old["result"]
-            r["wall_s"] = old.get("wall_s")
-            continue
-        todo.append(i)
+            _use(r, old)
+        else:
+            todo.append(i)
     done = total - len(todo)
     progress(f"{label}: {done}/{total} cases done ({done} from the store), {len(todo)} to run")
     if not todo:
         return recs
-    owner = None
-    if client is None:
-        owner = Cluster(workers, scheduler)
-        client = owner.client
+    state = {"done": done, "owner": None, "client": client}
     errors = []
     try:
-        futs = {}
-        for i in todo:
-            r = recs[i]
-            payload = {"config_yaml": config_yaml, "overrides": r["overrides"], "seed": r["seed"]}
-            f = client.submit(task, payload, key=f"eptest-case-{r['hash']}-{i}", pure=False)
-            futs[f] = i
-        for f in as_completed(futs):
-            i = futs[f]
+        _compute(config_yaml, recs, todo, store, task, workers, scheduler, state, errors, progress, warn, label)
+    except KeyboardInterrupt:
+        if state["owner"] is not None:
+            state["owner"].close()
+            state["owner"] = None
+        raise SweepInterrupted(state["done"]) from None
+    finally:
+        if state["owner"] is not None:
+            state["owner"].close()
+    if errors:
+        r, e = errors[0]
+        raise RuntimeError(f"{len(errors)} of {total} sweep cases failed; first: {r['sweep']}[{r['index']}] "
+                           f"overrides {r['overrides']}: {type(e).__name__}: {e}") from e
+    return recs
+
+
+def _compute(config_yaml, recs, todo, store, task, workers, scheduler, state, errors, progress, warn, label):
+    """Run the cases ``todo`` (indices into ``recs``), a window of them at a time, each under its case lock."""
+    total = len(recs)
+    locks: Dict[int, CaseLock] = {}
+    futs = {}
+
+    def client():
+        if state["client"] is None:
+            state["owner"] = Cluster(workers, scheduler)
+            state["client"] = state["owner"].client
+        return state["client"]
+
+    def claim(i, blocking) -> bool:
+        """True if this run is to compute case i (its lock held, no sound record appeared meanwhile)."""
+        r = recs[i]
+        if store is None:
+            return True
+        lock = CaseLock(store, r["hash"])
+        if not lock.acquire(blocking):
+            lock.release()
+            return False
+        old = _stored(store, r, warn)
+        if old is not None:                 # another run finished it while we waited
+            lock.release()
+            _use(r, old)
+            state["done"] += 1
+            progress(f"{label}: {state['done']}/{total} cases done ({r['sweep']}[{r['index']}] by another run)")
+            return None
+        locks[i] = lock
+        return True
+
+    ac = None                                # as_completed over the futures in flight (made with the client)
+
+    def submit(i):
+        nonlocal ac
+        r = recs[i]
+        payload = {"config_yaml": config_yaml, "overrides": r["overrides"], "seed": r["seed"]}
+        f = client().submit(task, payload, key=f"eptest-case-{r['hash']}-{i}", pure=False)
+        futs[f] = i
+        if ac is None:
+            ac = as_completed([f])
+        else:
+            ac.add(f)
+
+    try:
+        pending, waiting = list(todo), []
+        window = None
+        while pending or waiting or futs:
+            if window is None and (pending or waiting):
+                window = 2 * max(1, sum(client().nthreads().values()))
+            while pending and len(futs) < window:
+                i = pending.pop(0)
+                got = claim(i, blocking=False)
+                if got:
+                    submit(i)
+                elif got is False:
+                    waiting.append(i)
+            if not futs and waiting:        # only cases another run holds: wait for it, then take or compute
+                i = waiting.pop(0)
+                progress(f"{label}: waiting for another run computing {recs[i]['sweep']}[{recs[i]['index']}]")
+                if claim(i, blocking=True):
+                    submit(i)
+                continue
+            if not futs:
+                continue
+            f = next(ac)
+            i = futs.pop(f)
             r = recs[i]
             try:
                 out = f.result()
             except Exception as e:                               # noqa: BLE001 - reported after the others
                 errors.append((r, e))
                 progress(f"{label}: case {r['sweep']}[{r['index']}] failed: {type(e).__name__}: {e}")
-                continue
-            r["result"] = json.loads(json.dumps(out["result"], sort_keys=True))  # as a stored record reads
-            r["wall_s"] = float(out["wall_s"])
-            if store is not None:
-                write_record(record_path(store, r["hash"]), r)
-            done += 1
-            progress(f"{label}: {done}/{total} cases done")
+            else:
+                r["result"] = json.loads(json.dumps(out["result"], sort_keys=True))  # as a stored record reads
+                r["wall_s"] = float(out["wall_s"])
+                if store is not None:
+                    write_record(record_path(store, r["hash"]), r)
+                state["done"] += 1
+                progress(f"{label}: {state['done']}/{total} cases done")
+            if i in locks:
+                locks.pop(i).release()
     finally:
-        if owner is not None:
-            owner.close()
-    if errors:
-        r, e = errors[0]
-        raise RuntimeError(f"{len(errors)} of {total} sweep cases failed; first: {r['sweep']}[{r['index']}] "
-                           f"overrides {r['overrides']}: {type(e).__name__}: {e}") from e
-    return recs
+        for lock in locks.values():
+            lock.release()
+        for f in futs:
+            f.cancel()
 
 
 def run_sweeps(config_yaml: str, sweeps: Sequence[Sweep], **kw) -> Dict[str, List[dict]]:

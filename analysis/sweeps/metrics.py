@@ -37,7 +37,7 @@ from eptest_drake.systems.plant import build_detector_plant, release_state
 
 from .cases import DEG, effective_config
 
-__all__ = ["METRIC_VERSION", "RUNNER_NAME", "package_mass_properties", "simulate_case",
+__all__ = ["METRIC_VERSION", "RUNNER_NAME", "RESULT_KEYS", "package_mass_properties", "simulate_case",
            "differential_displacement", "plant_differential_displacement", "lockin_fit", "detected_lines",
            "rigid_band_peak", "evaluate_case", "run_case"]
 
@@ -45,6 +45,12 @@ __all__ = ["METRIC_VERSION", "RUNNER_NAME", "package_mass_properties", "simulate
 METRIC_VERSION = "sweeps-metric-4"
 #: the simulation that produces a case's record (part of the store key)
 RUNNER_NAME = "analysis.simulate.run_fall/gap_changes"
+#: the keys of :func:`evaluate_case`'s dict (what a stored record's result must hold)
+RESULT_KEYS = ("peak_m", "peak_time_s", "peak_rigid_band_m", "amplitude_fs_m", "amplitude_fs_sigma_m",
+               "phase_fs_rad", "eta_equivalent_fs", "eta_goal", "fit_nuisance_hz", "fit_residual_rms_m",
+               "release_springs", "omega0_sq", "g_local_m_s2", "end_of_scale_m", "passed", "rate_error_rad_s",
+               "rate_error_deg_s", "rate_error_direction_deg", "cm_offset_A_m", "cm_offset_B_m", "cm_offset_diff_m",
+               "inertia_C_x", "package", "duration_s", "n_samples", "runner")
 
 
 def package_mass_properties(cfg: Config) -> dict:

@@ -4,26 +4,40 @@ The key (:func:`config_hash`) hashes the case's effective configuration (without
 without readout noise, without the noise seed), the metric settings, the metric version and runner name
 (:data:`~.metrics.METRIC_VERSION`, :data:`~.metrics.RUNNER_NAME`) and a fingerprint of the source of every
 module a case runs (:func:`code_fingerprint`), so a stored case computed by other code or other settings is
-never reused.  Records are written atomically (a temporary file, then a rename); a missing, torn or foreign
-file reads as absent, so its case simply runs again.
+never reused.  Each record also carries a SHA-256 checksum of its result (:func:`result_checksum`) and the
+versions of the package, Drake, NumPy and SciPy that computed it (:func:`library_versions`).
+
+:func:`check_record` trusts nothing: a record that is torn, foreign, of another format, fails its checksum, lacks
+a result key (:data:`~.metrics.RESULT_KEYS`), holds a non-finite number or was computed with other library
+versions is reported (the engine recomputes it with a warning); a directory in a record's place is moved aside.
+Records are written atomically (a temporary file with a unique name, then a rename).  :class:`CaseLock` is the
+per-case lock that keeps two runs on one store from computing the same case twice.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import fcntl
 import functools
 import hashlib
 import importlib.util
 import json
+import math
 import os
+import tempfile
+from importlib import metadata
 from pathlib import Path
 from typing import List, Optional, Tuple
 
-from eptest_drake.config import Config, SweepConfig, dump_config
+from eptest_drake.config import Config, LimitsConfig, SweepConfig, dump_config
 
-from .metrics import METRIC_VERSION, RUNNER_NAME
+from .metrics import METRIC_VERSION, RESULT_KEYS, RUNNER_NAME
 
-__all__ = ["config_hash", "code_fingerprint", "fingerprint_files", "record_path", "read_record", "write_record"]
+__all__ = ["config_hash", "code_fingerprint", "fingerprint_files", "record_path", "read_record", "write_record",
+           "check_record", "result_checksum", "library_versions", "RECORD_FORMAT", "CaseLock"]
+
+#: the record layout (a record of another format is recomputed)
+RECORD_FORMAT = "eptest-sweep-record-2"
 
 #: the installed packages whose modules a case runs (the app layer is not among them)
 _FINGERPRINT_PACKAGES = ("eptest_drake.analysis", "eptest_drake", "eptest_drake.systems")
@@ -31,9 +45,9 @@ _FINGERPRINT_PACKAGES = ("eptest_drake.analysis", "eptest_drake", "eptest_drake.
 
 def config_hash(cfg: Config) -> str:
     """Hex SHA-256 (first 24 digits) of what determines a case's result: the effective configuration without
-    the sweep section (grid sizes do not change a case) and, without readout noise, without the case's noise
+    the sweep section (grid sizes do not change a case) and the resource limits and, without readout noise, without the case's noise
     seed; the metric settings it uses, :data:`~.metrics.METRIC_VERSION` and :func:`code_fingerprint`."""
-    core = dataclasses.replace(cfg, sweep=SweepConfig())
+    core = dataclasses.replace(cfg, sweep=SweepConfig(), limits=LimitsConfig())
     if cfg.sensor.white_noise_m_per_rthz == 0:
         # without readout noise the case seed cannot change the result: leave it out, so the same physical
         # case is reused whatever its position in a grid
@@ -79,20 +93,130 @@ def record_path(store: Path, h: str) -> Path:
     return Path(store) / f"{h}.json"
 
 
-def read_record(path: Path, h: str) -> Optional[dict]:
-    """The stored record at ``path`` if it is whole and carries key ``h`` and a result dict, else ``None``."""
+@functools.lru_cache(maxsize=1)
+def library_versions() -> dict:
+    """Versions of the package and of the libraries a case's numbers depend on (eptest-drake, drake, numpy,
+    scipy); ``None`` for one that is not installed."""
+    out = {}
+    for dist in ("eptest-drake", "drake", "numpy", "scipy"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = None
+    return out
+
+
+def result_checksum(h: str, result: dict, wall_s) -> str:
+    """SHA-256 of the canonical JSON of a record's key, result and wall time."""
+    text = json.dumps({"hash": h, "result": result, "wall_s": wall_s}, sort_keys=True, allow_nan=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _non_finite(obj, where=""):
+    """The path of the first non-finite float in ``obj`` (None if every number is finite)."""
+    if isinstance(obj, float):
+        return None if math.isfinite(obj) else (where or "value")
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            bad = _non_finite(v, f"{where}.{k}" if where else k)
+            if bad:
+                return bad
+    if isinstance(obj, list):
+        for i, v in enumerate(obj):
+            bad = _non_finite(v, f"{where}[{i}]")
+            if bad:
+                return bad
+    return None
+
+
+def check_record(path: Path, h: str) -> Tuple[Optional[dict], Optional[str]]:
+    """(record, None) if the record at ``path`` is sound and carries key ``h``; (None, None) if there is none;
+    (None, why) if there is one that must not be trusted (see the module docstring).  A directory in the
+    record's place is renamed to ``<name>.damaged-<n>`` (nothing is deleted)."""
+    path = Path(path)
+    if path.is_dir():
+        n = 0
+        while path.with_name(f"{path.name}.damaged-{n}").exists():
+            n += 1
+        try:
+            os.replace(path, path.with_name(f"{path.name}.damaged-{n}"))
+        except OSError as e:
+            return None, f"a directory stands in its place and cannot be moved aside ({e.strerror})"
+        return None, f"a directory stood in its place (moved aside to {path.name}.damaged-{n})"
     try:
-        rec = json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None                       # missing or half-written: run again
-    if not isinstance(rec, dict) or rec.get("hash") != h or not isinstance(rec.get("result"), dict):
-        return None
-    return rec
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return None, None
+    except (OSError, UnicodeDecodeError) as e:
+        return None, f"unreadable ({getattr(e, 'strerror', None) or type(e).__name__})"
+    try:
+        rec = json.loads(text)
+    except ValueError:
+        return None, "not whole JSON (a torn write?)"
+    if not isinstance(rec, dict) or rec.get("hash") != h:
+        return None, "not the record of this case (another key)"
+    if rec.get("format") != RECORD_FORMAT:
+        return None, f"of another format ({rec.get('format')!r})"
+    res = rec.get("result")
+    if not isinstance(res, dict):
+        return None, "no result"
+    missing = [k for k in RESULT_KEYS if k not in res]
+    if missing:
+        return None, f"its result lacks {', '.join(missing[:4])}{' …' if len(missing) > 4 else ''}"
+    if rec.get("checksum") != result_checksum(h, res, rec.get("wall_s")):
+        return None, "its checksum does not match its result (changed after it was written)"
+    bad = _non_finite(res) or _non_finite({"wall_s": rec.get("wall_s")})
+    if bad:
+        return None, f"a non-finite number at {bad}"
+    if rec.get("versions") != library_versions():
+        old = rec.get("versions") or {}
+        diff = [f"{k} {old.get(k)} (now {v})" for k, v in library_versions().items() if old.get(k) != v]
+        return None, f"computed with {', '.join(diff)}"
+    return rec, None
+
+
+def read_record(path: Path, h: str) -> Optional[dict]:
+    """The stored record at ``path`` if :func:`check_record` finds it sound, else ``None``."""
+    return check_record(path, h)[0]
 
 
 def write_record(path: Path, rec: dict) -> None:
-    """Write ``rec`` as JSON at ``path`` atomically: a temporary file beside it, then :func:`os.replace`."""
+    """Write ``rec`` as JSON at ``path`` atomically (a uniquely named temporary file beside it, then
+    :func:`os.replace`), with its format, checksum and library versions added."""
     path = Path(path)
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(rec, sort_keys=True, indent=1), encoding="utf-8")
-    os.replace(tmp, path)
+    rec = dict(rec, format=RECORD_FORMAT, versions=library_versions(),
+               checksum=result_checksum(rec["hash"], rec["result"], rec.get("wall_s")))
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(json.dumps(rec, sort_keys=True, indent=1))
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+class CaseLock:
+    """An exclusive lock on one case of a store (``<store>/.locks/<hash>.lock``, ``fcntl.flock``): the run
+    holding it computes the case; the lock dies with its process (a killed run leaves no stale lock).  Lock
+    files are never deleted (deleting one could let two runs hold "the" lock at once)."""
+
+    def __init__(self, store: Path, h: str):
+        d = Path(store) / ".locks"
+        d.mkdir(exist_ok=True)
+        self._f = open(d / f"{h}.lock", "a+")
+
+    def acquire(self, blocking: bool) -> bool:
+        try:
+            fcntl.flock(self._f, fcntl.LOCK_EX | (0 if blocking else fcntl.LOCK_NB))
+        except BlockingIOError:
+            return False
+        return True
+
+    def release(self) -> None:
+        try:
+            fcntl.flock(self._f, fcntl.LOCK_UN)
+        finally:
+            self._f.close()

@@ -102,7 +102,7 @@ def summarize(cfg: Config, results: dict) -> dict:
                   for g, w in zip(tol["grid"], tol["worst_peak_m"])]
     out["rate_error"] = {
         "parameter": "release angular-rate error perpendicular to the spin axis [deg/s]",
-        "max_tolerable_deg_s": tol["max_tolerable"], "bounded": tol["bounded"],
+        "max_tolerable_deg_s": tol["max_tolerable"], "bounded": tol["bounded"], "verdict": tol["verdict"],
         "first_failing_deg_s": tol["first_failing"], "interpolated_deg_s": tol["interpolated"],
         "extrapolated_deg_s": tol["extrapolated"], "paper_deg_s": PAPER_RATE_TOLERANCE_DEG_S,
         "worst_peak_at_paper_m": at_paper, "worst_rigid_band_peak_at_paper_m": at_paper_rb,
@@ -144,7 +144,7 @@ def summarize(cfg: Config, results: dict) -> dict:
             c["cm_offset_direction"] = u.round(12).tolist()
             c["cm_offset_magnitude_m"] = float(np.linalg.norm(c[f"cm_offset_{body}_m"]))
         per_dir.append({"direction": u.round(12).tolist(), "max_tolerable_m": t["max_tolerable"],
-                        "bounded": t["bounded"], "first_failing_m": t["first_failing"],
+                        "bounded": t["bounded"], "verdict": t["verdict"], "first_failing_m": t["first_failing"],
                         "interpolated_m": t["interpolated"], "extrapolated_m": t["extrapolated"],
                         "scaling": {"exponent": fit["exponent"], "coefficient_m_per_m": fit["coefficient"]},
                         "tolerance": t})
@@ -153,12 +153,18 @@ def summarize(cfg: Config, results: dict) -> dict:
         return (p["interpolated_m"] if p["interpolated_m"] is not None else
                 p["extrapolated_m"] if p["extrapolated_m"] is not None else math.inf)
     worst = min(per_dir, key=_key) if per_dir else None
+    failing = [p["direction"] for p in per_dir if p["max_tolerable_m"] is None]
+    if failing:          # some direction fails at its smallest offset: no tolerance on this grid
+        max_tol, verdict = None, f"fails at every value along {failing}"
+    else:
+        bounded = [p["max_tolerable_m"] for p in per_dir if p["bounded"]]
+        max_tol = min(bounded) if bounded else min((p["max_tolerable_m"] for p in per_dir), default=None)
+        verdict = "bounded" if bounded else "not bounded (passes at every value)"
     out["cm_offset"] = {
         "parameter": f"magnitude of proof mass {body}'s CM offset [m] along each direction (in {body}); "
                      f"rate error {cfg.release.rate_error_rad_s} rad/s, the other proof mass at its configured offset",
         "body": body,
-        "max_tolerable_m": min((p["max_tolerable_m"] for p in per_dir if p["bounded"]),
-                               default=worst["max_tolerable_m"] if worst else None),
+        "max_tolerable_m": max_tol, "verdict": verdict,
         "bounded": any(p["bounded"] for p in per_dir),
         "interpolated_m": worst["interpolated_m"] if worst else None,
         "most_sensitive_direction": worst["direction"] if worst else None,

@@ -11,7 +11,18 @@ import numpy as np
 from .cases import SweepError, check_parameter
 from .metrics import run_case
 
-__all__ = ["power_law_fit", "tolerance_from_grid", "bisect_tolerance"]
+__all__ = ["power_law_fit", "tolerance_from_grid", "bisect_tolerance", "verdict", "VERDICTS"]
+
+#: what a grid says about its tolerance: some values pass and a larger one fails; every value passes (the
+#: tolerance is only a lower bound); the smallest value already fails (no tolerance on this grid)
+VERDICTS = ("bounded", "not bounded (passes at every value)", "fails at every value")
+
+
+def verdict(n_passing: int, n_values: int) -> str:
+    """One of :data:`VERDICTS` for a grid whose ``n_passing`` smallest of ``n_values`` values pass."""
+    if n_values == 0 or n_passing == 0:
+        return VERDICTS[2] if n_values else "no values"
+    return VERDICTS[0] if n_passing < n_values else VERDICTS[1]
 
 
 def power_law_fit(x, y) -> dict:
@@ -57,7 +68,8 @@ def tolerance_from_grid(values, peaks, end_of_scale: float) -> dict:
     out = {"grid": grid.tolist(), "worst_peak_m": worst.tolist(), "end_of_scale_m": float(end_of_scale),
            "max_tolerable": float(grid[n_ok - 1]) if n_ok > 0 else None,
            "first_failing": float(grid[n_ok]) if n_ok < len(grid) else None,
-           "bounded": bool(n_ok < len(grid)), "interpolated": None, "extrapolated": None}
+           "bounded": bool(n_ok < len(grid)), "verdict": verdict(n_ok, len(grid)),
+           "interpolated": None, "extrapolated": None}
     if 0 < n_ok < len(grid):
         x0, x1, y0, y1 = grid[n_ok - 1], grid[n_ok], worst[n_ok - 1], worst[n_ok]
         if x0 > 0 and y0 > 0:

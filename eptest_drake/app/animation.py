@@ -14,6 +14,8 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 from eptest_drake.systems.plant import build_detector_plant
 
+from .outputs import write_text
+
 __all__ = ["body_poses", "write_animation"]
 
 
@@ -65,5 +67,5 @@ def write_animation(cfg, t, x, path, fps: float = 25.0, max_seconds: float | Non
             anim.SetTransform(k, f"/fall/{n}", RigidTransform(poses[n][k]))
     meshcat.SetAnimation(anim)
     path = Path(path)
-    path.write_text(meshcat.StaticHtml(), encoding="utf-8")
+    write_text(path, meshcat.StaticHtml())
     return path

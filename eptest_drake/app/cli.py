@@ -22,10 +22,12 @@ from pathlib import Path
 
 import yaml
 
+from eptest_drake.analysis.sweeps import SchedulerError, check_scheduler
 from eptest_drake.config import ConfigError, config_text, dump_config, load_config, shipped_configs, validate
 
 from . import bench, golden, jsonio, report
 from .commands import budget, gravity, modes, similarity, simulate, sweep
+from .outputs import ReplaceTogether, outputs_of, probe_writable, write_text
 
 __all__ = ["main"]
 
@@ -205,6 +207,8 @@ def _apply_options(cfg, args):
         cfg = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, eta=args.eta))
     if getattr(args, "workers", None) is not None and args.workers < 1:
         raise ConfigError(f"--workers: must be >= 1, got {args.workers}")
+    if getattr(args, "scheduler", None) is not None:
+        check_scheduler(args.scheduler)       # parses and answers: refused before any work
     validate(cfg)
     return cfg
 
@@ -222,19 +226,20 @@ def _check_out(out_arg: str) -> Path:
         raise ConfigError(f"--out: cannot create {out} ({e.strerror})") from None
     if not os.access(out, os.W_OK | os.X_OK):
         raise ConfigError(f"--out: {out} is not writable")
+    probe_writable(out)
     return out
 
 
 def _write_config(out: Path, text: str) -> None:
     """Write ``config.yaml`` in ``out`` through a temporary file and a rename, never through a symlink."""
-    dest = out / "config.yaml"
-    tmp = out / ".config.yaml.tmp"
-    try:
-        tmp.unlink(missing_ok=True)
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, dest)          # replaces a symlink itself, never the file it points to
-    except OSError as e:
-        raise ConfigError(f"--out: cannot write {dest} ({e.strerror})") from None
+    write_text(out / "config.yaml", text)
+
+
+def _interrupted(e: KeyboardInterrupt) -> str:
+    kept = getattr(e, "cases_kept", None)
+    if kept is not None:
+        return f"interrupted: {kept} cases kept in the store; rerun to resume"
+    return "interrupted: --out is as it was before this run"
 
 
 def main(argv=None) -> int:
@@ -257,15 +262,20 @@ def main(argv=None) -> int:
         if getattr(args, "write", None):
             golden.check_writable(args.write)
         effective = dump_config(cfg)
-        if args.command in _WRITES:
-            _write_config(out, effective)
-        result = _COMMANDS[args.command](cfg, out, args)
+        if args.command in _WRITES:      # the run's outputs and its config.yaml replace the previous ones together
+            with ReplaceTogether(out, outputs_of(args.command)) as outputs:
+                result = _COMMANDS[args.command](cfg, out, args)
+                outputs.commit(effective)
+        else:
+            result = _COMMANDS[args.command](cfg, out, args)
+    except SchedulerError as e:      # "scheduler: ..." from the engine: the option that gave it
+        print(f"error: --{' '.join(str(e).split())}", file=sys.stderr)
+        return 2
     except ConfigError as e:         # bad input only: an internal error stays a traceback
         print(f"error: {' '.join(str(e).split())}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("interrupted: partial results are kept in --out (a sweep's finished cases stay in its store; "
-              "rerun to resume)", file=sys.stderr)
+    except KeyboardInterrupt as e:
+        print(_interrupted(e), file=sys.stderr)
         return 130
     if args.json and result is not None:
         if isinstance(result, dict):

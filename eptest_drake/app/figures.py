@@ -5,6 +5,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from .outputs import save_png  # noqa: E402
+
 __all__ = ["new_figure", "save", "plt"]
 
 
@@ -14,7 +16,7 @@ def new_figure(nrows=1, ncols=1, figsize=(8, 5), squeeze=False):
 
 
 def save(fig, path, dpi=110):
-    """Save as PNG and close the figure."""
+    """Save as PNG (atomically, :func:`~.outputs.save_png`) and close the figure."""
     fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
+    save_png(fig, path, dpi=dpi)
     plt.close(fig)

@@ -24,6 +24,7 @@ from .commands.gravity import run as run_gravity
 from .commands.modes import run as run_modes
 from .commands.similarity import run as run_similarity
 from .commands.simulate import run as run_simulate
+from .outputs import probe_writable, write_text
 
 __all__ = ["headline_numbers", "headline_from_results", "compute_results", "write_golden", "compare_to_golden",
            "load_golden", "check_writable", "DEFAULT_PATH"]
@@ -157,6 +158,7 @@ def check_writable(path) -> Path:
         raise ConfigError(f"--write: the directory {parent} does not exist")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise ConfigError(f"--write: the directory {parent} is not writable")
+    probe_writable(parent, option="--write")
     return p
 
 
@@ -165,9 +167,7 @@ def write_golden(path=DEFAULT_PATH, cfg=None) -> list[dict]:
     temporary file in the same directory and a rename."""
     p = check_writable(path)
     rows = headline_numbers(cfg)
-    tmp = p.with_name(f".{p.name}.tmp")
-    tmp.write_text(json.dumps(rows, indent=1, sort_keys=True) + "\n", encoding="utf-8")
-    os.replace(tmp, p)
+    write_text(p, json.dumps(rows, indent=1, sort_keys=True) + "\n", option="--write")
     return rows
 
 

@@ -25,6 +25,7 @@ from .commands.similarity import run as run_similarity
 from .commands.simulate import run as run_simulate
 from .commands.sweep import run as run_sweep
 from .golden import headline_from_results
+from .outputs import write_text
 
 __all__ = ["run", "Page"]
 
@@ -177,7 +178,8 @@ def _simulation_sections(page: Page, results: dict, animation, out_dir: Path):
     sw = results["sweeps"]
     page.h(1, "Release tolerances (sweeps)")
     rate, cm = sw["rate_error"], sw["cm_offset"]
-    bound = "" if rate.get("bounded") else " or more (the top of the grid passes: not bounded)"
+    bound = {"bounded": "", "fails at every value": " (none on this grid: the smallest rate error already fails)"}.get(
+        rate.get("verdict"), " or more (the top of the grid passes: not bounded)")
     sig = rate.get("signal_frequency") or {}
     eos = rate.get("end_of_scale_reproducing_paper") or {}
     page.p(f"End-of-scale criterion (peak "
@@ -186,7 +188,8 @@ def _simulation_sections(page: Page, results: dict, animation, out_dir: Path):
            f"deg/s, which would be the limit for an end of scale of {fmt(eos.get('m'))} m).  Content at f_s "
            f"against the η goal: {fmt(sig.get('interpolated_deg_s'))} deg/s (interpolated).  Largest tolerable CM "
            f"offset: {fmt(cm.get('interpolated_m', cm.get('max_tolerable_m')))} m (interpolated; most sensitive "
-           f"along {cm.get('most_sensitive_direction')}).  {sw.get('n_cases', '?')} simulated falls.")
+           f"along {cm.get('most_sensitive_direction')}; {cm.get('verdict', 'bounded')}).  "
+           f"{sw.get('n_cases', '?')} simulated falls.")
     for fig in sorted((out_dir / "sweeps").glob("*.png")):
         page.image(f"sweeps/{fig.name}", fig.stem.replace("_", " "))
 
@@ -267,12 +270,12 @@ def run(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda m: N
     page.pre(dump_config(cfg))
     page.p("Wall time per step [s]: " + ", ".join(f"{k} {v:.1f}" for k, v in timing.items()))
 
-    (out_dir / "report.md").write_text(page.markdown(), encoding="utf-8")
-    (out_dir / "report.html").write_text(page.html(), encoding="utf-8")
-    (out_dir / "config.yaml").write_text(dump_config(cfg), encoding="utf-8")
+    write_text(out_dir / "report.md", page.markdown())
+    write_text(out_dir / "report.html", page.html())
+    write_text(out_dir / "config.yaml", dump_config(cfg))
     summary = {"report_html": str(out_dir / "report.html"), "report_md": str(out_dir / "report.md"),
                "wall_time_s": time.perf_counter() - t0, "step_wall_time_s": timing, "animation": animation,
                "headline": headline_from_results(results)}
-    (out_dir / "report.json").write_text(json.dumps(summary, indent=1))
+    write_text(out_dir / "report.json", json.dumps(summary, indent=1))
     progress(f"wrote {out_dir / 'report.html'} in {summary['wall_time_s']:.1f} s")
     return summary

@@ -8,6 +8,7 @@ from pathlib import Path
 from eptest_drake.analysis.budget import error_budget, pair_differential
 
 from ..figures import new_figure, save
+from ..outputs import atomic_open, write_text
 
 __all__ = ["run"]
 
@@ -34,8 +35,8 @@ def run(cfg, out_dir, progress=lambda m: None, gravity_result=None, modes=None) 
     out_dir.mkdir(parents=True, exist_ok=True)
     gravity_result = pair_differential(cfg) if gravity_result is None else gravity_result
     b = error_budget(cfg, gravity_result, progress=progress, modes=modes)
-    (out_dir / "budget.json").write_text(json.dumps(b, indent=1))
-    with open(out_dir / "budget.csv", "w", newline="") as f:
+    write_text(out_dir / "budget.json", json.dumps(b, indent=1))
+    with atomic_open(out_dir / "budget.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["term", "accel_m_s2", "accel_g", "eta_equiv", "source"])
         for t in b["terms"]:

@@ -21,6 +21,7 @@ from eptest_drake.constants import STANDARD_GRAVITY
 from eptest_drake.gravity import N_HARMONICS, capsule_field, differential_P1, imperfect, proof_mass_gravity
 
 from ..figures import new_figure, save
+from ..outputs import atomic_open, write_text
 
 __all__ = ["run", "order_rows"]
 
@@ -123,7 +124,7 @@ def run(cfg: Config, out_dir, progress=lambda m: None) -> dict:
         "capsule_convergence": conv,
     }
     out_dir.mkdir(parents=True, exist_ok=True)
-    with open(out_dir / "gravity_orders.csv", "w", newline="") as f:
+    with atomic_open(out_dir / "gravity_orders.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["body", "order", "force_amplitude_N", "torque_amplitude_Nm", "P1_accel_y_g"]
                    + [f"Fy_P{h}_N" for h in range(N_HARMONICS)])
@@ -132,13 +133,13 @@ def run(cfg: Config, out_dir, progress=lambda m: None) -> dict:
             for r in rows:
                 w.writerow([body, r["order"], r["force_amplitude_N"], r["torque_amplitude_Nm"], r["P1_accel_g"]]
                            + r["force_y_harmonics_N"])
-    with open(out_dir / "capsule_convergence.csv", "w", newline="") as f:
+    with atomic_open(out_dir / "capsule_convergence.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["method", "n_nodes", "rel_error"])
         for m, rows in conv.items():
             for r in rows:
                 w.writerow([m, r["n_nodes"], r["rel_error"]])
-    (out_dir / "gravity.json").write_text(json.dumps(result, indent=2))
+    write_text(out_dir / "gravity.json", json.dumps(result, indent=2))
     _figure([og, og_imp], ["perfect", "imperfect"], "force", out_dir / "fig4_forces.png",
             f"Figure 4: ordered gravity accelerations on the proof mass at p_KB = {g.p_KB_K_m} m (body frame)")
     _figure([og, og_imp], ["perfect", "imperfect"], "torque", out_dir / "fig5_torques.png",

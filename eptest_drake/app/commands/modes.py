@@ -17,6 +17,7 @@ import numpy as np
 from eptest_drake.analysis.linear_analysis import linear_analysis
 
 from ..figures import plt
+from ..outputs import atomic_open, save_png, write_text
 
 __all__ = ["run", "bench", "analyse"]
 
@@ -61,7 +62,7 @@ def _figure(res: dict, path: pathlib.Path, f_s: float) -> None:
         ax.set_title(f"Natural frequencies {title}\n(+{n0} rigid-body modes at 0 Hz)", fontsize=10)
         ax.grid(True, which="both", axis="x", alpha=0.3)
     fig.suptitle("Figure 9 — detector natural frequencies (paper: 2.999 Hz differential, 3.486 Hz common torsion)")
-    fig.savefig(path, dpi=120)
+    save_png(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -79,16 +80,15 @@ def run(cfg, out_dir: pathlib.Path, analysis: dict | None = None) -> dict:
     full["modes"] = [m.to_dict() for m in res["rest"]]
     full["modes_at_spin"] = [m.to_dict() for m in res["spin"]]
     full["commensurability"] = res["commensurability"]
-    (out_dir / "modes.json").write_text(json.dumps(full, indent=1, default=float, ensure_ascii=False),
-                                        encoding="utf-8")
-    with open(out_dir / "modes.csv", "w", newline="", encoding="utf-8") as f:
+    write_text(out_dir / "modes.json", json.dumps(full, indent=1, default=float, ensure_ascii=False))
+    with atomic_open(out_dir / "modes.csv", "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(["state", "index", "frequency_hz", "label", "kind", "growth_rate_1_per_s", "relative_energy"])
         for state, modes in (("rest", res["rest"]), ("spin", res["spin"])):
             for i, m in enumerate(modes):
                 w.writerow([state, i, f"{m.frequency_hz:.9g}", m.label, m.kind, f"{m.eigenvalue.real:.3g}",
                             f"{m.energy['relative']:.3g}"])
-    with open(out_dir / "lines.csv", "w", newline="", encoding="utf-8") as f:
+    with atomic_open(out_dir / "lines.csv", "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(["name", "frequency_hz", "order", "dist_fs_hz", "bins_fs", "dist_2fs_hz", "bins_2fs", "flagged"])
         for l in res["commensurability"]["lines"]:

@@ -16,6 +16,7 @@ from eptest_drake.requirements import derive_requirements, imperfection_amplitud
 from eptest_drake.similarity import acceleration_ratios, measured_exponents, table1
 
 from ..figures import new_figure, save
+from ..outputs import atomic_open, write_text
 
 __all__ = ["run"]
 
@@ -56,12 +57,12 @@ def run(cfg: Config, out_dir, progress=lambda m: None) -> dict:
         r["measured_accel_exponent_L"] = ae
     result = {"table1": rows, "verification": measured, "requirements": req}
     out_dir.mkdir(parents=True, exist_ok=True)
-    with open(out_dir / "table1.csv", "w", newline="") as f:
+    with atomic_open(out_dir / "table1.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    (out_dir / "requirements.json").write_text(json.dumps(req, indent=2))
-    (out_dir / "similarity.json").write_text(json.dumps(result, indent=2))
+    write_text(out_dir / "requirements.json", json.dumps(req, indent=2))
+    write_text(out_dir / "similarity.json", json.dumps(result, indent=2))
     _figure6(ratios, scales**3, g.max_order, out_dir / "fig6_similarity.png")
     progress(f"wrote {out_dir}/table1.csv, fig6_similarity.png, requirements.json")
     return result

@@ -29,6 +29,7 @@ from eptest_drake.analysis.spectra import amplitude_spectrum
 from eptest_drake.systems.diagram import build_fall_diagram
 
 from ..figures import plt
+from ..outputs import atomic_open, save_npz, save_png, write_text
 
 __all__ = ["run"]
 
@@ -45,7 +46,7 @@ def _figures(cfg, rec, ana, out: pathlib.Path) -> None:
     ax[1].set_xlabel("time [s]")
     for a in ax:
         a.grid(alpha=0.3)
-    fig.savefig(out / "fig10_dy_time.png", dpi=120)
+    save_png(fig, out / "fig10_dy_time.png", dpi=120)
     plt.close(fig)
 
     f, A = ana["f"], ana["A"]
@@ -64,7 +65,7 @@ def _figures(cfg, rec, ana, out: pathlib.Path) -> None:
     ax.set_ylabel("amplitude of y_A − y_B [m] (Nuttall window)")
     ax.set_title("Figure 11 — spectrum of y_A − y_B; grey: elastic modes at spin (linear analysis)")
     ax.grid(alpha=0.3, which="both")
-    fig.savefig(out / "fig11_spectrum.png", dpi=120)
+    save_png(fig, out / "fig11_spectrum.png", dpi=120)
     plt.close(fig)
 
 
@@ -96,7 +97,7 @@ def _figures(cfg, rec, ana, out: pathlib.Path) -> None:
     ax.set_title(f"Figure 12 — zoom around f_s = {f_s:g} Hz: λ = {lam:.5f} Hz and its combinations (grey)")
     ax.legend(fontsize=8, loc="upper right")
     ax.grid(alpha=0.3, which="both")
-    fig.savefig(out / "fig12_zoom.png", dpi=120)
+    save_png(fig, out / "fig12_zoom.png", dpi=120)
     plt.close(fig)
 
 
@@ -119,12 +120,12 @@ def run(cfg, out_dir, progress: Callable[[str], None] = print_to_stderr, modes: 
     ana = analyse_record(cfg, rec, modes=modes, progress=progress)
     est = ana["estimate"]
     _figures(cfg, rec, ana, out)
-    np.savez_compressed(out / "fall.npz", t=rec.t, gap_changes=rec.gap, measured_displacement=rec.measured,
+    save_npz(out / "fall.npz", t=rec.t, gap_changes=rec.gap, measured_displacement=rec.measured,
                         capacitances=rec.capacitances, bridge=rec.bridge, differential_acceleration=rec.accel,
                         R_WC=rec.R_WC, plant_state=rec.x, gravity_per_order=rec.gravity
                         if rec.gravity is not None else np.zeros(0), spectrum_f_hz=ana["f"],
                         spectrum_amplitude_m=ana["A"], eta_template_m=_template(rec, ana))
-    with open(out / "fall.csv", "w", newline="", encoding="utf-8") as fh:
+    with atomic_open(out / "fall.csv", "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(["t_s", "y_A_m", "y_B_m", "y_A_minus_y_B_m", "measured_y_A_minus_y_B_m", "C_A_plus_F",
                     "C_A_minus_F", "C_B_plus_F", "C_B_minus_F", "bridge_A", "bridge_B", "diff_accel_m_s2"])
@@ -170,8 +171,7 @@ def run(cfg, out_dir, progress: Callable[[str], None] = print_to_stderr, modes: 
         "files": ["fig10_dy_time.png", "fig11_spectrum.png", "fig12_zoom.png", "fall.npz", "fall.csv",
                   "peaks.json"],
     }
-    (out / "peaks.json").write_text(json.dumps(result, indent=1, default=float, ensure_ascii=False),
-                                    encoding="utf-8")
+    write_text(out / "peaks.json", json.dumps(result, indent=1, default=float, ensure_ascii=False))
     return result
 
 

@@ -24,6 +24,7 @@ from eptest_drake.analysis.sweeps import PAPER_RATE_TOLERANCE_DEG_S, build_defau
 from eptest_drake.config import Config, dump_config, validate_sweep_grid
 
 from ..figures import plt
+from ..outputs import OutputError, atomic_open, save_png, write_text
 
 __all__ = ["build_default_sweeps", "summarize", "run", "PAPER_RATE_TOLERANCE_DEG_S"]
 
@@ -34,7 +35,7 @@ _CSV_FIELDS = ["sweep", "index", "seed", "hash", "rate_error_deg_s", "rate_error
 
 
 def _write_csv(path: Path, summary: dict) -> None:
-    with open(path, "w", newline="", encoding="utf-8") as f:
+    with atomic_open(path, "w", newline="", encoding="utf-8") as f:
         w = csv.DictWriter(f, fieldnames=_CSV_FIELDS)
         w.writeheader()
         for name in ("rate_error", "cm_offset", "inertia_ratio", "monte_carlo"):
@@ -81,7 +82,7 @@ def _plots(out: Path, summary: dict) -> None:
     ax.legend(fontsize=7, loc="center left")
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(out / "sweep_rate_error.png", dpi=120)
+    save_png(fig, out / "sweep_rate_error.png", dpi=120)
     plt.close(fig)
 
     c = summary["cm_offset"]
@@ -106,7 +107,7 @@ def _plots(out: Path, summary: dict) -> None:
     ax.legend(fontsize=6.5)
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(out / "sweep_cm_offset.png", dpi=120)
+    save_png(fig, out / "sweep_cm_offset.png", dpi=120)
     plt.close(fig)
 
 
@@ -121,6 +122,8 @@ def run(cfg: Config, out_dir, workers: Optional[int] = None, scheduler: Optional
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     store = Path(cfg.sweep.store_dir) if cfg.sweep.store_dir else out / "sweep_store"
+    if not cfg.sweep.store_dir and store.is_symlink():
+        raise OutputError(f"--out: {store} is a symbolic link; set sweep.store_dir to keep the store elsewhere")
     sweeps = build_default_sweeps(cfg)
     text = dump_config(cfg)
     results = S.run_sweeps(text, sweeps, workers=workers, scheduler=scheduler, store=store, progress=progress)
@@ -129,6 +132,6 @@ def run(cfg: Config, out_dir, workers: Optional[int] = None, scheduler: Optional
     summary["store"] = str(store)
     summary["n_cases"] = sum(len(s.cases) for s in sweeps)
     _plots(out, summary)
-    (out / "sweeps.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
+    write_text(out / "sweeps.json", json.dumps(summary, indent=1))
     _write_csv(out / "sweeps.csv", summary)
     return summary
