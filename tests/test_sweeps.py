@@ -247,6 +247,37 @@ def test_summary_of_records_that_follow_known_laws():
     assert m["margin"] == pytest.approx(eos / 4e-6, rel=1e-12)
 
 
+@pytest.mark.parametrize("eos, rate_verdict, cm_verdicts", [
+    (1e-30, "fails at every value", ["fails at every value", "fails at every value"]),
+    (1e-6, "not bounded (passes at every value)", ["bounded", "not bounded (passes at every value)"]),
+    (1e3, "not bounded (passes at every value)", ["not bounded (passes at every value)"] * 2)])
+def test_summary_of_any_grid_says_bounded_not_bounded_or_fails_everywhere(eos, rate_verdict, cm_verdicts):
+    """Records with peaks y = s δ along two directions and y = k v in the rate: with an end of scale below every
+    peak, between them, or above all of them, the summary says which (no TypeError), and its tolerances are
+    the grid values the closed forms pass."""
+    cfg = load_config(text=f"budget: {{end_of_scale_m: {eos!r}}}\n"
+                           "sweep: {cm_offset_directions: [[0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]}")
+    common = {"duration_s": 28.0, "omega0_sq": 1.9e4, "g_local_m_s2": 9.7, "release_springs": "equilibrium",
+              "eta_equivalent_fs": 0.0}
+    rates, mags = [0.03, 0.3, 3.0], [1e-4, 1e-3, 1e-2, 1e-1]
+    rate_recs = [_rec(i, {"rate_error_deg_s": v, "rate_error_direction_deg": 0.0}, rate_error_deg_s=v,
+                      peak_m=1e-8 * v, peak_rigid_band_m=1e-8 * v, **common) for i, v in enumerate(rates)]
+    cm_recs = [_rec(0, {}, cm_offset_A_m=[m * u for u in d], peak_m=s_ * m, **common)
+               for d, s_ in (([0.0, 1.0, 0.0], 1.9e-4), ([1.0, 0.0, 0.0], 7e-7)) for m in mags]
+    out = S.summarize(cfg, {"rate_error": rate_recs, "cm_offset": cm_recs, "inertia_ratio": [], "monte_carlo": []})
+    r, c = out["rate_error"], out["cm_offset"]
+    assert r["verdict"] == rate_verdict and [p["verdict"] for p in c["directions"]] == cm_verdicts
+    passing = [v for v in rates if 1e-8 * v <= eos]
+    assert r["max_tolerable_deg_s"] == (max(passing) if passing else None)
+    per_dir = [max([m for m in mags if s_ * m <= eos], default=None) for s_ in (1.9e-4, 7e-7)]
+    assert [p["max_tolerable_m"] for p in c["directions"]] == per_dir
+    if None in per_dir:
+        assert c["max_tolerable_m"] is None and c["verdict"].startswith("fails at every value along")
+    else:
+        assert c["max_tolerable_m"] == min(per_dir)
+    json.dumps(out, allow_nan=True)                                     # the summary is plain data
+
+
 def test_case_seeds_and_monte_carlo_draws_are_deterministic_per_case():
     a = S.monte_carlo_sweep("mc", 5, seed=7, rate_sigma_deg_s=0.1, cm_sigma_m=1e-5, inertia_halfwidth=0.1)
     b = S.monte_carlo_sweep("mc", 3, seed=7, rate_sigma_deg_s=0.1, cm_sigma_m=1e-5, inertia_halfwidth=0.1)

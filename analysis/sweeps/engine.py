@@ -83,7 +83,7 @@ def check_scheduler(address: str, timeout_s: float = 3.0) -> str:
     if proto in ("tcp", "tls"):
         host, _, port = loc.rpartition(":")
         if not port.isdigit() or not host:
-            raise SchedulerError(f"scheduler: {address!r} has no host:port")
+            raise SchedulerError(f"scheduler: {address!r} is not an address such as tcp://host:8786 (no host:port)")
         try:
             with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
                 pass
@@ -277,7 +277,7 @@ def _compute(config_yaml, recs, todo, store, task, workers, scheduler, state, er
         if not lock.acquire(blocking):
             lock.release()
             return False
-        old = _stored(store, r, warn)
+        old = _stored(store, r, lambda m: None)      # (a damaged record was reported in the first pass)
         if old is not None:                 # another run finished it while we waited
             lock.release()
             _use(r, old)
