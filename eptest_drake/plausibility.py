@@ -61,7 +61,8 @@ def _skew(r):
 def _spatial_mass(b: RigidBodyConfig) -> np.ndarray:
     """6×6 mass matrix of a rigid body for small motions (dp of its origin, dθ), in its own axes:
     T = ½ m |ṗ + ω × c|² + ½ ωᵀ I_cm ω with c the CM offset and I_cm = diag(inertia_kg_m2).
-    Source: textbook rigid-body kinetic energy about a point other than the CM."""
+    Source: textbook rigid-body kinetic energy about a point other than the CM.
+    Tested in: tests/test_bad_input.py::test_rest_modes_match_the_linear_analysis"""
     m, c = float(b.mass_kg), np.asarray(b.p_BoBcm_B_m, float)
     S = _skew(c)
     M = np.zeros((6, 6))
@@ -131,7 +132,8 @@ def rest_elastic_modes(d: DetectorConfig):
 def case_ellipsoid_semi_axes(b: RigidBodyConfig) -> np.ndarray:
     """Semi-axes (a, b, c) [m] of the uniform ellipsoid with the body's mass and principal moments (the case C's
     gravity model): I_x = m (b² + c²)/5 and cyclic, so a² = 5 (I_y + I_z − I_x) / (2 m).
-    Source: closed form (uniform solid ellipsoid)."""
+    Source: closed form (uniform solid ellipsoid).
+    Tested in: tests/test_bad_input.py::test_case_ellipsoid_inverts_the_uniform_ellipsoid_inertia"""
     I = np.asarray(b.inertia_kg_m2, float)
     m = float(b.mass_kg)
     return np.sqrt(np.clip(5.0 * (I.sum() - 2.0 * I) / (2.0 * m), 0.0, None))
@@ -140,7 +142,8 @@ def case_ellipsoid_semi_axes(b: RigidBodyConfig) -> np.ndarray:
 def check_body_density(name: str, b: RigidBodyConfig) -> None:
     """No body is denser than :data:`MAX_DENSITY_KG_M3`: its polar moment about the CM, ½ (I_x + I_y + I_z) =
     ∫ r² dm, is then at least that of a ball of that density, (3/5) m r_b² with r_b = (3 m / (4π ρ_max))^(1/3).
-    Source: closed form (a ball of the densest material minimises ∫ r² dm at a given mass)."""
+    Source: closed form (a ball of the densest material minimises ∫ r² dm at a given mass).
+    Tested in: tests/test_bad_input.py::test_density_and_extent_bounds_at_a_ball_and_a_shell"""
     r_b = (3.0 * b.mass_kg / (4.0 * math.pi * MAX_DENSITY_KG_M3)) ** (1.0 / 3.0)
     need = 0.6 * b.mass_kg * r_b ** 2
     if 0.5 * float(sum(b.inertia_kg_m2)) < need:
@@ -152,7 +155,8 @@ def check_body_density(name: str, b: RigidBodyConfig) -> None:
 def check_body_extent(name: str, b: RigidBodyConfig, radius_m: float, where: str) -> None:
     """A body inside a ball of ``radius_m`` has ∫ r² dm ≤ m R² about its CM, i.e. ½ (I_x + I_y + I_z) ≤ m R²;
     and no principal moment below :data:`MIN_INERTIA_RATIO` of the largest (thinner than a wire).
-    Source: closed form (every mass element within R of the CM)."""
+    Source: closed form (every mass element within R of the CM).
+    Tested in: tests/test_bad_input.py::test_density_and_extent_bounds_at_a_ball_and_a_shell"""
     I = np.asarray(b.inertia_kg_m2, float)
     if 0.5 * I.sum() > b.mass_kg * radius_m ** 2:
         raise ConfigError(f"{name}.mass_kg, {name}.inertia_kg_m2: {b.mass_kg:g} kg with these moments has a radius "

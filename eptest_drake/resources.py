@@ -24,7 +24,7 @@ from typing import List
 from .schema import Config, ConfigError
 
 __all__ = ["Estimate", "estimate", "check_resources", "available_memory_bytes", "sweep_case_count",
-           "fall_steps", "runner_step", "STAGES"]
+           "fall_steps", "runner_step", "rotation_work", "STAGES"]
 
 #: derivative evaluations per step of each of Drake's schemes (implicit ones: a Jacobian's worth, assumed)
 STAGES = {"explicit_euler": 1, "semi_explicit_euler": 1, "runge_kutta2": 2, "runge_kutta3": 3,
@@ -53,6 +53,14 @@ class Estimate:
     memory_bytes: float
     cpu_s: float
     what: str
+
+
+def rotation_work(n: int) -> float:
+    """Σ_{k=1}^{n} k 3^k: the tensor components times index passes of rotating the inertia integrals of orders
+    1 … n (order k: 3^k components, k passes), in closed form 3 ((2n − 1) 3^n + 1) / 4.
+    Source: closed form (differentiated geometric series).
+    Tested in: tests/test_bad_input.py::test_rotation_work_closed_form_equals_the_sum"""
+    return 3.0 * ((2.0 * n - 1.0) * 3.0 ** n + 1.0) / 4.0
 
 
 def _tetra(n: int) -> int:
@@ -113,8 +121,7 @@ def estimate(cfg: Config) -> List[Estimate]:
     n = g.max_order
     p3 = 3.0 ** min(n, 600)                          # beyond that every estimate is infinite anyway
     rot = float(g.spin_angles) * p3 * 8 * _ROT_COPIES
-    # four bodies; Σ_{k=1}^{n} k 3^k = 3 ((2n − 1) 3^n + 1) / 4
-    rot_cpu = 4 * _ROT_S * g.spin_angles * 3.0 * ((2.0 * n - 1.0) * p3 + 1.0) / 4.0
+    rot_cpu = 4 * _ROT_S * g.spin_angles * rotation_work(min(n, 600))      # four bodies
     lumps = g.capsule.n_nodes + 21250 * 2            # the field and the discretisation convergence table
     N = n + 1
     taylor = 2.0 * min(g.capsule.n_nodes, _LUMP_CHUNK) * (N + 1) ** 3 * 8

@@ -23,8 +23,16 @@ from eptest_drake.app.cli import main
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.config import ConfigError, config_text, dump_config, load_config
 from eptest_drake.gravity import capsule_field, proof_mass_gravity
-from eptest_drake.plausibility import STABILITY_POLYNOMIALS, rest_elastic_frequencies
-from eptest_drake.resources import estimate
+from eptest_drake.plausibility import (
+    MAX_DENSITY_KG_M3,
+    STABILITY_POLYNOMIALS,
+    case_ellipsoid_semi_axes,
+    check_body_density,
+    check_body_extent,
+    rest_elastic_frequencies,
+)
+from eptest_drake.resources import estimate, rotation_work
+from eptest_drake.schema import RigidBodyConfig
 from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -172,3 +180,36 @@ def test_cpu_estimate_of_a_sweep_case_is_within_a_few_times_the_measured():
     e = next(e for e in estimate(cfg) if e.part == "the sweep")
     per_case = e.cpu_s / int(re.match(r"(\d+) cases", e.what).group(1))
     assert cpu / 4 <= per_case <= 10 * cpu, (cpu, per_case)
+
+
+def test_case_ellipsoid_inverts_the_uniform_ellipsoid_inertia():
+    """Semi-axes from the moments of a uniform ellipsoid built here (I_x = m (b² + c²)/5, cyclic)."""
+    m, (a, b, c) = 12.0, (0.3, 0.2, 0.1)
+    body = RigidBodyConfig(mass_kg=m, inertia_kg_m2=[m * (b * b + c * c) / 5, m * (a * a + c * c) / 5,
+                                                     m * (a * a + b * b) / 5])
+    np.testing.assert_allclose(case_ellipsoid_semi_axes(body), [a, b, c], rtol=1e-12)
+
+
+@pytest.mark.parametrize("factor, ok", [(0.95, True), (1.05, False)])
+def test_density_and_extent_bounds_at_a_ball_and_a_shell(factor, ok):
+    """A uniform ball (I = 2/5 m r²) just below / above the densest material's density, and a thin spherical
+    shell (I = 2/3 m R², ½ trace = m R²) just inside / outside the bounding radius."""
+    m = 2.0
+    rho = MAX_DENSITY_KG_M3 * factor
+    r = (3 * m / (4 * math.pi * rho)) ** (1 / 3)
+    ball = RigidBodyConfig(mass_kg=m, inertia_kg_m2=[0.4 * m * r * r] * 3)
+    R = 0.3
+    shell = RigidBodyConfig(mass_kg=m, inertia_kg_m2=[2 / 3 * m * R * R] * 3)
+    if ok:
+        check_body_density("b", ball)
+        check_body_extent("b", shell, R * 1.001, "the ball")
+    else:
+        with pytest.raises(ConfigError, match="^b.mass_kg, b.inertia_kg_m2: .* denser than any material"):
+            check_body_density("b", ball)
+        with pytest.raises(ConfigError, match="^b.mass_kg, b.inertia_kg_m2: .* radius of gyration"):
+            check_body_extent("b", shell, R * 0.999, "the ball")
+
+
+def test_rotation_work_closed_form_equals_the_sum():
+    for n in range(0, 25):
+        assert rotation_work(n) == pytest.approx(sum(k * 3.0 ** k for k in range(1, n + 1)), rel=1e-14, abs=1e-12)

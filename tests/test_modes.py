@@ -349,7 +349,8 @@ def test_bench_modes(cfg):
 
 @pytest.mark.parametrize("yaml_text, field", [
     ("detector: {C: {inertia_kg_m2: [1.2, 0.9, 1.46]}}", "detector.C.inertia_kg_m2"),
-    ("detector: {C: {p_BoBcm_B_m: [0.0, 0.0, 0.5]}}", "detector"),
+    ("detector: {C: {p_BoBcm_B_m: [0.0, 0.0, 0.28]}}", "detector"),      # inside C, too far for the modes
+    ("detector: {C: {p_BoBcm_B_m: [0.0, 0.0, 0.5]}}", "detector.C.p_BoBcm_B_m"),   # outside C: refused at load
 ])
 def test_unusable_packages_give_one_line_errors(cli_errors, yaml_text, field):
     err = cli_errors(yaml_text, "modes")
