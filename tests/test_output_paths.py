@@ -197,6 +197,10 @@ def test_bench_writes_nothing(capsys, tmp_path, monkeypatch):
 
 
 def test_help_names_exactly_the_files_each_command_writes():
-    for cmd, names in outputs.OUTPUTS.items():
-        listed = {w.strip() for w in cli._COMMAND_HELP[cmd][1].split(",")}
-        assert set(names) <= listed, cmd
+    """Every command that writes has its files registered (so they are replaced together): the files its
+    --help lists (directories aside) are those of outputs.OUTPUTS."""
+    for cmd in cli._WRITES:
+        if cmd == "report":
+            continue
+        listed = {w.strip() for w in cli._COMMAND_HELP[cmd][1].split(",") if not w.strip().endswith("/")}
+        assert listed == set(outputs.OUTPUTS[cmd]), cmd

@@ -63,13 +63,18 @@ def test_every_damaged_record_is_recomputed_with_a_warning(tmp_path, capsys):
     for r, (name, (_, why)), m in zip(ref, FAULTS.items(), msgs):
         assert m.startswith(f"sweep: warning: stored case rate[{r['index']}]") and why in m, (name, m)
     assert [r["result"] for r in again] == [r["result"] for r in ref]       # what an undamaged run returns
-    err = capsys.readouterr().err.splitlines()
-    assert sum("warning:" in ln for ln in err) == len(FAULTS) and not any("Traceback" in ln for ln in err)
+    assert not any("Traceback" in ln for ln in capsys.readouterr().err.splitlines())
     # every record is sound again; the directory was moved aside, not deleted
     for r in again:
         assert S.check_record(tmp_path / f"{r['hash']}.json", r["hash"])[1] is None
     (moved,) = tmp_path.glob("*.json.damaged-0")
     assert (moved / "x").read_text() == "keep"
+    # with progress silenced the warning still reaches stderr, on one line
+    FAULTS["a torn write"][0](tmp_path / f"{ref[0]['hash']}.json")
+    S.run_cases(TEXT, sw.cases, workers=1, store=tmp_path, progress=None)
+    err = capsys.readouterr().err.splitlines()
+    assert [ln for ln in err if "warning:" in ln] == [
+        f"[sweep] warning: stored case rate[0] ({ref[0]['hash']}) is recomputed: not whole JSON (a torn write?)"]
 
 
 _TWO_RUNS = textwrap.dedent("""

@@ -207,19 +207,21 @@ def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int]
     scheduler; ``client``: an existing ``distributed.Client`` (neither is started nor closed here).  If a case
     raises, the other cases still finish and are stored, then the first error is raised.  Ctrl-C shuts the
     cluster down and raises :class:`SweepInterrupted` (how many cases the store keeps).  Progress (cases done /
-    total) and warnings go to ``progress``.  ``task``: the function run per case (default
+    total) and warnings go to ``progress`` (warnings to stderr when it is None).  ``task``: the function run per case (default
     :func:`run_case_task`; tests wrap it).
     """
     task = task or run_case_task
     workers = check_workers(workers)
     if scheduler is not None and not isinstance(scheduler, str):
         raise SchedulerError(f"scheduler: must be an address string such as tcp://host:8786, got {scheduler!r}")
+    silent = progress is None
     progress = progress or (lambda m: None)
 
-    def warn(msg):
-        progress(f"{label}: warning: {msg}")
-        if progress is not stderr_progress:
+    def warn(msg):                  # through progress, or on stderr when progress is silenced: never lost
+        if silent:
             print(f"[sweep] warning: {msg}", file=sys.stderr, flush=True)
+        else:
+            progress(f"{label}: warning: {msg}")
 
     store = Path(store) if store is not None else None
     if store is not None:

@@ -36,7 +36,7 @@ _QUIET = False
 
 
 def _progress(msg: str) -> None:
-    if not _QUIET:
+    if not _QUIET or "warning:" in msg:          # -q silences progress, not warnings
         print(f"[eptest-drake] {msg}", file=sys.stderr, flush=True)
 
 
