@@ -8,10 +8,16 @@ import math
 
 import numpy as np
 
-from .schema import ConfigError, ProofMassConfig, RigidBodyConfig, SuspensionConfig
+from .schema import ConfigError, DesignConfig, ProofMassConfig, RigidBodyConfig, SuspensionConfig
 
 __all__ = ["positive", "nonnegative", "vector", "validate_proof_mass", "validate_rigid_body",
-           "validate_suspension", "suspension_stiffness", "combination_line_count"]
+           "validate_suspension", "suspension_stiffness", "combination_line_count", "validate_design",
+           "MAX_DESIGN_MAP_POINTS"]
+
+#: Resource bound on the design-space figure's grid (``design.map_points``) and its Drake linearisations
+#: (``design.map_nodes``).
+MAX_DESIGN_MAP_POINTS = 1_000_000
+MAX_DESIGN_MAP_NODES = 2_500
 
 
 def positive(name, value):
@@ -140,3 +146,47 @@ def combination_line_count(n_bases: int, order: int) -> int:
     d, n = int(n_bases) + 1, int(order)
     D = sum(2 ** i * math.comb(d, i) * math.comb(n, i) for i in range(min(d, n) + 1))
     return (D - (2 * n + 1)) // 2
+
+
+def _integer(name, value, lo, hi=None):
+    if isinstance(value, bool) or not isinstance(value, int) or value < lo or (hi is not None and value > hi):
+        rng = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+        raise ConfigError(f"{name}: must be an integer {rng}, got {value!r}")
+
+
+def validate_design(d: DesignConfig) -> None:
+    """The design section: ordered bounds (spin rate > 0, C's moments > 0), equal transverse bounds when
+    ``axisymmetric``, positive record lengths, optimiser settings and the design-space grid within bounds."""
+    vector("design.spin_rate_hz_range", d.spin_rate_hz_range, 2)
+    lo, hi = d.spin_rate_hz_range
+    if not 0 < lo <= hi:
+        raise ConfigError(f"design.spin_rate_hz_range: must be [lo, hi] with 0 < lo <= hi, got {d.spin_rate_hz_range}")
+    vector("design.inertia_C_min_kg_m2", d.inertia_C_min_kg_m2)
+    vector("design.inertia_C_max_kg_m2", d.inertia_C_max_kg_m2)
+    for v in d.inertia_C_min_kg_m2:
+        positive("design.inertia_C_min_kg_m2", v)
+    for i, (a, b) in enumerate(zip(d.inertia_C_min_kg_m2, d.inertia_C_max_kg_m2)):
+        if b < a:
+            raise ConfigError(f"design.inertia_C_max_kg_m2: [{i}] = {b} is below design.inertia_C_min_kg_m2[{i}] = {a}")
+    for name in ("inertia_C_min_kg_m2", "inertia_C_max_kg_m2"):
+        v = getattr(d, name)
+        if d.axisymmetric and v[1] != v[2]:
+            raise ConfigError(f"design.{name}: with design.axisymmetric the y and z bounds must be equal, got {v}")
+    nonnegative("design.min_torsion_hz", d.min_torsion_hz)
+    for v in d.record_lengths_s:
+        positive("design.record_lengths_s", v)
+    _integer("design.precession_order", d.precession_order, 1, 64)
+    _integer("design.seed", d.seed, 0, 2 ** 32 - 1)
+    _integer("design.maxiter", d.maxiter, 1)
+    _integer("design.popsize", d.popsize, 2)
+    _integer("design.polish_evaluations", d.polish_evaluations, 0)
+    nonnegative("design.tie_tolerance_bins", d.tie_tolerance_bins)
+    # the map's elastic modes are cubic interpolants of the Drake linearisations at the nodes: 4 per axis at least
+    for name, least, lim in (("map_points", 2, MAX_DESIGN_MAP_POINTS), ("map_nodes", 4, MAX_DESIGN_MAP_NODES)):
+        v = getattr(d, name)
+        if len(v) != 2:
+            raise ConfigError(f"design.{name}: must be [n_spin, n_ratio], got {v}")
+        for n in v:
+            _integer(f"design.{name}", n, least)
+        if v[0] * v[1] > lim:
+            raise ConfigError(f"design.{name}: at most {lim} points in all, got {v[0]} x {v[1]}")

@@ -24,6 +24,7 @@ from .checks import (
     combination_line_count,
     nonnegative,
     positive,
+    validate_design,
     validate_proof_mass,
     validate_rigid_body,
     validate_suspension,
@@ -301,6 +302,7 @@ def validate(cfg: Config) -> None:
                               f"simulation.simulator), got {sw.integrator!r}")
         positive("sweep.step_s", sw.step_s)
     validate_sweep_grid(cfg)
+    validate_design(cfg.design)
 
 
 def _validate_simulation(cfg: Config) -> None:

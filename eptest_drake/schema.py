@@ -19,7 +19,7 @@ __all__ = [
     "ConfigError", "PointMassConfig", "CapsuleConfig", "ShapeConfig", "ProofMassConfig", "ProofMassBodyConfig",
     "GravityConfig",
     "RigidBodyConfig", "SuspensionConfig", "DetectorConfig", "ReleaseConfig", "SensorConfig",
-    "SimulationConfig", "ModesConfig", "BudgetConfig", "SweepConfig", "Config", "SimulatorConfig",
+    "SimulationConfig", "ModesConfig", "BudgetConfig", "SweepConfig", "DesignConfig", "Config", "SimulatorConfig",
     "default_config", "default_simulator_config", "pair_proof_masses", "SPECTRAL_WINDOWS", "RELEASE_SPRINGS", "INTEGRATION_SCHEMES",
     "FIXED_STEP_ONLY_SCHEMES", "MAX_COMBINATION_LINES", "NUM_ELASTIC_MODES",
 ]
@@ -352,6 +352,40 @@ class SweepConfig:
 
 
 @dataclass
+class DesignConfig:
+    """Design exploration (``eptest-drake design``): the spin rate and case C's principal moments that maximise
+    the commensurability margin (:mod:`eptest_drake.analysis.design`).
+
+    Bounds: ``spin_rate_hz_range`` [lo, hi] [Hz]; ``inertia_C_min_kg_m2``/``inertia_C_max_kg_m2``: C's
+    principal moments (I_x, I_y, I_z) [kg m²] (a bound with lo = hi fixes that variable); ``axisymmetric``: C
+    keeps I_y = I_z (one transverse variable, whose bounds are the y ones; the z bounds must equal them).
+    Constraints: a minor-axis (prograde) package, torsion modes at spin above ``min_torsion_hz`` [Hz].
+    ``record_lengths_s``: record lengths [s] at which the margin is also reported and required (at least
+    ``modes.flag_within_bins`` bins), beside ``modes.record_length_s``.  ``precession_order``: order of the
+    precession family ``|n f_s + m λ|`` (harmonics of λ and f_s ± nλ) added to the modes' combination set.
+    Optimiser: scipy's differential evolution with ``seed``, ``maxiter`` generations of ``popsize`` × (number
+    of free variables) designs, then at most ``polish_evaluations`` Nelder–Mead evaluations (0: none); among the
+    designs within ``tie_tolerance_bins`` of the best margin, the one with the largest margin of the paper's
+    lines (precession family and elastic modes) is returned.  Design-space figure: ``map_points`` [n_spin,
+    n_ratio] grid points, elastic modes interpolated from ``map_nodes`` [n_spin, n_ratio] Drake linearisations.
+    """
+    spin_rate_hz_range: list[float] = _vec(0.2, 0.5)
+    inertia_C_min_kg_m2: list[float] = _vec(0.5, 1.0, 1.0)
+    inertia_C_max_kg_m2: list[float] = _vec(1.5, 2.0, 2.0)
+    axisymmetric: bool = True
+    min_torsion_hz: float = 2.5
+    record_lengths_s: list[float] = _vec(20.0, 28.0)
+    precession_order: int = 4
+    seed: int = 20240601
+    maxiter: int = 40
+    popsize: int = 10
+    polish_evaluations: int = 200
+    tie_tolerance_bins: float = 0.01
+    map_points: list[int] = _vec(81, 101)
+    map_nodes: list[int] = _vec(7, 7)
+
+
+@dataclass
 class Config:
     """The whole configuration; every command reads the section it needs."""
     gravity: GravityConfig = field(default_factory=GravityConfig)
@@ -362,6 +396,7 @@ class Config:
     modes: ModesConfig = field(default_factory=ModesConfig)
     budget: BudgetConfig = field(default_factory=BudgetConfig)
     sweep: SweepConfig = field(default_factory=SweepConfig)
+    design: DesignConfig = field(default_factory=DesignConfig)
 
 
 def default_config() -> Config:

@@ -10,7 +10,8 @@ Sweep parameters (:data:`SWEEP_PARAMETERS`): the release angular-rate error perp
 (magnitude ``rate_error_deg_s`` and direction ``rate_error_direction_deg`` in the Cy–Cz plane, from Cy towards
 Cz), the CM offsets of the proof masses A and B (per component, in the body's frame), and the package inertia
 ratio (``inertia_scale_Cx``, a factor on the case's I_x).  Any scalar configuration field can also be
-overridden by its dotted path (``"budget.end_of_scale_m"``).
+overridden by its dotted path (``"budget.end_of_scale_m"``), and an element of a list field by its index
+(``"detector.C.inertia_kg_m2[0]"``).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import dataclasses
 import itertools
 import json
 import math
+import re
 import zlib
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Sequence
@@ -87,7 +89,7 @@ def check_parameter(name: str) -> None:
     if name in SWEEP_PARAMETERS:
         return
     if "." in name:
-        _config_field_path(Config(), name)    # raises naming the path
+        _config_field_path(Config(), name, check_index=False)    # raises naming the path
         return
     raise SweepError(f"sweep parameter {name!r}: unknown (known: {', '.join(SWEEP_PARAMETERS)}, "
                      f"or a dotted config field such as budget.end_of_scale_m)")
@@ -185,23 +187,46 @@ def monte_carlo_sweep(name: str, n: int, *, seed: int, rate_sigma_deg_s: float, 
 
 
 # ---------------------------------------------------------------------------------------------- configs
-def _config_field_path(cfg, path: str):
-    """(parent object, attribute) of a dotted config path; raises naming the path if it does not exist."""
+_SEGMENT = re.compile(r"^([A-Za-z_]\w*)((?:\[\d+\])*)$")
+
+
+def _get(container, key):
+    return getattr(container, key) if isinstance(key, str) else container[key]
+
+
+def _config_field_path(cfg, path: str, *, check_index: bool = True):
+    """(container, key) of a dotted config path: a dataclass and an attribute name, or a list and an index for
+    an element path such as ``detector.C.inertia_kg_m2[0]``; raises naming the path if it does not exist
+    (with ``check_index`` false an index beyond the list's end ends the check and gives None)."""
     obj = cfg
     parts = path.split(".")
     for i, p in enumerate(parts):
-        if not (dataclasses.is_dataclass(obj) and p in {f.name for f in dataclasses.fields(obj)}):
+        m = _SEGMENT.match(p)
+        if not (m and dataclasses.is_dataclass(obj) and m.group(1) in {f.name for f in dataclasses.fields(obj)}):
             raise SweepError(f"sweep parameter {path!r}: unknown config field "
                              f"({'.'.join(parts[:i + 1])} does not exist)")
+        container, key = obj, m.group(1)
+        for k in (int(v) for v in re.findall(r"\[(\d+)\]", m.group(2))):
+            val = _get(container, key)
+            if not isinstance(val, list):
+                raise SweepError(f"sweep parameter {path!r}: {'.'.join(parts[:i] + [p])} indexes a field that is "
+                                 f"not a list")
+            if k >= len(val):
+                if not check_index:
+                    return None          # the rest of the path is checked on the config it is applied to
+                raise SweepError(f"sweep parameter {path!r}: index [{k}] out of range (the list has {len(val)} "
+                                 f"entries)")
+            container, key = val, k
         if i == len(parts) - 1:
-            return obj, p
-        obj = getattr(obj, p)
+            return container, key
+        obj = _get(container, key)
 
 
 def _set_dotted(cfg: Config, path: str, v) -> None:
-    """Set a dotted config field, coerced to the type of its current value (bool, int, float)."""
+    """Set a dotted config field or list element, coerced to the type of its current value (bool, int,
+    float)."""
     obj, attr = _config_field_path(cfg, path)
-    cur = getattr(obj, attr)
+    cur = _get(obj, attr)
     if isinstance(cur, bool) or isinstance(v, bool):
         v = bool(v)
     elif isinstance(cur, int) and not isinstance(cur, bool):
@@ -210,7 +235,10 @@ def _set_dotted(cfg: Config, path: str, v) -> None:
         v = int(v)
     elif isinstance(cur, float):
         v = float(v)
-    setattr(obj, attr, v)
+    if isinstance(attr, str):
+        setattr(obj, attr, v)
+    else:
+        obj[attr] = v
 
 
 def _set_rate_error(cfg: Config, ov: dict) -> None:

@@ -4,9 +4,10 @@
 
 Commands: ``config`` (print the effective configuration), ``gravity`` (Figures 4/5 and the ordered gravity
 tables), ``similarity`` (Table 1, Figure 6, derived proof-mass requirements), ``modes`` (Figure 9, precession,
-commensurability), ``simulate`` (Figures 10-12, the EP estimate), ``sweep`` (release tolerances on Dask),
-``report`` (the main job: everything, one HTML/Markdown page), ``golden`` (headline numbers vs the golden
-file), ``bench gravity|modes|simulate|sweep`` (timings with ratios against baselines measured in the same run).
+commensurability), ``simulate`` (Figures 10-12, the EP estimate), ``sweep`` (release tolerances on Dask; with
+``--param PATH=START:STOP:N`` a scan of any numeric config field), ``design`` (the spin rate and package
+inertia that maximise the commensurability margin), ``report`` (the main job: everything, one HTML/Markdown
+page), ``golden`` (headline numbers vs the golden file), ``bench gravity|modes|simulate|sweep`` (timings with ratios against baselines measured in the same run).
 Every command writes the effective configuration (``config.yaml``) beside its outputs in ``--out``
 (default ``out/``) and with ``--json`` prints its result as JSON on stdout; progress goes to stderr.
 Options are accepted before or after the command.  Bad input ends with a one-line ``error: …`` naming the field
@@ -25,7 +26,7 @@ import yaml
 from eptest_drake.config import ConfigError, config_text, dump_config, load_config, shipped_configs, validate
 
 from . import bench, golden, jsonio, report
-from .commands import budget, gravity, modes, similarity, simulate, sweep
+from .commands import budget, design, gravity, modes, scan, similarity, simulate, sweep
 
 __all__ = ["main"]
 
@@ -67,7 +68,14 @@ def _cmd_budget(cfg, out, args):
 
 
 def _cmd_sweep(cfg, out, args):
+    if args.param:
+        return scan.run(cfg, out, args.param, log=args.log, measures=args.measure or "modes", workers=args.workers,
+                        scheduler=args.scheduler, progress=_progress)
     return sweep.run(cfg, out, workers=args.workers, scheduler=args.scheduler, progress=_progress)
+
+
+def _cmd_design(cfg, out, args):
+    return design.run(cfg, out, confirm=not args.no_confirm, progress=_progress)
 
 
 def _cmd_report(cfg, out, args):
@@ -117,8 +125,14 @@ _COMMAND_HELP = {
                  "fig10_dy_time.png, fig11_spectrum.png, fig12_zoom.png, fall.npz, fall.csv, peaks.json"),
     "budget": ("error budget at the signal frequency, each term in g and as eta",
                "budget.json, budget.csv, fig_budget.png"),
-    "sweep": ("release-tolerance sweeps on Dask (grid and Monte Carlo), resumable",
-              "sweeps.json, sweeps.csv, sweep_rate_error.png, sweep_cm_offset.png, sweep_store/"),
+    "sweep": ("release-tolerance sweeps on Dask (grid and Monte Carlo), resumable; with --param a scan of any "
+              "numeric config fields measured by the named analyses",
+              "sweeps.json, sweeps.csv, sweep_rate_error.png, sweep_cm_offset.png, sweep_store/ (with --param: "
+              "scan.png, scan.json, scan.csv, sweep_store/)"),
+    "design": ("choose the spin rate and C's principal moments that maximise the commensurability margin, map "
+               "the design space, confirm with a full fall and its budget",
+               "fig_design_space.png, fig_design_cuts.png, design.json, design.csv, design_space.csv, "
+               "design_config.yaml"),
     "report": ("the main job: every analysis on the configuration, one HTML/Markdown page",
                "report.html, report.md, report.json, one sub-directory per analysis, animation.html"),
     "golden": ("check the headline numbers against the shipped golden file (exit 1 on any drift)",
@@ -174,6 +188,15 @@ def _parser() -> argparse.ArgumentParser:
     for name in ("sweep", "report"):
         sp[name].add_argument("--workers", type=int, metavar="N", help="local Dask workers (default: cores)")
         sp[name].add_argument("--scheduler", metavar="ADDRESS", help="use an existing Dask scheduler instead")
+    sp["sweep"].add_argument("--param", action="append", metavar="PATH=START:STOP:N",
+                             help="scan a numeric config field (dotted path, a list element by index: "
+                                  "detector.C.inertia_kg_m2[0]) over N values; repeat for a grid")
+    sp["sweep"].add_argument("--log", action="store_true", help="geometric grids for --param")
+    sp["sweep"].add_argument("--measure", metavar="LIST",
+                             help="analyses per --param case: modes, simulate, budget (comma-separated; "
+                                  "default modes)")
+    sp["design"].add_argument("--no-confirm", action="store_true",
+                              help="skip the confirming fall and budget (confirmed: null)")
     sp["golden"].add_argument("--write", metavar="PATH", help="recompute and write the golden file to PATH")
     bsub = sp["bench"].add_subparsers(dest="what", required=True, metavar="WHAT", parser_class=_Parser)
     for what, text in (("gravity", "tensor method vs per-element vs brute-force quadrature"),
@@ -188,9 +211,9 @@ def _parser() -> argparse.ArgumentParser:
 
 _COMMANDS = {"config": _cmd_config, "gravity": _cmd_gravity, "similarity": _cmd_similarity,
              "modes": _cmd_modes, "simulate": _cmd_simulate, "budget": _cmd_budget, "sweep": _cmd_sweep,
-             "report": _cmd_report, "golden": _cmd_golden, "bench": _cmd_bench}
+             "report": _cmd_report, "golden": _cmd_golden, "bench": _cmd_bench, "design": _cmd_design}
 #: commands that write files in --out (the others print only)
-_WRITES = ("gravity", "similarity", "modes", "simulate", "budget", "sweep", "report")
+_WRITES = ("gravity", "similarity", "modes", "simulate", "budget", "sweep", "report", "design")
 
 
 def _apply_options(cfg, args):
@@ -203,6 +226,9 @@ def _apply_options(cfg, args):
         cfg = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, duration_s=args.duration))
     if getattr(args, "eta", None) is not None:
         cfg = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, eta=args.eta))
+    for opt in ("measure", "log"):
+        if getattr(args, opt, None) and not getattr(args, "param", None):
+            raise ConfigError(f"--{opt}: only with --param (a scan); without it sweep runs the default sweeps")
     if getattr(args, "workers", None) is not None and args.workers < 1:
         raise ConfigError(f"--workers: must be >= 1, got {args.workers}")
     validate(cfg)

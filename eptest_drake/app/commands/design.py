@@ -1,0 +1,208 @@
+"""``eptest-drake design``: choose the spin rate and case C's principal moments that maximise the
+commensurability margin (:func:`~eptest_drake.analysis.design.optimise_design`), map the design space, and
+confirm the chosen design with the linear analysis, a full fall and its error budget.
+
+Outputs in ``out_dir``:
+
+- ``fig_design_space.png``: the margin over (spin rate, package I_x/I_t) at the chosen design's transverse
+  moments, for the whole line set and for the paper's lines, with the rational resonances λ/f_s = p/q, the
+  requirement contour and the default and chosen designs marked;
+- ``fig_design_cuts.png``: exact 1-D cuts through the chosen design (margin against the spin rate and against
+  I_x/I_t), the default's values marked;
+- ``design.json`` (everything returned), ``design.csv`` (every design the optimiser evaluated),
+  ``design_space.csv`` (the map), ``design_config.yaml`` (the chosen design as a partial configuration for
+  ``--config``).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+import yaml
+
+from eptest_drake.analysis.design import design_config, optimise_design, validate_design_config
+from eptest_drake.analysis.design_confirm import confirm_design
+from eptest_drake.analysis.design_space import design_cuts, design_space_map
+
+from ..figures import new_figure, save
+
+__all__ = ["run", "report_section", "FILES"]
+
+FILES = ["fig_design_space.png", "fig_design_cuts.png", "design.json", "design.csv", "design_space.csv",
+         "design_config.yaml"]
+
+
+def _ratio_of_lambda(m: dict, lam_over_fs: float) -> float:
+    """The map's I_x/I_t at which λ/f_s takes a value (λ/f_s decreases along the ratio axis)."""
+    return float(np.interp(lam_over_fs, m["lambda_over_fs"][::-1], m["ratio"][::-1]))
+
+
+def _space_figure(m: dict, chosen: dict, default: dict, flag_bins: float, path: Path) -> None:
+    fig, axes = new_figure(1, 2, figsize=(14, 5.8))
+    S, R = m["spin_rate_hz"], m["ratio"]
+    vmax = float(max(np.nanmax(m["paper_margin_bins"]), np.nanmax(m["margin_bins"]), flag_bins))
+    panels = (("margin_bins", "whole line set (combinations, precession family)"),
+              ("paper_margin_bins", "the paper's lines (λ harmonics, f_s ± nλ, elastic modes)"))
+    for ax, (key, title) in zip(axes[0], panels):
+        Z = np.where(m["feasible"], m[key], np.nan).T
+        pc = ax.pcolormesh(S, R, Z, shading="auto", cmap="viridis", vmin=0.0, vmax=vmax)
+        if (~m["feasible"]).any():
+            ax.contourf(S, R, (~m["feasible"]).T.astype(float), levels=[0.5, 1.5], colors="none", hatches=["//"])
+        if np.nanmax(Z) >= flag_bins:
+            ax.contour(S, R, Z, levels=[flag_bins], colors="w", linewidths=1.0, linestyles="--")
+        for p, q in m["resonances"]:
+            r = _ratio_of_lambda(m, p / q)
+            ax.axhline(r, color="tab:red", lw=0.7, ls=":")
+            ax.text(S[0], r, f" λ/f_s = {p}/{q}", color="tab:red", fontsize=7, va="bottom", ha="left")
+        for d, mk, lab in ((default, "X", "default"), (chosen, "*", "chosen")):
+            ax.plot(d["spin_rate_hz"], d["package"]["ratio"], mk, ms=13, mec="k", mfc="w" if lab == "default"
+                    else "gold", label=f"{lab}: {d[key]:.3g} bins")
+        ax.set_xlabel("spin rate f_s [Hz]")
+        ax.set_ylabel("package I_x / I_t")
+        ax.set_title(title, fontsize=10)
+        ax.legend(fontsize=8, loc="lower left")
+        fig.colorbar(pc, ax=ax, label=f"margin [bins of 1/{m['record_length_s']:g} s]")
+    tv = m["transverse_kg_m2"]
+    fig.suptitle(f"Design space: distance of the closest line to f_s or 2 f_s (C's I_y, I_z = {tv[0]:.4g}, "
+                 f"{tv[1]:.4g} kg m²; hatched: infeasible; dashed: {flag_bins:g} bins)", fontsize=10)
+    save(fig, path)
+
+
+def _cuts_figure(cuts: dict, chosen: dict, default: dict, path: Path) -> None:
+    fig, axes = new_figure(1, 2, figsize=(12, 4.2))
+    for ax, (name, xlabel, xc, xd) in zip(axes[0], (
+            ("spin", "spin rate f_s [Hz]", chosen["spin_rate_hz"], default["spin_rate_hz"]),
+            ("ratio", "package I_x / I_t", chosen["package"]["ratio"], default["package"]["ratio"]))):
+        c = cuts[name]
+        ax.plot(c["x"], c["margin_bins"], "o-", ms=3, label="whole line set")
+        ax.plot(c["x"], c["paper_margin_bins"], "s--", ms=3, alpha=0.7, label="paper's lines")
+        ax.axvline(xc, color="gold", lw=2, label=f"chosen ({chosen['margin_bins']:.3g} bins)")
+        ax.axvline(xd, color="k", ls=":", label=f"default ({default['margin_bins']:.3g} bins)")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("margin [bins]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0][0].set_title("through the chosen design, its inertia fixed", fontsize=10)
+    axes[0][1].set_title("through the chosen design, its spin rate fixed (C's I_x varied)", fontsize=10)
+    save(fig, path)
+
+
+def _write_tables(out: Path, evals, m: dict) -> None:
+    with open(out / "design.csv", "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(["index", "spin_rate_hz", "I_Cx_kg_m2", "I_Cy_kg_m2", "I_Cz_kg_m2", "package_ratio",
+                    "lambda_over_fs", "feasible", "margin_bins", "paper_margin_bins", "closest_line", "violations"])
+        for i, e in enumerate(evals):
+            w.writerow([i, repr(e.point.spin_rate_hz), *map(repr, e.point.inertia_C_kg_m2), repr(e.package["ratio"]),
+                        repr(e.precession_hz / e.point.spin_rate_hz), e.feasible, repr(e.margin_bins),
+                        repr(e.paper_margin_bins), (e.closest_line or {}).get("name", ""),
+                        ";".join(f"{k}={v:.3g}" for k, v in e.violations.items())])
+    with open(out / "design_space.csv", "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(["spin_rate_hz", "package_ratio", "I_Cx_kg_m2", "lambda_over_fs", "feasible", "margin_bins",
+                    "paper_margin_bins"])
+        for i, s in enumerate(m["spin_rate_hz"]):
+            for j, r in enumerate(m["ratio"]):
+                w.writerow([f"{s:.9g}", f"{r:.9g}", f"{m['inertia_C_x_kg_m2'][j]:.9g}",
+                            f"{m['lambda_over_fs'][j]:.9g}", bool(m["feasible"][i, j]),
+                            f"{m['margin_bins'][i, j]:.6g}", f"{m['paper_margin_bins'][i, j]:.6g}"])
+
+
+def run(cfg, out_dir, *, confirm: bool = True, gravity_result: Optional[dict] = None,
+        progress: Callable[[str], None] = lambda m: None) -> dict:
+    """Optimise, map, confirm (unless ``confirm`` is false: ``"confirmed"`` is then None), write the files and
+    return the JSON-able result: ``spin_rate_hz``, ``inertia_kg_m2`` (C's principal moments), ``margin_bins``,
+    ``default_margin_bins``, ``confirmed`` ``{"eta_estimate", "eta_uncertainty", "budget", …}``, ``chosen`` and
+    ``default`` (each design's evaluation), ``optimiser`` (settings, designs evaluated, timings)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    d = cfg.design
+    progress(f"design: differential evolution over {', '.join(n for n, lo, hi in _free(cfg))} (seed {d.seed})")
+    res = optimise_design(cfg, progress=progress)
+    flag = float(cfg.modes.flag_within_bins)
+    chosen, default = (res[k].to_dict(d.record_lengths_s, flag) for k in ("chosen", "default"))
+    progress(f"design: {res['nfev']} designs in {res['wall_s']:.1f} s ({res['ms_per_design']:.1f} ms each); "
+             f"margin {chosen['margin_bins']:.4g} bins (default {default['margin_bins']:.4g})")
+    m = design_space_map(cfg, res["chosen"].point.inertia_C_kg_m2[1:], progress=progress)
+    _space_figure(m, chosen, default, flag, out / "fig_design_space.png")
+    _cuts_figure(design_cuts(cfg, res["chosen"].point), chosen, default, out / "fig_design_cuts.png")
+    _write_tables(out, res["evaluations"], m)
+    dcfg = design_config(cfg, res["chosen"].point)
+    validate_design_config(dcfg)
+    (out / "design_config.yaml").write_text(
+        "# the design chosen by eptest-drake design (use with --config, over the configuration it started from)\n"
+        + yaml.safe_dump({"release": {"spin_rate_hz": chosen["spin_rate_hz"]},
+                          "detector": {"C": {"inertia_kg_m2": chosen["inertia_kg_m2"]}}}, sort_keys=False),
+        encoding="utf-8")
+    confirmed = confirm_design(dcfg, gravity_result=gravity_result, progress=progress) if confirm else None
+    result = {
+        "spin_rate_hz": chosen["spin_rate_hz"], "inertia_kg_m2": chosen["inertia_kg_m2"],
+        "margin_bins": chosen["margin_bins"], "default_margin_bins": default["margin_bins"],
+        "paper_margin_bins": chosen["paper_margin_bins"], "default_paper_margin_bins": default["paper_margin_bins"],
+        "closest_line": chosen["closest_line"], "meets_requirement": chosen["meets_requirement"],
+        "flag_within_bins": flag, "confirmed": confirmed, "chosen": chosen, "default": default,
+        "default_within_bounds": res["default_within_bounds"],
+        "bounds": [{"variable": n, "lo": lo, "hi": hi} for n, lo, hi in res["variables"]],
+        "optimiser": {"method": "scipy.optimize.differential_evolution, then Nelder-Mead", "seed": d.seed,
+                      "maxiter": d.maxiter, "popsize": d.popsize, "free_variables": res["free"],
+                      "n_designs": res["nfev"], "wall_s": res["wall_s"], "ms_per_design": res["ms_per_design"],
+                      "history_margin_bins": res["history"]},
+        "design_space": {"resonances": [f"{p}/{q}" for p, q in m["resonances"]],
+                         "max_margin_bins": float(np.nanmax(np.where(m["feasible"], m["margin_bins"], np.nan))),
+                         "points": [len(m["spin_rate_hz"]), len(m["ratio"])],
+                         "nodes": [len(m["node_spin_rate_hz"]), len(m["node_ratio"])]},
+        "files": FILES,
+    }
+    (out / "design.json").write_text(json.dumps(result, indent=1, ensure_ascii=False), encoding="utf-8")
+    return result
+
+
+def _free(cfg):
+    d = cfg.design
+    names = [("spin rate", *d.spin_rate_hz_range), ("C's I_x", d.inertia_C_min_kg_m2[0], d.inertia_C_max_kg_m2[0])]
+    names += [("C's I_y = I_z", d.inertia_C_min_kg_m2[1], d.inertia_C_max_kg_m2[1])] if d.axisymmetric else [
+        ("C's I_y", d.inertia_C_min_kg_m2[1], d.inertia_C_max_kg_m2[1]),
+        ("C's I_z", d.inertia_C_min_kg_m2[2], d.inertia_C_max_kg_m2[2])]
+    return [v for v in names if v[2] > v[1]]
+
+
+def report_section(page, design: dict, results: dict, fmt) -> None:
+    """The report's design section: the design-space figure and cuts, and the chosen design against the
+    default (the default's fall and budget from the report's own ``simulate`` and ``budget`` steps)."""
+    c, dft, conf = design["chosen"], design["default"], design.get("confirmed") or {}
+    sim, bud = results.get("simulate", {}), results.get("budget", {})
+    cb = conf.get("budget") or {}
+
+    def inertia(d):
+        return ", ".join(fmt(v) for v in d["inertia_kg_m2"])
+
+    page.h(1, "Design: spin rate and package inertia")
+    page.p(f"The optimiser ({design['optimiser']['method']}, seed {design['optimiser']['seed']}, "
+           f"{design['optimiser']['n_designs']} designs at {fmt(design['optimiser']['ms_per_design'], 3)} ms each) "
+           f"maximises the distance, in bins of 1/T, of the closest line to f_s or 2 f_s over the whole line set, "
+           f"within the configured bounds, for a minor-axis (prograde) package with its torsion modes above the "
+           f"configured frequency.  Requirement: {fmt(design['flag_within_bins'])} bins at every listed record "
+           f"length: {'met' if design['meets_requirement'] else 'NOT met'} by the chosen design.")
+    rows = [["spin rate f_s [Hz]", fmt(dft["spin_rate_hz"], 6), fmt(c["spin_rate_hz"], 6)],
+            ["C's principal moments [kg m²]", inertia(dft), inertia(c)],
+            ["package I_x / I_t", fmt(dft["package"]["ratio"], 6), fmt(c["package"]["ratio"], 6)],
+            ["λ / f_s", fmt(dft["lambda_over_fs"], 6), fmt(c["lambda_over_fs"], 6)],
+            ["torsion modes at spin [Hz]", ", ".join(fmt(v, 5) for v in dft["torsion_hz"]),
+             ", ".join(fmt(v, 5) for v in c["torsion_hz"])],
+            ["margin, whole line set [bins]", fmt(dft["margin_bins"]), fmt(c["margin_bins"])],
+            ["closest line", dft["closest_line"]["name"] if dft["closest_line"] else "—",
+             c["closest_line"]["name"] if c["closest_line"] else "—"],
+            ["margin, paper's lines [bins]", fmt(dft["paper_margin_bins"]), fmt(c["paper_margin_bins"])]]
+    rows += [[f"margin at T = {fmt(a['record_length_s'])} s [bins]", fmt(a["margin_bins"]), fmt(b["margin_bins"])]
+             for a, b in zip(dft["margin_bins_by_record_length"], c["margin_bins_by_record_length"])]
+    rows += [["EP estimate η̂ (a full fall)", fmt(sim.get("eta_estimate")), fmt(conf.get("eta_estimate"))],
+             ["its uncertainty", fmt(sim.get("eta_uncertainty")), fmt(conf.get("eta_uncertainty"))],
+             ["budget total (linear) η", fmt(bud.get("total_linear_eta")), fmt(cb.get("total_linear_eta"))]]
+    page.table(["quantity", "default", "chosen"], rows)
+    page.image("design/fig_design_space.png", "Design space: margin over (spin rate, I_x/I_t), rational resonances "
+               "λ/f_s = p/q as valleys, default and chosen designs marked")
+    page.image("design/fig_design_cuts.png", "Exact cuts through the chosen design")

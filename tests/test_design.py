@@ -1,0 +1,207 @@
+"""Design exploration (analysis/margin.py, analysis/design.py, analysis/design_space.py, analysis/design_confirm.py,
+eptest_drake/app/commands/design.py).
+
+Independent checks: the commensurability enumeration of ``modes`` (lines.combinations) for the line set; the
+margin ``modes`` reports for the default design; a reduced problem whose optimum is a closed form (the mediant of
+two adjacent resonances); the exact λ/f_s = p/q resonance, where a line of the precession family sits on f_s;
+the default design kept as a candidate.  The optimiser runs with small budgets here (a few hundred designs).
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from eptest_drake.analysis import margin as M
+from eptest_drake.analysis.design import (
+    DesignPoint,
+    default_point,
+    design_config,
+    evaluate_design,
+    optimise_design,
+    validate_design_config,
+)
+from eptest_drake.analysis.design_space import design_space_map, inertia_for_ratio
+from eptest_drake.analysis.linear_analysis import linear_analysis
+from eptest_drake.analysis.lines import combinations, precession_combinations
+from eptest_drake.app.cli import main
+from eptest_drake.checks import combination_line_count
+from eptest_drake.config import load_config
+
+SMALL = "design: {maxiter: 3, popsize: 4, polish_evaluations: 0, map_points: [6, 7], map_nodes: [4, 4]}\n"
+
+
+def test_line_set_is_the_commensurability_enumeration():
+    rng = np.random.default_rng(3)
+    f_s, lam = 0.3, 0.085
+    elastic = list(rng.uniform(2.0, 50.0, 4))
+    bases = [("λ", lam)] + [(f"f[m{i}]", f) for i, f in enumerate(elastic)]
+    for order in (1, 2, 3):
+        ref = combinations(f_s, bases, order)
+        ls = M.line_set(4, order, 1, precession=False)
+        assert len(ls) == len(ref) == combination_line_count(5, order)
+        b = np.array([f_s, lam] + elastic)
+        np.testing.assert_allclose(np.sort(ls.frequencies(b)), sorted(ln.frequency_hz for ln in ref), rtol=1e-12)
+        names = {ls.line(i, b, [f"m{k}" for k in range(4)]).name for i in range(len(ls))}
+        assert names == {ln.name for ln in ref}
+    # the precession family is the EP fit's set of lines |n f_s + m λ|
+    fam = M.line_set(0, 1, 5, combinations=False)
+    np.testing.assert_allclose(np.sort(fam.frequencies(np.array([f_s, lam]))),
+                               sorted(ln.frequency_hz for ln in precession_combinations(f_s, lam, 5)), rtol=1e-12)
+
+
+def test_margin_of_one_line_in_closed_form():
+    # the precession family to order 2 at λ = f_s/3: 2λ and f_s − λ sit at 2/3 f_s, f_s + λ at 4/3 f_s, each f_s/3
+    # from f_s (λ itself is 2/3 f_s away): the margin is f_s/3
+    ls = M.line_set(0, 1, 2, combinations=False)
+    m = M.margin(ls, [0.3, 0.1])
+    assert m.hz == pytest.approx(0.1, rel=1e-12) and m.bins(28.0) == pytest.approx(2.8, rel=1e-12)
+    assert M.rational_resonances(4, 0.0, 1.0) == [(1, 4), (1, 3), (1, 2), (2, 3)]
+
+
+def test_default_margin_equals_what_modes_reports():
+    cfg = load_config()
+    comm = linear_analysis(cfg)["commensurability"]
+    # with the precession family no longer than the combination order the two line sets are the same
+    same = load_config(text=f"design: {{precession_order: {cfg.modes.combination_order}}}")
+    ev = evaluate_design(same, default_point(same))
+    assert ev.margin_bins == pytest.approx(comm["closest_bins"], rel=1e-12)
+    assert ev.closest_line["name"] == comm["closest_line"]["name"]
+    assert ev.paper_margin_bins == pytest.approx(min(comm["paper_closest_bins"], ev.paper_margin_bins), rel=1e-12)
+    # the configured precession order adds |n f_s + m λ| up to order 4: a brute-force loop over them
+    ev4 = evaluate_design(cfg, default_point(cfg))
+    f_s, lam, T = cfg.release.spin_rate_hz, ev4.precession_hz, cfg.modes.record_length_s
+    extra = min(min(abs(abs(n * f_s + m * lam) - k * f_s) for k in (1, 2))
+                for m in range(1, 5) for n in range(-(4 - m), 4 - m + 1))
+    assert ev4.margin_bins == pytest.approx(min(comm["closest_bins"], extra * T), rel=1e-12)
+    assert ev4.margin_bins == pytest.approx(0.8865640050346488, rel=1e-9)     # the value of modes.json
+
+
+def test_optimiser_finds_the_closed_form_optimum_of_a_reduced_problem():
+    """Spin fixed at 0.3 Hz, C's transverse moments fixed, I_x free; lines: the harmonics mλ (m ≤ 4) only.
+    The distance of mλ to k f_s is m |r − k/m| f_s T with r = λ/f_s; between the adjacent resonances 1/3
+    (slope 3) and 1/2 (slope 2) the maximin is where 3 (r − 1/3) = 2 (1/2 − r): the mediant r* = 2/5, margin
+    f_s T / 5.  For an axisymmetric package r = 1 − I_x/I_t, so C's I_x* = (3/5) I_t − (I_x of A and B)."""
+    cfg = load_config(text="""
+design:
+  spin_rate_hz_range: [0.3, 0.3]
+  inertia_C_min_kg_m2: [0.6, 1.46, 1.46]
+  inertia_C_max_kg_m2: [0.85, 1.46, 1.46]
+  maxiter: 12
+  popsize: 8
+  polish_evaluations: 60
+""")
+    harmonics = M.LineSet.of([(0, m) + (0,) * 12 for m in range(1, 5)], 12)
+    res = optimise_design(cfg, lines=harmonics, paper_lines=harmonics)
+    d = cfg.detector
+    parallel = sum(b.mass_kg * (b.p_BoBcm_B_m[1] ** 2 + b.p_BoBcm_B_m[2] ** 2) for b in (d.A, d.B))
+    I_t = 1.46 + 0.5 * (d.A.inertia_kg_m2[1] + d.A.inertia_kg_m2[2] + d.B.inertia_kg_m2[1] + d.B.inertia_kg_m2[2])
+    rest_x = d.A.inertia_kg_m2[0] + d.B.inertia_kg_m2[0] + parallel
+    expected = 0.6 * I_t - rest_x
+    got = res["chosen"]
+    assert res["free"] == ["I_x"] and not res["default_within_bounds"]
+    assert got.point.inertia_C_kg_m2[0] == pytest.approx(expected, abs=2e-4)
+    assert got.margin_bins == pytest.approx(0.3 * 28.0 / 5, abs=2e-3)
+    assert got.precession_hz / 0.3 == pytest.approx(0.4, abs=1e-4)
+
+
+def test_returned_design_is_never_worse_than_the_default():
+    # a default that is already a good design (the one the full search chooses): a small search must keep it or
+    # find a better one
+    cfg = load_config(text=SMALL + """
+release: {spin_rate_hz: 0.22001067704001087}
+detector: {C: {inertia_kg_m2: [0.8039913046892512, 1.5664845022190486, 1.5664845022190486]}}
+""")
+    res = optimise_design(cfg)
+    assert res["default_within_bounds"] and res["default"].margin_bins > 1.2
+    assert res["chosen"].feasible and res["chosen"].margin_bins >= res["default"].margin_bins
+    # and from the paper's default, with the same budget
+    res0 = optimise_design(load_config(text=SMALL))
+    assert res0["chosen"].margin_bins >= res0["default"].margin_bins == pytest.approx(0.8865640050346488)
+    assert res0["nfev"] <= 4 * 3 * 4 + 1
+
+
+def test_constraints_make_a_design_infeasible():
+    cfg = load_config()
+    major = evaluate_design(cfg, DesignPoint(0.3, (1.8, 1.46, 1.46)))      # I_x above I_t: a major-axis package
+    assert not major.feasible and "minor_axis" in major.violations and major.objective() > 1
+    tors = evaluate_design(load_config(text="design: {min_torsion_hz: 3.2}"), default_point(cfg))
+    assert "torsion_above_min" in tors.violations          # the differential torsion is at 3.0 Hz
+    assert evaluate_design(cfg, DesignPoint(0.3, (3.0, 1.46, 1.46))).violations.get("C_triangle_inequality", 0) > 0
+
+
+def test_design_space_map_agrees_with_the_exact_evaluation():
+    cfg = load_config()
+    # a ratio grid through λ/f_s = 1/3 exactly (r = 2/3): there 3λ = f_s, a valley of zero margin at every spin
+    m = design_space_map(cfg, [1.46, 1.46], spin_range=[0.25, 0.35], ratios=[0.6, 4 / 3 - 0.6], points=[5, 3],
+                         nodes=[4, 4])
+    assert m["ratio"][1] == pytest.approx(2 / 3, rel=1e-15)
+    assert (1, 3) in m["resonances"]
+    assert np.all(m["paper_margin_bins"][:, 1] < 1e-9) and np.all(m["paper_margin_bins"][:, [0, 2]] > 0.1)
+    # off the nodes the interpolated elastic modes give the exact evaluation's margins
+    for i, j in ((1, 0), (3, 2), (2, 0)):
+        ev = evaluate_design(cfg, DesignPoint(m["spin_rate_hz"][i], (m["inertia_C_x_kg_m2"][j], 1.46, 1.46)))
+        assert ev.package["ratio"] == pytest.approx(m["ratio"][j], rel=1e-12)
+        assert m["paper_margin_bins"][i, j] == pytest.approx(ev.paper_margin_bins, abs=2e-3)
+        assert m["margin_bins"][i, j] == pytest.approx(ev.margin_bins, abs=0.05)
+    # C's I_x for a ratio, against the package inertia summed by hand: I_x = I_Cx + 0.34, I_t = 1.46 + 0.34
+    assert inertia_for_ratio(cfg, 0.5, [1.46, 1.46]) == pytest.approx(0.5 * 1.80 - 0.34, abs=1e-9)
+
+
+def test_design_command_json_confirms_with_a_fall_and_its_budget(tmp_path, capsys):
+    f = tmp_path / "c.yaml"
+    f.write_text(SMALL + "simulation: {duration_s: 2.0}\ngravity: {spin_angles: 32, capsule: {n_nodes: 2000}}\n")
+    assert main(["--config", str(f), "--out", str(tmp_path / "o"), "--json", "-q", "design"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for k in ("spin_rate_hz", "inertia_kg_m2", "margin_bins", "default_margin_bins", "confirmed"):
+        assert k in out
+    assert len(out["inertia_kg_m2"]) == 3 and out["margin_bins"] >= out["default_margin_bins"]
+    conf = out["confirmed"]
+    assert math.isfinite(conf["eta_estimate"]) and conf["eta_uncertainty"] > 0
+    assert conf["duration_s"] == pytest.approx(2.0, abs=0.02) and conf["budget"]["total_linear_eta"] > 0
+    # the design's line set holds the modes' one: its margin is at most the one modes reports for the design
+    assert out["margin_bins"] <= conf["modes"]["closest_bins"] + 1e-12
+    for name in ("fig_design_space.png", "fig_design_cuts.png", "design.json", "design.csv", "design_space.csv",
+                 "design_config.yaml", "config.yaml"):
+        assert (tmp_path / "o" / name).stat().st_size > 0, name
+    # the partial configuration it writes reproduces the chosen design
+    chosen = load_config(text=(tmp_path / "o" / "design_config.yaml").read_text() + SMALL)
+    ev = evaluate_design(chosen, default_point(chosen))
+    assert ev.margin_bins == pytest.approx(out["margin_bins"], rel=1e-12)
+    rows = (tmp_path / "o" / "design.csv").read_text().strip().splitlines()
+    assert len(rows) - 1 == out["optimiser"]["n_designs"]
+
+
+def test_design_without_confirmation_and_its_config_errors(tmp_path, capsys, cli_errors):
+    f = tmp_path / "c.yaml"
+    f.write_text(SMALL)
+    assert main(["--config", str(f), "--out", str(tmp_path / "o"), "--json", "-q", "design", "--no-confirm"]) == 0
+    assert json.loads(capsys.readouterr().out)["confirmed"] is None
+    for text, field in (("design: {spin_rate_hz_range: [0.5, 0.2]}", "design.spin_rate_hz_range"),
+                        ("design: {inertia_C_min_kg_m2: [0.5, 1.0, 1.2]}", "design.inertia_C_min_kg_m2"),
+                        ("design: {inertia_C_max_kg_m2: [0.4, 2.0, 2.0]}", "design.inertia_C_max_kg_m2"),
+                        ("design: {record_lengths_s: [20.0, -1.0]}", "design.record_lengths_s"),
+                        ("design: {popsize: 1}", "design.popsize"),
+                        ("design: {map_nodes: [3, 7]}", "design.map_nodes"),
+                        ("design: {precession_order: 0}", "design.precession_order")):
+        lines = cli_errors(text, "design")
+        assert len(lines) == 1 and lines[0].startswith(f"error: {field}:"), lines
+
+
+def test_design_config_is_validated_without_the_sweep_grid():
+    cfg = load_config()
+    big = design_config(cfg, DesignPoint(0.3, (1.45, 1.46, 1.46)))   # 2 x 1.45 > I_y + I_z: the sweep grid's
+    validate_design_config(big)                                        # factor 2 would refuse it
+    assert cfg.detector.C.inertia_kg_m2 == [0.95, 1.46, 1.46]
+
+
+@pytest.mark.slow
+def test_full_search_improves_the_paper_default():
+    """The default search (seed, 40 generations): the chosen design's margin, measured at 1.217 bins against the
+    default's 0.887, with λ/f_s near the mediant 2/5 of the resonances 1/3 and 1/2."""
+    cfg = load_config()
+    res = optimise_design(cfg)
+    c = res["chosen"]
+    assert c.margin_bins > 1.2 > res["default"].margin_bins
+    assert c.precession_hz / c.point.spin_rate_hz == pytest.approx(0.4, abs=0.01)
