@@ -21,6 +21,7 @@ sweep:
   cm_offset_directions: [[1.0, 0.0, 0.0]]
   inertia_scale_Cx: [1.0]
   mc_cases: 2
+design: {maxiter: 2, popsize: 3, polish_evaluations: 0, map_points: [5, 6], map_nodes: [4, 4]}
 """
 
 
@@ -47,7 +48,8 @@ def _table_after(md: str, heading: str) -> list[list[str]]:
 def test_files_exist(report):
     for name in ("report.html", "report.md", "report.json", "config.yaml", "gravity/fig4_forces.png",
                  "similarity/fig6_similarity.png", "modes/fig9_modes.png", "simulate/fig10_dy_time.png",
-                 "simulate/fig11_spectrum.png", "simulate/fig12_zoom.png", "budget/fig_budget.png"):
+                 "simulate/fig11_spectrum.png", "simulate/fig12_zoom.png", "budget/fig_budget.png",
+                 "design/fig_design_space.png", "design/fig_design_cuts.png"):
         assert (report / name).stat().st_size > 0, name
     html = (report / "report.html").read_text()
     for img in re.findall(r"<img src='([^']+)'", html):
@@ -82,3 +84,15 @@ def test_budget_and_modes_tables_match_json(report):
     m = json.loads((report / "modes" / "modes.json").read_text())
     rows = _table_after(md, "## Detector modes")
     assert [r[1] for r in rows[:len(m["modes"])]] == [x["label"] for x in m["modes"]]
+
+
+def test_design_table_matches_json(report):
+    md = (report / "report.md").read_text()
+    d = json.loads((report / "design" / "design.json").read_text())
+    sim = json.loads((report / "simulate" / "peaks.json").read_text())
+    rows = {r[0]: r[1:] for r in _table_after(md, "## Design: spin rate and package inertia")}
+    assert float(rows["spin rate f_s [Hz]"][1]) == pytest.approx(d["spin_rate_hz"], rel=1e-5)
+    assert float(rows["margin, whole line set [bins]"][0]) == pytest.approx(d["default_margin_bins"], rel=1e-3)
+    assert float(rows["margin, whole line set [bins]"][1]) == pytest.approx(d["margin_bins"], rel=1e-3)
+    assert float(rows["EP estimate η̂ (a full fall)"][0]) == pytest.approx(sim["eta_estimate"], rel=1e-3)
+    assert float(rows["EP estimate η̂ (a full fall)"][1]) == pytest.approx(d["confirmed"]["eta_estimate"], rel=1e-3)

@@ -142,3 +142,12 @@ def test_simulate_measure_is_the_simulate_analysis(tmp_path):
     assert got["eta_uncertainty"] == pytest.approx(est.sigma, rel=1e-9)
     assert got["peak_dy_m"] == pytest.approx(float(np.abs(fall.dy).max()), rel=1e-12)
     assert got["duration_s"] == pytest.approx(1.0, abs=0.01)
+
+
+def test_the_design_section_does_not_change_a_case_key():
+    base = dump_config(load_config())
+    other = dump_config(load_config(text="design: {maxiter: 5, spin_rate_hz_range: [0.1, 0.9]}"))
+    a, b = (S.effective_config(t, {"release.spin_rate_hz": 0.25}, seed=1) for t in (base, other))
+    assert a.design != b.design and S.config_hash(a) == S.config_hash(b)
+    c = S.effective_config(base, {"release.spin_rate_hz": 0.26}, seed=1)
+    assert S.config_hash(c) != S.config_hash(a)

@@ -11,7 +11,10 @@ One module per job:
 - :mod:`.engine`: :func:`run_cases` / :func:`run_sweeps` on a Dask cluster, resumable from the store;
 - :mod:`.tolerances`: the pass/fail boundary (:func:`tolerance_from_grid`), :func:`power_law_fit` and the
   reference :func:`bisect_tolerance`;
-- :mod:`.summary`: the four default sweeps and the summary of their records.
+- :mod:`.summary`: the four default sweeps and the summary of their records;
+- :mod:`.params`: scans of any numeric config field (``PATH=START:STOP:N``, :func:`scan_sweep`);
+- :mod:`.measures`: what a scan case measures (:func:`measure_case`: the modes, simulate and budget analyses)
+  and its task (:func:`measure_task`).
 
 Every function returns its results; no module keeps state between calls (apart from the code fingerprint,
 computed once per process).
@@ -32,6 +35,7 @@ from .cases import (
     monte_carlo_sweep,
 )
 from .engine import Cluster, check_workers, run_case_task, run_cases, run_sweeps, stderr_progress, warm_up
+from .measures import MEASURES, check_measures, measure_case, measure_task
 from .metrics import (
     METRIC_VERSION,
     RUNNER_NAME,
@@ -45,6 +49,7 @@ from .metrics import (
     run_case,
     simulate_case,
 )
+from .params import MAX_SCAN_CASES, ParamAxis, parse_param, scan_sweep
 from .store import code_fingerprint, config_hash, fingerprint_files, read_record, record_path, write_record
 from .summary import PAPER_RATE_TOLERANCE_DEG_S, build_default_sweeps, summarize
 from .tolerances import bisect_tolerance, power_law_fit, tolerance_from_grid
@@ -58,4 +63,6 @@ __all__ = [
     "check_workers", "stderr_progress", "Cluster", "warm_up", "run_cases", "run_sweeps",
     "tolerance_from_grid", "power_law_fit", "bisect_tolerance",
     "build_default_sweeps", "summarize", "PAPER_RATE_TOLERANCE_DEG_S",
+    "ParamAxis", "MAX_SCAN_CASES", "parse_param", "scan_sweep", "MEASURES", "check_measures", "measure_case",
+    "measure_task",
 ]

@@ -1,8 +1,8 @@
 """The on-disk store of finished cases: one ``<store>/<hash>.json`` per case, keyed by what determines its result.
 
-The key (:func:`config_hash`) hashes the case's effective configuration (without the sweep section's grids and,
-without readout noise, without the noise seed), the metric settings, the metric version and runner name
-(:data:`~.metrics.METRIC_VERSION`, :data:`~.metrics.RUNNER_NAME`) and a fingerprint of the source of every
+The key (:func:`config_hash`) hashes the case's effective configuration (without the sweep section's grids, the
+design section and, without readout noise, without the noise seed), the metric settings, the metric version and
+runner name (:data:`~.metrics.METRIC_VERSION`, :data:`~.metrics.RUNNER_NAME`) and a fingerprint of the source of every
 module a case runs (:func:`code_fingerprint`), so a stored case computed by other code or other settings is
 never reused.  Records are written atomically (a temporary file, then a rename); a missing, torn or foreign
 file reads as absent, so its case simply runs again.
@@ -19,7 +19,7 @@ import os
 from pathlib import Path
 from typing import List, Optional, Tuple
 
-from eptest_drake.config import Config, SweepConfig, dump_config
+from eptest_drake.config import Config, DesignConfig, SweepConfig, dump_config
 
 from .metrics import METRIC_VERSION, RUNNER_NAME
 
@@ -31,9 +31,9 @@ _FINGERPRINT_PACKAGES = ("eptest_drake.analysis", "eptest_drake", "eptest_drake.
 
 def config_hash(cfg: Config) -> str:
     """Hex SHA-256 (first 24 digits) of what determines a case's result: the effective configuration without
-    the sweep section (grid sizes do not change a case) and, without readout noise, without the case's noise
-    seed; the metric settings it uses, :data:`~.metrics.METRIC_VERSION` and :func:`code_fingerprint`."""
-    core = dataclasses.replace(cfg, sweep=SweepConfig())
+    the sweep and design sections (grid sizes and design bounds do not change a case) and, without readout
+    noise, without the case's noise seed; the metric settings it uses, :data:`~.metrics.METRIC_VERSION` and :func:`code_fingerprint`."""
+    core = dataclasses.replace(cfg, sweep=SweepConfig(), design=DesignConfig())
     if cfg.sensor.white_noise_m_per_rthz == 0:
         # without readout noise the case seed cannot change the result: leave it out, so the same physical
         # case is reused whatever its position in a grid

@@ -1,9 +1,9 @@
 """``eptest-drake report``: the main job.  Runs every analysis on the configuration and writes one page.
 
 Outputs in ``out_dir``: a sub-directory per analysis (``gravity/``, ``similarity/``, ``modes/``, ``simulate/``,
-``budget/``, ``sweeps/``) with its own figures and data, and ``report.html`` + ``report.md`` holding every
-figure, the table of the paper's numbers against ours (the same rows as the golden file), the derived
-requirements, the error budget and the effective configuration; ``animation.html`` is a static Meshcat
+``budget/``, ``sweeps/``, ``design/``) with its own figures and data, and ``report.html`` + ``report.md``
+holding every figure, the table of the paper's numbers against ours (the same rows as the golden file), the
+derived requirements, the error budget, the design chosen against the default and the effective configuration; ``animation.html`` is a static Meshcat
 recording of the fall (self-contained, works offline).
 """
 
@@ -19,6 +19,8 @@ from eptest_drake.config import Config, dump_config
 
 from .animation import write_animation
 from .commands.budget import run as run_budget
+from .commands.design import report_section as design_section
+from .commands.design import run as run_design
 from .commands.gravity import run as run_gravity
 from .commands.modes import run as run_modes
 from .commands.similarity import run as run_similarity
@@ -207,6 +209,7 @@ def run(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda m: N
         ("budget", lambda c, d, r: run_budget(c, d, progress=progress, gravity_result=r["gravity"],
                                               modes=modes)),
         ("sweeps", lambda c, d, r: run_sweep(c, d, workers=workers, scheduler=scheduler, progress=progress)),
+        ("design", lambda c, d, r: run_design(c, d, progress=progress, gravity_result=r["gravity"])),
     ]
     results, timing = {}, {}
     for i, (name, fn) in enumerate(steps, 1):
@@ -262,6 +265,7 @@ def run(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda m: N
     page.image("modes/fig9_modes.png", "Figure 9: natural frequencies with labels, f_s marked")
 
     _simulation_sections(page, results, animation, out_dir)
+    design_section(page, results["design"], results, fmt)
 
     page.h(1, "Effective configuration")
     page.pre(dump_config(cfg))
