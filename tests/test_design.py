@@ -122,6 +122,15 @@ detector: {C: {inertia_kg_m2: [0.8039913046892512, 1.5664845022190486, 1.5664845
     assert res0["nfev"] <= 4 * 3 * 4 + 1
 
 
+def test_search_is_reproducible_with_its_seed():
+    cfg = load_config(text=SMALL)
+    a, b = optimise_design(cfg), optimise_design(cfg)
+    assert [e.point for e in a["evaluations"]] == [e.point for e in b["evaluations"]]
+    assert a["chosen"].point == b["chosen"].point and a["history"] == b["history"]
+    c = optimise_design(load_config(text=SMALL.replace("maxiter", "seed: 7, maxiter")))
+    assert c["evaluations"][1].point != a["evaluations"][1].point
+
+
 def test_constraints_make_a_design_infeasible():
     cfg = load_config()
     major = evaluate_design(cfg, DesignPoint(0.3, (1.8, 1.46, 1.46)))      # I_x above I_t: a major-axis package

@@ -15,12 +15,14 @@ import numpy as np
 import pytest
 
 from eptest_drake.analysis import sweeps as S
+from eptest_drake.analysis.budget import error_budget, pair_differential
 from eptest_drake.analysis.fall_analysis import analyse_record
 from eptest_drake.analysis.linear_analysis import linear_analysis
 from eptest_drake.analysis.simulate import run_fall
 from eptest_drake.analysis.sweeps.measures import measure_task
 from eptest_drake.analysis.sweeps.params import parse_param, scan_sweep
 from eptest_drake.app.cli import main
+from eptest_drake.app.commands import scan as SC
 from eptest_drake.app.commands.scan import scan_config
 from eptest_drake.config import dump_config, load_config
 
@@ -151,3 +153,31 @@ def test_the_design_section_does_not_change_a_case_key():
     assert a.design != b.design and S.config_hash(a) == S.config_hash(b)
     c = S.effective_config(base, {"release.spin_rate_hz": 0.26}, seed=1)
     assert S.config_hash(c) != S.config_hash(a)
+
+
+def test_budget_measure_is_the_budget_analysis(tmp_path, capsys):
+    text = "simulation: {duration_s: 1.0}\ngravity: {spin_angles: 32, capsule: {n_nodes: 2000}}\n"
+    f = tmp_path / "c.yaml"
+    f.write_text(text)
+    assert main(["--config", str(f), "--out", str(tmp_path / "o"), "--json", "-q", "sweep", "--param",
+                 "detector.A.p_BoBcm_B_m[2]=1e-6:1e-5:2", "--log", "--measure", "budget", "--workers", "1"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["measures"] == ["budget"] and out["params"][0]["values"] == pytest.approx([1e-6, 1e-5])
+    ref = load_config(text=text)
+    ref.detector.A.p_BoBcm_B_m = [1e-6, 0.0, 1e-5]
+    b = error_budget(ref, pair_differential(ref))
+    got = out["cases"][1]["result"]["budget"]
+    assert got["total_linear_eta"] == pytest.approx(b["total_linear_eta"], rel=1e-12)
+    assert got["dynamics_eta"] == pytest.approx(b["terms"][2]["eta_equiv"], rel=1e-12)
+    assert "modes" not in out["cases"][0]["result"]
+
+
+@pytest.mark.parametrize("n_axes", [1, 2, 3])
+def test_one_figure_per_scan_for_any_number_of_fields(tmp_path, n_axes):
+    cfg = load_config()
+    specs = ["release.spin_rate_hz=0.2:0.3:3", "budget.end_of_scale_m=1e-7:1e-6:2", "modes.flag_within_bins=1:2:2"]
+    axes, sw = scan_sweep(cfg, specs[:n_axes])
+    cases = [{"result": {"modes": {"closest_bins": float(i), "paper_closest_bins": 1.0, "lambda_over_fs": 0.28,
+                                   "common_torsion_hz": None}}} for i, _ in enumerate(sw.cases)]
+    SC._figure(cfg, axes, cases, ("modes",), tmp_path / "scan.png")
+    assert (tmp_path / "scan.png").stat().st_size > 0
