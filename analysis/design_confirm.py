@@ -27,12 +27,17 @@ def confirm_design(cfg: Config, *, budget: bool = True, gravity_result: Optional
     """Run the linear analysis, one fall and (with ``budget``) the error budget on a design's configuration.
 
     ``gravity_result``: the gravity analysis' ``{"differential_P1_accel_g"}`` (computed if None; it does not
-    depend on the spin rate or on C).  Returns ``{"eta_estimate", "eta_uncertainty"`` (the EP fit of the fall,
-    with the readout-noise Monte Carlo added in quadrature when the sensor has noise, as ``simulate`` reports
-    it), ``"eta_injected", "duration_s", "modes": {"closest_bins", "closest_line", "paper_closest_bins",
-    "paper_condition", "precession_hz"}, "lines_near_signal"`` (the fitted lines of the fall within
-    ``near_bins`` bins of f_s or 2 f_s, the harmonics of f_s themselves aside) and ``"budget": {"total_linear_eta", "total_rss_eta", "goal_eta", "ok",
-    "terms": [{"term", "eta_equiv"}]}`` (None without ``budget``)}``.
+    depend on the spin rate or on C).  Returns a dict:
+
+    - ``eta_estimate``, ``eta_uncertainty``: the EP fit of the fall (the readout-noise Monte Carlo added in
+      quadrature when the sensor has noise, as ``simulate`` reports it); ``eta_injected``, ``duration_s`` [s];
+    - ``modes``: ``closest_bins``, ``closest_line``, ``paper_closest_bins``, ``paper_condition``,
+      ``precession_hz`` [Hz], ``spinner`` and ``direction`` (the linearised precession's sense: ``"prograde"``
+      for the minor-axis package the search requires);
+    - ``lines_near_signal``: the fitted lines of the fall within ``near_bins`` bins of f_s or 2 f_s (the
+      harmonics of f_s themselves aside);
+    - ``budget``: ``total_linear_eta``, ``total_rss_eta``, ``goal_eta``, ``ok``, ``terms`` [{``term``,
+      ``eta_equiv``}] (None without ``budget``).
     """
     progress("design: confirming the chosen design (linear analysis)")
     la = linear_analysis(cfg)
@@ -61,7 +66,9 @@ def confirm_design(cfg: Config, *, budget: bool = True, gravity_result: Optional
            "duration_s": T,
            "modes": {"closest_bins": comm["closest_bins"], "closest_line": comm["closest_line"]["name"],
                      "paper_closest_bins": comm["paper_closest_bins"], "paper_condition": comm["paper_condition"],
-                     "precession_hz": la["precession"]["linearized_elastic_detector"]["body_frame_hz"]},
+                     "precession_hz": la["precession"]["linearized_elastic_detector"]["body_frame_hz"],
+                     "spinner": la["precession"]["spinner"],
+                     "direction": la["precession"]["linearized_elastic_detector"]["direction"]},
            "lines_near_signal": near, "budget": None}
     if budget:
         g = pair_differential(cfg) if gravity_result is None else gravity_result

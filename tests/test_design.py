@@ -171,6 +171,8 @@ def test_design_command_json_confirms_with_a_fall_and_its_budget(tmp_path, capsy
     assert conf["duration_s"] == pytest.approx(2.0, abs=0.02) and conf["budget"]["total_linear_eta"] > 0
     # the design's line set holds the modes' one: its margin is at most the one modes reports for the design
     assert out["margin_bins"] <= conf["modes"]["closest_bins"] + 1e-12
+    # the linearised elastic detector precesses prograde: the minor-axis constraint as Drake's dynamics see it
+    assert conf["modes"]["direction"] == "prograde" and conf["modes"]["spinner"] == "minor-axis"
     for name in ("fig_design_space.png", "fig_design_cuts.png", "design.json", "design.csv", "design_space.csv",
                  "design_config.yaml", "config.yaml"):
         assert (tmp_path / "o" / name).stat().st_size > 0, name
