@@ -1,20 +1,68 @@
-"""Matplotlib (Agg) helpers shared by every command that writes a figure."""
+"""The one figure style of every command: matplotlib (Agg) with math text, one resolution, one output format.
+
+Every figure is made with :func:`new_figure` (the style's rcParams are set when this module is imported) and written with :func:`save`, which
+writes ``<stem>.<format>`` at :data:`DPI` (format ``png``, ``svg`` or ``pdf``: :func:`set_format`, the CLI's
+``--format``); a PDF figure also gets a PNG beside it, for pages that cannot show a PDF inline (the report).
+Labels use matplotlib's math text (``$f_s$``, ``$\\omega_0^2$``); :data:`COLORS` fixes one colour per
+quantity across figures (x, y, z components; perfect/imperfect bodies; the goal; the signal frequency).
+"""
+
+from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-__all__ = ["new_figure", "save", "plt"]
+__all__ = ["DPI", "FORMATS", "COLORS", "STYLE", "new_figure", "save", "set_format", "figure_format",
+           "figure_name", "plt"]
+
+#: The resolution of every raster figure [dots per inch].
+DPI = 150
+#: The output formats ``--format`` accepts.
+FORMATS = ("png", "svg", "pdf")
+#: One colour per quantity, the same in every figure.
+COLORS = {"x": "tab:blue", "y": "tab:orange", "z": "tab:green", "perfect": "tab:blue", "imperfect": "tab:orange",
+          "goal": "tab:red", "f_s": "tab:red", "floor": "0.45", "total": "black", "lines": "0.75",
+          "tolerance": "tab:red", "paper": "black"}
+#: The rcParams of the style (math text in the sans-serif font of the labels).
+STYLE = {"mathtext.fontset": "dejavusans", "font.size": 9.0, "axes.titlesize": 10.0, "axes.labelsize": 9.0,
+         "legend.fontsize": 7.5, "xtick.labelsize": 8.0, "ytick.labelsize": 8.0, "axes.grid": True,
+         "grid.alpha": 0.3, "grid.linewidth": 0.5, "lines.linewidth": 1.0, "figure.dpi": DPI, "savefig.dpi": DPI,
+         "axes.formatter.use_mathtext": True, "legend.framealpha": 0.85}
+
+_FORMAT = ["png"]
+matplotlib.rcParams.update(STYLE)      # the app is the one user of matplotlib in its process
 
 
-def new_figure(nrows=1, ncols=1, figsize=(8, 5), squeeze=False):
-    """A figure and its axes grid (2-D array unless ``squeeze``)."""
-    return plt.subplots(nrows, ncols, figsize=figsize, squeeze=squeeze)
+def set_format(fmt: str) -> None:
+    """Choose the format :func:`save` writes (one of :data:`FORMATS`)."""
+    if fmt not in FORMATS:
+        raise ValueError(f"format: one of {', '.join(FORMATS)}, got {fmt!r}")
+    _FORMAT[0] = fmt
 
 
-def save(fig, path, dpi=110):
-    """Save as PNG and close the figure."""
-    fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
+def figure_format() -> str:
+    """The format :func:`save` writes now."""
+    return _FORMAT[0]
+
+
+def figure_name(stem: str, fmt: str | None = None) -> str:
+    """The file name :func:`save` gives the figure ``stem`` (``fmt`` default: the current format)."""
+    return f"{stem}.{fmt or _FORMAT[0]}"
+
+
+def new_figure(nrows=1, ncols=1, figsize=(8, 5), squeeze=False, **kw):
+    """A figure and its axes grid (2-D array unless ``squeeze``) in the style; constrained layout."""
+    return plt.subplots(nrows, ncols, figsize=figsize, squeeze=squeeze, layout="constrained", **kw)
+
+
+def save(fig, out_dir, stem: str) -> str:
+    """Write ``out_dir/<stem>.<format>`` (plus a PNG beside a PDF), close the figure, return the file name."""
+    out_dir = Path(out_dir)
+    fmt = _FORMAT[0]
+    fig.savefig(out_dir / figure_name(stem, fmt), dpi=DPI)
+    if fmt == "pdf":
+        fig.savefig(out_dir / figure_name(stem, "png"), dpi=DPI)
     plt.close(fig)
+    return figure_name(stem, fmt)

@@ -1,5 +1,5 @@
 """Strict JSON for every output: no ``NaN`` or ``Infinity`` (they become ``null`` with the reason beside them,
-under ``<key>_null_reason``), numpy scalars and arrays as plain numbers and lists, and provenance.
+under ``<key>_null_reason``), numpy scalars and arrays as plain numbers and lists, and provenance.  Every JSON file a command writes goes through :func:`write`.
 
 ``json.dumps(..., allow_nan=False)`` is the final guard: anything the cleaning missed is an error, never a
 file another tool cannot parse.
@@ -9,13 +9,16 @@ import datetime
 import hashlib
 import json
 import math
+import os
 import subprocess
 from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["strict", "dumps", "provenance", "versions"]
+from eptest_drake.config import dump_config
+
+__all__ = ["strict", "dumps", "provenance", "versions", "write"]
 
 
 def _reason(v: float) -> str:
@@ -84,3 +87,15 @@ def provenance(config_yaml: str) -> dict:
     return {"versions": versions(), "git_commit": _git_commit(),
             "config_sha256": hashlib.sha256(config_yaml.encode("utf-8")).hexdigest(),
             "date_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+
+
+def write(path, obj: dict, config) -> Path:
+    """Write the mapping ``obj`` to ``path`` as strict JSON with ``"provenance"`` (:func:`provenance` of
+    ``config``: a :class:`~eptest_drake.config.Config` or the effective configuration's YAML text), through a
+    temporary file and a rename, so a reader never sees half a file; returns the path."""
+    text = config if isinstance(config, str) else dump_config(config)
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(dumps({**obj, "provenance": provenance(text)}) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+    return path

@@ -2,16 +2,17 @@
 
 Writes into the output directory:
 
-- ``fig4_forces.png`` / ``fig5_torques.png``: body-frame force (as acceleration, g) and torque per order versus
-  spin angle, with their spin-harmonic spectra P0…P8, for the configured proof mass and for the paper's
-  imperfect one (ΔL/L = ΔM/M = ``gravity.imperfection_rel``);
+- ``fig4_forces.png`` / ``fig5_torques.png`` (or ``.svg``/``.pdf``): body-frame force (as acceleration, g) and
+  torque per order versus spin angle, with the spin-harmonic spectra P0…P8 of the component ``gravity.json``
+  reports (a_y, τ_x), for the configured proof mass and for the paper's imperfect one (ΔL/L = ΔM/M =
+  ``gravity.imperfection_rel``); values below the measured numerical floor are not drawn as data
+  (:mod:`.gravity_figures`);
 - ``gravity_orders.csv``: per order, the amplitudes and harmonics behind the figures;
 - ``capsule_convergence.csv``: the capsule discretisation's convergence table;
 - ``gravity.json``: everything above plus the differential A − B P1 acceleration (the JSON printed by ``--json``).
 """
 
 import csv
-import json
 
 import numpy as np
 
@@ -20,12 +21,12 @@ from eptest_drake.config import Config, pair_proof_masses
 from eptest_drake.constants import STANDARD_GRAVITY
 from eptest_drake.gravity import N_HARMONICS, capsule_field, differential_P1, imperfect, proof_mass_gravity
 
-from ..figures import new_figure, save
+from eptest_drake.shapes import body_from_config
+
+from .. import jsonio
+from .gravity_figures import ORDER_NAMES, gravity_figure, rounding_twin
 
 __all__ = ["run", "order_rows"]
-
-ORDER_NAMES = ["monopole", "dipole", "quadrupole", "octupole", "hexadecapole", "32-pole", "64-pole",
-               "128-pole", "256-pole", "512-pole"]
 
 
 def order_rows(og) -> list[dict]:
@@ -55,40 +56,6 @@ def order_rows(og) -> list[dict]:
     return rows
 
 
-def _figure(og_list, labels, quantity, path, title):
-    """Rows: orders; left column the body-frame components vs spin angle, right their P0..P8 spectra."""
-    K = og_list[0].max_order
-    fig, axes = new_figure(K + 1, 2, figsize=(11, 2.1 * (K + 1)))
-    deg = np.degrees(og_list[0].phi)
-    for k in range(K + 1):
-        axl, axr = axes[k]
-        for og, lab, ls in zip(og_list, labels, ("-", "--")):
-            if quantity == "force":
-                v = og.force_B[:, k] / og.mass_kg / STANDARD_GRAVITY
-                h = og.force_harmonics()[:, k] / og.mass_kg / STANDARD_GRAVITY
-                unit = "g"
-            else:
-                v = og.torque_B[:, k]
-                h = og.torque_harmonics()[:, k]
-                unit = "N m"
-            for c, comp in enumerate("xyz"):
-                axl.plot(deg, v[:, c], ls, lw=1, label=f"{comp} ({lab})")
-            width = 0.38
-            offs = -width / 2 if ls == "-" else width / 2
-            axr.bar(np.arange(N_HARMONICS) + offs, np.maximum(h[:, 1], 1e-40), width=width, label=f"y ({lab})")
-        name = ORDER_NAMES[k] if k < len(ORDER_NAMES) else f"order {k}"
-        axl.set_ylabel(f"order {k}\n{name} [{unit}]", fontsize=8)
-        axr.set_yscale("log")
-        axr.set_xticks(range(N_HARMONICS), [f"P{h}" for h in range(N_HARMONICS)], fontsize=7)
-        if k == 0:
-            axl.legend(fontsize=6, ncol=2)
-            axr.legend(fontsize=6)
-    axes[-1][0].set_xlabel("spin angle φ [deg]")
-    axes[-1][1].set_xlabel("spin harmonic of the y component")
-    fig.suptitle(title, fontsize=10)
-    save(fig, path)
-
-
 def run(cfg: Config, out_dir, progress=lambda m: None) -> dict:
     """Compute and write the gravity outputs; return the JSON-able result."""
     g = cfg.gravity
@@ -97,7 +64,8 @@ def run(cfg: Config, out_dir, progress=lambda m: None) -> dict:
     T_K = capsule_field(g, lumps)
     progress("ordered gravity of the proof mass, its imperfect twin, and the A/B pair")
     og = proof_mass_gravity(g, g.proof_mass, "gravity.proof_mass", lumps, T_K)
-    og_imp = proof_mass_gravity(g, imperfect(g.proof_mass, g.imperfection_rel), "gravity.proof_mass", lumps, T_K)
+    imp = imperfect(g.proof_mass, g.imperfection_rel)
+    og_imp = proof_mass_gravity(g, imp, "gravity.proof_mass", lumps, T_K)
     pair = pair_proof_masses(cfg.detector)
     og_A = proof_mass_gravity(g, pair["A"], "detector.A.shape", lumps, T_K)
     og_B = proof_mass_gravity(g, pair["B"], "detector.B.shape", lumps, T_K)
@@ -138,10 +106,16 @@ def run(cfg: Config, out_dir, progress=lambda m: None) -> dict:
         for m, rows in conv.items():
             for r in rows:
                 w.writerow([m, r["n_nodes"], r["rel_error"]])
-    (out_dir / "gravity.json").write_text(json.dumps(result, indent=2))
-    _figure([og, og_imp], ["perfect", "imperfect"], "force", out_dir / "fig4_forces.png",
-            f"Figure 4: ordered gravity accelerations on the proof mass at p_KB = {g.p_KB_K_m} m (body frame)")
-    _figure([og, og_imp], ["perfect", "imperfect"], "torque", out_dir / "fig5_torques.png",
-            f"Figure 5: ordered gravity torques on the proof mass at p_KB = {g.p_KB_K_m} m (body frame)")
-    progress(f"wrote {out_dir}/fig4_forces.png, fig5_torques.png, gravity.json, gravity_orders.csv")
+    jsonio.write(out_dir / "gravity.json", result, cfg)
+    progress("numerical floor (the capsule's lumps summed in another order) and Figures 4, 5")
+    pair = [(lab, o, rounding_twin(g, lumps, body_from_config(pm, g.max_order), T_K))
+            for lab, o, pm in (("perfect", og, g.proof_mass), ("imperfect", og_imp, imp))]
+    where = ", ".join(f"{v:g}" for v in g.p_KB_K_m)
+    f4 = gravity_figure(pair, "force", out_dir, "fig4_forces",
+                        f"Figure 4: ordered gravity accelerations on the proof mass at $p_{{KB}}$ = ({where}) m, "
+                        "body frame (perfect and imperfect body)")
+    f5 = gravity_figure(pair, "torque", out_dir, "fig5_torques",
+                        f"Figure 5: ordered gravity torques about the proof mass's origin at $p_{{KB}}$ = ({where}) m, "
+                        "body frame")
+    progress(f"wrote {out_dir}/{f4}, {f5}, gravity.json, gravity_orders.csv")
     return result

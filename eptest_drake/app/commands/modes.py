@@ -1,7 +1,7 @@
 """``eptest-drake modes``: natural frequencies (Figure 9), gyroscopic spectrum at spin, precession and
 commensurability of the default (or configured) detector; ``eptest-drake bench modes``: timings.
 
-Outputs in ``out_dir``: ``fig9_modes.png`` (modes at rest and at steady spin, with labels; f_s, 2 f_s and λ
+Outputs in ``out_dir``: ``fig9_modes.png`` (or ``.svg``/``.pdf``; modes at rest and at steady spin, with labels; f_s, 2 f_s and λ
 marked), ``modes.json`` (everything, including mode shapes and every line), ``modes.csv`` (one row per mode,
 rest and spin), ``lines.csv`` (the commensurability table).
 """
@@ -9,14 +9,14 @@ rest and spin), ``lines.csv`` (the commensurability table).
 from __future__ import annotations
 
 import csv
-import json
 import pathlib
 
 import numpy as np
 
 from eptest_drake.analysis.linear_analysis import linear_analysis
 
-from ..figures import plt
+from .. import jsonio
+from ..figures import COLORS, new_figure, save
 
 __all__ = ["run", "bench", "analyse"]
 
@@ -38,11 +38,11 @@ def _summary(res: dict) -> dict:
     }
 
 
-def _figure(res: dict, path: pathlib.Path, f_s: float) -> None:
+def _figure(res: dict, out_dir: pathlib.Path, f_s: float) -> str:
     lam = res["precession"]["body_frame_hz"]
-    panels = [("at rest", res["rest"]), (f"at steady spin {f_s:g} Hz (spinning frame)", res["spin"])]
-    fig, axes = plt.subplots(1, 2, figsize=(13, 7), constrained_layout=True)
-    for ax, (title, modes) in zip(axes, panels):
+    panels = [("at rest", res["rest"], ""), (f"at steady spin {f_s:g} Hz", res["spin"], "spinning frame; ")]
+    fig, axes = new_figure(1, 2, figsize=(13, 7), squeeze=True)
+    for ax, (title, modes, note) in zip(axes, panels):
         shown = [m for m in modes if m.frequency_hz > 1e-6]
         n0 = len(modes) - len(shown)
         ys = np.arange(len(shown))
@@ -53,16 +53,15 @@ def _figure(res: dict, path: pathlib.Path, f_s: float) -> None:
         ax.set_yticks(ys, [f"{m.label}  ({m.frequency_hz:.5g} Hz)" for m in shown], fontsize=8)
         ax.set_xscale("log")
         ax.set_xlim(2e-2, 100)
-        for f, name, ls in ((f_s, "f_s", "--"), (2 * f_s, "2 f_s", ":"), (lam, "λ", "-.")):
-            ax.axvline(f, color="tab:red", ls=ls, lw=1)
-            ax.text(f, 0.5, f" {name} = {f:.4g} Hz", color="tab:red", fontsize=8, rotation=90, va="center",
+        for f, name, ls in ((f_s, "$f_s$", "--"), (2 * f_s, "$2f_s$", ":"), (lam, r"$\lambda$", "-.")):
+            ax.axvline(f, color=COLORS["f_s"], ls=ls, lw=1)
+            ax.text(f, 0.5, f" {name} = {f:.4g} Hz", color=COLORS["f_s"], fontsize=8, rotation=90, va="center",
                     ha="right", transform=ax.get_xaxis_transform())
         ax.set_xlabel("frequency [Hz]")
-        ax.set_title(f"Natural frequencies {title}\n(+{n0} rigid-body modes at 0 Hz)", fontsize=10)
+        ax.set_title(f"Natural frequencies {title}\n({note}+{n0} rigid-body modes at 0 Hz)", fontsize=10)
         ax.grid(True, which="both", axis="x", alpha=0.3)
     fig.suptitle("Figure 9 — detector natural frequencies (paper: 2.999 Hz differential, 3.486 Hz common torsion)")
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return save(fig, out_dir, "fig9_modes")
 
 
 def run(cfg, out_dir: pathlib.Path, analysis: dict | None = None) -> dict:
@@ -79,8 +78,7 @@ def run(cfg, out_dir: pathlib.Path, analysis: dict | None = None) -> dict:
     full["modes"] = [m.to_dict() for m in res["rest"]]
     full["modes_at_spin"] = [m.to_dict() for m in res["spin"]]
     full["commensurability"] = res["commensurability"]
-    (out_dir / "modes.json").write_text(json.dumps(full, indent=1, default=float, ensure_ascii=False),
-                                        encoding="utf-8")
+    jsonio.write(out_dir / "modes.json", full, cfg)
     with open(out_dir / "modes.csv", "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(["state", "index", "frequency_hz", "label", "kind", "growth_rate_1_per_s", "relative_energy"])
@@ -94,5 +92,5 @@ def run(cfg, out_dir: pathlib.Path, analysis: dict | None = None) -> dict:
         for l in res["commensurability"]["lines"]:
             w.writerow([l["name"], f"{l['frequency_hz']:.9g}", l["order"], f"{l['dist_fs_hz']:.6g}",
                         f"{l['bins_fs']:.4g}", f"{l['dist_2fs_hz']:.6g}", f"{l['bins_2fs']:.4g}", l["flagged"]])
-    _figure(res, out_dir / "fig9_modes.png", float(cfg.release.spin_rate_hz))
+    _figure(res, out_dir, float(cfg.release.spin_rate_hz))
     return summary

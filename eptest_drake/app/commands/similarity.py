@@ -5,9 +5,10 @@ by ``--json``).
 """
 
 import csv
-import json
+from fractions import Fraction
 
 import numpy as np
+from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
 
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.config import Config, pair_proof_masses
@@ -15,26 +16,48 @@ from eptest_drake.gravity import capsule_field, imperfect
 from eptest_drake.requirements import derive_requirements, imperfection_amplitude
 from eptest_drake.similarity import acceleration_ratios, measured_exponents, table1
 
+from .. import jsonio
 from ..figures import new_figure, save
 
 __all__ = ["run"]
 
 
-def _figure6(ratios, mass_ratios, max_order, path):
+def _power(base: str, num: int, den: int = 1) -> str:
+    """``base`` to the simplified exponent num/den as math text: 1, M, M^{1/3}, M^{4/3}, L^{2}."""
+    f = Fraction(num, den)
+    if f == 0:
+        return "1"
+    if f == 1:
+        return f"${base}$"
+    return f"${base}^{{{f.numerator}/{f.denominator}}}$" if f.denominator != 1 else f"${base}^{{{f.numerator}}}$"
+
+
+def _figure6(ratios, mass_ratios, max_order, out_dir):
+    """Acceleration ratio of each order against the mass ratio (equal density), the length ratio on top."""
     fig, axes = new_figure(1, 1, figsize=(7, 5))
     ax = axes[0][0]
     M = np.geomspace(mass_ratios.min(), mass_ratios.max(), 50)
     for m in range(max_order + 1):
-        (line,) = ax.loglog(M, M ** (m / 3), lw=1, label=f"order {m}: M^{m}/3 (L^{m})")
+        law = "independent of size" if m == 0 else f"{_power('M', m, 3)} = {_power('L', m)}"
+        (line,) = ax.loglog(M, M ** (m / 3), lw=1, label=f"order {m}: {law}")
         col = ratios[:, m]
         ok = np.isfinite(col)
         ax.loglog(mass_ratios[ok], col[ok], "o", color=line.get_color(), ms=4)
-    ax.set_xlabel("mass ratio M_B2 / M_B1 (equal density)")
-    ax.set_ylabel("acceleration ratio of the order-m term")
+    ax.xaxis.set_major_locator(FixedLocator([0.125, 0.25, 0.5, 1, 2, 4, 8]))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{Fraction(v).limit_denominator(64)}"))
+    ax.xaxis.set_minor_locator(NullLocator())
+    ax.set_xlim(mass_ratios.min() / 1.2, mass_ratios.max() * 1.2)
+    top = ax.secondary_xaxis("top", functions=(np.cbrt, lambda L: L ** 3))
+    top.xaxis.set_major_locator(FixedLocator(np.cbrt(ax.xaxis.get_major_locator().locs)))
+    top.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.3g}"))
+    top.xaxis.set_minor_locator(NullLocator())
+    top.set_xlabel(r"length ratio $L_{B2}/L_{B1} = (M_{B2}/M_{B1})^{1/3}$")
+    ax.set_xlabel(r"mass ratio $M_{B2}/M_{B1}$ (equal density)")
+    ax.set_ylabel(r"acceleration ratio $a^{(m)}_{B2}/a^{(m)}_{B1}$ of the order-$m$ term")
     ax.set_title("Figure 6: scaling of the test-mass acceleration (lines: Table 1; dots: computed)")
     ax.grid(True, which="both", lw=0.3)
-    ax.legend(fontsize=7)
-    save(fig, path)
+    ax.legend(fontsize=7.5)
+    return save(fig, out_dir, "fig6_similarity")
 
 
 def run(cfg: Config, out_dir, progress=lambda m: None) -> dict:
@@ -60,8 +83,8 @@ def run(cfg: Config, out_dir, progress=lambda m: None) -> dict:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    (out_dir / "requirements.json").write_text(json.dumps(req, indent=2))
-    (out_dir / "similarity.json").write_text(json.dumps(result, indent=2))
-    _figure6(ratios, scales**3, g.max_order, out_dir / "fig6_similarity.png")
-    progress(f"wrote {out_dir}/table1.csv, fig6_similarity.png, requirements.json")
+    jsonio.write(out_dir / "requirements.json", req, cfg)
+    jsonio.write(out_dir / "similarity.json", result, cfg)
+    fig = _figure6(ratios, scales**3, g.max_order, out_dir)
+    progress(f"wrote {out_dir}/table1.csv, {fig}, requirements.json")
     return result
