@@ -10,12 +10,13 @@ quantity across figures (x, y, z components; perfect/imperfect bodies; the goal;
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 __all__ = ["DPI", "FORMATS", "COLORS", "STYLE", "new_figure", "save", "set_format", "figure_format",
-           "figure_name", "plt"]
+           "figure_name", "math_label", "label_lines", "plt"]
 
 #: The resolution of every raster figure [dots per inch].
 DPI = 150
@@ -66,3 +67,37 @@ def save(fig, out_dir, stem: str) -> str:
         fig.savefig(out_dir / figure_name(stem, "png"), dpi=DPI)
     plt.close(fig)
     return figure_name(stem, fmt)
+
+
+def math_label(name: str) -> str:
+    """A line name of :mod:`eptest_drake.analysis.lines` (``"2f_s+λ"``, ``"f[differential torsion]"``) as math
+    text for a figure (``"2$f_s$+$\\lambda$"``, ``"differential torsion"``)."""
+    if name.startswith("f[") and name.endswith("]"):
+        return name[2:-1]
+    return name.replace("f_s", "$f_s$").replace("λ", r"$\lambda$").replace("-", "\u2212")
+
+
+def label_lines(ax, marks, log: bool, fontsize: float = 6.5) -> None:
+    """Label vertical lines above the axes, never over the data: ``marks`` = [(x, text)]; each label stands
+    upright above the top edge, pushed sideways just enough not to overlap its neighbours, and a thin leader joins
+    it to its line.  ``log``: the x axis is logarithmic."""
+    lo, hi = ax.get_xlim()
+    tf = (lambda v: np.log10(v)) if log else (lambda v: v)
+    inside = sorted((x, t) for x, t in marks if lo <= x <= hi)
+    if not inside:
+        return
+    u = np.array([(tf(x) - tf(lo)) / (tf(hi) - tf(lo)) for x, _ in inside])
+    fig = ax.figure
+    width_pt = ax.get_position().width * fig.get_figwidth() * 72.0
+    sep = 1.25 * fontsize / width_pt
+    v = u.copy()
+    for i in range(1, v.size):                      # push right, then pull back inside [0, 1]
+        v[i] = max(v[i], v[i - 1] + sep)
+    if v[-1] > 1.0:
+        v[-1] = 1.0
+        for i in range(v.size - 2, -1, -1):
+            v[i] = min(v[i], v[i + 1] - sep)
+    for (x, text), a, b in zip(inside, u, v):
+        ax.plot([a, a, b], [0.985, 1.0, 1.03], transform=ax.transAxes, color="0.5", lw=0.5, clip_on=False)
+        ax.text(b, 1.035, text, transform=ax.transAxes, rotation=90, ha="center", va="bottom",
+                fontsize=fontsize, color="0.25")

@@ -15,7 +15,6 @@ Outputs in ``out_dir``:
 from __future__ import annotations
 
 import csv
-import json
 import pathlib
 import time
 from typing import Callable, Optional
@@ -23,82 +22,14 @@ from typing import Callable, Optional
 import numpy as np
 
 from eptest_drake.analysis.fall_analysis import analyse_record
-from eptest_drake.analysis.lines import combination_lines
 from eptest_drake.analysis.simulate import ep_template, noise_sigma_mc, print_to_stderr, run_fall
-from eptest_drake.analysis.spectra import amplitude_spectrum
 from eptest_drake.systems.diagram import build_fall_diagram
 
-from ..figures import plt
+from .. import jsonio
+from ..figures import figure_name
+from .simulate_figures import simulate_figures
 
 __all__ = ["run"]
-
-def _figures(cfg, rec, ana, out: pathlib.Path) -> None:
-    t, dy = rec.t, rec.measured[:, 2]
-    f_s = cfg.release.spin_rate_hz
-    est = ana["estimate"]
-    fig, ax = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True, constrained_layout=True)
-    ax[0].plot(t, dy, lw=0.6)
-    ax[0].set_ylabel("y_A − y_B [m]")
-    ax[0].set_title(f"Figure 10 — differential displacement in C ({rec.springs} release, η = {rec.eta:g})")
-    ax[1].plot(t, rec.accel, lw=0.6, color="tab:green")
-    ax[1].set_ylabel("ω0² (y_A − y_B) [m/s²]")
-    ax[1].set_xlabel("time [s]")
-    for a in ax:
-        a.grid(alpha=0.3)
-    fig.savefig(out / "fig10_dy_time.png", dpi=120)
-    plt.close(fig)
-
-    f, A = ana["f"], ana["A"]
-    fig, ax = plt.subplots(figsize=(11, 6), constrained_layout=True)
-    ax.semilogy(f, np.maximum(A, 1e-30), lw=0.6)
-    for p in ana["peaks"]:
-        ax.plot(p["frequency_hz"], p["amplitude_m"], "v", color="tab:red", ms=4)
-        ax.annotate(p["label"], (p["frequency_hz"], p["amplitude_m"]), fontsize=6, rotation=60,
-                    xytext=(2, 4), textcoords="offset points")
-    for lab, fe in ana["elastic"]:
-        ax.axvline(fe, color="0.85", lw=0.6, zorder=0)
-    ax.set_xlim(0, min(60.0, f[-1]))
-    ymax = max(A.max(), 1e-30)
-    ax.set_ylim(ymax * 1e-9, ymax * 5)
-    ax.set_xlabel("frequency [Hz] (spinning frame)")
-    ax.set_ylabel("amplitude of y_A − y_B [m] (Nuttall window)")
-    ax.set_title("Figure 11 — spectrum of y_A − y_B; grey: elastic modes at spin (linear analysis)")
-    ax.grid(alpha=0.3, which="both")
-    fig.savefig(out / "fig11_spectrum.png", dpi=120)
-    plt.close(fig)
-
-
-    fig, ax = plt.subplots(figsize=(11, 6), constrained_layout=True)
-    sel = f <= 3 * f_s
-    ax.semilogy(f[sel], np.maximum(A[sel], 1e-30), lw=0.8, label="y_A − y_B (Nuttall window)")
-    # what is left once the fitted nuisance lines are removed, with the fitted f_s (EP) line put back
-    s_t = ep_template(rec, ana["response"]["y"].real, ana["response"]["z"].real)
-    fs_ = (rec.t.size - 1) / (rec.t[-1] - rec.t[0])
-    fr, Ar = amplitude_spectrum(est.fit.residual + est.eta * s_t, fs_, win="hann2")
-    rsel = fr <= 3 * f_s
-    ax.semilogy(fr[rsel], np.maximum(Ar[rsel], 1e-30), lw=0.8, color="tab:purple",
-                label="after removing the fitted lines (EP fit kept; sin⁴ window)")
-    lam = est.precession_hz
-    top = A[sel].max() * 3
-    for ln in combination_lines(f_s, lam, order=3):
-        if ln.frequency_hz <= 3 * f_s:
-            ax.axvline(ln.frequency_hz, color="0.8", lw=0.6, zorder=0)
-            ax.text(ln.frequency_hz, top, ln.name, fontsize=6, rotation=90, va="top", color="0.4")
-    for k, ls in ((1, "--"), (2, ":")):
-        ax.axvline(k * f_s, color="tab:red", ls=ls, lw=1)
-    amp_s = abs(est.eta) * abs(ana["response"]["y"]) * rec.g_local
-    ax.plot([f_s], [max(amp_s, 1e-30)], "o", color="tab:red",
-            label=f"fitted EP line: η = {est.eta:.3g} (floor {est.sigma:.2g})")
-    lo = max(1e-24, 0.1 * min(est.residual_floor_m, amp_s if amp_s > 0 else np.inf))
-    ax.set_ylim(lo, top * 3)
-    ax.set_xlabel("frequency [Hz]")
-    ax.set_ylabel("amplitude of y_A − y_B [m]")
-    ax.set_title(f"Figure 12 — zoom around f_s = {f_s:g} Hz: λ = {lam:.5f} Hz and its combinations (grey)")
-    ax.legend(fontsize=8, loc="upper right")
-    ax.grid(alpha=0.3, which="both")
-    fig.savefig(out / "fig12_zoom.png", dpi=120)
-    plt.close(fig)
-
 
 def run(cfg, out_dir, progress: Callable[[str], None] = print_to_stderr, modes: Optional[dict] = None) -> dict:
     """Simulate the fall for ``cfg`` (``simulation.duration_s``, ``simulation.eta``), write the figures and data
@@ -118,7 +49,7 @@ def run(cfg, out_dir, progress: Callable[[str], None] = print_to_stderr, modes: 
     progress(f"simulate: fall done in {rec.wall_time_s:.1f} s of wall time; spectrum and EP fit")
     ana = analyse_record(cfg, rec, modes=modes, progress=progress)
     est = ana["estimate"]
-    _figures(cfg, rec, ana, out)
+    simulate_figures(cfg, rec, ana, out)
     np.savez_compressed(out / "fall.npz", t=rec.t, gap_changes=rec.gap, measured_displacement=rec.measured,
                         capacitances=rec.capacitances, bridge=rec.bridge, differential_acceleration=rec.accel,
                         R_WC=rec.R_WC, plant_state=rec.x, gravity_per_order=rec.gravity
@@ -167,11 +98,10 @@ def run(cfg, out_dir, progress: Callable[[str], None] = print_to_stderr, modes: 
         "real_time_factor": float(rec.t[-1]) / rec.wall_time_s,
         "integrator": rec.integrator,
         "release_springs": rec.springs,
-        "files": ["fig10_dy_time.png", "fig11_spectrum.png", "fig12_zoom.png", "fall.npz", "fall.csv",
-                  "peaks.json"],
+        "files": [figure_name(n) for n in ("fig10_dy_time", "fig11_spectrum", "fig12_zoom")]
+                 + ["fall.npz", "fall.csv", "peaks.json"],
     }
-    (out / "peaks.json").write_text(json.dumps(result, indent=1, default=float, ensure_ascii=False),
-                                    encoding="utf-8")
+    jsonio.write(out / "peaks.json", result, cfg)
     return result
 
 
