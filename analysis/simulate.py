@@ -30,6 +30,7 @@ from scipy.optimize import least_squares
 
 from eptest_drake.analysis.linearize import linearize_detector
 from eptest_drake.config import FIXED_STEP_ONLY_SCHEMES, ConfigError
+from eptest_drake.progress import advance
 from eptest_drake.systems.capacitive_sensor import electrode_point, readout_noise
 from eptest_drake.systems.diagram import build_fall_diagram
 from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
@@ -121,8 +122,9 @@ def run_fall(cfg, *, fd=None, duration_s: Optional[float] = None, eta: Optional[
     ``sample_rate_hz``; the integrator options override ``simulation.simulator``, see
     :func:`fall_simulator_config`).  ``fd``: a built FallDiagram to reuse
     (else :func:`~eptest_drake.systems.diagram.build_fall_diagram`); ``context``: a Diagram context holding
-    the initial state to start from (else ``fd.release_context``).  ``progress``: called with a line about
-    every 10 % (None: silent).
+    the initial state to start from (else ``fd.release_context``).  ``progress``: a sink of
+    :mod:`eptest_drake.progress`: a plain callable gets a line about every 10 %, a bar gets the simulated time
+    at every sample (None: silent).
     """
 
 
@@ -175,10 +177,13 @@ def run_fall(cfg, *, fd=None, duration_s: Optional[float] = None, eta: Optional[
         X[i] = ports["plant_state"].Eval(ctx)
         if grav is not None:
             grav[i] = ports["gravity_per_order"].Eval(ctx)
-        if progress and t[i] >= next_report * T - 1e-12 and i:
-            progress(f"simulate: t = {t[i]:.1f}/{T:g} s ({100 * t[i] / T:.0f} %), "
-                     f"wall {time.perf_counter() - t0:.1f} s")
-            next_report += 0.1
+        if progress and i:
+            line = None
+            if t[i] >= next_report * T - 1e-12:
+                line = (f"simulate: t = {t[i]:.1f}/{T:g} s ({100 * t[i] / T:.0f} %), "
+                        f"wall {time.perf_counter() - t0:.1f} s")
+                next_report += 0.1
+            advance(progress, "fall", T if i == n - 1 else float(t[i]), T, "s simulated", line)
     wall = time.perf_counter() - t0
     R_WC = _attitudes(fd, X)
     info = {"name": name, "step_s": h, "fixed_step": fixed, "accuracy": None if fixed else acc,

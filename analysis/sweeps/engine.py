@@ -22,6 +22,8 @@ from typing import Callable, Dict, List, Optional, Sequence
 import numpy as np
 from distributed import Client, LocalCluster, as_completed
 
+from eptest_drake.progress import advance
+
 from .cases import Case, Sweep, SweepError, effective_config
 from .metrics import run_case
 from .store import config_hash, read_record, record_path, write_record
@@ -141,6 +143,7 @@ def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int]
     if client is None:
         owner = Cluster(workers, scheduler)
         client = owner.client
+        progress(f"{label}: Dask dashboard at {client.dashboard_link}")
     errors = []
     try:
         futs = {}
@@ -163,7 +166,7 @@ def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int]
             if store is not None:
                 write_record(record_path(store, r["hash"]), r)
             done += 1
-            progress(f"{label}: {done}/{total} cases done")
+            advance(progress, label, done, total, "cases", f"{label}: {done}/{total} cases done")
     finally:
         if owner is not None:
             owner.close()

@@ -1,6 +1,6 @@
 """The ``eptest-drake`` command line.
 
-    eptest-drake COMMAND [--config FILE|NAME] [--out DIR] [--json] [-q] [args]
+    eptest-drake COMMAND [--config FILE|NAME] [--out DIR] [--json] [-q] [--format png|svg|pdf] [args]
 
 Commands: ``config`` (print the effective configuration), ``gravity`` (Figures 4/5 and the ordered gravity
 tables), ``similarity`` (Table 1, Figure 6, derived proof-mass requirements), ``modes`` (Figure 9, precession,
@@ -8,7 +8,8 @@ commensurability), ``simulate`` (Figures 10-12, the EP estimate), ``sweep`` (rel
 ``report`` (the main job: everything, one HTML/Markdown page), ``golden`` (headline numbers vs the golden
 file), ``bench gravity|modes|simulate|sweep`` (timings with ratios against baselines measured in the same run).
 Every command writes the effective configuration (``config.yaml``) beside its outputs in ``--out``
-(default ``out/``) and with ``--json`` prints its result as JSON on stdout; progress goes to stderr.
+(default ``out/``) and with ``--json`` prints its result as JSON on stdout; progress goes to stderr (one bar
+with an ETA per running task on a terminal, plain lines every tenth otherwise, nothing with ``-q``).
 Options are accepted before or after the command.  Bad input ends with a one-line ``error: …`` naming the field
 or option and exit status 2; a failed check (``golden``) exits 1; Ctrl-C exits 130.
 """
@@ -24,18 +25,15 @@ import yaml
 
 from eptest_drake.config import ConfigError, config_text, dump_config, load_config, shipped_configs, validate
 
-from . import bench, golden, jsonio, report
+from . import bench, figures, golden, jsonio, report
 from .commands import budget, gravity, modes, similarity, simulate, sweep
+from .progress import Progress
 
 __all__ = ["main"]
 
 
-_QUIET = False
-
-
-def _progress(msg: str) -> None:
-    if not _QUIET:
-        print(f"[eptest-drake] {msg}", file=sys.stderr, flush=True)
+#: the progress sink of the running command (one bar per task on a terminal, plain lines otherwise; -q: none)
+_progress = Progress()
 
 
 def _cmd_config(cfg, out, args):
@@ -137,7 +135,10 @@ def _common(sub: bool) -> argparse.ArgumentParser:
                         "(see `config --list`)")
     c.add_argument("--out", metavar="DIR", default=d("out"), help="output directory (default: out)")
     c.add_argument("--json", action="store_true", default=d(False), help="print the result as JSON on stdout")
-    c.add_argument("-q", "--quiet", action="store_true", default=d(False), help="no progress lines on stderr")
+    c.add_argument("-q", "--quiet", action="store_true", default=d(False),
+                   help="no progress on stderr (otherwise a bar with an ETA on a terminal, plain lines in a log)")
+    c.add_argument("--format", choices=figures.FORMATS, default=d("png"),
+                   help="figure format (default png; pdf also writes a png beside each figure)")
     return c
 
 
@@ -240,8 +241,9 @@ def _write_config(out: Path, text: str) -> None:
 def main(argv=None) -> int:
     """Run the CLI; returns the exit status (0 ok, 1 a failed check, 2 bad input, 130 interrupted)."""
     args = _parser().parse_args(argv)
-    global _QUIET
-    _QUIET = bool(args.quiet)
+    global _progress
+    _progress = Progress(quiet=args.quiet)
+    figures.set_format(args.format)
     try:
         if args.command == "config" and args.list:
             for name, text in shipped_configs().items():
@@ -267,6 +269,8 @@ def main(argv=None) -> int:
         print("interrupted: partial results are kept in --out (a sweep's finished cases stay in its store; "
               "rerun to resume)", file=sys.stderr)
         return 130
+    finally:
+        _progress.close()
     if args.json and result is not None:
         if isinstance(result, dict):
             result = {**result, "provenance": jsonio.provenance(effective)}

@@ -20,7 +20,6 @@ from eptest_drake.capsule import capsule_lumps, convergence_table
 from eptest_drake.config import Config, pair_proof_masses
 from eptest_drake.constants import STANDARD_GRAVITY
 from eptest_drake.gravity import N_HARMONICS, capsule_field, differential_P1, imperfect, proof_mass_gravity
-
 from eptest_drake.shapes import body_from_config
 
 from .. import jsonio

@@ -4,10 +4,14 @@
 one Dask session with :func:`~eptest_drake.analysis.sweeps.run_sweeps` (store: ``sweep.store_dir`` or
 ``<out>/sweep_store``, so a second call only runs what is missing), and writes
 
-- ``sweep_rate_error.png``: peak |y_A − y_B| against the release rate error, one curve per direction, with
-  the precession-related (rigid-band) part, the end-of-scale and the paper's 0.1 deg/s;
-- ``sweep_cm_offset.png``: peak |y_A − y_B| against the CM offset, with the end-of-scale;
-- ``sweeps.json`` (everything returned) and ``sweeps.csv`` (one row per case).
+- ``sweep_rate_error.png``: peak |y_A − y_B| against the release rate error, one curve per direction (and their
+  relative differences), with the precession-related (rigid-band) part, the end-of-scale, our tolerance and the
+  paper's 0.1 deg/s;
+- ``sweep_cm_offset.png``: peak |y_A − y_B| against the CM offset, with the end-of-scale and the tolerances;
+- ``sweep_inertia_ratio.png``: peak and f_s content against the package inertia ratio, commensurate ratios marked;
+- ``sweep_monte_carlo.png``: the Monte Carlo draws against the end-of-scale and the η goal
+  (figures in ``--format``; :mod:`.sweep_figures`);
+- ``sweeps.json`` (everything returned; strict JSON with provenance) and ``sweeps.csv`` (one row per case).
 
 Every case is a full free fall of ``simulation.duration_s`` (or ``sweep.duration_s``) seconds.
 """
@@ -15,7 +19,6 @@ Every case is a full free fall of ``simulation.duration_s`` (or ``sweep.duration
 from __future__ import annotations
 
 import csv
-import json
 from pathlib import Path
 from typing import Callable, Optional
 
@@ -23,9 +26,10 @@ from eptest_drake.analysis import sweeps as S
 from eptest_drake.analysis.sweeps import PAPER_RATE_TOLERANCE_DEG_S, build_default_sweeps, summarize
 from eptest_drake.config import Config, dump_config, validate_sweep_grid
 
-from ..figures import plt
+from .. import jsonio
+from .sweep_figures import figure_captions, sweep_figures
 
-__all__ = ["build_default_sweeps", "summarize", "run", "PAPER_RATE_TOLERANCE_DEG_S"]
+__all__ = ["build_default_sweeps", "summarize", "run", "figure_captions", "PAPER_RATE_TOLERANCE_DEG_S"]
 
 _CSV_FIELDS = ["sweep", "index", "seed", "hash", "rate_error_deg_s", "rate_error_direction_deg",
                "cm_offset_A_x_m", "cm_offset_A_y_m", "cm_offset_A_z_m", "cm_offset_B_x_m", "cm_offset_B_y_m",
@@ -49,67 +53,6 @@ def _write_csv(path: Path, summary: dict) -> None:
                 w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
 
 
-def _plots(out: Path, summary: dict) -> None:
-    eos = summary["end_of_scale_m"]
-    r = summary["rate_error"]
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-
-    def mag(c):
-        return c["overrides"].get("rate_error_deg_s", c["rate_error_deg_s"])
-
-    def ang(c):
-        return c["overrides"].get("rate_error_direction_deg", c["rate_error_direction_deg"])
-
-    dirs = sorted({ang(c) for c in r["cases"] if mag(c) > 0})
-    zero = [c for c in r["cases"] if mag(c) == 0]
-    for k, d in enumerate(dirs):
-        cs = zero + sorted([c for c in r["cases"] if mag(c) > 0 and ang(c) == d], key=mag)
-        x = [mag(c) for c in cs]
-        ax.plot(x, [c["peak_m"] for c in cs], "o-", color=f"C{k}", label=f"peak, direction {d:g}° from Cy")
-        ax.plot(x, [c["peak_rigid_band_m"] for c in cs], "s--", color=f"C{k}", alpha=0.6,
-                label=f"rigid band (<{summary.get('rigid_band_hz', 1.0):g} Hz), {d:g}°")
-    ax.axhline(eos, color="r", lw=1.5, label=f"end of scale {eos:g} m")
-    ax.axvline(r["paper_deg_s"], color="k", ls=":", label=f"paper tolerance {r['paper_deg_s']} deg/s")
-    lin = min([v for v in r["tolerance"]["grid"] if v > 0] or [0.01])
-    ax.set_xscale("symlog", linthresh=lin)
-    ax.set_xlim(-0.1 * lin, 1.5 * max(r["tolerance"]["grid"] + [r["paper_deg_s"]]))
-    ax.set_yscale("log")
-    ax.set_xlabel("release angular-rate error ⊥ spin axis [deg/s]")
-    ax.set_ylabel("|y_A − y_B| [m]")
-    ax.set_title(f"Release rate error: peak |y_A − y_B| ({summary['duration_s']:g} s fall, "
-                 f"{r.get('release_springs')} release)", fontsize=10)
-    ax.legend(fontsize=7, loc="center left")
-    ax.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(out / "sweep_rate_error.png", dpi=120)
-    plt.close(fig)
-
-    c = summary["cm_offset"]
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    for k, p in enumerate(c["directions"]):
-        cs = sorted([q for q in c["cases"] if q.get("cm_offset_direction") == p["direction"]],
-                    key=lambda q: q["cm_offset_magnitude_m"])
-        x = [q["cm_offset_magnitude_m"] for q in cs]
-        lab = "(" + ", ".join(f"{v:.2g}" for v in p["direction"]) + ")"
-        ax.loglog(x, [q["peak_m"] for q in cs], "o-", color=f"C{k}", label=f"peak, direction {lab}")
-        ax.loglog(x, [q["peak_rigid_band_m"] for q in cs], "s--", color=f"C{k}", alpha=0.5,
-                  label=f"rigid band, {lab}")
-        if p["interpolated_m"]:
-            ax.axvline(p["interpolated_m"], color=f"C{k}", ls="-.", lw=1,
-                       label=f"tolerance {lab} ≈ {p['interpolated_m']:.3g} m")
-    ax.axhline(eos, color="r", lw=1.5, label=f"end of scale {eos:g} m")
-    ax.axvline(1e-6, color="k", ls=":", label="paper's CM offsets (1e-6 m)")
-    ax.set_xlabel(f"CM offset of proof mass {c['body']} [m]")
-    ax.set_ylabel("|y_A − y_B| [m]")
-    ax.set_title(f"CM offset: peak |y_A − y_B| ({summary['duration_s']:g} s fall, "
-                 f"{r.get('release_springs')} release)", fontsize=10)
-    ax.legend(fontsize=6.5)
-    ax.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(out / "sweep_cm_offset.png", dpi=120)
-    plt.close(fig)
-
-
 def run(cfg: Config, out_dir, workers: Optional[int] = None, scheduler: Optional[str] = None,
         progress: Optional[Callable[[str], None]] = S.stderr_progress) -> dict:
     """Run the default sweeps (:func:`build_default_sweeps`) on a local cluster of ``workers`` processes
@@ -128,7 +71,7 @@ def run(cfg: Config, out_dir, workers: Optional[int] = None, scheduler: Optional
     summary["rigid_band_hz"] = cfg.sweep.rigid_band_hz
     summary["store"] = str(store)
     summary["n_cases"] = sum(len(s.cases) for s in sweeps)
-    _plots(out, summary)
-    (out / "sweeps.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
+    sweep_figures(summary, out, cfg.release.spin_rate_hz, cfg.budget.eta_goal)
+    jsonio.write(out / "sweeps.json", summary, text)
     _write_csv(out / "sweeps.csv", summary)
     return summary

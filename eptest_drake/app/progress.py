@@ -1,0 +1,82 @@
+"""The command line's progress: one updating bar with an ETA per running task on a terminal (tqdm), plain
+periodic lines otherwise (a log file, CI), nothing with ``-q``.
+
+:class:`Progress` is a sink in the sense of :mod:`eptest_drake.progress`: called with a line it prints the line
+on stderr (above the bars); its :meth:`Progress.advance` moves the bar of a task (the fall's simulated time, the
+sweep's finished cases, the report's steps).  Bars nest: a task started while another runs gets the next row.
+Without a terminal a task prints one line each time it passes another tenth of its total, with the elapsed time
+and the estimated time left.
+"""
+
+import sys
+import time
+
+from tqdm import tqdm
+
+__all__ = ["Progress"]
+
+_PREFIX = "[eptest-drake] "
+
+
+class Progress:
+    """Progress sink of the CLI.  ``quiet``: print nothing; ``stream``: where (default ``sys.stderr``);
+    ``tty``: force bars on/off (default: whether ``stream`` is a terminal)."""
+
+    def __init__(self, quiet: bool = False, stream=None, tty=None):
+        self.quiet = bool(quiet)
+        self.stream = stream
+        self.tty = tty
+        self._tasks = {}
+
+    @property
+    def _out(self):
+        return self.stream if self.stream is not None else sys.stderr
+
+    def _is_tty(self) -> bool:
+        if self.tty is not None:
+            return bool(self.tty)
+        isatty = getattr(self._out, "isatty", None)
+        return bool(isatty and isatty())
+
+    def __call__(self, msg: str) -> None:
+        if self.quiet:
+            return
+        if self._tasks and self._is_tty():
+            tqdm.write(_PREFIX + msg, file=self._out)
+        else:
+            print(_PREFIX + msg, file=self._out, flush=True)
+
+    def advance(self, task: str, done: float, total: float, unit: str = "") -> None:
+        """``done`` of ``total`` of ``task``; the task ends (its bar closes) when ``done`` reaches ``total``."""
+        if self.quiet or total <= 0:
+            return
+        st = self._tasks.get(task)
+        if st is None:
+            st = {"t0": time.perf_counter(), "next": 0.1, "bar": None}
+            if self._is_tty():
+                st["bar"] = tqdm(total=total, desc=task, unit=unit or "it", file=self._out, leave=not self._tasks,
+                                 position=len(self._tasks), dynamic_ncols=True, mininterval=0.2,
+                                 bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.4g}/{total:.4g} {unit} "
+                                            "[{elapsed}<{remaining}]")
+            self._tasks[task] = st
+        bar = st["bar"]
+        if bar is not None:
+            bar.update(done - bar.n)
+        elif done >= st["next"] * total or done >= total:
+            el = time.perf_counter() - st["t0"]
+            eta = el * (total - done) / done if done > 0 else float("nan")
+            print(f"{_PREFIX}{task}: {done:.4g}/{total:.4g} {unit} ({100 * done / total:.0f} %), elapsed "
+                  f"{el:.1f} s, ETA {eta:.1f} s", file=self._out, flush=True)
+            while st["next"] * total <= done and st["next"] < 1.0 + 1e-9:
+                st["next"] += 0.1
+        if done >= total:
+            if bar is not None:
+                bar.close()
+            del self._tasks[task]
+
+    def close(self) -> None:
+        """Close every bar still open (an interrupted or failed command)."""
+        for st in self._tasks.values():
+            if st["bar"] is not None:
+                st["bar"].close()
+        self._tasks.clear()

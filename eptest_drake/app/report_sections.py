@@ -1,0 +1,234 @@
+"""The sections of the report page (:mod:`eptest_drake.app.report`), each built from the analyses' JSON results.
+
+Every figure is shown from its file in the analysis's sub-directory and links to it (click to enlarge; with
+``--format pdf`` the page shows the PNG beside each PDF and links the PDF).  The paper-vs-ours table marks each
+comparison the paper allows: pass, FAIL, or a documented difference.
+"""
+
+from pathlib import Path
+
+from .commands.sweep import figure_captions
+from .figures import figure_format, figure_name
+from .golden import headline_from_results
+from .page import FAIL, PASS, Page
+
+__all__ = ["fmt", "paper_rows", "paper_table", "figure", "gravity_section", "similarity_section",
+           "modes_section", "simulation_section", "budget_section", "sweeps_section", "files_section"]
+
+
+def fmt(v, digits=4) -> str:
+    """A number for a table: general format with ``digits`` significant digits; None as a dash."""
+    if v is None:
+        return "—"
+    if isinstance(v, bool):
+        return str(v)
+    if isinstance(v, (int, float)):
+        return f"{v:.{digits}g}"
+    return str(v)
+
+
+def figure(page: Page, sub: str, stem: str, caption: str) -> None:
+    """Show figure ``stem`` of sub-directory ``sub`` (in the format the run wrote) and link its full file."""
+    full = f"{sub}/{figure_name(stem)}"
+    shown = f"{sub}/{figure_name(stem, 'png')}" if figure_format() == "pdf" else full
+    page.image(shown, caption, full)
+
+
+def _mark(check, paper, ours, tol) -> str:
+    if check is None or paper is None or ours is None:
+        return "—"
+    ok = {"rel": lambda: abs(ours / paper - 1) <= tol, "below": lambda: ours < paper,
+          "above": lambda: ours > paper}[check]()
+    return PASS if ok else FAIL
+
+
+def paper_rows(results: dict) -> list[dict]:
+    """The rows of the paper-vs-ours table: the golden file's headline numbers, plus what the paper states about
+    the precession, the commensurability and the release-rate tolerance (compared with the modes and sweeps)."""
+    rows = [dict(r, kind="number") for r in headline_from_results(results)]
+    pre = results["modes"]["precession"]
+    c = results["modes"]["commensurability"]
+    rows.append(dict(name="rigid-body character of the package", unit="", paper="minor-axis spinner, prograde",
+                     ours=f"{pre['spinner']} spinner, {pre['direction']}", kind="text",
+                     ok=(pre["spinner"], pre["direction"]) == ("minor-axis", "prograde"),
+                     source="paper 'Numerical cases': 'a minor-inertia-axis spinner that exhibits a prograde "
+                            "precession'"))
+    rows.append(dict(name="no precession harmonic or elastic mode at the spin frequency", unit="",
+                     paper="non-commensurate", ours="holds" if c["paper_condition"] else "fails", kind="text",
+                     ok=bool(c["paper_condition"]),
+                     source=f"paper Conclusions; ours: no line within {fmt(c['flag_within_bins'])} bins of f_s or "
+                            "2 f_s (eptest-drake modes)"))
+    rate = (results.get("sweeps") or {}).get("rate_error") or {}
+    tol = rate.get("max_tolerable_deg_s")
+    if rate:
+        rows.append(dict(name="largest tolerable release angular-rate error (end-of-scale criterion)",
+                         unit="deg/s", paper=rate.get("paper_deg_s"), ours=tol, kind="number",
+                         paper_check="above" if rate.get("bounded") is not None else None, paper_tol=None,
+                         source="paper 'Numerical cases': conditions met for rate errors 'smaller than about "
+                                "0.1 deg/s'; ours: the largest grid value that passes (eptest-drake sweep)"
+                                + ("" if rate.get("bounded") else "; the whole grid passes")))
+    return rows
+
+
+def paper_table(page: Page, results: dict) -> list[dict]:
+    """The table, and its rows with their marks (for report.json)."""
+    rows, out = [], []
+    for r in paper_rows(results):
+        if r["kind"] == "text":
+            mark = PASS if r["ok"] else FAIL
+            check = "same statement"
+            paper, ours = r["paper"], r["ours"]
+        else:
+            mark = _mark(r["paper_check"], r["paper"], r["ours"], r["paper_tol"])
+            if mark == "—" and r["paper"] is not None:
+                mark = "≠ documented difference"
+            check = {"rel": f"within {fmt(r['paper_tol'], 2)} relative", "below": "ours must be below",
+                     "above": "ours must be above", None: "—"}[r["paper_check"]]
+            paper, ours = fmt(r["paper"]), fmt(r["ours"], 6)
+        rows.append([r["name"], r["unit"], paper, ours, check, mark, r["source"]])
+        out.append({"name": r["name"], "unit": r["unit"], "paper": r["paper"], "ours": r["ours"], "mark": mark})
+    page.table(["quantity", "unit", "paper", "ours", "comparison", "result", "where it comes from"], rows)
+    n_pass = sum(r["mark"] == PASS for r in out)
+    n_fail = sum(r["mark"] == FAIL for r in out)
+    page.p(f"{n_pass} comparisons pass, {n_fail} fail; '—': the paper states no number for it (ours is tracked by "
+           "the golden file); '≠ documented difference': the paper's value is an estimate ours differs from, "
+           "explained in the docs.")
+    return out
+
+
+def gravity_section(page: Page, g: dict) -> None:
+    page.h(1, "Capsule gravity (paper Figures 4, 5)")
+    page.table(["order", "force amplitude [N]", "torque amplitude [N m]", "P1 accel on y [g]"],
+               [[r["order"], fmt(r["force_amplitude_N"]), fmt(r["torque_amplitude_Nm"]), fmt(r["P1_accel_g"])]
+                for r in g["orders"]])
+    page.p(f"Differential A − B P1 acceleration ({g['pair']['A']} vs {g['pair']['B']}): "
+           f"{fmt(g['differential_P1_accel_g'])} g.")
+    figure(page, "gravity", "fig4_forces", "Figure 4: ordered gravity accelerations on the proof mass (perfect and "
+           "imperfect body) against the spin angle, and the spin harmonics of a_y; nothing below the measured "
+           "numerical floor is drawn as data")
+    figure(page, "gravity", "fig5_torques", "Figure 5: ordered gravity torques and the spin harmonics of τ_x, the "
+           "component gravity.json reports (torque_x_harmonics_Nm)")
+
+
+def similarity_section(page: Page, s: dict) -> None:
+    page.h(1, "Similarity and proof-mass requirements (Table 1, Figure 6, Conclusions a-c)")
+    page.table(["potential order n", "inertia order m", "inertia ∝ M^", "accel ∝ M^", "accel ∝ L^ (measured)"],
+               [[r["potential_order_n"], r["inertia_order_m"], fmt(r["inertia_exponent_M"]),
+                 fmt(r["accel_exponent_M"]), fmt(r["measured_accel_exponent_L"], 10)] for r in s["table1"]])
+    figure(page, "similarity", "fig6_similarity", "Figure 6: acceleration ratio of each order against the mass "
+           "ratio at equal density (lines: Table 1's laws; dots: computed on rescaled bodies); top: length ratio")
+    req = s["requirements"]
+    ms = req["max_size"]["limiting"]
+    page.table(["requirement", "ours", "paper", "note"], [
+        ["largest proof-mass size (bounding diameter)", f"{fmt(ms['max_size_m'])} m (order {ms['order']})",
+         "about 0.10 m", "hexadecapole ∝ L⁴ reaches the allocation"],
+        ["ΔL/L (length, fixed density)", fmt(req["delta_L_over_L"]["tolerance"]), "< 1e-4",
+         f"linear (exponent {fmt(req['delta_L_over_L']['exponent'])})"],
+        ["ΔR/R", fmt(req["delta_R_over_R"]["tolerance"]), "—", ""],
+        ["second-moment mismatch (the paper's ΔM/M)", fmt(req["second_moment_mismatch"]["tolerance"]), "< 1e-4",
+         "paper: δI/I = ΔM/M + k ΔL/L"],
+        ["linear density gradient ΔM/M (about the CM)", fmt(req["density_gradient"]["tolerance"]), "—",
+         f"quadratic here (worst axis {req['density_gradient']['worst_axis']})"],
+        ["A/B pair: common scale for the differential", fmt(req["pair"]["scale_to_allocation"]), "—",
+         f"differential P1 now {fmt(req['pair']['differential_P1_g'])} g"],
+    ])
+    page.p(f"Allocation per term: {fmt(req['allocation_g'])} g at the location {req['location_m']} m.")
+
+
+def modes_section(page: Page, m: dict) -> None:
+    page.h(1, "Detector modes, precession, commensurability (Figure 9)")
+    page.table(["frequency [Hz]", "label"], [[fmt(r["frequency_hz"], 6), r["label"]] for r in m["modes"]])
+    pre = m["precession"]
+    c = m["commensurability"]
+    page.p(f"Package: {pre['spinner']} spinner, {pre['direction']} precession; body-frame precession "
+           f"λ = {fmt(pre['body_frame_hz'], 6)} Hz, inertial nutation {fmt(pre['inertial_nutation_hz'], 6)} Hz.")
+    page.p(f"The paper's condition (no elastic mode, no harmonic of λ and no f_s ± nλ within "
+           f"{fmt(c['flag_within_bins'])} bins of {fmt(c['bin_hz'])} Hz from f_s or 2 f_s): "
+           f"{'holds' if c['paper_condition'] else 'FAILS'}; closest such line {c['paper_closest_line']['name']} "
+           f"at {fmt(c['paper_closest_bins'])} bins.  The strict check over all {c['num_lines']} lines up to "
+           f"combination order {c['combination_order']} flags {len(c['flagged'])}: closest "
+           f"{c['closest_line']['name']} at {fmt(c['closest_bins'])} bins — difference tones of gyroscopically "
+           f"split elastic pairs, which reach y_A − y_B only through second-order mixing of the two modes.")
+    figure(page, "modes", "fig9_modes", "Figure 9: natural frequencies at rest and at steady spin, labelled from "
+           "the mode shapes; f_s, 2 f_s and λ marked")
+
+
+def simulation_section(page: Page, sim: dict, animation: str) -> None:
+    page.h(1, "The fall (Figures 10-12) and the EP estimate")
+    page.p(f"Duration {fmt(sim['duration_s'])} s, wall time {fmt(sim['wall_time_s'])} s. Injected η = "
+           f"{fmt(sim.get('eta_injected'))}; estimate {fmt(sim['eta_estimate'])} ± {fmt(sim['eta_uncertainty'])}.")
+    page.table(["frequency [Hz]", "amplitude of y_A − y_B [m]", "line", "linear prediction [Hz]"],
+               [[fmt(p["frequency_hz"], 7), fmt(p["amplitude_m"]), p["label"], fmt(p.get("linear_frequency_hz"), 7)]
+                for p in sim["peaks"]])
+    for stem, cap in (("fig10_dy_time", "Figure 10: y_A − y_B in the case frame C against time, and the "
+                                        "equivalent differential acceleration ω0² (y_A − y_B)"),
+                      ("fig11_spectrum", "Figure 11: amplitude spectrum of y_A − y_B on a log-frequency axis; "
+                                         "every identified line and elastic mode labelled"),
+                      ("fig12_zoom", "Figure 12: zoom around the spin frequency with λ and its combinations, the "
+                                     "η goal's level at f_s and the resolution 1/T")):
+        figure(page, "simulate", stem, cap)
+    if animation.endswith(".html"):
+        page.p(f"{Page.link(animation, 'Animation of the fall')}: a static Meshcat page (works offline) drawing "
+               "the capsule, the case C and the proof masses A and B from the recorded states; it opens with the "
+               "camera on the detector.")
+    else:
+        page.p(f"Animation: {animation}")
+
+
+def budget_section(page: Page, b: dict) -> None:
+    page.h(1, "Error budget at the signal frequency")
+    page.table(["term", "accel [g]", "equivalent η", "source"],
+               [[t["term"], fmt(t["accel_g"]), fmt(t["eta_equiv"]), t["source"]] for t in b["terms"]])
+    page.p(f"Total (linear sum of the systematic terms, the capsule counted once, plus 1 σ noise): "
+           f"{fmt(b['total_linear_eta'])}; RSS {fmt(b['total_rss_eta'])}; goal {fmt(b['goal_eta'])}: "
+           f"{'met ' + PASS if b['ok'] else 'NOT met ' + FAIL}. Largest white readout noise that fits in what the "
+           f"goal leaves: {fmt(b['max_sensor_noise_m_per_rthz'])} m/√Hz. Closed-form upper bound of the "
+           f"Earth-gradient term: {fmt(b['earth_gradient_closed_form']['eta_equiv'])} (η).")
+    page.p(f"What each line of the η = 0 fall would leak into a plain {b['leakage_window']}-windowed lock-in at f_s "
+           f"over {fmt(b['record_length_s'])} s (the least-squares EP fit models these lines instead):")
+    page.table(["line", "frequency [Hz]", "amplitude [m]", "bins from f_s", "leakage factor", "leaked η"],
+               [[r["label"], fmt(r["frequency_hz"], 6), fmt(r["amplitude_m"]), fmt(r["bins_from_fs"]),
+                 fmt(r["leakage_factor"]), fmt(r["leaked_eta_equiv"])] for r in b["leakage"]])
+    figure(page, "budget", "fig_budget", "Error budget: each term as the total counts it (the capsule once), as an "
+           "equivalent η with its 1 σ error bar, against the goal")
+
+
+def sweeps_section(page: Page, sw: dict) -> None:
+    page.h(1, "Release tolerances (sweeps)")
+    rate, cm = sw["rate_error"], sw["cm_offset"]
+    bound = "" if rate.get("bounded") else " or more (the top of the grid passes: not bounded)"
+    sig = rate.get("signal_frequency") or {}
+    eos = rate.get("end_of_scale_reproducing_paper") or {}
+    page.p(f"End-of-scale criterion (peak "
+           f"|y_A − y_B| against budget.end_of_scale_m): largest tolerable release angular-rate error "
+           f"{fmt(rate.get('max_tolerable_deg_s'))} deg/s{bound} (paper: about {fmt(rate.get('paper_deg_s'))} "
+           f"deg/s, which would be the limit for an end of scale of {fmt(eos.get('m'))} m).  Content at f_s "
+           f"against the η goal: {fmt(sig.get('interpolated_deg_s'))} deg/s (interpolated).  Largest tolerable CM "
+           f"offset: {fmt(cm.get('interpolated_m', cm.get('max_tolerable_m')))} m (interpolated; most sensitive "
+           f"along {cm.get('most_sensitive_direction')}).  {sw.get('n_cases', '?')} simulated falls.")
+    for stem, caption in figure_captions(sw).items():
+        figure(page, "sweeps", stem, caption)
+
+
+_DATA_SUFFIXES = (".json", ".csv", ".npz", ".yaml")
+
+
+def files_section(page: Page, out_dir: Path, animation: str, docs: list) -> None:
+    """Links to every data file of every analysis, the animation and the documentation."""
+    page.h(1, "Files")
+    items = [(f"{d.name}/{f.name}", f"{d.name}/{f.name}", "")
+             for d in sorted(p for p in out_dir.iterdir() if p.is_dir() and p.name != "docs")
+             for f in sorted(d.iterdir()) if f.is_file() and f.suffix in _DATA_SUFFIXES]
+    items += [("report.json", "report.json", "the headline table, provenance, wall times"),
+              ("report.md", "report.md", "this page in Markdown"), ("config.yaml", "config.yaml",
+                                                                   "the effective configuration")]
+    if animation.endswith(".html"):
+        items.append((animation, animation, "the animation of the fall"))
+    page.links(items)
+    page.h(2, "Documentation")
+    if docs:
+        page.p("Modelling assumptions with the paper's sections, and the numerical floors (copied from the "
+               "source tree's docs/):")
+        page.links([(f"docs/{name}", name, title) for name, title in docs])
+    else:
+        page.p("The documentation (docs/ of the source repository) is not installed with the package.")
