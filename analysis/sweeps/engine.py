@@ -137,6 +137,7 @@ def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int]
         todo.append(i)
     done = total - len(todo)
     progress(f"{label}: {done}/{total} cases done ({done} from the store), {len(todo)} to run")
+    advance(progress, label, done, total, "cases")
     if not todo:
         return recs
     owner = None

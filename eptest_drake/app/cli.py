@@ -116,9 +116,10 @@ _COMMAND_HELP = {
     "budget": ("error budget at the signal frequency, each term in g and as eta",
                "budget.json, budget.csv, fig_budget.png"),
     "sweep": ("release-tolerance sweeps on Dask (grid and Monte Carlo), resumable",
-              "sweeps.json, sweeps.csv, sweep_rate_error.png, sweep_cm_offset.png, sweep_store/"),
+              "sweeps.json, sweeps.csv, sweep_rate_error.png, sweep_cm_offset.png, sweep_inertia_ratio.png, "
+              "sweep_monte_carlo.png, sweep_store/"),
     "report": ("the main job: every analysis on the configuration, one HTML/Markdown page",
-               "report.html, report.md, report.json, one sub-directory per analysis, animation.html"),
+               "report.html, report.md, report.json, one sub-directory per analysis, animation.html, docs/"),
     "golden": ("check the headline numbers against the shipped golden file (exit 1 on any drift)",
                "nothing, unless --write PATH"),
     "bench": ("benchmarks with ratios against a baseline measured in the same run", "nothing (stdout only)"),
@@ -167,7 +168,8 @@ def _parser() -> argparse.ArgumentParser:
     sp = {}
     for name, (helptext, writes) in _COMMAND_HELP.items():
         sp[name] = sub.add_parser(name, help=helptext, description=helptext[0].upper() + helptext[1:] + ".",
-                                  epilog=f"Writes in --out (beside the effective config.yaml): {writes}.",
+                                  epilog=f"Writes in --out (beside the effective config.yaml): {writes}"
+                                         + (" (figures in --format: png, svg or pdf)." if ".png" in writes else "."),
                                   parents=[common])
     sp["config"].add_argument("--list", action="store_true", help="list the shipped configurations by name")
     sp["simulate"].add_argument("--duration", type=float, metavar="S", help="fall duration [s] (default 28)")

@@ -52,9 +52,12 @@ class Progress:
             return
         st = self._tasks.get(task)
         if st is None:
-            st = {"t0": time.perf_counter(), "next": 0.1, "bar": None}
+            st = {"t0": time.perf_counter(), "n0": done, "next": 0.1, "bar": None}
+            while st["next"] * total <= done and st["next"] < 1.0 + 1e-9:
+                st["next"] += 0.1          # what was done before the task was started here (a resumed sweep)
             if self._is_tty():
-                st["bar"] = tqdm(total=total, desc=task, unit=unit or "it", file=self._out, leave=not self._tasks,
+                st["bar"] = tqdm(total=total, initial=done, desc=task, unit=unit or "it", file=self._out,
+                                 leave=not self._tasks,
                                  position=len(self._tasks), dynamic_ncols=True, mininterval=0.2,
                                  bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.4g}/{total:.4g} {unit} "
                                             "[{elapsed}<{remaining}]")
@@ -64,7 +67,8 @@ class Progress:
             bar.update(done - bar.n)
         elif done >= st["next"] * total or done >= total:
             el = time.perf_counter() - st["t0"]
-            eta = el * (total - done) / done if done > 0 else float("nan")
+            ran = done - st["n0"]
+            eta = el * (total - done) / ran if ran > 0 else float("nan")
             print(f"{_PREFIX}{task}: {done:.4g}/{total:.4g} {unit} ({100 * done / total:.0f} %), elapsed "
                   f"{el:.1f} s, ETA {eta:.1f} s", file=self._out, flush=True)
             while st["next"] * total <= done and st["next"] < 1.0 + 1e-9:
