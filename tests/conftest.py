@@ -16,3 +16,34 @@ def cli_errors(capsys, tmp_path):
         return [ln for ln in capsys.readouterr().err.strip().splitlines() if not ln.startswith("[eptest-drake]")]
 
     return run
+
+
+#: A short configuration for an end-to-end report in the default suite (about a minute on 2 cores): a coarse
+#: capsule, a 4 s fall, a 7-case sweep of 2 s falls.
+REDUCED_REPORT = """
+gravity:
+  spin_angles: 32
+  capsule: {n_nodes: 2000}
+simulation:
+  duration_s: 4.0
+sweep:
+  duration_s: 2.0
+  rate_error_deg_s: [0.0, 1.0]
+  rate_error_direction_deg: [0.0]
+  cm_offset_m: [1e-6, 1e-4]
+  cm_offset_directions: [[1.0, 0.0, 0.0]]
+  inertia_scale_Cx: [1.0]
+  mc_cases: 2
+"""
+
+
+@pytest.fixture(scope="session")
+def reduced_report(tmp_path_factory):
+    """The output directory of ``eptest-drake report`` on :data:`REDUCED_REPORT` (built once per session)."""
+    from eptest_drake.app.cli import main
+
+    out = tmp_path_factory.mktemp("report")
+    cfg = out / "reduced.yaml"
+    cfg.write_text(REDUCED_REPORT)
+    assert main(["-q", "--config", str(cfg), "--out", str(out), "report", "--workers", "1"]) == 0
+    return out

@@ -1,36 +1,19 @@
-"""The report, built on a reduced configuration; its tables are checked against the analyses' JSON."""
+"""The report, built on a reduced configuration (conftest.REDUCED_REPORT); its tables are checked against the
+analyses' JSON, its links, marks and provenance against what they point at."""
 
 import json
 import re
 
 import pytest
 
-from eptest_drake.app.cli import main
-
-REDUCED = """
-gravity:
-  spin_angles: 32
-  capsule: {n_nodes: 2000}
-simulation:
-  duration_s: 4.0
-sweep:
-  duration_s: 2.0
-  rate_error_deg_s: [0.0, 1.0]
-  rate_error_direction_deg: [0.0]
-  cm_offset_m: [1e-6, 1e-4]
-  cm_offset_directions: [[1.0, 0.0, 0.0]]
-  inertia_scale_Cx: [1.0]
-  mc_cases: 2
-"""
+from eptest_drake.app import jsonio
+from eptest_drake.app.golden import compare_to_golden, headline_from_results
+from eptest_drake.app.page import FAIL, PASS, slug
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
-    out = tmp_path_factory.mktemp("report")
-    cfg = out / "reduced.yaml"
-    cfg.write_text(REDUCED)
-    assert main(["--config", str(cfg), "--out", str(out), "report", "--workers", "1"]) == 0
-    return out
+def report(reduced_report):
+    return reduced_report
 
 
 def _table_after(md: str, heading: str) -> list[list[str]]:
@@ -82,3 +65,65 @@ def test_budget_and_modes_tables_match_json(report):
     m = json.loads((report / "modes" / "modes.json").read_text())
     rows = _table_after(md, "## Detector modes")
     assert [r[1] for r in rows[:len(m["modes"])]] == [x["label"] for x in m["modes"]]
+
+
+def test_contents_link_every_heading_and_figures_link_their_files(report):
+    html = (report / "report.html").read_text()
+    heads = re.findall(r"<h[23] id='([^']+)'>([^<]+)</h[23]>", html)
+    assert len(heads) >= 10
+    nav = html.split("<nav>", 1)[1].split("</nav>", 1)[0]
+    for anchor, text in heads:
+        assert anchor == slug(text.replace("&#x27;", "'")) and f"href='#{anchor}'" in nav
+    figs = re.findall(r"<figure><a href='([^']+)'[^>]*><img src='([^']+)'", html)
+    assert len(figs) >= 12       # Figures 4, 5, 6, 9, 10-12, the budget and the four sweeps
+    for full, shown in figs:
+        assert full == shown and (report / full).is_file()
+    for stem in ("sweep_rate_error", "sweep_cm_offset", "sweep_inertia_ratio", "sweep_monte_carlo"):
+        assert f"sweeps/{stem}.png" in [f for f, _ in figs]
+
+
+def test_every_data_file_the_animation_and_the_docs_are_linked(report):
+    html = (report / "report.html").read_text()
+    hrefs = set(re.findall(r"<a href='([^'#]+)'", html))
+    data = {str(p.relative_to(report)) for p in report.rglob("*") if p.is_file()
+            and p.suffix in (".json", ".csv", ".npz", ".yaml") and "sweep_store" not in p.parts}
+    data.discard("reduced.yaml")         # the test's own input, not an output
+    assert data <= hrefs, sorted(data - hrefs)
+    assert "animation.html" in hrefs
+    docs = {p.name for p in (report / "docs").glob("*.md")}
+    assert docs and {f"docs/{d}" for d in docs} <= hrefs
+    for h in hrefs:
+        assert (report / h).is_file(), h
+
+
+def test_pass_fail_marks_agree_with_the_golden_checks(report):
+    rep = json.loads((report / "report.json").read_text())
+    rows = {r["name"]: r for r in headline_from_results({k: json.loads((report / d / f).read_text())
+                                                         for k, d, f in (("gravity", "gravity", "gravity.json"),
+                                                                         ("similarity", "similarity",
+                                                                          "similarity.json"),
+                                                                         ("modes", "modes", "modes.json"),
+                                                                         ("simulate", "simulate", "peaks.json"))})}
+    marks = {r["name"]: r["mark"] for r in rep["paper_comparison"]}
+    for name, r in rows.items():
+        if r["paper_check"] is None:
+            assert marks[name] in ("—", "≠ documented difference")
+            continue
+        failed = compare_to_golden([r], [dict(r, drift_rel=float("inf"))])     # only the paper check
+        assert marks[name] == (FAIL if failed else PASS), name
+    assert rep["failed"] == sum(m == FAIL for m in marks.values())
+    md = (report / "report.md").read_text()
+    assert md.count(PASS) == rep["passed"] and rep["passed"] >= 7
+
+
+def test_provenance_in_the_page_and_every_json_file(report):
+    html = (report / "report.html").read_text()
+    cfg_text = (report / "config.yaml").read_text()
+    prov = jsonio.provenance(cfg_text)
+    assert prov["config_sha256"] in html and prov["versions"]["drake"] in html
+    files = [p for p in report.rglob("*.json") if "sweep_store" not in p.parts]
+    assert len(files) >= 8
+    for p in files:
+        d = json.loads(p.read_text(), parse_constant=lambda c: pytest.fail(f"{p}: {c} is not strict JSON"))
+        assert d["provenance"]["config_sha256"] == prov["config_sha256"], p
+        assert d["provenance"]["versions"] == prov["versions"], p
