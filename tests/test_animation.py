@@ -1,12 +1,16 @@
-"""Meshcat animation of the fall: poses from the recorded states, a self-contained HTML file."""
+"""The animation of the fall: poses from the recorded states, a self-contained HTML file without a Meshcat server,
+the capsule drawn, the camera on the detector, no grid."""
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
+from pydrake import geometry
 
-from eptest_drake.app.animation import body_poses, write_animation
 from eptest_drake.analysis.simulate import run_fall
+from eptest_drake.app import animation
+from eptest_drake.app.animation import CAMERA_p_WCam_W, body_poses, write_animation
 from eptest_drake.config import default_config
 
 
@@ -42,3 +46,38 @@ def test_wrong_state_width_is_rejected(rec_cfg):
     _, cfg = rec_cfg
     with pytest.raises(ValueError, match="^x: expected"):
         body_poses(cfg, np.zeros((3, 5)))
+
+
+def _commands(text: str) -> list:
+    start = text.index("const recorded_commands = ") + len("const recorded_commands = ")
+    return json.loads(text[start:text.index(";\n", start)])
+
+
+def test_the_page_draws_the_capsule_and_opens_on_the_detector_without_a_grid(rec_cfg, tmp_path, monkeypatch):
+    rec, cfg = rec_cfg
+    # no Meshcat server: building the page must not need one
+    monkeypatch.setattr(geometry, "Meshcat", lambda *a, **k: pytest.fail("a Meshcat server was started"))
+    assert "Meshcat" not in vars(animation)
+    cmds = _commands(write_animation(cfg, rec.t, rec.x, tmp_path / "a.html").read_text())
+    by_path = {c.get("path"): c for c in cmds if c["type"] == "set_object"}
+    shell = by_path["/capsule/shell"]["object"]["geometries"][0]
+    cap = cfg.gravity.capsule
+    assert (shell["radiusTop"], shell["height"]) == (cap.radius_m, cap.height_m)
+    assert {"/fall/C/shape", "/fall/A/end+", "/fall/A/rod", "/fall/B/outer", "/capsule/cage"} <= set(by_path)
+    props = {(c["path"], c["property"]): c["value"] for c in cmds if c["type"] == "set_property"}
+    assert props[("/Grid", "visible")] is False
+    cam = np.array(props[("/Cameras/default/rotated/<object>", "position")])
+    p_WCam = np.array([cam[0], -cam[2], cam[1]])            # the camera's parent frame is W turned y-up
+    assert np.allclose(p_WCam, CAMERA_p_WCam_W)
+    # on the detector: closer than the case is long x 2, and inside the capsule's wall
+    p_KCam = p_WCam + np.asarray(cfg.gravity.p_KB_K_m)
+    assert np.linalg.norm(p_WCam) < 2 * 0.4 and np.hypot(p_KCam[0], p_KCam[1]) < cap.radius_m
+    anim = [c for c in cmds if c["type"] == "set_animation"][0]["animations"]
+    tracks = {a["path"]: a["clip"]["tracks"] for a in anim}
+    assert set(tracks) == {"/fall/C", "/fall/A", "/fall/B", "/capsule"}
+    # the animated case pose is the recorded one (first frame, and the quaternion is unit)
+    P = body_poses(cfg, rec.x, 1)
+    first = tracks["/fall/C"][0]["keys"][0]["value"]
+    assert np.allclose(first, P["C"][0][:3, 3])
+    q = np.array(tracks["/fall/C"][1]["keys"][-1]["value"])
+    assert np.linalg.norm(q) == pytest.approx(1.0, abs=1e-12)

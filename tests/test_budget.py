@@ -6,7 +6,10 @@ import numpy as np
 import pytest
 
 from eptest_drake.analysis.budget import (
-    earth_gradient_estimate, g_local, leakage_factor, noise_sigma_amplitude,
+    earth_gradient_estimate,
+    g_local,
+    leakage_factor,
+    noise_sigma_amplitude,
 )
 from eptest_drake.config import default_config
 from eptest_drake.constants import EARTH_GM, EARTH_RADIUS

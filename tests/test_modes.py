@@ -8,10 +8,16 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from eptest_drake.analysis.linearize import (drake_jacobian, finite_difference_jacobian, linearize_detector,
-                                             tangent_map)
-from eptest_drake.analysis.modes import (GEOMETRY_FAMILIES, fit_pivot_offset, modes_at_rest, modes_at_spin,
-                                         pivot_geometry, torsion_frequencies, torsion_pair)
+from eptest_drake.analysis.linearize import drake_jacobian, finite_difference_jacobian, linearize_detector, tangent_map
+from eptest_drake.analysis.modes import (
+    GEOMETRY_FAMILIES,
+    fit_pivot_offset,
+    modes_at_rest,
+    modes_at_spin,
+    pivot_geometry,
+    torsion_frequencies,
+    torsion_pair,
+)
 from eptest_drake.config import default_config
 from eptest_drake.systems import build_detector_plant, release_state, steady_spin_state
 

@@ -131,7 +131,7 @@ def test_package_inertia_parallel_axis(dp, cfg):
 
 
 def test_autodiff_conversion(dp, cfg):
-    from pydrake.autodiffutils import InitializeAutoDiff, ExtractGradient
+    from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
     ad = dp.plant.ToAutoDiffXd()
     ctx = ad.CreateDefaultContext()

@@ -6,8 +6,13 @@ import numpy as np
 import pytest
 
 from eptest_drake.analysis.linearize import linearize_detector
-from eptest_drake.analysis.precession import (package_precession, precession_formula, precession_from_linearization,
-                                              rigid_package_precession, simulate_rigid_body_precession)
+from eptest_drake.analysis.precession import (
+    package_precession,
+    precession_formula,
+    precession_from_linearization,
+    rigid_package_precession,
+    simulate_rigid_body_precession,
+)
 from eptest_drake.config import default_config
 from eptest_drake.systems import build_detector_plant, steady_spin_state
 

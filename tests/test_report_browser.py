@@ -7,9 +7,8 @@ from urllib.parse import unquote, urlparse
 
 import numpy as np
 import pytest
-from matplotlib.image import imread
-
 from browser import chromium, open_page
+from matplotlib.image import imread
 
 
 @pytest.fixture(scope="module")

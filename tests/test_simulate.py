@@ -8,11 +8,15 @@ import dataclasses
 import json
 
 import numpy as np
-from pydrake.systems.analysis import SimulatorConfig
 import pytest
+from pydrake.systems.analysis import SimulatorConfig
 
-from eptest_drake.analysis.simulate import (accelerometer_response, ep_template, estimate_eta, run_fall,
-                                            torque_free_invariants)
+from eptest_drake.analysis.simulate import (
+    accelerometer_response,
+    ep_template,
+    run_fall,
+    torque_free_invariants,
+)
 from eptest_drake.config import default_config
 from eptest_drake.systems.diagram import build_fall_diagram
 
@@ -213,8 +217,8 @@ def test_simulated_lines_match_linear_analysis():
     """The paper's release (springs unstretched) rings every elastic mode; λ and each clearly excited mode (at
     spin, spinning frame) must match the linear analysis to 1e-3 in frequency.  RK5 at 1 ms: the 42 Hz lines
     are integrated accurately enough that their frequencies are not shifted."""
-    from eptest_drake.analysis.linear_analysis import linear_analysis as analyse
     from eptest_drake.analysis.fall_analysis import analyse_record
+    from eptest_drake.analysis.linear_analysis import linear_analysis as analyse
 
     cfg = _sim(default_config(), release_springs="relaxed", simulator=_scheme("runge_kutta5", 0.001))
     rec = run_fall(cfg, progress=None)
