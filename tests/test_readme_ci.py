@@ -1,0 +1,34 @@
+"""The README's promises about running things: CI runs exactly its test command, and it says how long each command
+takes."""
+
+import re
+from pathlib import Path
+
+from eptest_drake.app import cli
+
+ROOT = Path(__file__).resolve().parent.parent
+README = (ROOT / "README.md").read_text(encoding="utf-8")
+
+
+def _quick_start_commands() -> list:
+    quick = README.split("## Quick start", 1)[1].split("\n## ", 1)[0]
+    return [b.strip() for b in re.findall(r"^```bash\n(.*?)^```", quick, flags=re.S | re.M)]
+
+
+def test_ci_runs_exactly_the_readme_test_command():
+    cmds = _quick_start_commands()
+    assert len(cmds) == 2 and "pytest" in cmds[1] and cmds[0].startswith("python3 -m venv")
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    assert cmds[1] in ci, "CI must run the README's test command as written"
+    assert "-c .ci/constraints.txt" in cmds[1] and (ROOT / ".ci" / "constraints.txt").is_file()
+
+
+def test_readme_states_how_long_every_command_takes():
+    table = README.split("## How long each command takes", 1)[1].split("\n## ", 1)[0]
+    rows = {r[0].strip().strip("`"): r[1] for r in
+            (ln.strip("|").split("|") for ln in table.splitlines() if ln.startswith("| `"))}
+    wanted = [c for c in cli._COMMAND_HELP if c != "bench"] + [f"bench {w}" for w in
+                                                                ("gravity", "modes", "simulate", "sweep")]
+    for c in wanted:
+        assert c in rows, f"no duration for {c}"
+        assert re.search(r"\d+(\.\d+)? (s|min)\b", rows[c]), rows[c]
