@@ -83,7 +83,7 @@ def _proof_mass(name, pm, color) -> list:
                 _mesh(f"{base}/inner", d["inner_radius_m"], d["length_m"], color, 0.55, along_x, inner=True)]
     if kind == "cylinder":
         return [_mesh(f"{base}/body", d["radius_m"], d["length_m"], color, X=along_x)]
-    size = 2 * max(p["extent_m"], 1e-3) / 2
+    size = max(p["extent_m"], 1e-3)
     return [_mesh(f"{base}/body", size / 2, size, color, X=along_x)]   # box or sphere: a stand-in of its size
 
 

@@ -63,7 +63,7 @@ def paper_rows(results: dict) -> list[dict]:
     if rate:
         rows.append(dict(name="largest tolerable release angular-rate error (end-of-scale criterion)",
                          unit="deg/s", paper=rate.get("paper_deg_s"), ours=tol, kind="number",
-                         paper_check="above" if rate.get("bounded") is not None else None, paper_tol=None,
+                         paper_check="above", paper_tol=None,
                          source="paper 'Numerical cases': conditions met for rate errors 'smaller than about "
                                 "0.1 deg/s'; ours: the largest grid value that passes (eptest-drake sweep)"
                                 + ("" if rate.get("bounded") else "; the whole grid passes")))
