@@ -106,3 +106,10 @@ def test_cli_writes_the_requested_format(tmp_path, capsys):
         main(["--out", str(tmp_path / "o"), "--format", "tiff", "similarity"])
     assert e.value.code == 2 and capsys.readouterr().err.startswith("error: eptest-drake")
     json.loads((tmp_path / "o" / "similarity.json").read_text())
+
+
+def test_the_cli_format_lasts_one_command(tmp_path):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("gravity:\n  spin_angles: 32\n  capsule: {n_nodes: 2000}\n")
+    assert main(["-q", "--config", str(cfg), "--out", str(tmp_path), "similarity", "--format", "pdf"]) == 0
+    assert figures.figure_format() == "png"

@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from eptest_drake.analysis import sweeps as S
+from eptest_drake.app import jsonio
 from eptest_drake.app.bench import bench_sweep
 from eptest_drake.app.commands import sweep as SC
 from eptest_drake.config import dump_config, load_config
@@ -471,7 +472,9 @@ def test_sweep_command_writes_outputs_and_finds_the_cm_tolerance(tmp_path):
     res = SC.run(cfg, tmp_path, workers=2, progress=msgs.append)
     for f in ("sweep_rate_error.png", "sweep_cm_offset.png", "sweeps.json", "sweeps.csv"):
         assert (tmp_path / f).stat().st_size > 500
-    assert json.loads((tmp_path / "sweeps.json").read_text()) == json.loads(json.dumps(res))
+    written = json.loads((tmp_path / "sweeps.json").read_text())
+    assert written.pop("provenance")["config_sha256"] == jsonio.provenance(dump_config(cfg))["config_sha256"]
+    assert written == json.loads(jsonio.dumps(res))          # the file is the result, as strict JSON
     assert res["rate_error"]["paper_deg_s"] == 0.1 and res["rate_error"]["max_tolerable_deg_s"] == 0.5
     assert not res["rate_error"]["bounded"] and len(res["rate_error"]["cases"]) == 2
     assert res["monte_carlo"]["n"] == 2 and 0 <= res["monte_carlo"]["pass_fraction"] <= 1

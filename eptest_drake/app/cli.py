@@ -245,7 +245,8 @@ def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     global _progress
     _progress = Progress(quiet=args.quiet)
-    figures.set_format(args.format)
+    previous_format = figures.figure_format()
+    figures.set_format(args.format)        # for this command only (main may be called again in-process)
     try:
         if args.command == "config" and args.list:
             for name, text in shipped_configs().items():
@@ -273,6 +274,7 @@ def main(argv=None) -> int:
         return 130
     finally:
         _progress.close()
+        figures.set_format(previous_format)
     if args.json and result is not None:
         if isinstance(result, dict):
             result = {**result, "provenance": jsonio.provenance(effective)}
