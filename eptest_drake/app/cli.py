@@ -1,6 +1,6 @@
 """The ``eptest-drake`` command line.
 
-    eptest-drake COMMAND [--config FILE|NAME] [--out DIR] [--json] [-q] [args]
+    eptest-drake COMMAND [--config FILE|NAME] [--out DIR] [--json] [-q] [--format png|svg|pdf] [args]
 
 Commands: ``config`` (print the effective configuration), ``gravity`` (Figures 4/5 and the ordered gravity
 tables), ``similarity`` (Table 1, Figure 6, derived proof-mass requirements), ``modes`` (Figure 9, precession,
@@ -9,7 +9,8 @@ commensurability), ``simulate`` (Figures 10-12, the EP estimate), ``sweep`` (rel
 inertia that maximise the commensurability margin), ``report`` (the main job: everything, one HTML/Markdown
 page), ``golden`` (headline numbers vs the golden file), ``bench gravity|modes|simulate|sweep`` (timings with ratios against baselines measured in the same run).
 Every command writes the effective configuration (``config.yaml``) beside its outputs in ``--out``
-(default ``out/``) and with ``--json`` prints its result as JSON on stdout; progress goes to stderr.
+(default ``out/``) and with ``--json`` prints its result as JSON on stdout; progress goes to stderr (one bar
+with an ETA per running task on a terminal, plain lines every tenth otherwise, nothing with ``-q``).
 Options are accepted before or after the command.  Bad input ends with a one-line ``error: …`` naming the field
 or option and exit status 2; a failed check (``golden``) exits 1; Ctrl-C exits 130.
 """
@@ -25,18 +26,15 @@ import yaml
 
 from eptest_drake.config import ConfigError, config_text, dump_config, load_config, shipped_configs, validate
 
-from . import bench, golden, jsonio, report
+from . import bench, figures, golden, jsonio, report
 from .commands import budget, design, gravity, modes, scan, similarity, simulate, sweep
+from .progress import Progress
 
 __all__ = ["main"]
 
 
-_QUIET = False
-
-
-def _progress(msg: str) -> None:
-    if not _QUIET:
-        print(f"[eptest-drake] {msg}", file=sys.stderr, flush=True)
+#: the progress sink of the running command (one bar per task on a terminal, plain lines otherwise; -q: none)
+_progress = Progress()
 
 
 def _cmd_config(cfg, out, args):
@@ -127,14 +125,14 @@ _COMMAND_HELP = {
                "budget.json, budget.csv, fig_budget.png"),
     "sweep": ("release-tolerance sweeps on Dask (grid and Monte Carlo), resumable; with --param a scan of any "
               "numeric config fields measured by the named analyses",
-              "sweeps.json, sweeps.csv, sweep_rate_error.png, sweep_cm_offset.png, sweep_store/ (with --param: "
-              "scan.png, scan.json, scan.csv, sweep_store/)"),
+              "sweeps.json, sweeps.csv, sweep_rate_error.png, sweep_cm_offset.png, sweep_inertia_ratio.png, "
+              "sweep_monte_carlo.png, sweep_store/ (with --param: scan.png, scan.json, scan.csv, sweep_store/)"),
     "design": ("choose the spin rate and C's principal moments that maximise the commensurability margin, map "
                "the design space, confirm with a full fall and its budget",
                "fig_design_space.png, fig_design_cuts.png, design.json, design.csv, design_space.csv, "
                "design_config.yaml"),
     "report": ("the main job: every analysis on the configuration, one HTML/Markdown page",
-               "report.html, report.md, report.json, one sub-directory per analysis, animation.html"),
+               "report.html, report.md, report.json, one sub-directory per analysis, animation.html, docs/"),
     "golden": ("check the headline numbers against the shipped golden file (exit 1 on any drift)",
                "nothing, unless --write PATH"),
     "bench": ("benchmarks with ratios against a baseline measured in the same run", "nothing (stdout only)"),
@@ -151,7 +149,10 @@ def _common(sub: bool) -> argparse.ArgumentParser:
                         "(see `config --list`)")
     c.add_argument("--out", metavar="DIR", default=d("out"), help="output directory (default: out)")
     c.add_argument("--json", action="store_true", default=d(False), help="print the result as JSON on stdout")
-    c.add_argument("-q", "--quiet", action="store_true", default=d(False), help="no progress lines on stderr")
+    c.add_argument("-q", "--quiet", action="store_true", default=d(False),
+                   help="no progress on stderr (otherwise a bar with an ETA on a terminal, plain lines in a log)")
+    c.add_argument("--format", choices=figures.FORMATS, default=d("png"),
+                   help="figure format (default png; pdf also writes a png beside each figure)")
     return c
 
 
@@ -180,7 +181,8 @@ def _parser() -> argparse.ArgumentParser:
     sp = {}
     for name, (helptext, writes) in _COMMAND_HELP.items():
         sp[name] = sub.add_parser(name, help=helptext, description=helptext[0].upper() + helptext[1:] + ".",
-                                  epilog=f"Writes in --out (beside the effective config.yaml): {writes}.",
+                                  epilog=f"Writes in --out (beside the effective config.yaml): {writes}"
+                                         + (" (figures in --format: png, svg or pdf)." if ".png" in writes else "."),
                                   parents=[common])
     sp["config"].add_argument("--list", action="store_true", help="list the shipped configurations by name")
     sp["simulate"].add_argument("--duration", type=float, metavar="S", help="fall duration [s] (default 28)")
@@ -266,8 +268,10 @@ def _write_config(out: Path, text: str) -> None:
 def main(argv=None) -> int:
     """Run the CLI; returns the exit status (0 ok, 1 a failed check, 2 bad input, 130 interrupted)."""
     args = _parser().parse_args(argv)
-    global _QUIET
-    _QUIET = bool(args.quiet)
+    global _progress
+    _progress = Progress(quiet=args.quiet)
+    previous_format = figures.figure_format()
+    figures.set_format(args.format)        # for this command only (main may be called again in-process)
     try:
         if args.command == "config" and args.list:
             for name, text in shipped_configs().items():
@@ -293,6 +297,9 @@ def main(argv=None) -> int:
         print("interrupted: partial results are kept in --out (a sweep's finished cases stay in its store; "
               "rerun to resume)", file=sys.stderr)
         return 130
+    finally:
+        _progress.close()
+        figures.set_format(previous_format)
     if args.json and result is not None:
         if isinstance(result, dict):
             result = {**result, "provenance": jsonio.provenance(effective)}

@@ -17,7 +17,6 @@ Outputs in ``out_dir``:
 from __future__ import annotations
 
 import csv
-import json
 from pathlib import Path
 from typing import Callable, Optional
 
@@ -28,9 +27,10 @@ from eptest_drake.analysis.design import design_config, optimise_design, validat
 from eptest_drake.analysis.design_confirm import confirm_design
 from eptest_drake.analysis.design_space import design_cuts, design_space_map
 
+from .. import jsonio
 from ..figures import new_figure, save
 
-__all__ = ["run", "report_section", "FILES"]
+__all__ = ["run", "FILES"]
 
 FILES = ["fig_design_space.png", "fig_design_cuts.png", "design.json", "design.csv", "design_space.csv",
          "design_config.yaml"]
@@ -69,7 +69,7 @@ def _space_figure(m: dict, chosen: dict, default: dict, flag_bins: float, path: 
     tv = m["transverse_kg_m2"]
     fig.suptitle(f"Design space: distance of the closest line to f_s or 2 f_s (C's I_y, I_z = {tv[0]:.4g}, "
                  f"{tv[1]:.4g} kg m²; hatched: infeasible; dashed: {flag_bins:g} bins)", fontsize=10)
-    save(fig, path)
+    save(fig, path.parent, path.stem)
 
 
 def _cuts_figure(cuts: dict, chosen: dict, default: dict, path: Path) -> None:
@@ -88,7 +88,7 @@ def _cuts_figure(cuts: dict, chosen: dict, default: dict, path: Path) -> None:
         ax.legend(fontsize=7)
     axes[0][0].set_title("through the chosen design, its inertia fixed", fontsize=10)
     axes[0][1].set_title("through the chosen design, its spin rate fixed (C's I_x varied)", fontsize=10)
-    save(fig, path)
+    save(fig, path.parent, path.stem)
 
 
 def _write_tables(out: Path, evals, m: dict) -> None:
@@ -157,7 +157,7 @@ def run(cfg, out_dir, *, confirm: bool = True, gravity_result: Optional[dict] = 
                          "nodes": [len(m["node_spin_rate_hz"]), len(m["node_ratio"])]},
         "files": FILES,
     }
-    (out / "design.json").write_text(json.dumps(result, indent=1, ensure_ascii=False), encoding="utf-8")
+    jsonio.write(out / "design.json", result, cfg)
     return result
 
 
@@ -168,41 +168,3 @@ def _free(cfg):
         ("C's I_y", d.inertia_C_min_kg_m2[1], d.inertia_C_max_kg_m2[1]),
         ("C's I_z", d.inertia_C_min_kg_m2[2], d.inertia_C_max_kg_m2[2])]
     return [v for v in names if v[2] > v[1]]
-
-
-def report_section(page, design: dict, results: dict, fmt) -> None:
-    """The report's design section: the design-space figure and cuts, and the chosen design against the
-    default (the default's fall and budget from the report's own ``simulate`` and ``budget`` steps)."""
-    c, dft, conf = design["chosen"], design["default"], design.get("confirmed") or {}
-    sim, bud = results.get("simulate", {}), results.get("budget", {})
-    cb = conf.get("budget") or {}
-
-    def inertia(d):
-        return ", ".join(fmt(v) for v in d["inertia_kg_m2"])
-
-    page.h(1, "Design: spin rate and package inertia")
-    page.p(f"The optimiser ({design['optimiser']['method']}, seed {design['optimiser']['seed']}, "
-           f"{design['optimiser']['n_designs']} designs at {fmt(design['optimiser']['ms_per_design'], 3)} ms each) "
-           f"maximises the distance, in bins of 1/T, of the closest line to f_s or 2 f_s over the whole line set, "
-           f"within the configured bounds, for a minor-axis (prograde) package with its torsion modes above the "
-           f"configured frequency.  Requirement: {fmt(design['flag_within_bins'])} bins at every listed record "
-           f"length: {'met' if design['meets_requirement'] else 'NOT met'} by the chosen design.")
-    rows = [["spin rate f_s [Hz]", fmt(dft["spin_rate_hz"], 6), fmt(c["spin_rate_hz"], 6)],
-            ["C's principal moments [kg m²]", inertia(dft), inertia(c)],
-            ["package I_x / I_t", fmt(dft["package"]["ratio"], 6), fmt(c["package"]["ratio"], 6)],
-            ["λ / f_s", fmt(dft["lambda_over_fs"], 6), fmt(c["lambda_over_fs"], 6)],
-            ["torsion modes at spin [Hz]", ", ".join(fmt(v, 5) for v in dft["torsion_hz"]),
-             ", ".join(fmt(v, 5) for v in c["torsion_hz"])],
-            ["margin, whole line set [bins]", fmt(dft["margin_bins"]), fmt(c["margin_bins"])],
-            ["closest line", dft["closest_line"]["name"] if dft["closest_line"] else "—",
-             c["closest_line"]["name"] if c["closest_line"] else "—"],
-            ["margin, paper's lines [bins]", fmt(dft["paper_margin_bins"]), fmt(c["paper_margin_bins"])]]
-    rows += [[f"margin at T = {fmt(a['record_length_s'])} s [bins]", fmt(a["margin_bins"]), fmt(b["margin_bins"])]
-             for a, b in zip(dft["margin_bins_by_record_length"], c["margin_bins_by_record_length"])]
-    rows += [["EP estimate η̂ (a full fall)", fmt(sim.get("eta_estimate")), fmt(conf.get("eta_estimate"))],
-             ["its uncertainty", fmt(sim.get("eta_uncertainty")), fmt(conf.get("eta_uncertainty"))],
-             ["budget total (linear) η", fmt(bud.get("total_linear_eta")), fmt(cb.get("total_linear_eta"))]]
-    page.table(["quantity", "default", "chosen"], rows)
-    page.image("design/fig_design_space.png", "Design space: margin over (spin rate, I_x/I_t), rational resonances "
-               "λ/f_s = p/q as valleys, default and chosen designs marked")
-    page.image("design/fig_design_cuts.png", "Exact cuts through the chosen design")

@@ -20,7 +20,6 @@ import copy
 import csv
 import functools
 import itertools
-import json
 import math
 from pathlib import Path
 from typing import Callable, Optional, Sequence
@@ -32,6 +31,7 @@ from eptest_drake.analysis.sweeps.measures import HEADLINE, MEASURE_VERSION, che
 from eptest_drake.analysis.sweeps.params import scan_sweep
 from eptest_drake.config import Config, dump_config
 
+from .. import jsonio
 from ..figures import new_figure, save
 
 __all__ = ["run", "scan_config", "FILES"]
@@ -114,7 +114,7 @@ def _figure(cfg: Config, axes_: Sequence, cases: list, measures: Sequence[str], 
         axs[j // ncol][j % ncol].set_visible(False)
     more = "" if len(axes_) < 3 else f" (first 10 combinations of {len(axes_) - 1} further fields)"
     fig.suptitle(f"Scan of {' × '.join(a.path for a in axes_)}: {len(cases)} cases{more}", fontsize=10)
-    save(fig, path)
+    save(fig, path.parent, path.stem)
 
 
 def run(cfg: Config, out_dir, params: Sequence[str], *, log: bool = False, measures: str = "modes",
@@ -147,5 +147,5 @@ def run(cfg: Config, out_dir, params: Sequence[str], *, log: bool = False, measu
                         **{k: repr(v) if isinstance(v, float) else v for k, v in r.items()}})
     summary = {"params": [a.to_dict() for a in axes_], "measures": list(meas), "n_cases": len(cases),
                "store": str(store), "cases": cases, "files": FILES}
-    (out / "scan.json").write_text(json.dumps(summary, indent=1, ensure_ascii=False), encoding="utf-8")
+    jsonio.write(out / "scan.json", summary, cfg)
     return summary
