@@ -8,7 +8,9 @@ lengths [m], masses [kg], accelerations [m/s²].
 The work is done in one module per concern; this module re-exports their public names:
 
 - :mod:`eptest_drake.capsule_shell`: ``Lumps``, ``shell_lumps`` (``"gauss-legendre"`` or ``"equal-cells"``),
-  ``capsule_lumps`` (from a CapsuleConfig), ``gauss_legendre``, ``shell_area``;
+  ``gauss_legendre``, ``shell_area``;
+- :mod:`eptest_drake.capsule_parts`: ``capsule_lumps`` (from a CapsuleConfig: caps with their own density or
+  thickness, rings, point masses), ``ring_lumps``, ``cap_masses``;
 - :mod:`eptest_drake.capsule_lump_fields`: ``lump_potential``, ``lump_acceleration``,
   ``lump_gravity_gradient``, ``min_distance`` (sign conventions there);
 - :mod:`eptest_drake.capsule_reference`: ``shell_field_reference``, ``shell_gradient_reference``,
@@ -21,12 +23,14 @@ Each formula's source and test are named in the docstring of the function that i
 
 from .capsule_convergence import convergence_table, fit_loglog_slope
 from .capsule_lump_fields import lump_acceleration, lump_gravity_gradient, lump_potential, min_distance
+from .capsule_parts import cap_masses, capsule_lumps, ring_lumps
 from .capsule_placement import check_inside
 from .capsule_reference import shell_field_reference, shell_gradient_reference, shell_potential_reference
-from .capsule_shell import METHODS, SPLITS, Lumps, capsule_lumps, gauss_legendre, shell_area, shell_lumps
+from .capsule_shell import METHODS, SPLITS, Lumps, gauss_legendre, shell_area, shell_lumps
 
 __all__ = [
-    "Lumps", "METHODS", "SPLITS", "shell_lumps", "gauss_legendre", "capsule_lumps", "shell_area",
+    "Lumps", "METHODS", "SPLITS", "shell_lumps", "gauss_legendre", "capsule_lumps", "shell_area", "ring_lumps",
+    "cap_masses",
     "lump_potential", "lump_acceleration", "lump_gravity_gradient",
     "shell_field_reference", "shell_gradient_reference", "shell_potential_reference",
     "convergence_table", "fit_loglog_slope", "check_inside", "min_distance",

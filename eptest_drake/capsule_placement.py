@@ -1,5 +1,5 @@
-"""Placement check: a proof mass's bounding ball must lie strictly inside the capsule shell and hold none of its
-extra point masses.  Frame K, SI; errors are one-line :class:`~eptest_drake.config.ConfigError` naming the field.
+"""Placement check: a proof mass's bounding ball must lie strictly inside the capsule shell (clear of the caps'
+inner faces when they have a thickness) and hold none of its extra point masses or rings.  Frame K, SI; errors are one-line :class:`~eptest_drake.config.ConfigError` naming the field.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ def check_inside(cfg, p_K_m, radius_m: float, field: str = "gravity.p_KB_K_m") -
     of its extra point masses.  The one-line message names ``field``, e.g. ``"gravity.p_KB_K_m: proof mass
     (bounding radius 0.05 m) intersects the capsule wall (side wall 0.02 m from the centre)"``.
 
-    Touching counts as intersecting.
+    The caps' inner faces are at z = ±(H/2 − thickness).  Touching counts as intersecting.
     Tested in: tests/test_capsule.py::test_check_inside_accepts_default_and_names_field.
     """
 
@@ -29,7 +29,8 @@ def check_inside(cfg, p_K_m, radius_m: float, field: str = "gravity.p_KB_K_m") -
         raise ConfigError(f"{what}: the bounding radius must be >= 0")
     rho = math.hypot(p[0], p[1])
     d_wall = cfg.radius_m - rho
-    d_cap = 0.5 * cfg.height_m - abs(p[2])
+    top, bottom = 0.5 * cfg.height_m - cfg.top_cap.thickness_m, 0.5 * cfg.height_m - cfg.bottom_cap.thickness_m
+    d_cap = (top - p[2]) if p[2] > 0 else (bottom + p[2])
     cap = "top end cap" if p[2] > 0 else "bottom end cap"
     if d_wall < 0 or d_cap < 0:
         raise ConfigError(f"{what} has its centre {p} outside the capsule "
@@ -38,6 +39,10 @@ def check_inside(cfg, p_K_m, radius_m: float, field: str = "gravity.p_KB_K_m") -
         raise ConfigError(f"{what} intersects the capsule wall (side wall {d_wall:.6g} m from the centre)")
     if d_cap <= radius_m:
         raise ConfigError(f"{what} intersects the capsule wall ({cap} {d_cap:.6g} m from the centre)")
+    for i, r in enumerate(cfg.rings):
+        d = math.hypot(math.hypot(p[0], p[1]) - r.radius_m, p[2] - r.z_m)      # distance to the ring's circle
+        if d <= radius_m:
+            raise ConfigError(f"{what} reaches gravity.capsule.rings[{i}] ({d:.6g} m from the centre)")
     for i, e in enumerate(cfg.extra_point_masses):
         d = math.dist(p, [float(v) for v in e.p_KM_K_m])
         if d <= radius_m:

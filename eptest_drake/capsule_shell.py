@@ -1,4 +1,5 @@
-"""The capsule as lumped point masses: a thin closed cylindrical shell (plus optional extra point masses).
+"""The capsule's thin closed cylindrical shell as lumped point masses (its caps' own density and thickness, rings
+and point masses: :mod:`eptest_drake.capsule_parts`).
 
 Geometry (frame K): origin Ko at the shell's geometric centre, Kz its symmetry axis (vertical).  The shell has
 radius R, height H and a uniform areal density σ = M / (2πRH + 2πR²) over the side wall (ρ = R, |z| ≤ H/2) and
@@ -25,8 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Lumps", "METHODS", "SPLITS", "shell_area", "gauss_legendre", "annular_sector_centroid", "shell_lumps",
-           "capsule_lumps"]
+__all__ = ["Lumps", "METHODS", "SPLITS", "shell_area", "gauss_legendre", "annular_sector_centroid", "shell_lumps"]
 
 
 METHODS = ("gauss-legendre", "equal-cells")
@@ -238,21 +238,3 @@ def shell_lumps(radius_m: float, height_m: float, mass_kg: float, n_nodes: int,
     else:
         raise ValueError(f"shell_lumps: method must be one of {', '.join(METHODS)}, got {method!r}")
     return Lumps(p_KL_K=np.ascontiguousarray(p, dtype=float), mass_kg=np.ascontiguousarray(m, dtype=float))
-
-
-def capsule_lumps(cfg) -> Lumps:
-    """Lumps of the capsule described by a :class:`~eptest_drake.config.CapsuleConfig`.
-
-    The shell (``radius_m``, ``height_m``, ``mass_kg``, ``n_nodes``, ``discretization``) followed by every entry
-    of ``extra_point_masses`` as one lump at ``p_KM_K_m`` (its mass adds to the shell's ``mass_kg``).
-
-    Tested in: tests/test_capsule.py::test_extra_point_mass_appears_exactly,
-    tests/test_capsule.py::test_capsule_lumps_uses_config_fields.
-    """
-    shell = shell_lumps(cfg.radius_m, cfg.height_m, cfg.mass_kg, cfg.n_nodes, cfg.discretization)
-    extras = list(cfg.extra_point_masses)
-    if not extras:
-        return shell
-    p = np.array([list(map(float, e.p_KM_K_m)) for e in extras], dtype=float).reshape(-1, 3)
-    m = np.array([float(e.mass_kg) for e in extras], dtype=float)
-    return Lumps(p_KL_K=np.concatenate([shell.p_KL_K, p]), mass_kg=np.concatenate([shell.mass_kg, m]))

@@ -29,6 +29,7 @@ from .checks import (
     validate_suspension,
     vector,
 )
+from .checks_capsule import check_path, validate_capsule_detail, validate_compensation, validate_map, validate_motion
 from .multipole import check_convergence
 from .package import package_mass_properties
 from .schema import *  # noqa: F401,F403  (the schema is part of this module's API)
@@ -224,6 +225,8 @@ def validate(cfg: Config) -> None:
     for i, pm in enumerate(c.extra_point_masses):
         positive(f"gravity.capsule.extra_point_masses[{i}].mass_kg", pm.mass_kg)
         vector(f"gravity.capsule.extra_point_masses[{i}].p_KM_K_m", pm.p_KM_K_m)
+    validate_capsule_detail(c)
+    validate_map(g)
     validate_proof_mass("gravity.proof_mass", g.proof_mass)
     positive("gravity.allocation_g", g.allocation_g)
     nonnegative("gravity.imperfection_rel", g.imperfection_rel)
@@ -249,7 +252,10 @@ def validate(cfg: Config) -> None:
     nonnegative("sensor.flicker_corner_hz", s.flicker_corner_hz)
 
     _validate_simulation(cfg)
-    _validate_placement(cfg)
+    validate_motion(cfg)
+    lumps = _validate_placement(cfg)
+    check_path(cfg, lumps)
+    validate_compensation(cfg, lumps)
     _validate_package(cfg)
 
     m = cfg.modes
@@ -335,7 +341,8 @@ def _validate_simulation(cfg: Config) -> None:
 def _validate_placement(cfg: Config) -> None:
     """Each proof mass the commands place at ``gravity.p_KB_K_m`` (the single body of the gravity figures and the
     A/B pair of the differential and of the Diagram) lies inside the capsule, clear of its point masses, with
-    the multipole series convergent there (bounding radius below the distance to the nearest lump)."""
+    the multipole series convergent there (bounding radius below the distance to the nearest lump).  Returns
+    the capsule's lumps (for the checks of the path and of the compensation candidates)."""
     g = cfg.gravity
     if g.capsule.n_nodes > MAX_CAPSULE_NODES:
         raise ConfigError(f"gravity.capsule.n_nodes: at most {MAX_CAPSULE_NODES:.0e} lumps (the field converges to "
@@ -354,6 +361,11 @@ def _validate_placement(cfg: Config) -> None:
         raise
     except ValueError as e:          # the shape and engine functions name the field in their messages
         raise ConfigError(" ".join(str(e).split())) from None
+    _check_inertia_matches_shape(cfg)
+    return lumps
+
+
+def _check_inertia_matches_shape(cfg: Config) -> None:
     for n in ("A", "B"):
         body = getattr(cfg.detector, n)
         if not body.inertia_differs_from_shape:

@@ -15,8 +15,20 @@ from dataclasses import dataclass, field
 # The simulator settings' schema is Drake's (see the module docstring).
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
+from .schema_capsule import (
+    MOTION_PROFILES,
+    AllowedVolumeConfig,
+    CapConfig,
+    CapsuleMotionConfig,
+    CompensationCandidateConfig,
+    CompensationConfig,
+    MapConfig,
+    RingConfig,
+)
+
 __all__ = [
-    "ConfigError", "PointMassConfig", "CapsuleConfig", "ShapeConfig", "ProofMassConfig", "ProofMassBodyConfig",
+    "ConfigError", "PointMassConfig", "CapConfig", "RingConfig", "CapsuleConfig", "AllowedVolumeConfig", "MapConfig",
+    "CompensationCandidateConfig", "CompensationConfig", "CapsuleMotionConfig", "MOTION_PROFILES", "ShapeConfig", "ProofMassConfig", "ProofMassBodyConfig",
     "GravityConfig",
     "RigidBodyConfig", "SuspensionConfig", "DetectorConfig", "ReleaseConfig", "SensorConfig",
     "SimulationConfig", "ModesConfig", "BudgetConfig", "SweepConfig", "Config", "SimulatorConfig",
@@ -77,7 +89,10 @@ class CapsuleConfig:
     density over wall and both caps) is this project's documented choice.  ``discretization`` is
     ``"gauss-legendre"`` (tensor-product Gauss-Legendre nodes, spectrally convergent) or ``"equal-cells"``
     (equal-area cells with the lump at each cell centre, converging like 1/N); ``n_nodes`` is the approximate
-    total number of lumps.
+    total number of lumps.  ``mass_kg`` is the shell's (wall and both caps); a cap with its own
+    ``areal_density_kg_m2`` takes its share from it and the wall (with any cap of density 0) the rest.
+    ``top_cap``/``bottom_cap`` (z = +H/2 / −H/2): each cap's density and thickness; ``rings``: rings of mass at
+    chosen heights; ``extra_point_masses``: point masses; rings and point masses add to ``mass_kg``.
     """
     radius_m: float = 0.75
     height_m: float = 3.0
@@ -85,6 +100,9 @@ class CapsuleConfig:
     discretization: str = "gauss-legendre"
     n_nodes: int = 20000
     extra_point_masses: list[PointMassConfig] = field(default_factory=list)
+    top_cap: CapConfig = field(default_factory=CapConfig)
+    bottom_cap: CapConfig = field(default_factory=CapConfig)
+    rings: list[RingConfig] = field(default_factory=list)
 
 
 @dataclass
@@ -143,6 +161,8 @@ class GravityConfig:
     A and B (``detector.A.shape``, ``detector.B.shape``, with their masses), evaluated centred on their origins.
     ``allocation_g``: error allocated to each gravity term at the worst location [g], used for requirements.
     ``imperfection_rel``: the construction accuracy assumed by Figures 4/5 (paper: ΔL/L = ΔM/M = 1e-4).
+    ``map``, ``allowed_volume``, ``compensation``: the interior map, the volume the detector may occupy and the
+    compensation masses (:class:`MapConfig`, :class:`AllowedVolumeConfig`, :class:`CompensationConfig`).
     """
     p_KB_K_m: list[float] = _vec(0.0, 0.1, -0.5)
     max_order: int = 4
@@ -151,6 +171,9 @@ class GravityConfig:
     proof_mass: ProofMassConfig = field(default_factory=ProofMassConfig)
     allocation_g: float = 1e-16
     imperfection_rel: float = 1e-4
+    map: MapConfig = field(default_factory=MapConfig)
+    allowed_volume: AllowedVolumeConfig = field(default_factory=AllowedVolumeConfig)
+    compensation: CompensationConfig = field(default_factory=CompensationConfig)
 
 
 # ---------------------------------------------------------------------------------------------- detector
@@ -285,6 +308,8 @@ class SimulationConfig:
     capsule_accel_W_m_s2: list[float] = _vec(0.0, 0.0, 0.0)
     gravity_extra_orders: int = 5
     gravity_lattice_m: float = 0.01
+    # ``capsule_motion``: the capsule's motion relative to the detector (:class:`CapsuleMotionConfig`)
+    capsule_motion: CapsuleMotionConfig = field(default_factory=CapsuleMotionConfig)
 
 
 @dataclass

@@ -1,0 +1,104 @@
+"""The map of the f_s error over the capsule's interior: the P1 functional against the gravity command's numbers,
+map points against brute-force quadrature, reachability, the worst location and the allowed volume."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from eptest_drake.capsule import capsule_lumps
+from eptest_drake.config import default_config, pair_proof_masses
+from eptest_drake.constants import STANDARD_GRAVITY
+from eptest_drake.gravity import capsule_field, differential_P1, proof_mass_gravity
+from eptest_drake.harmonics import harmonic_coefficients
+from eptest_drake.interior_map import interior_map, map_bodies, pair_p1, reachable, worst_location_checks
+from eptest_drake.multipole import rotations_about_x, wrench_brute_force
+from eptest_drake.p1_field import p1_at
+from eptest_drake.shapes import quadrature_from_config
+
+PAIR = pair_proof_masses(default_config().detector)
+
+
+def _small(n_nodes=2000, spacing=0.1, map_kw=None, **gravity):
+    c = default_config()
+    g = dataclasses.replace(c.gravity, capsule=dataclasses.replace(c.gravity.capsule, n_nodes=n_nodes),
+                            map=dataclasses.replace(c.gravity.map, spacing_m=spacing, **(map_kw or {})), **gravity)
+    return dataclasses.replace(c, gravity=g)
+
+
+def test_p1_weights_reproduce_the_gravity_command_at_the_assumed_location():
+    cfg = _small()
+    g = cfg.gravity
+    lumps = capsule_lumps(g.capsule)
+    T = capsule_field(g, lumps)
+    bodies = map_bodies(cfg)
+    c = p1_at(lumps.p_KL_K, lumps.mass_kg, [g.p_KB_K_m], {k: v[0] for k, v in bodies.items()}, g.max_order)
+    for key, pm, name in (("A", PAIR["A"], "detector.A.shape"), ("B", PAIR["B"], "detector.B.shape"),
+                          ("proof_mass", g.proof_mass, "gravity.proof_mass")):
+        og = proof_mass_gravity(g, pm, name, lumps, T)
+        C1 = harmonic_coefficients(og.accel_B[:, :, 1], 2)[1] / STANDARD_GRAVITY       # complex, per order
+        mono = abs(C1[0])
+        np.testing.assert_allclose(c[key][0], C1, rtol=0, atol=1e-13 * mono)
+    a = proof_mass_gravity(g, PAIR["A"], "A", lumps, T)
+    b = proof_mass_gravity(g, PAIR["B"], "B", lumps, T)
+    # the differential: the monopoles cancel to rounding (1e-16 of 1.4e-10 g), so agreement is absolute
+    assert abs(pair_p1(c)[0]) == pytest.approx(differential_P1(a, b)[0], abs=1e-14 * a.P1_accel_y_g()[0])
+
+
+def test_map_points_match_brute_force_quadrature():
+    # Both bodies are symmetric about x, so the body-frame P1 of (a_A − a_B)_y is |Δa ⊥ x| at any spin angle.
+    # The brute force sums every body node × lump (no expansion); the map runs at order 8 on points kept at
+    # ≤ 0.3 of the series' convergence radius, where the neglected orders are below 1e-6.
+    cfg = _small(n_nodes=1500, spacing=0.2, max_order=8, spin_angles=24, map_kw={"max_series_ratio": 0.3, "refine_worst": False})
+    lumps = capsule_lumps(cfg.gravity.capsule)
+    m = interior_map(cfg, lumps)
+    sl = m["slices"][0]
+    pts = sl["points_K"][sl["mapped"]]
+    vals = sl["differential_P1_g"][sl["mapped"]]
+    pick = [int(np.argmax(vals)), int(np.argmin(vals)), len(vals) // 2]
+    R = rotations_about_x([0.7])
+    for j in pick:
+        acc = {}
+        for name in ("A", "B"):
+            P, w = quadrature_from_config(PAIR[name], 10)
+            F, _ = wrench_brute_force(lumps.p_KL_K, lumps.mass_kg, pts[j], P, w, R)
+            acc[name] = F[0] / w.sum()
+        d = acc["A"] - acc["B"]
+        assert vals[j] == pytest.approx(np.hypot(d[1], d[2]) / STANDARD_GRAVITY, rel=2e-6), pts[j]
+
+
+def test_map_marks_reachable_points_and_finds_the_worst_in_the_allowed_volume():
+    cfg = _small(spacing=0.05)
+    lumps = capsule_lumps(cfg.gravity.capsule)
+    m = interior_map(cfg, lumps)
+    r = m["bounding_radius_m"]
+    assert r == pytest.approx(max(v[1] for v in map_bodies(cfg).values()))
+    for sl in m["slices"]:
+        P = sl["points_K"].reshape(-1, 3)
+        d = np.linalg.norm(P[:, None] - lumps.p_KL_K[None], axis=2).min(axis=1)
+        inside = (np.hypot(P[:, 0], P[:, 1]) < 0.75 - r) & (np.abs(P[:, 2]) < 1.5 - r)
+        np.testing.assert_array_equal(sl["mapped"].reshape(-1), inside & (r <= 0.5 * d))
+        assert np.all(np.isnan(sl["differential_P1_g"][~sl["mapped"]]))
+    top = max(float(np.nanmax(sl["differential_P1_g"])) for sl in m["slices"])
+    assert m["worst_on_grid_differential_P1_accel_g"] == top
+    assert m["worst_differential_P1_accel_g"] >= top                      # refined off the grid
+    ok, _ = reachable(cfg, np.array([m["worst_location_m"]]), r, lumps, 0.5 + 1e-9)
+    assert ok[0]
+    # the x → −x mirror of the capsule maps the spin axis and both bodies onto themselves
+    sl = next(s for s in m["slices"] if s["kind"] == "axial" and s["azimuth_deg"] == 0.0)
+    top0 = np.nanmax(sl["differential_P1_g"])
+    np.testing.assert_allclose(sl["differential_P1_g"], sl["differential_P1_g"][:, ::-1], rtol=1e-6, atol=1e-9 * top0)
+    # an allowed cylinder around the assumed location: the worst stays in it
+    cyl = dataclasses.replace(cfg.gravity.allowed_volume, kind="cylinder", radius_m=0.3, z_min_m=-1.0, z_max_m=0.0)
+    m2 = interior_map(dataclasses.replace(cfg, gravity=dataclasses.replace(cfg.gravity, allowed_volume=cyl)), lumps)
+    w = np.array(m2["worst_location_m"])
+    assert np.hypot(w[0], w[1]) <= 0.3 + 1e-9 and -1.0 - 1e-9 <= w[2] <= 1e-9
+    assert m2["worst_differential_P1_accel_g"] < m["worst_differential_P1_accel_g"]
+    assert m2["worst_differential_P1_accel_g"] >= m2["assumed_differential_P1_accel_g"]
+
+
+def test_worst_location_checks_on_the_default_capsule():
+    cfg = default_config()
+    chk = worst_location_checks(cfg, [-0.5927, -0.0126, 1.3428])
+    assert chk["discretisation_rel_change"] < 1e-5          # 2e4 lumps are converged there
+    assert 1e-3 < chk["truncation_rel_change"] < 0.05      # the order-6 term at ratio 0.5: a few percent
