@@ -45,6 +45,7 @@ from typing import Dict, Sequence, Tuple
 
 import numpy as np
 
+from .field_kernel import coefficients_at
 from .inertia import multi_indices
 from .moment_points import MomentPointSet, monomial_tables, stack_point_sets
 from .multipole import potential_derivatives
@@ -150,6 +151,34 @@ class CapsuleField:
             self.num_lump_sums += 1
         return C
 
+    def prefetch(self, points_K, margin_m: float = 1e-3) -> int:
+        """Compute, in one batch (:func:`eptest_drake.field_kernel.coefficients_at`), the centres a body passing
+        through ``points_K`` (P, 3) [m] will use: each point's nearest centre, and the neighbouring one along any
+        axis where the point is within ``margin_m`` of the cell boundary.  Returns the number computed (those
+        already held are kept).  Equal to the one-at-a-time sums to rounding (1e-13 of the terms' magnitudes).
+
+        Tested in: tests/test_capsule_path.py::test_lattice_truncation_along_a_2_m_path.
+        """
+        P = np.asarray(points_K, dtype=float).reshape(-1, 3)
+        q = (P - self.anchor_K) / self.lattice_m
+        base = np.rint(q).astype(int)
+        frac = q - base                                            # in [−0.5, 0.5]
+        near = np.abs(np.abs(frac) - 0.5) * self.lattice_m <= margin_m
+        want = {tuple(i) for i in base.tolist()}
+        for ax in range(3):
+            for j in np.flatnonzero(near[:, ax]):
+                i = base[j].copy()
+                i[ax] += 1 if frac[j, ax] > 0 else -1
+                want.add(tuple(int(v) for v in i))
+        new = sorted(w for w in want if w not in self._cache)
+        if new:
+            C = coefficients_at(self.p_KL_K, self.mass_kg, np.array([self.centre(i) for i in new]),
+                                self.expansion_order)
+            for i, c in zip(new, C):
+                self._cache[i] = c
+            self.num_lump_sums += len(new)
+        return len(new)
+
     def coefficients_at(self, p_K, index=None) -> np.ndarray:
         """Coefficients (order+1,)^3 about ``p_K`` (3,), float or AutoDiffXd, by the exact shift from the nearest
         (or the given) centre.  Entries above total degree ``order`` are not meaningful."""
@@ -213,25 +242,37 @@ class WrenchEvaluator:
     def num_bodies(self) -> int:
         return self.rho.shape[0]
 
+    def _H_tables(self):
+        """Index tables of the gradient weights: for every (δ row j, monomial m, axis a) with |α + e_a + δ| ≤ N,
+        the coefficient index g = α + e_a + δ and the integer factor (α_a + 1) Π binom(g_i, δ_i) (built once)."""
+        if getattr(self, "_tables", None) is None:
+            N, tb = self.N, self.tb
+            rows = []
+            for j, dl in enumerate(self.deltas):
+                for m, al in enumerate(tb.alphas):
+                    for a in range(3):
+                        up = [al[0], al[1], al[2]]
+                        up[a] += 1
+                        g = (up[0] + dl[0], up[1] + dl[1], up[2] + dl[2])
+                        if sum(g) > N:
+                            continue
+                        coef = (al[a] + 1) * math.comb(g[0], dl[0]) * math.comb(g[1], dl[1]) * math.comb(g[2], dl[2])
+                        rows.append((j, m, a, g[0], g[1], g[2], coef))
+            r = np.array(rows, dtype=np.int64).reshape(-1, 7)
+            self._tables = (r[:, 0], r[:, 1], r[:, 2], r[:, 3:6], r[:, 6].astype(float))
+        return self._tables
+
     def H(self, index) -> np.ndarray:
         """(n_δ, 6 nm) matrix of the centre ``index`` (built once)."""
         H = self._H.get(index)
         if H is not None:
             return H
         C = self.field.centre_coefficients(index)
-        N, tb = self.N, self.tb
+        tb = self.tb
         nd = self.deltas.shape[0]
+        j, m, a, g, coef = self._H_tables()
         EG = np.zeros((nd, tb.nm, 3))
-        for j, dl in enumerate(self.deltas):
-            for m, al in enumerate(tb.alphas):
-                for a in range(3):
-                    up = [al[0], al[1], al[2]]
-                    up[a] += 1
-                    g = (up[0] + dl[0], up[1] + dl[1], up[2] + dl[2])
-                    if sum(g) > N:
-                        continue
-                    coef = (al[a] + 1) * math.comb(g[0], dl[0]) * math.comb(g[1], dl[1]) * math.comb(g[2], dl[2])
-                    EG[j, m, a] = coef * C[g]
+        EG[j, m, a] = coef * C[g[:, 0], g[:, 1], g[:, 2]]
         EW = (EG.reshape(nd, -1) @ self.L.T).reshape(nd, tb.nm, 3)
         H = np.concatenate([EG, EW], axis=2).reshape(nd, tb.nm * 6)
         self._H[index] = H

@@ -20,7 +20,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 from pydrake.math import RigidTransform
-from pydrake.systems.primitives import ConstantVectorSource
+from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 
 from eptest_drake.capsule_field import CapsuleField
 
@@ -60,7 +60,8 @@ def check_gravity_bodies(plant, bodies: Sequence[GravityBody], rtol: float = MAS
 @dataclass(frozen=True)
 class CapsuleGravity:
     """What :func:`add_capsule_gravity` added: ``gravity`` (the MultipoleGravity system) and
-    ``capsule_pose_source`` (a ConstantVectorSource, or a CapsulePoseSource when the capsule moves)."""
+    ``capsule_pose_source`` (a ConstantVectorSource, a CapsulePoseSource when the capsule moves with a constant
+    acceleration, or a TrajectorySource along a configured motion)."""
     gravity: object
     capsule_pose_source: object
 
@@ -84,7 +85,7 @@ def _as_field(capsule, max_order: int, extra_orders: int, lattice_m: float, anch
 def add_capsule_gravity(builder, plant, bodies, capsule, max_order: int = 4, *, X_WK: Optional[RigidTransform] = None,
                         v_WK_W=(0.0, 0.0, 0.0), a_WK_W=(0.0, 0.0, 0.0), extra_orders: int = 5,
                         lattice_m: float = 0.01, anchor_K=None, connect: bool = True,
-                        name: str = "multipole_gravity") -> CapsuleGravity:
+                        name: str = "multipole_gravity", pose_trajectory=None) -> CapsuleGravity:
     """Add the capsule's gravity on ``bodies`` of ``plant`` (already in ``builder``) and wire it.
 
     ``bodies``: a sequence of :class:`~eptest_drake.systems.multipole_gravity.GravityBody`, or a mapping from
@@ -92,7 +93,9 @@ def add_capsule_gravity(builder, plant, bodies, capsule, max_order: int = 4, *, 
     ``capsule``: a :class:`~eptest_drake.capsule_field.CapsuleField` (its own order, lattice and anchor are used),
     an :class:`eptest_drake.capsule.Lumps`, or a pair ``(p_KL_K (N, 3) [m], mass_kg (N,))``.
     ``X_WK``: the capsule pose at t = 0 (default identity); ``v_WK_W`` [m/s] and ``a_WK_W`` [m/s²]: its constant
-    velocity and acceleration in W (both zero: a ConstantVectorSource, else a CapsulePoseSource).
+    velocity and acceleration in W (both zero: a ConstantVectorSource, else a CapsulePoseSource);
+    ``pose_trajectory``: instead, X_WK(t) as a 12-row Drake trajectory in the layout of ``pose_to_vector12``
+    (:func:`eptest_drake.systems.capsule_motion_source.capsule_pose_trajectory`), fed by a TrajectorySource.
     ``extra_orders``, ``lattice_m``, ``anchor_K``: the field's shift margin, lattice step [m] and anchor in K
     (default: Wo expressed in K, i.e. where a detector released at Wo starts).
     ``connect``: connect the forces to ``plant.get_applied_spatial_force_input_port()``; ``ValueError`` if that
@@ -116,7 +119,10 @@ def add_capsule_gravity(builder, plant, bodies, capsule, max_order: int = 4, *, 
     gravity = builder.AddSystem(MultipoleGravity(field, bodies, n))
     gravity.set_name(name)
     v, a = np.asarray(v_WK_W, float).reshape(3), np.asarray(a_WK_W, float).reshape(3)
-    if np.any(a != 0) or np.any(v != 0):
+    if pose_trajectory is not None:
+        source = builder.AddSystem(TrajectorySource(pose_trajectory))
+        port = source.get_output_port()
+    elif np.any(a != 0) or np.any(v != 0):
         source = builder.AddSystem(CapsulePoseSource(X_WK.rotation().matrix(), X_WK.translation(), v, a))
         port = source.get_capsule_pose_output_port()
     else:                                   # at rest in W: a constant (C++) source, no Python per step

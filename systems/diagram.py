@@ -10,10 +10,13 @@
 
 Frames: W falls freely with the detector (no uniform g); at release C is aligned with W (Cx = Wx
 horizontal spin axis, Cz = Wz up) and the package CM is at Wo (:func:`eptest_drake.systems.plant.release_state`).
-The capsule K keeps R_WK = I (its axis Kz vertical) and is placed so that Wo — the detector at release — sits at
-``gravity.p_KB_K_m`` in K (the paper's worst location, 0.5 m below the equator and 0.1 m off axis).  The capsule
-stays at rest relative to W during the fall unless ``simulation.capsule_accel_W_m_s2`` gives it a constant
-(drag) acceleration.
+The capsule K starts with R_WK = I (its axis Kz vertical) and is placed so that Wo — the detector at release —
+sits at ``gravity.p_KB_K_m`` in K (the paper's worst location, 0.5 m below the equator and 0.1 m off axis).  The
+capsule stays at rest relative to W during the fall (the paper's case) unless ``simulation.capsule_motion``
+moves it (:mod:`eptest_drake.capsule_motion`): a constant acceleration (``simulation.capsule_accel_W_m_s2``)
+and a release velocity go through a CapsulePoseSource, a table or ballistic drift or a slow rotation through a
+TrajectorySource (:mod:`eptest_drake.systems.capsule_motion_source`); the lattice centres the detector will
+cross are then computed in one batch before the fall (:meth:`eptest_drake.capsule_field.CapsuleField.prefetch`).
 
 Gravity integrals of the bodies: A and B are their shapes ``detector.A.shape``/``detector.B.shape``
 (:func:`eptest_drake.shapes.body_from_config`) with the bodies' own mass and CM offset (``detector.A/B.mass_kg``,
@@ -38,11 +41,14 @@ from pydrake.systems.framework import DiagramBuilder
 
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.capsule_field import CapsuleField
+from eptest_drake.capsule_motion import capsule_motion
+from eptest_drake.checks_capsule import detector_path
 from eptest_drake.config import Config, ConfigError
 from eptest_drake.shapes import body_from_config, sphere, stretched
 
 from .capacitive_sensor import CapacitiveSensor, electrode_point, readout_noise, static_compliance
 from .capsule_gravity import add_capsule_gravity
+from .capsule_motion_source import capsule_pose_trajectory
 from .earth_gradient import EarthGravityGradient, second_moments_about_origin, tidal_tensor
 from .ep_violation import EpViolation, local_gravity
 from .multipole_gravity import GravityBody
@@ -194,8 +200,16 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
         p0 = np.asarray(cfg.gravity.p_KB_K_m, float)
         fld = CapsuleField(lumps.p_KL_K, lumps.mass_kg, n + 1, extra_orders=sim.gravity_extra_orders,
                            lattice_m=sim.gravity_lattice_m, anchor_K=p0)
+        motion = capsule_motion(cfg)
+        pose = {"a_WK_W": sim.capsule_accel_W_m_s2}
+        if not motion.at_rest:
+            if motion.profile == "constant" and not motion.rotates:
+                pose["v_WK_W"] = motion.v_WK0_W
+            else:
+                pose = {"pose_trajectory": capsule_pose_trajectory(motion)}
+            fld.prefetch(detector_path(cfg, motion, max_step_m=0.25 * sim.gravity_lattice_m)[1])
         cg = add_capsule_gravity(builder, plant, [GravityBody(idx[k], k, J[k]) for k in ("A", "B", "C")], fld, n,
-                                 X_WK=RigidTransform(-p0), a_WK_W=sim.capsule_accel_W_m_s2, connect=False)
+                                 X_WK=RigidTransform(-p0), connect=False, **pose)
         gravity, capsule_src = cg.gravity, cg.capsule_pose_source
         sources.append(cg.spatial_forces_output_port)
 

@@ -66,7 +66,7 @@ def test_ballistic_profile_conserves_energy_with_the_drag_work():
         assert m.p_WK(t)[0, 2] - m.p_WK(0.0)[0, 2] == pytest.approx(yy[2], rel=1e-7, abs=1e-12)
         assert m.v_WK(t)[0, 2] == pytest.approx(yy[3], rel=1e-7, abs=1e-12)
     g0 = EARTH_GM / (EARTH_RADIUS + h0) ** 2
-    assert m.a_WK(1.0)[0, 2] == pytest.approx(Atmosphere(h0).density[0] * g0 ** 2 / (2 * beta), rel=2e-3)
+    assert m.a_WK(1.0)[0, 2] == pytest.approx(Atmosphere(h0).density[0] * g0 ** 2 / (2 * beta), rel=2e-3, abs=0)
     assert np.all(np.diff(m.p_KB(np.linspace(0, 28, 50))[:, 2]) < 0)      # the detector sinks in the capsule
 
 

@@ -28,20 +28,20 @@ def test_caps_rings_and_masses_add_up_and_sit_where_configured():
                             rings=[RingConfig(mass_kg=7.0, z_m=0.4, radius_m=0.7, n_lumps=90, phase_deg=10.0)],
                             extra_point_masses=[PointMassConfig(2.0, [0.1, 0.2, 0.3])])
     L = capsule_lumps(c)
-    assert L.mass_kg.sum() == pytest.approx(CAPS.mass_kg + 7.0 + 2.0, rel=1e-13)
+    assert L.mass_kg.sum() == pytest.approx(CAPS.mass_kg + 7.0 + 2.0, rel=1e-13, abs=0)
     m = cap_masses(c)
     a_wall, a_cap = 2 * math.pi * R * H, math.pi * R ** 2
-    assert m["top_kg"] == pytest.approx(60.0 * a_cap, rel=1e-14)
+    assert m["top_kg"] == pytest.approx(60.0 * a_cap, rel=1e-14, abs=0)
     # the wall and the bottom cap share the rest at one density
-    assert m["wall_sigma_kg_m2"] == pytest.approx((CAPS.mass_kg - 60.0 * a_cap) / (a_wall + a_cap), rel=1e-14)
+    assert m["wall_sigma_kg_m2"] == pytest.approx((CAPS.mass_kg - 60.0 * a_cap) / (a_wall + a_cap), rel=1e-14, abs=0)
     z, rho = L.p_KL_K[:, 2], np.hypot(L.p_KL_K[:, 0], L.p_KL_K[:, 1])
     top = z == 0.5 * H
-    assert L.mass_kg[top].sum() == pytest.approx(m["top_kg"], rel=1e-12)
+    assert L.mass_kg[top].sum() == pytest.approx(m["top_kg"], rel=1e-12, abs=0)
     bottom = (z < -0.5 * H + 0.05 + 1e-12) & (rho < R - 1e-9)
-    assert L.mass_kg[bottom].sum() == pytest.approx(m["bottom_kg"], rel=1e-12)
+    assert L.mass_kg[bottom].sum() == pytest.approx(m["bottom_kg"], rel=1e-12, abs=0)
     assert len(np.unique(np.round(z[bottom], 12))) == 3 and z[bottom].min() > -0.5 * H
     ring = np.isclose(z, 0.4) & np.isclose(rho, 0.7)
-    assert ring.sum() == 90 and L.mass_kg[ring].sum() == pytest.approx(7.0, rel=1e-14)
+    assert ring.sum() == 90 and L.mass_kg[ring].sum() == pytest.approx(7.0, rel=1e-14, abs=0)
     assert np.any(np.all(np.isclose(L.p_KL_K, [0.1, 0.2, 0.3]), axis=1))
 
 
@@ -51,7 +51,7 @@ def test_ring_on_axis_matches_the_closed_form():
     for z in (-0.4, 0.1, 0.45):
         g = lump_acceleration(ring, [0.0, 0.0, z])
         dz = 0.5 - z
-        assert g[2] == pytest.approx(G * 3.0 * dz / (0.36 + dz * dz) ** 1.5, rel=1e-13)
+        assert g[2] == pytest.approx(G * 3.0 * dz / (0.36 + dz * dz) ** 1.5, rel=1e-13, abs=0)
         assert abs(g[0]) + abs(g[1]) < 1e-14 * abs(g[2])
 
 
@@ -71,7 +71,7 @@ def test_thick_cap_field_matches_its_layers_integral():
     for zp in (0.0, 0.8):
         u1, u2 = 0.5 * H - t - zp, 0.5 * H - zp
         want = 2 * math.pi * G * sig / t * ((u2 - math.hypot(u2, R)) - (u1 - math.hypot(u1, R)))
-        assert lump_acceleration(top, [0.0, 0.0, zp])[2] == pytest.approx(want, rel=1e-12)
+        assert lump_acceleration(top, [0.0, 0.0, zp])[2] == pytest.approx(want, rel=1e-12, abs=0)
 
 
 def test_placement_sees_thick_caps_and_rings():

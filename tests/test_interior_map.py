@@ -47,15 +47,20 @@ def test_p1_weights_reproduce_the_gravity_command_at_the_assumed_location():
 
 def test_map_points_match_brute_force_quadrature():
     # Both bodies are symmetric about x, so the body-frame P1 of (a_A − a_B)_y is |Δa ⊥ x| at any spin angle.
-    # The brute force sums every body node × lump (no expansion); the map runs at order 8 on points kept at
-    # ≤ 0.3 of the series' convergence radius, where the neglected orders are below 1e-6.
-    cfg = _small(n_nodes=1500, spacing=0.2, max_order=8, spin_angles=24, map_kw={"max_series_ratio": 0.3, "refine_worst": False})
+    # The brute force sums every body node × lump (no expansion); the map runs at order 10 on points kept at
+    # ≤ 0.2 of the series' convergence radius, where the terms fall by ~0.2 per order (measured at 0.26: order 8
+    # is 1e-4 off, order 10 7e-6, order 12 2e-6).  Points with a differential above 1e-3 of the largest (not
+    # the centre, where it vanishes by symmetry).
+    cfg = _small(n_nodes=1500, spacing=0.2, max_order=10, spin_angles=28,
+                 map_kw={"max_series_ratio": 0.2, "refine_worst": False})
     lumps = capsule_lumps(cfg.gravity.capsule)
     m = interior_map(cfg, lumps)
     sl = m["slices"][0]
     pts = sl["points_K"][sl["mapped"]]
     vals = sl["differential_P1_g"][sl["mapped"]]
-    pick = [int(np.argmax(vals)), int(np.argmin(vals)), len(vals) // 2]
+    keep = np.flatnonzero(vals > 1e-3 * vals.max())
+    order = keep[np.argsort(vals[keep])]
+    pick = [order[-1], order[0], order[len(order) // 2]]
     R = rotations_about_x([0.7])
     for j in pick:
         acc = {}
@@ -64,7 +69,7 @@ def test_map_points_match_brute_force_quadrature():
             F, _ = wrench_brute_force(lumps.p_KL_K, lumps.mass_kg, pts[j], P, w, R)
             acc[name] = F[0] / w.sum()
         d = acc["A"] - acc["B"]
-        assert vals[j] == pytest.approx(np.hypot(d[1], d[2]) / STANDARD_GRAVITY, rel=2e-6), pts[j]
+        assert vals[j] == pytest.approx(np.hypot(d[1], d[2]) / STANDARD_GRAVITY, rel=3e-5, abs=0), pts[j]
 
 
 def test_map_marks_reachable_points_and_finds_the_worst_in_the_allowed_volume():

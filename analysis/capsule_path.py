@@ -1,0 +1,159 @@
+"""The capsule's gravity along the detector's path through it: the f_s differential of the A/B pair at every
+moment of the fall, what the EP fit makes of it, and the largest release velocity relative to the capsule the
+goal allows.
+
+Frames and units: K the capsule, W the freely falling frame (the spin axis stays along Wx); accelerations [g].
+The path p_KB(t) and the capsule's attitude R_WK(t) come from :mod:`eptest_drake.capsule_motion`.  At each
+sample the pair's complex P1 coefficient C₁(t) (:mod:`eptest_drake.p1_field`; in W when the capsule turns) gives
+the body-frame signal a_y(t) = Re(C₁(t) e^{iφ(t)}) g_n with φ = 2π f_s t (release phase 0).  The EP fit of a
+fall (weights: the estimator's sin⁴ window, a Legendre polynomial of degree 2, the EP template −g sin φ and the
+quadrature template g cos φ, :func:`eptest_drake.analysis.spectra.fit_lines`) applied to a_y gives the path's
+term: its magnitude over both templates, in g.  For a detector at rest in the capsule this is |C₁(0)|, the
+gravity command's ``differential_P1_accel_g`` (tested).
+
+The largest release speed along a direction u: the path with ``release_velocity_K_m_s`` = s u must stay in the
+allowed volume where the map trusts the series (:func:`eptest_drake.interior_map.reachable`), and its term must
+not exceed the limit; s is found by bisection (the geometric bound first, then the goal within it).
+
+Source: the gravity engine along a path (this module); the EP fit of :mod:`eptest_drake.analysis.simulate`.
+Tested in: tests/test_capsule_path.py::test_path_term_at_rest_is_the_fixed_location_term,
+tests/test_capsule_path.py::test_path_term_matches_the_diagram_fall_along_the_path,
+tests/test_capsule_path.py::test_max_release_speed_is_where_the_path_leaves_the_volume_or_meets_the_goal.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from eptest_drake.capsule import capsule_lumps
+from eptest_drake.capsule_motion import capsule_motion, path_times
+from eptest_drake.interior_map import goal_accel_g, in_allowed_volume, map_bodies, pair_p1, reachable
+from eptest_drake.p1_field import p1_at
+
+from .spectra import fit_lines
+
+__all__ = ["path_p1", "path_fit", "path_term", "max_release_speed", "DIRECTIONS_K"]
+
+#: Release directions scanned for the largest release speed: ±Kx, ±Ky, ±Kz.
+DIRECTIONS_K = ((1.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, 1.0),
+                (0.0, 0.0, -1.0))
+
+
+def _with_release(cfg, v_K):
+    mc = dataclasses.replace(cfg.simulation.capsule_motion, release_velocity_K_m_s=[float(v) for v in v_K])
+    return dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, capsule_motion=mc))
+
+
+def path_p1(cfg, lumps=None, bodies=None, rate_hz: float = 10.0) -> dict:
+    """The pair's differential along the path: ``t`` (n,) [s], ``p_KB`` (n, 3) [m], ``C1`` (n,) complex [g],
+    ``per_order`` (n, K+1) complex [g] (A − B per order); a detector at rest in the capsule gives one sample."""
+    lumps = capsule_lumps(cfg.gravity.capsule) if lumps is None else lumps
+    bodies = map_bodies(cfg) if bodies is None else bodies
+    motion = capsule_motion(cfg)
+    t = np.array([0.0]) if motion.at_rest else path_times(cfg.simulation.duration_s, rate_hz)
+    p = motion.p_KB(t)
+    R = motion.R_WK(t) if motion.rotates else None
+    c = p1_at(lumps.p_KL_K, lumps.mass_kg, p, {k: v[0] for k, v in bodies.items()}, cfg.gravity.max_order, R_WK=R)
+    return {"t": t, "p_KB": p, "C1": pair_p1(c), "per_order": c["A"] - c["B"], "at_rest": motion.at_rest}
+
+
+def path_fit(cfg, t, C1, sample_rate_hz: float | None = None) -> dict:
+    """The EP fit of the path's signal (module docstring): ``{"in_phase_g", "quadrature_g", "accel_g"}`` [g]
+    (in phase: along the EP template).  ``t``/``C1``: the path samples (one sample: a constant C₁)."""
+    sim = cfg.simulation
+    fs = float(sim.sample_rate_hz if sample_rate_hz is None else sample_rate_hz)
+    tt = np.arange(int(np.floor(sim.duration_s * fs + 1e-9)) + 1) / fs
+    c = np.full(tt.size, complex(C1[0])) if len(t) == 1 else (np.interp(tt, t, np.real(C1))
+                                                               + 1j * np.interp(tt, t, np.imag(C1)))
+    phi = 2.0 * np.pi * cfg.release.spin_rate_hz * tt
+    y = np.real(c * np.exp(1j * phi))                         # [g]
+    fit = fit_lines(tt, y, [], templates=[-np.sin(phi), np.cos(phi)], poly=2, win="hann2")
+    a, b = float(fit.templates[0]), float(fit.templates[1])
+    return {"in_phase_g": a, "quadrature_g": b, "accel_g": float(np.hypot(a, b))}
+
+
+def path_term(cfg, lumps=None, bodies=None) -> dict:
+    """The path's capsule term beside the fixed-location one: ``at_rest``, ``duration_s``, ``n_samples``,
+    ``start_m``/``end_m`` [m], ``travel_m`` (largest distance from the start), ``fixed_location_accel_g``
+    (|C₁| at release), ``max_along_path_accel_g`` with its ``time_of_max_s`` and ``location_of_max_m``,
+    ``path_fit`` (:func:`path_fit`), ``path_accel_g`` (its magnitude), ``within_allowed_volume``, the arrays
+    ``t_s``, ``p_KB_m`` and ``accel_g`` (|C₁(t)|)."""
+    lumps = capsule_lumps(cfg.gravity.capsule) if lumps is None else lumps
+    bodies = map_bodies(cfg) if bodies is None else bodies
+    pp = path_p1(cfg, lumps, bodies)
+    amp = np.abs(pp["C1"])
+    j = int(np.argmax(amp))
+    fit = path_fit(cfg, pp["t"], pp["C1"])
+    r_max = max(v[1] for v in bodies.values())
+    ok, _ = reachable(cfg, pp["p_KB"], r_max, lumps, cfg.gravity.map.max_series_ratio)
+    ok &= in_allowed_volume(cfg, pp["p_KB"])
+    return {"at_rest": bool(pp["at_rest"]), "profile": cfg.simulation.capsule_motion.profile,
+            "duration_s": float(cfg.simulation.duration_s), "n_samples": int(pp["t"].size),
+            "start_m": [float(v) for v in pp["p_KB"][0]], "end_m": [float(v) for v in pp["p_KB"][-1]],
+            "travel_m": float(np.linalg.norm(pp["p_KB"] - pp["p_KB"][0], axis=1).max()),
+            "fixed_location_accel_g": float(amp[0]), "max_along_path_accel_g": float(amp[j]),
+            "time_of_max_s": float(pp["t"][j]), "location_of_max_m": [float(v) for v in pp["p_KB"][j]],
+            "path_fit": fit, "path_accel_g": fit["accel_g"], "within_allowed_volume": bool(np.all(ok)),
+            "t_s": pp["t"].tolist(), "p_KB_m": pp["p_KB"].tolist(), "accel_g": amp.tolist()}
+
+
+def _inside(cfg, lumps, r_max, v_K, rate_hz=2.0):
+    c = _with_release(cfg, v_K)
+    m = capsule_motion(c)
+    t = path_times(cfg.simulation.duration_s, rate_hz)
+    p = m.p_KB(t)
+    ok, _ = reachable(c, p, r_max, lumps, cfg.gravity.map.max_series_ratio)
+    return bool(np.all(ok & in_allowed_volume(c, p)))
+
+
+def _bisect(pred, lo, hi, rel=1e-3):
+    """Largest s in [lo, hi] with pred(s) true, given pred(lo) true and pred(hi) false."""
+    while hi - lo > rel * hi:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if pred(mid) else (lo, mid)
+    return lo
+
+
+def max_release_speed(cfg, limit_g: float | None = None, lumps=None, bodies=None, directions=DIRECTIONS_K) -> dict:
+    """The largest release speed relative to the capsule [m/s] along each direction of K (module docstring):
+    ``{"limit_g", "directions": [{"direction_K", "speed_m_s", "limited_by", "path_accel_g"}],
+    "min_speed_m_s", "worst_direction_K"}``; ``limited_by`` is ``"allowed volume"`` (the path leaves the volume
+    the map trusts) or ``"goal"`` (the path's term reaches ``limit_g``, default the η goal as an acceleration),
+    or ``"at rest"`` when the term exceeds the limit even without a release velocity."""
+    lumps = capsule_lumps(cfg.gravity.capsule) if lumps is None else lumps
+    bodies = map_bodies(cfg) if bodies is None else bodies
+    limit = goal_accel_g(cfg) if limit_g is None else float(limit_g)
+    r_max = max(v[1] for v in bodies.values())
+    c = cfg.gravity.capsule
+    s_hi = 2.0 * max(c.radius_m, c.height_m) / cfg.simulation.duration_s
+    v0 = np.asarray(cfg.simulation.capsule_motion.release_velocity_K_m_s, dtype=float)
+
+    def term(v):
+        cc = _with_release(cfg, v)
+        pp = path_p1(cc, lumps, bodies, rate_hz=4.0)
+        return path_fit(cc, pp["t"], pp["C1"])["accel_g"]
+
+    out = []
+    for u in directions:
+        u = np.asarray(u, dtype=float)
+        if not _inside(cfg, lumps, r_max, v0):
+            out.append({"direction_K": u.tolist(), "speed_m_s": 0.0, "limited_by": "allowed volume",
+                        "path_accel_g": None})
+            continue
+        s_geo = _bisect(lambda s: _inside(cfg, lumps, r_max, v0 + s * u), 0.0, s_hi)
+        a_geo = term(v0 + s_geo * u)
+        if a_geo <= limit:
+            out.append({"direction_K": u.tolist(), "speed_m_s": float(s_geo), "limited_by": "allowed volume",
+                        "path_accel_g": float(a_geo)})
+        elif term(v0) > limit:
+            out.append({"direction_K": u.tolist(), "speed_m_s": 0.0, "limited_by": "at rest",
+                        "path_accel_g": float(term(v0))})
+        else:
+            s = _bisect(lambda s: term(v0 + s * u) <= limit, 0.0, s_geo)
+            out.append({"direction_K": u.tolist(), "speed_m_s": float(s), "limited_by": "goal",
+                        "path_accel_g": float(term(v0 + s * u))})
+    k = int(np.argmin([d["speed_m_s"] for d in out]))
+    return {"limit_g": limit, "base_release_velocity_K_m_s": v0.tolist(), "directions": out,
+            "min_speed_m_s": out[k]["speed_m_s"], "worst_direction_K": out[k]["direction_K"]}

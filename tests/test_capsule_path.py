@@ -1,0 +1,149 @@
+"""The detector's path through the capsule: the lattice of expansion centres along a 2 m path, the Diagram's
+capsule pose and gravity along it, the engine's path term and the largest release speed."""
+
+import numpy as np
+import pytest
+
+from eptest_drake.analysis.capsule_path import max_release_speed, path_fit, path_term
+from eptest_drake.capsule import capsule_lumps
+from eptest_drake.capsule_field import CapsuleField
+from eptest_drake.capsule_motion import capsule_motion
+from eptest_drake.config import default_config, load_config, pair_proof_masses
+from eptest_drake.constants import G
+from eptest_drake.gravity import capsule_field, differential_P1, proof_mass_gravity
+from eptest_drake.inertia import multi_indices
+from eptest_drake.interior_map import goal_accel_g, map_bodies, reachable
+from eptest_drake.multipole import potential_derivatives, wrench_tensor_method
+
+SMALL = "gravity: {capsule: {n_nodes: 2000}}\n"
+
+
+def test_lattice_truncation_along_a_2_m_path():
+    # The Diagram's field: centres every 1 cm holding 5 extra orders, shifted exactly to the body.  Along a
+    # 2 m vertical path (z = +1 … −1 m at 0.1 m off axis, with a 3 cm wobble) the shifted coefficients agree with
+    # the full sum at the point to ≤ 2e-12 of the terms' magnitudes for orders ≤ 5 (measured 4e-13).
+    lumps = capsule_lumps(load_config(text=SMALL).gravity.capsule)
+    f = CapsuleField(lumps.p_KL_K, lumps.mass_kg, 5, anchor_K=[0.0, 0.1, 1.0])
+    s = np.linspace(0.0, 1.0, 400)
+    path = np.column_stack([0.03 * np.sin(7 * s), 0.1 + 0.03 * np.cos(5 * s), 1.0 - 2.0 * s])
+    assert f.prefetch(path) == len(f._cache) > 200
+    rng = np.random.default_rng(5)
+    worst = 0.0
+    for p in path[rng.choice(len(path), 30, replace=False)]:
+        A = f.coefficients_at(p)
+        ref = potential_derivatives(lumps.p_KL_K, lumps.mass_kg, p, 5).A
+        r = np.linalg.norm(lumps.p_KL_K - p, axis=1)
+        for k in range(1, 6):
+            idx = tuple(np.array(multi_indices(k)).T)
+            worst = max(worst, np.abs(A[idx] - ref[idx]).max() / np.sum(G * lumps.mass_kg / r ** (k + 1)))
+    assert worst < 2e-12
+    # the batch-computed centres are the one-at-a-time sums
+    i = next(iter(f._cache))
+    c = f.centre(i)
+    ref = potential_derivatives(lumps.p_KL_K, lumps.mass_kg, c, f.expansion_order).A
+    r = np.linalg.norm(lumps.p_KL_K - c, axis=1)
+    for k in range(f.expansion_order + 1):
+        idx = tuple(np.array(multi_indices(k)).T)
+        assert np.abs(f._cache[i][idx] - ref[idx]).max() < 1e-12 * np.sum(G * lumps.mass_kg / r ** (k + 1))
+
+
+def test_pose_trajectory_follows_the_motion():
+    from eptest_drake.systems.capsule_motion_source import capsule_pose_trajectory
+
+    cfg = load_config(text="gravity: {p_KB_K_m: [0.0, 0.1, 1.0]}\nsimulation: {capsule_motion: {profile: ballistic, "
+                           "ballistic_coefficient_kg_m2: 6000, angular_velocity_W_rad_s: [0.0, 0.0, 0.002]}}")
+    m = capsule_motion(cfg)
+    tr = capsule_pose_trajectory(m)
+    for t in (0.0, 0.013, 7.77, 19.031, 27.99):
+        M = np.asarray(tr.value(t)).reshape(3, 4)
+        np.testing.assert_allclose(M[:, 3], m.p_WK(t)[0], rtol=0, atol=1e-11)
+        np.testing.assert_allclose(M[:, :3], m.R_WK(t)[0], rtol=0, atol=1e-13)
+
+
+def test_the_diagram_gravity_follows_the_detector_along_the_path():
+    # the capsule moves (a constant relative acceleration and a slow turn): at each time the gravity system's
+    # per-order wrench on A, B and C equals the engine's full sum at the bodies' poses in K at that time
+    from eptest_drake.systems.diagram import build_fall_diagram, gravity_bodies
+    from eptest_drake.systems.multipole_gravity import vector12_to_pose
+
+    cfg = load_config(text=SMALL + "simulation: {duration_s: 10.0, capsule_accel_W_m_s2: [0.0, 0.0, 0.01], "
+                                   "capsule_motion: {angular_velocity_W_rad_s: [0.0, 0.0, 0.01]}}")
+    lumps = capsule_lumps(cfg.gravity.capsule)
+    fd = build_fall_diagram(cfg, lumps=lumps, include_earth_gradient=False)
+    J = gravity_bodies(cfg, 4)
+    ctx = fd.release_context(springs="relaxed")
+    gctx = fd.gravity.GetMyContextFromRoot(ctx)
+    for t in (0.0, 3.0, 9.5):
+        ctx.SetTime(t)
+        R_WK, p_WK = vector12_to_pose(fd.gravity.get_capsule_pose_input_port().Eval(gctx))
+        np.testing.assert_allclose(p_WK, capsule_motion(cfg).p_WK(t)[0], atol=1e-11)
+        per = np.asarray(fd.gravity.get_per_order_output_port().Eval(gctx)).reshape(3, 5, 6)
+        poses = fd.plant.get_body_poses_output_port().Eval(fd.plant.GetMyContextFromRoot(ctx))
+        for k, name in enumerate(("A", "B", "C")):
+            X = poses[int(fd.body_indices[name])]
+            R_KB = R_WK.T @ X.rotation().matrix()
+            p_KB = R_WK.T @ (X.translation() - p_WK)
+            T = potential_derivatives(lumps.p_KL_K, lumps.mass_kg, p_KB, 5)
+            fB, tB = wrench_tensor_method(T, J[name], R_KB[None], 4)
+            F = np.abs(fB).max()
+            assert np.abs(per[k, :, 3:] - fB[0]).max() < 1e-11 * F, (t, name)
+            assert np.abs(per[k, :, :3] - tB[0]).max() < 1e-11 * F * 0.05, (t, name)
+
+
+def test_path_term_at_rest_is_the_fixed_location_term():
+    cfg = load_config(text=SMALL)
+    g = cfg.gravity
+    lumps = capsule_lumps(g.capsule)
+    T = capsule_field(g, lumps)
+    pair = pair_proof_masses(cfg.detector)
+    a = proof_mass_gravity(g, pair["A"], "A", lumps, T)
+    b = proof_mass_gravity(g, pair["B"], "B", lumps, T)
+    r = path_term(cfg, lumps)
+    assert r["at_rest"] and r["n_samples"] == 1 and r["travel_m"] == 0.0
+    assert r["fixed_location_accel_g"] == pytest.approx(differential_P1(a, b)[0], rel=1e-9, abs=0)
+    # a constant P1 fitted with the EP template and its quadrature over the window returns itself
+    assert r["path_accel_g"] == pytest.approx(r["fixed_location_accel_g"], rel=1e-9, abs=0)
+
+
+def test_path_fit_reads_a_slowly_varying_amplitude_as_its_window_weighted_mean():
+    # C₁(t) = c (1 + t/T): the fit of Re(C₁ e^{iφ}) with sin⁴ weights (symmetric about T/2) gives c · 1.5
+    cfg = default_config()
+    t = np.linspace(0.0, 28.0, 281)
+    C1 = (2e-16 - 1e-16j) * (1 + t / 28.0)
+    fit = path_fit(cfg, t, C1)
+    assert fit["accel_g"] == pytest.approx(abs(1.5 * (2e-16 - 1e-16j)), rel=2e-3, abs=0)
+    assert fit["in_phase_g"] == pytest.approx(1.5 * (-1e-16), rel=2e-3, abs=0)
+
+
+def test_max_release_speed_is_where_the_path_leaves_the_volume_or_meets_the_goal():
+    cfg = load_config(text=SMALL)
+    lumps = capsule_lumps(cfg.gravity.capsule)
+    r = max_release_speed(cfg, lumps=lumps, directions=[(0.0, 0.0, -1.0), (0.0, 1.0, 0.0)])
+    down, side = r["directions"]
+    assert down["limited_by"] == side["limited_by"] == "allowed volume"
+    # straight down from z = −0.5: the path ends where the series' trust ends (bounding radius 0.0789 m at half
+    # the nearest lump's distance), about 2 × 0.0789 m above the bottom cap
+    r_b = max(v[1] for v in map_bodies(cfg).values())
+    for s, ok in ((down["speed_m_s"], True), (down["speed_m_s"] * 1.003, False)):
+        end = np.array([[0.0, 0.1, -0.5 - 28.0 * s]])
+        assert reachable(cfg, end, r_b, lumps, 0.5)[0][0] == ok
+    assert down["speed_m_s"] * 28.0 == pytest.approx(1.0 - 2 * r_b, rel=0.02, abs=0)
+    assert r["min_speed_m_s"] == min(down["speed_m_s"], side["speed_m_s"])
+    # a limit below the path's term at rest: nothing is allowed; a limit between: the goal binds
+    low = max_release_speed(cfg, limit_g=1e-17, lumps=lumps, directions=[(0.0, 0.0, -1.0)])
+    assert low["directions"][0]["limited_by"] == "at rest" and low["min_speed_m_s"] == 0.0
+    mid = 0.5 * (path_term(cfg, lumps)["path_accel_g"] + down["path_accel_g"])
+    g = max_release_speed(cfg, limit_g=mid, lumps=lumps, directions=[(0.0, 0.0, -1.0)])["directions"][0]
+    assert g["limited_by"] == "goal" and 0 < g["speed_m_s"] < down["speed_m_s"]
+    assert g["path_accel_g"] == pytest.approx(mid, rel=2e-2, abs=0)
+    assert r["limit_g"] == goal_accel_g(cfg)
+
+
+def test_moving_path_term_differs_from_the_fixed_one_and_stays_inside():
+    cfg = load_config(text="gravity: {p_KB_K_m: [0.0, 0.1, 1.0], capsule: {n_nodes: 2000}}\nsimulation: "
+                           "{capsule_motion: {profile: ballistic, ballistic_coefficient_kg_m2: 6000}}")
+    r = path_term(cfg)
+    assert not r["at_rest"] and r["travel_m"] == pytest.approx(2.0, rel=0.05, abs=0)
+    assert r["within_allowed_volume"]
+    assert r["max_along_path_accel_g"] >= r["fixed_location_accel_g"]
+    assert abs(r["path_accel_g"] / r["fixed_location_accel_g"] - 1) > 0.05
