@@ -22,6 +22,12 @@ is η g_local along W's vertical, so η_equiv = a / g_local):
    accelerometer response.  The nuisance lines 1.1–1.4 bins from f_s (3λ, 4λ) make the fit's noise error
    tens of times the single-line bound; also the largest per-channel s that fits in what the goal leaves.
 
+The capsule's term belongs to the detector's path when the capsule moves relative to it
+(``simulation.capsule_motion``): the engine's term is then the EP fit of the pair's differential along the path
+(:mod:`eptest_drake.analysis.capsule_path`), the Diagram's fall follows the path by itself, and ``capsule_path``
+holds both beside their fixed-location values (one more fall with the capsule at rest) and the largest release
+speed relative to the capsule for which the path's term fits in what the goal leaves after the other terms.
+
 Totals: the linear sum of the systematic terms' magnitudes (worst case) and the RSS with the noise, against
 ``budget.eta_goal`` (paper: 5e-15).  Terms from simulations use linear superposition: each source is a small
 perturbation, so its response is the difference of two falls that are otherwise identical, and fitting that
@@ -38,6 +44,7 @@ from eptest_drake.constants import EARTH_GM, EARTH_RADIUS, STANDARD_GRAVITY
 from eptest_drake.gravity import capsule_field, differential_P1, proof_mass_gravity
 from eptest_drake.systems.ep_violation import local_gravity
 
+from .capsule_path import max_release_speed, path_term
 from .fall_analysis import analyse_record
 from .linear_analysis import linear_analysis as analyse
 from .simulate import accelerometer_response, estimate_eta, noise_sigma_mc, run_fall
@@ -104,7 +111,8 @@ def pair_differential(cfg) -> dict:
 
 
 def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None) -> dict:
-    """The budget on ``cfg``: runs three η = 0 falls (no gravity sources; + Earth gradient; + capsule gravity).
+    """The budget on ``cfg``: runs three η = 0 falls (no gravity sources; + Earth gradient; + capsule gravity), and
+    a fourth when the capsule moves relative to the detector (capsule gravity with the capsule at rest).
 
     ``gravity_result``: the JSON of ``eptest-drake gravity`` (for the differential P1 of the pair).
     Returns {"terms": [...], "leakage": [...], "total_linear_eta", "total_rss_eta", "goal_eta", "ok", ...}.
@@ -139,6 +147,19 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
 
     ee = source_term(fall("Earth's gravity gradient", False, True))
     ec = source_term(fall("capsule gravity", True, False))
+    path = gravity_result.get("path") or path_term(cfg)
+    moving = not path["at_rest"]
+    ec_fixed = ec
+    if moving:          # the same fall with the capsule at rest relative to the detector: the fixed-location term
+        still = dataclasses.replace(sim.capsule_motion, profile="constant", table_times_s=[], table_accel_W_m_s2=[],
+                                    release_velocity_K_m_s=[0.0, 0.0, 0.0], angular_velocity_W_rad_s=[0.0, 0.0, 0.0])
+        cfg_still = dataclasses.replace(cfg, simulation=dataclasses.replace(
+            sim, eta=0.0, include_capsule_gravity=True, include_earth_gradient=False, capsule_motion=still,
+            capsule_accel_W_m_s2=[0.0, 0.0, 0.0]))
+        progress("budget: fall with capsule gravity, the capsule at rest relative to the detector")
+        rec_still = run_fall(cfg_still, progress=None)
+        ec_fixed = estimate_eta(rec_still, response, f_s, lam, elastic=elastic,
+                                signal=rec_still.measured[:, 2] - rec0.measured[:, 2])
 
     pre = modes["precession"]
     earth_cf = earth_gradient_estimate(cfg, pre["I_x_kg_m2"], pre["I_t_kg_m2"])
@@ -154,9 +175,13 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
     sigma_noise_eta = mc_ref if s > 0 else 0.0
     naive_eta_per_asd = noise_sigma_amplitude(np.sqrt(2.0), sim.sample_rate_hz, T) / resp_y / gl
 
+    engine = (_term("capsule gravity (gravity engine, differential P1 of the pair)", a_grav, gl,
+                    "eptest-drake gravity: differential_P1_accel_g") if not moving else
+              _term("capsule gravity (gravity engine, differential P1 of the pair along the detector's path)",
+                    path["path_accel_g"] * STANDARD_GRAVITY, gl,
+                    "eptest-drake gravity: path.path_accel_g (EP fit of the differential along the path)"))
     terms = [
-        _term("capsule gravity (gravity engine, differential P1 of the pair)", a_grav, gl,
-              "eptest-drake gravity: differential_P1_accel_g"),
+        engine,
         _term("capsule gravity in the Diagram (EP fit of its response, detector bodies)", ec.eta * gl, gl,
               "fall with MultipoleGravity on minus fall without, fitted", sigma_eta=float(ec.sigma)),
         _term("dynamics: release errors and CM offsets (EP fit of a fall with η = 0)", e0.eta * gl, gl,
@@ -184,6 +209,18 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
     else:
         s_max = 0.0
 
+    # the capsule's term along the path against the fixed location, and the release speed the goal leaves room for
+    others = sum(systematic[1:]) + sigma_noise_eta
+    capsule_path = {
+        "moving": moving, "profile": path["profile"], "travel_m": path["travel_m"],
+        "engine_fixed_location_eta": float(a_grav / gl), "engine_path_eta": float(path["path_accel_g"] * STANDARD_GRAVITY / gl),
+        "engine_path_max_eta": float(path["max_along_path_accel_g"] * STANDARD_GRAVITY / gl),
+        "diagram_path_eta": float(ec.eta), "diagram_fixed_location_eta": float(ec_fixed.eta),
+        "diagram_path_sigma_eta": float(ec.sigma), "diagram_fixed_location_sigma_eta": float(ec_fixed.sigma),
+        "capsule_allowance_eta": float(goal - others),
+        "max_release_speed": max_release_speed(cfg, limit_g=max(goal - others, 0.0) * gl / STANDARD_GRAVITY),
+    }
+
     win = cfg.budget.leakage_window
     leak = []
     for p in ana0["peaks"]:
@@ -198,5 +235,5 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
         "total_linear_eta": total_lin, "total_rss_eta": total_rss, "goal_eta": goal, "ok": total_lin < goal,
         "max_sensor_noise_m_per_rthz": float(s_max), "g_local_m_s2": gl,
         "noise_sigma_eta_at_max": float(sig_at_max), "noise_eta_per_asd_single_line": naive_eta_per_asd,
-        "response_y_m_per_m_s2": resp_y,
+        "response_y_m_per_m_s2": resp_y, "capsule_path": capsule_path,
     }

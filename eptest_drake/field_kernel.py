@@ -36,6 +36,8 @@ tests/test_field_kernel.py::test_inv_r_polynomials_match_the_recurrence.
 from __future__ import annotations
 
 import functools
+import os
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from math import comb
 
@@ -43,6 +45,9 @@ import numpy as np
 
 from .constants import G
 from .inertia import multi_indices
+
+#: Threads evaluating blocks of points in parallel (each block's BLAS runs on one thread).
+MAX_THREADS = 4
 
 __all__ = ["inv_r_polynomials", "coefficients_at", "coefficient_columns", "nearest_lump_distance", "one_blas_thread", "spatial_blocks"]
 
@@ -236,7 +241,7 @@ def _refined_blocks(P, d, n, blocks, max_amplification):
 
 def coefficients_at(p_KL_K, mass_kg, points_K, order: int, *, max_block_points: int = 256,
                     max_block_halfwidth_m: float = 0.1, max_amplification: float = 16.0,
-                    lump_chunk: int = 2048, nearest_m=None) -> np.ndarray:
+                    lump_chunk: int = 2048, nearest_m=None, threads: int | None = None) -> np.ndarray:
     """Taylor coefficients of the capsule potential at every point: (P, n+1, n+1, n+1) with ``order`` = n.
 
     ``p_KL_K`` (N, 3) [m] and ``mass_kg`` (N,) [kg]: the lumps; ``points_K`` (P, 3) [m]: the expansion points
@@ -258,32 +263,42 @@ def coefficients_at(p_KL_K, mass_kg, points_K, order: int, *, max_block_points: 
     Ks = inv_r_polynomials(n)
     tables = [_binomial_tables(k, n) for k in range(n + 1)]
     out = np.zeros((P.shape[0], n + 1, n + 1, n + 1))
+
+    def block(rows):
+        p = P[rows]
+        c = 0.5 * (p.min(axis=0) + p.max(axis=0))
+        q, M = p - c, L - c
+        Q = _monomials(-M, n) * (G * m)[:, None]                      # (N, n_c), columns contiguous
+        qa, Ma = _augmented(q, M)
+        Gs = [np.zeros((p.shape[0], ncol[k])) for k in range(n + 1)]
+        for s in range(0, L.shape[0], lump_chunk):
+            w = np.sqrt(qa @ Ma[s:s + lump_chunk].T)
+            np.reciprocal(w, out=w)                                    # 1/r
+            inv2 = w * w
+            Qs = Q[s:s + lump_chunk]
+            for k in range(n + 1):
+                Gs[k] += w @ Qs[:, :ncol[k]]
+                if k < n:
+                    w *= inv2                                          # r^−(2k+3)
+        qp = _monomials(q, n)
+        for k in range(n + 1):
+            b_col, g_col, coef, agg = tables[k]
+            S = (Gs[k][:, b_col] * qp[:, g_col] * coef) @ agg          # Σ_i G m_i x^α / r^(2k+1), |α| = k
+            A = S @ Ks[k].T
+            for ia, a in enumerate(multi_indices(k)):
+                out[rows, a[0], a[1], a[2]] = A[:, ia]
+
     with one_blas_thread():
         d = nearest_lump_distance(L, P, lump_chunk) if nearest_m is None else np.asarray(nearest_m, float)
         if np.any(d == 0.0):
             raise ValueError("points_K: an expansion point coincides with a lump")
-        for rows in _refined_blocks(P, d, n, spatial_blocks(P, max_block_points, max_block_halfwidth_m),
-                                    max_amplification):
-            p = P[rows]
-            c = 0.5 * (p.min(axis=0) + p.max(axis=0))
-            q, M = p - c, L - c
-            Q = _monomials(-M, n) * (G * m)[:, None]                      # (N, n_c), columns contiguous
-            qa, Ma = _augmented(q, M)
-            Gs = [np.zeros((p.shape[0], ncol[k])) for k in range(n + 1)]
-            for s in range(0, L.shape[0], lump_chunk):
-                w = np.sqrt(qa @ Ma[s:s + lump_chunk].T)
-                np.reciprocal(w, out=w)                                    # 1/r
-                inv2 = w * w
-                Qs = Q[s:s + lump_chunk]
-                for k in range(n + 1):
-                    Gs[k] += w @ Qs[:, :ncol[k]]
-                    if k < n:
-                        w *= inv2                                          # r^−(2k+3)
-            qp = _monomials(q, n)
-            for k in range(n + 1):
-                b_col, g_col, coef, agg = tables[k]
-                S = (Gs[k][:, b_col] * qp[:, g_col] * coef) @ agg          # Σ_i G m_i x^α / r^(2k+1), |α| = k
-                A = S @ Ks[k].T
-                for ia, a in enumerate(multi_indices(k)):
-                    out[rows, a[0], a[1], a[2]] = A[:, ia]
+        blocks = _refined_blocks(P, d, n, spatial_blocks(P, max_block_points, max_block_halfwidth_m),
+                                 max_amplification)
+        workers = max(1, min(int(threads or os.cpu_count() or 1), MAX_THREADS, len(blocks)))
+        if workers == 1:
+            for rows in blocks:
+                block(rows)
+        else:                         # numpy releases the GIL in its products and ufuncs: one block per thread
+            with ThreadPoolExecutor(workers) as ex:
+                list(ex.map(block, blocks))
     return out

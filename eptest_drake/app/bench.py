@@ -1,5 +1,9 @@
 """Benchmarks (``eptest-drake bench …``): each prints ratios against baselines measured in the same run.
 
+``bench map``: the interior map's kernel (:func:`eptest_drake.p1_field.p1_at`) on 1e4 mapped points of the
+default capsule (2e4 lumps, orders 0…4), against the point-by-point engine (one O(N) sum per point) timed on a
+subset and against brute-force quadrature (body nodes × lumps) on a smaller one, both scaled to the full count.
+
 ``bench gravity``: for N ≈ 2e4 capsule lumps, 360 spin angles and orders 0…4, the time of the tensor method
 (capsule coefficients once, then O(1) per orientation), of the paper's per-element method (every lump
 re-expanded in the body frame at every angle) and of brute-force body quadrature (≥ 1000 body nodes × every
@@ -22,14 +26,24 @@ from eptest_drake.analysis.modes import modes_at_rest, modes_at_spin
 from eptest_drake.analysis.simulate import configure_integrator, fall_simulator_config, print_to_stderr, run_fall
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.config import Config, dump_config
+from eptest_drake.constants import STANDARD_GRAVITY
 from eptest_drake.gravity import capsule_field
 from eptest_drake.harmonics import spin_angles
-from eptest_drake.multipole import rotations_about_x, wrench_brute_force, wrench_per_element, wrench_tensor_method
+from eptest_drake.interior_map import map_bodies, pair_p1, reachable, slice_grids
+from eptest_drake.multipole import (
+    potential_derivatives,
+    rotations_about_x,
+    wrench_brute_force,
+    wrench_per_element,
+    wrench_tensor_method,
+)
+from eptest_drake.p1_field import p1_at, p1_from_coefficients
+from eptest_drake.schema import pair_proof_masses
 from eptest_drake.shapes import body_from_config, quadrature_from_config
 from eptest_drake.systems.diagram import build_fall_diagram
 from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
 
-__all__ = ["bench_gravity", "bench_modes", "bench_simulate", "bench_sweep"]
+__all__ = ["bench_gravity", "bench_modes", "bench_simulate", "bench_sweep", "bench_map"]
 
 TWO_PI = 2.0 * np.pi
 
@@ -194,3 +208,70 @@ def bench_sweep(cfg: Config, progress: Optional[Callable[[str], None]] = S.stder
             "case_wall_s": {"one_worker": walls[1], "n_workers": walls[workers]},
             "load_average_before": {"one_worker": load[1], "n_workers": load[workers]},
             "note": "other processes on the machine share the cores: read the efficiency with the load average"}
+
+
+def _map_points(cfg, lumps, r_max, n_points):
+    """n_points mapped grid points of the configured slices (the spacing halved until there are enough)."""
+    c = cfg
+    while True:
+        P = np.concatenate([sl["points_K"].reshape(-1, 3) for sl in slice_grids(c)])
+        ok, _ = reachable(c, P, r_max, lumps, c.gravity.map.max_series_ratio)
+        P = P[ok]
+        if P.shape[0] >= n_points:
+            return P[np.linspace(0, P.shape[0] - 1, n_points).astype(int)]
+        m = dataclasses.replace(c.gravity.map, spacing_m=0.5 * c.gravity.map.spacing_m)
+        c = dataclasses.replace(c, gravity=dataclasses.replace(c.gravity, map=m))
+
+
+def bench_map(cfg: Config, progress=lambda m: None, n_points: int = 10000, loop_points: int = 20,
+              brute_points: int = 2, body_nodes_per_axis: int = 10) -> dict:
+    """Time the interior map's kernel on ``n_points`` points against the per-point engine and brute force
+    (module docstring).  Returns ``{"n_points", "n_lumps", "map_s", "map_cpu_s", "weights_s",
+    "per_point_loop_s", "ratio_vs_per_point_loop", "brute_force_s", "ratio_vs_brute_force",
+    "max_rel_diff_vs_per_point_loop", "max_rel_diff_vs_brute_force", "target_map_s", "ok", "load_average"}``
+    (seconds; the loop and brute-force times are extrapolated from the timed subsets, whose sizes are given)."""
+    g = cfg.gravity
+    K = g.max_order
+    lumps = capsule_lumps(g.capsule)
+    t0 = time.perf_counter()
+    bodies = map_bodies(cfg)
+    t_w = time.perf_counter() - t0
+    W = {k: v[0] for k, v in bodies.items()}
+    P = _map_points(cfg, lumps, max(v[1] for v in bodies.values()), n_points)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    progress(f"bench map: {P.shape[0]} points x {lumps.mass_kg.size} lumps, orders 0..{K}")
+    t0, c0 = time.perf_counter(), time.process_time()
+    C = pair_p1(p1_at(lumps.p_KL_K, lumps.mass_kg, P, W, K))
+    t_map, c_map = time.perf_counter() - t0, time.process_time() - c0
+    progress(f"bench map: point-by-point engine on {loop_points} points")
+    sub = np.linspace(0, P.shape[0] - 1, loop_points).astype(int)
+    t0 = time.perf_counter()
+    loop = np.array([pair_p1(p1_from_coefficients(potential_derivatives(lumps.p_KL_K, lumps.mass_kg, P[j],
+                                                                        K + 1).A[None], W, K))[0] for j in sub])
+    t_loop = (time.perf_counter() - t0) * P.shape[0] / sub.size
+    progress(f"bench map: brute force on {brute_points} points")
+    pair = pair_proof_masses(cfg.detector)
+    quad = {n: quadrature_from_config(pair[n], body_nodes_per_axis) for n in ("A", "B")}
+    bsub = sub[np.argsort(-np.abs(C[sub]))[:brute_points]]
+    t0 = time.perf_counter()
+    brute = []
+    for j in bsub:
+        acc = {}
+        for n, (pts, w) in quad.items():
+            F, _ = wrench_brute_force(lumps.p_KL_K, lumps.mass_kg, P[j], pts, w, rotations_about_x([0.0]))
+            acc[n] = F[0] / w.sum()
+        d = acc["A"] - acc["B"]
+        brute.append(np.hypot(d[1], d[2]) / STANDARD_GRAVITY)
+    t_brute = (time.perf_counter() - t0) * P.shape[0] / bsub.size
+    scale = np.abs(C[sub]).max()
+    return {"n_points": int(P.shape[0]), "n_lumps": int(lumps.mass_kg.size), "max_order": K,
+            "map_s": t_map, "map_cpu_s": c_map, "weights_s": t_w,
+            "per_point_loop_points_timed": int(sub.size), "per_point_loop_s": t_loop,
+            "ratio_vs_per_point_loop": t_loop / t_map,
+            "brute_force_points_timed": int(bsub.size), "body_nodes": int(sum(q[0].shape[0] for q in quad.values())),
+            "brute_force_s": t_brute, "ratio_vs_brute_force": t_brute / t_map,
+            "max_rel_diff_vs_per_point_loop": float(np.abs(C[sub] - loop).max() / scale),
+            "max_rel_diff_vs_brute_force": float(np.max(np.abs(np.abs(C[bsub]) - brute) / np.array(brute))),
+            "target_map_s": 10.0, "ok": t_map <= 10.0, "load_average": load,
+            "note": "the brute force includes every order; the map stops at max_order (its truncation shows in "
+                    "max_rel_diff_vs_brute_force)"}

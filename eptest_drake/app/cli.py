@@ -6,7 +6,7 @@ Commands: ``config`` (print the effective configuration), ``gravity`` (Figures 4
 tables), ``similarity`` (Table 1, Figure 6, derived proof-mass requirements), ``modes`` (Figure 9, precession,
 commensurability), ``simulate`` (Figures 10-12, the EP estimate), ``sweep`` (release tolerances on Dask),
 ``report`` (the main job: everything, one HTML/Markdown page), ``golden`` (headline numbers vs the golden
-file), ``bench gravity|modes|simulate|sweep`` (timings with ratios against baselines measured in the same run).
+file), ``bench gravity|modes|simulate|sweep|map`` (timings with ratios against baselines measured in the same run).
 Every command writes the effective configuration (``config.yaml``) beside its outputs in ``--out``
 (default ``out/``) and with ``--json`` prints its result as JSON on stdout; progress goes to stderr.
 Options are accepted before or after the command.  Bad input ends with a one-line ``error: …`` naming the field
@@ -92,6 +92,8 @@ def _cmd_bench(cfg, out, args):
         return bench.bench_modes(cfg)
     if args.what == "simulate":
         return bench.bench_simulate(cfg, progress=_progress)
+    if args.what == "map":
+        return bench.bench_map(cfg, progress=_progress)
     return bench.bench_sweep(cfg, progress=_progress)
 
 
@@ -179,7 +181,8 @@ def _parser() -> argparse.ArgumentParser:
     for what, text in (("gravity", "tensor method vs per-element vs brute-force quadrature"),
                        ("modes", "linearisation + eigen-analysis, 1 and 10 detectors"),
                        ("simulate", "the full Diagram's fall against the bare plant's"),
-                       ("sweep", "the same small sweep on 1 worker and on N")):
+                       ("sweep", "the same small sweep on 1 worker and on N"),
+                       ("map", "the interior map's kernel on 1e4 points vs the per-point engine and brute force")):
         bsub.add_parser(what, help=text, description=f"bench {what}: {text}; ratios against a baseline measured "
                         "in the same run.", epilog="Writes nothing; prints its timings (JSON with --json).",
                         parents=[common])

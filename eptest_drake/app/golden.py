@@ -110,9 +110,26 @@ def _simulate_numbers(res):
     return rows
 
 
+def _map_numbers(res):
+    grav = res["gravity"]
+    m, speed = grav.get("map"), grav.get("max_release_speed")
+    rows = []
+    if m is not None:
+        rows.append(dict(name="worst differential A-B P1 accel over the capsule's interior map", unit="g",
+                         ours=m["worst_differential_P1_accel_g"], drift_rel=1e-4, paper=None, paper_check=None,
+                         paper_tol=None, source="eptest-drake gravity: map (slices refined by SLSQP, where the "
+                         "series is trusted); the assumed location's value is the differential above"))
+    if speed is not None:
+        rows.append(dict(name="largest release speed relative to the capsule (path within the trusted interior, "
+                         "term below the goal)", unit="m/s", ours=speed["min_speed_m_s"], drift_rel=3e-3, paper=None,
+                         paper_check=None, paper_tol=None,
+                         source="eptest-drake gravity: max_release_speed (bisection to 1e-3, over ±Kx, ±Ky, ±Kz)"))
+    return rows
+
+
 #: The groups of headline numbers: each takes the analyses' JSON results ({"gravity": .., "similarity": ..,
 #: "modes": ..}) and returns its rows.  The report builds its paper-vs-ours table from the same functions.
-GROUPS = {"gravity": _gravity_numbers, "modes": _modes_numbers, "simulate": _simulate_numbers}
+GROUPS = {"gravity": _gravity_numbers, "modes": _modes_numbers, "simulate": _simulate_numbers, "map": _map_numbers}
 
 #: The commands whose results the headline numbers need, in the order they run.
 NEEDS = ("gravity", "similarity", "modes", "simulate")

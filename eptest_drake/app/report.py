@@ -25,6 +25,7 @@ from .commands.similarity import run as run_similarity
 from .commands.simulate import run as run_simulate
 from .commands.sweep import run as run_sweep
 from .golden import headline_from_results
+from .report_map import map_section
 
 __all__ = ["run", "Page"]
 
@@ -236,6 +237,7 @@ def run(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda m: N
            f"{fmt(g['differential_P1_accel_g'])} g.")
     page.image("gravity/fig4_forces.png", "Figure 4: ordered forces and their spin harmonics at the worst location")
     page.image("gravity/fig5_torques.png", "Figure 5: ordered torques and their spin harmonics")
+    map_section(page, results)
 
     page.h(1, "Similarity and proof-mass requirements (Table 1, Figure 6, Conclusions a-c)")
     s = results["similarity"]

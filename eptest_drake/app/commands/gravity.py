@@ -7,7 +7,11 @@ Writes into the output directory:
   imperfect one (ΔL/L = ΔM/M = ``gravity.imperfection_rel``);
 - ``gravity_orders.csv``: per order, the amplitudes and harmonics behind the figures;
 - ``capsule_convergence.csv``: the capsule discretisation's convergence table;
-- ``gravity.json``: everything above plus the differential A − B P1 acceleration (the JSON printed by ``--json``).
+- ``gravity.json``: everything above plus the differential A − B P1 acceleration (the JSON printed by ``--json``);
+- the interior map, the detector's path, the largest release speed and the compensation masses
+  (:mod:`eptest_drake.app.commands.gravity_map`: ``fig_map.png``, ``fig_map_orders.png``, ``map.npz``,
+  ``fig_path.png``, ``fig_compensation.png``; keys ``map``, ``map_checks``, ``path``, ``max_release_speed``,
+  ``compensation`` of the JSON).
 """
 
 import csv
@@ -21,6 +25,7 @@ from eptest_drake.constants import STANDARD_GRAVITY
 from eptest_drake.gravity import N_HARMONICS, capsule_field, differential_P1, imperfect, proof_mass_gravity
 
 from ..figures import new_figure, save
+from . import gravity_map
 
 __all__ = ["run", "order_rows"]
 
@@ -123,6 +128,7 @@ def run(cfg: Config, out_dir, progress=lambda m: None) -> dict:
         "capsule_convergence": conv,
     }
     out_dir.mkdir(parents=True, exist_ok=True)
+    result.update(gravity_map.run(cfg, out_dir, lumps, progress=progress))
     with open(out_dir / "gravity_orders.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["body", "order", "force_amplitude_N", "torque_amplitude_Nm", "P1_accel_y_g"]
