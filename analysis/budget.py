@@ -1,4 +1,4 @@
-"""Error budget at the signal frequency f_s (issue 5; paper Conclusions and "Numerical cases").
+"""Error budget at the signal frequency f_s (paper Conclusions and "Numerical cases").
 
 Each term is given as a differential acceleration at f_s [m/s² and g] and as the equivalent η (the EP signal
 is η g_local along W's vertical, so η_equiv = a / g_local):

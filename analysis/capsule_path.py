@@ -17,7 +17,7 @@ not exceed the limit; s is found by bisection (the geometric bound first, then t
 
 Source: the gravity engine along a path (this module); the EP fit of :mod:`eptest_drake.analysis.simulate`.
 Tested in: tests/test_capsule_path.py::test_path_term_at_rest_is_the_fixed_location_term,
-tests/test_capsule_path.py::test_path_term_matches_the_diagram_fall_along_the_path,
+tests/test_capsule_path.py::test_budget_capsule_term_along_a_moving_path_short,
 tests/test_capsule_path.py::test_max_release_speed_is_where_the_path_leaves_the_volume_or_meets_the_goal.
 """
 

@@ -169,3 +169,24 @@ def test_budget_capsule_term_along_a_moving_path_short():
     assert cp["max_release_speed"]["limit_g"] == pytest.approx(allowance_g, rel=1e-12, abs=0)
     if allowance_g == 0.0:
         assert cp["max_release_speed"]["min_speed_m_s"] == 0.0
+
+
+def test_a_turning_capsule_is_a_turned_spin_axis():
+    # The path in a capsule turning about Kz: its coefficients are re-expressed in W, where the spin axis stays
+    # along Wx.  Independently: the unrotated coefficients with the spin axis turned back in K, R_KB0 = R_WKᵀ.
+    from eptest_drake.analysis.capsule_path import path_p1
+    from eptest_drake.p1_field import p1_at, p1_weights
+    from eptest_drake.shapes import body_from_config
+
+    cfg = load_config(text=SMALL + "simulation: {capsule_motion: {angular_velocity_W_rad_s: [0.0, 0.0, 0.02]}}")
+    lumps = capsule_lumps(cfg.gravity.capsule)
+    pp = path_p1(cfg, lumps)
+    m = capsule_motion(cfg)
+    pair = pair_proof_masses(cfg.detector)
+    for j in (0, 140, 280):
+        R = m.R_WK(pp["t"][j])[0]
+        W = {n: p1_weights(body_from_config(pair[n], 4), 4, 360, R_KB0=R.T) for n in ("A", "B")}
+        c = p1_at(lumps.p_KL_K, lumps.mass_kg, pp["p_KB"][j][None], W, 4)
+        ref = (c["A"] - c["B"]).sum(axis=1)[0]
+        assert abs(pp["C1"][j] - ref) < 1e-9 * abs(ref), j
+    assert abs(pp["C1"][280] - pp["C1"][0]) > 1e-3 * abs(pp["C1"][0])       # it does change along the fall
