@@ -215,6 +215,9 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
         "moving": moving, "profile": path["profile"], "travel_m": path["travel_m"],
         "engine_fixed_location_eta": float(a_grav / gl), "engine_path_eta": float(path["path_accel_g"] * STANDARD_GRAVITY / gl),
         "engine_path_max_eta": float(path["max_along_path_accel_g"] * STANDARD_GRAVITY / gl),
+        # the engine's part along the EP template (signed, what the Diagram's fit estimates)
+        "engine_fixed_location_in_phase_eta": float(path["fixed_location_fit"]["in_phase_g"] * STANDARD_GRAVITY / gl),
+        "engine_path_in_phase_eta": float(path["path_fit"]["in_phase_g"] * STANDARD_GRAVITY / gl),
         "diagram_path_eta": float(ec.eta), "diagram_fixed_location_eta": float(ec_fixed.eta),
         "diagram_path_sigma_eta": float(ec.sigma), "diagram_fixed_location_sigma_eta": float(ec_fixed.sigma),
         "capsule_allowance_eta": float(goal - others),

@@ -77,7 +77,8 @@ def path_fit(cfg, t, C1, sample_rate_hz: float | None = None) -> dict:
 def path_term(cfg, lumps=None, bodies=None) -> dict:
     """The path's capsule term beside the fixed-location one: ``at_rest``, ``duration_s``, ``n_samples``,
     ``start_m``/``end_m`` [m], ``travel_m`` (largest distance from the start), ``fixed_location_accel_g``
-    (|C₁| at release), ``max_along_path_accel_g`` with its ``time_of_max_s`` and ``location_of_max_m``,
+    (|C₁| at release) and ``fixed_location_fit`` (:func:`path_fit` of that constant), ``max_along_path_accel_g``
+    with its ``time_of_max_s`` and ``location_of_max_m``,
     ``path_fit`` (:func:`path_fit`), ``path_accel_g`` (its magnitude), ``within_allowed_volume``, the arrays
     ``t_s``, ``p_KB_m`` and ``accel_g`` (|C₁(t)|)."""
     lumps = capsule_lumps(cfg.gravity.capsule) if lumps is None else lumps
@@ -94,6 +95,7 @@ def path_term(cfg, lumps=None, bodies=None) -> dict:
             "start_m": [float(v) for v in pp["p_KB"][0]], "end_m": [float(v) for v in pp["p_KB"][-1]],
             "travel_m": float(np.linalg.norm(pp["p_KB"] - pp["p_KB"][0], axis=1).max()),
             "fixed_location_accel_g": float(amp[0]), "max_along_path_accel_g": float(amp[j]),
+            "fixed_location_fit": path_fit(cfg, pp["t"][:1], pp["C1"][:1]),
             "time_of_max_s": float(pp["t"][j]), "location_of_max_m": [float(v) for v in pp["p_KB"][j]],
             "path_fit": fit, "path_accel_g": fit["accel_g"], "within_allowed_volume": bool(np.all(ok)),
             "t_s": pp["t"].tolist(), "p_KB_m": pp["p_KB"].tolist(), "accel_g": amp.tolist()}

@@ -190,3 +190,20 @@ def test_a_turning_capsule_is_a_turned_spin_axis():
         ref = (c["A"] - c["B"]).sum(axis=1)[0]
         assert abs(pp["C1"][j] - ref) < 1e-9 * abs(ref), j
     assert abs(pp["C1"][280] - pp["C1"][0]) > 1e-3 * abs(pp["C1"][0])       # it does change along the fall
+
+
+@pytest.mark.slow
+def test_drift_budget_engine_and_diagram_agree_along_the_path():
+    # the shipped 'drift' case, 28 s: the Diagram's EP fit along the path and at rest agree with the engine's part
+    # along the EP template within the fit's σ (measured: −3.9e-16 vs −4.7e-16 ± 8.3e-16 along the path)
+    from eptest_drake.analysis.budget import error_budget, pair_differential
+    from eptest_drake.config import config_text
+
+    cfg = load_config(text=config_text("drift"))
+    cp = error_budget(cfg, pair_differential(cfg))["capsule_path"]
+    assert cp["moving"] and cp["travel_m"] == pytest.approx(2.0, rel=0.02, abs=0)
+    for eng, dia, sig in (("engine_path_in_phase_eta", "diagram_path_eta", "diagram_path_sigma_eta"),
+                          ("engine_fixed_location_in_phase_eta", "diagram_fixed_location_eta",
+                           "diagram_fixed_location_sigma_eta")):
+        assert abs(cp[eng] - cp[dia]) < 2 * cp[sig], (eng, cp[eng], cp[dia], cp[sig])
+    assert cp["engine_path_eta"] > 2 * cp["engine_fixed_location_eta"]
