@@ -7,7 +7,8 @@ tables), ``similarity`` (Table 1, Figure 6, derived proof-mass requirements), ``
 commensurability), ``simulate`` (Figures 10-12, the EP estimate), ``sweep`` (release tolerances on Dask; with
 ``--param PATH=START:STOP:N`` a scan of any numeric config field), ``design`` (the spin rate and package
 inertia that maximise the commensurability margin), ``report`` (the main job: everything, one HTML/Markdown
-page), ``golden`` (headline numbers vs the golden file), ``bench gravity|modes|simulate|sweep`` (timings with ratios against baselines measured in the same run).
+page), ``golden`` (headline numbers vs the golden file), ``bench gravity|modes|simulate|sweep|map``
+(timings with ratios against baselines measured in the same run).
 Every command writes the effective configuration (``config.yaml``) beside its outputs in ``--out``
 (default ``out/``) and with ``--json`` prints its result as JSON on stdout; progress goes to stderr (one bar
 with an ETA per running task on a terminal, plain lines every tenth otherwise, nothing with ``-q``).
@@ -98,6 +99,8 @@ def _cmd_bench(cfg, out, args):
         return bench.bench_modes(cfg)
     if args.what == "simulate":
         return bench.bench_simulate(cfg, progress=_progress)
+    if args.what == "map":
+        return bench.bench_map(cfg, progress=_progress)
     return bench.bench_sweep(cfg, progress=_progress)
 
 
@@ -204,7 +207,8 @@ def _parser() -> argparse.ArgumentParser:
     for what, text in (("gravity", "tensor method vs per-element vs brute-force quadrature"),
                        ("modes", "linearisation + eigen-analysis, 1 and 10 detectors"),
                        ("simulate", "the full Diagram's fall against the bare plant's"),
-                       ("sweep", "the same small sweep on 1 worker and on N")):
+                       ("sweep", "the same small sweep on 1 worker and on N"),
+                       ("map", "the interior map's kernel on 1e4 points vs the per-point engine and brute force")):
         bsub.add_parser(what, help=text, description=f"bench {what}: {text}; ratios against a baseline measured "
                         "in the same run.", epilog="Writes nothing; prints its timings (JSON with --json).",
                         parents=[common])

@@ -32,6 +32,7 @@ from .commands.simulate import run as run_simulate
 from .commands.sweep import run as run_sweep
 from .golden import headline_from_results
 from .page import Page
+from .report_map import map_section
 from .report_sections import (
     budget_section,
     design_section,
@@ -139,6 +140,7 @@ def write(cfg: Config, out_dir, results: dict, timing: dict, animation: str, wal
     page.h(1, "The paper's numbers against ours")
     marks = paper_table(page, results)
     gravity_section(page, results["gravity"])
+    map_section(page, results)
     similarity_section(page, results["similarity"])
     modes_section(page, results["modes"])
     simulation_section(page, results["simulate"], animation)
