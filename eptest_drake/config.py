@@ -23,11 +23,13 @@ from .checks import (
     combination_line_count,
     nonnegative,
     positive,
+    validate_design,
     validate_proof_mass,
     validate_rigid_body,
     validate_suspension,
     vector,
 )
+from .checks_capsule import check_path, validate_capsule_detail, validate_compensation, validate_map, validate_motion
 from .config_keys import check_keys
 from .multipole import check_convergence
 from .package import package_mass_properties
@@ -183,6 +185,8 @@ def _validate(cfg: Config, sweep_case: bool) -> None:
     for i, pm in enumerate(c.extra_point_masses):
         positive(f"gravity.capsule.extra_point_masses[{i}].mass_kg", pm.mass_kg)
         vector(f"gravity.capsule.extra_point_masses[{i}].p_KM_K_m", pm.p_KM_K_m)
+    validate_capsule_detail(c)
+    validate_map(g)
     validate_proof_mass("gravity.proof_mass", g.proof_mass)
     off = math.hypot(*g.proof_mass.p_BoBcm_B_m)
     if off >= c.radius_m:
@@ -235,7 +239,10 @@ def _validate(cfg: Config, sweep_case: bool) -> None:
         raise ConfigError(f"sensor.noise_seed: must be an integer >= 0 (a seed of NumPy's generator), got {s.noise_seed}")
 
     _validate_simulation(cfg)
-    _validate_placement(cfg)
+    validate_motion(cfg)
+    lumps = _validate_placement(cfg)
+    check_path(cfg, lumps)
+    validate_compensation(cfg, lumps)
     _validate_package(cfg)
 
     m = cfg.modes
@@ -316,6 +323,7 @@ def _validate_sweep(cfg: Config) -> None:
         raise ConfigError(f"sweep.integrator: must be one of {', '.join(INTEGRATION_SCHEMES)} (or \"\" for "
                           f"simulation.simulator), got {sw.integrator!r}")
     validate_sweep_grid(cfg)
+    validate_design(cfg.design)
 
 
 def _validate_simulation(cfg: Config) -> None:
@@ -343,7 +351,8 @@ def _validate_simulation(cfg: Config) -> None:
 def _validate_placement(cfg: Config) -> None:
     """Each proof mass the commands place at ``gravity.p_KB_K_m`` (the single body of the gravity figures and the
     A/B pair of the differential and of the Diagram) lies inside the capsule, clear of its point masses, with
-    the multipole series convergent there (bounding radius below the distance to the nearest lump)."""
+    the multipole series convergent there (bounding radius below the distance to the nearest lump).  Returns
+    the capsule's lumps (for the checks of the path and of the compensation candidates)."""
     g = cfg.gravity
     bodies = {"gravity.proof_mass": g.proof_mass}
     bodies.update({f"detector.{n}.shape": pm for n, pm in pair_proof_masses(cfg.detector).items()})
@@ -367,6 +376,11 @@ def _validate_placement(cfg: Config) -> None:
         raise ConfigError(" ".join(str(e).split())) from None
     except ArithmeticError as e:     # an overflow while sizing an absurd shape
         raise ConfigError(f"{name}: the shape cannot be built from these sizes ({type(e).__name__})") from None
+    _check_inertia_matches_shape(cfg)
+    return lumps
+
+
+def _check_inertia_matches_shape(cfg: Config) -> None:
     for n in ("A", "B"):
         body = getattr(cfg.detector, n)
         if not body.inertia_differs_from_shape:

@@ -15,11 +15,24 @@ from dataclasses import dataclass, field
 # The simulator settings' schema is Drake's (see the module docstring).
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
+from .schema_capsule import (
+    MOTION_PROFILES,
+    AllowedVolumeConfig,
+    CapConfig,
+    CapsuleMotionConfig,
+    CompensationCandidateConfig,
+    CompensationConfig,
+    MapConfig,
+    RingConfig,
+)
+
 __all__ = [
-    "ConfigError", "PointMassConfig", "CapsuleConfig", "ShapeConfig", "ProofMassConfig", "ProofMassBodyConfig",
+    "ConfigError", "PointMassConfig", "CapConfig", "RingConfig", "CapsuleConfig", "AllowedVolumeConfig", "MapConfig",
+    "CompensationCandidateConfig", "CompensationConfig", "CapsuleMotionConfig", "MOTION_PROFILES", "ShapeConfig", "ProofMassConfig", "ProofMassBodyConfig",
     "GravityConfig",
     "RigidBodyConfig", "SuspensionConfig", "DetectorConfig", "ReleaseConfig", "SensorConfig",
-    "SimulationConfig", "ModesConfig", "BudgetConfig", "SweepConfig", "LimitsConfig", "Config", "SimulatorConfig",
+    "SimulationConfig", "ModesConfig", "BudgetConfig", "SweepConfig", "LimitsConfig", "DesignConfig", "Config",
+    "SimulatorConfig",
     "default_config", "default_simulator_config", "pair_proof_masses", "SPECTRAL_WINDOWS", "RELEASE_SPRINGS", "INTEGRATION_SCHEMES",
     "FIXED_STEP_ONLY_SCHEMES", "MAX_COMBINATION_LINES", "NUM_ELASTIC_MODES",
 ]
@@ -77,7 +90,10 @@ class CapsuleConfig:
     density over wall and both caps) is this project's documented choice.  ``discretization`` is
     ``"gauss-legendre"`` (tensor-product Gauss-Legendre nodes, spectrally convergent) or ``"equal-cells"``
     (equal-area cells with the lump at each cell centre, converging like 1/N); ``n_nodes`` is the approximate
-    total number of lumps.
+    total number of lumps.  ``mass_kg`` is the shell's (wall and both caps); a cap with its own
+    ``areal_density_kg_m2`` takes its share from it and the wall (with any cap of density 0) the rest.
+    ``top_cap``/``bottom_cap`` (z = +H/2 / −H/2): each cap's density and thickness; ``rings``: rings of mass at
+    chosen heights; ``extra_point_masses``: point masses; rings and point masses add to ``mass_kg``.
     """
     radius_m: float = 0.75
     height_m: float = 3.0
@@ -85,6 +101,9 @@ class CapsuleConfig:
     discretization: str = "gauss-legendre"
     n_nodes: int = 20000
     extra_point_masses: list[PointMassConfig] = field(default_factory=list)
+    top_cap: CapConfig = field(default_factory=CapConfig)
+    bottom_cap: CapConfig = field(default_factory=CapConfig)
+    rings: list[RingConfig] = field(default_factory=list)
 
 
 @dataclass
@@ -143,6 +162,8 @@ class GravityConfig:
     A and B (``detector.A.shape``, ``detector.B.shape``, with their masses), evaluated centred on their origins.
     ``allocation_g``: error allocated to each gravity term at the worst location [g], used for requirements.
     ``imperfection_rel``: the construction accuracy assumed by Figures 4/5 (paper: ΔL/L = ΔM/M = 1e-4).
+    ``map``, ``allowed_volume``, ``compensation``: the interior map, the volume the detector may occupy and the
+    compensation masses (:class:`MapConfig`, :class:`AllowedVolumeConfig`, :class:`CompensationConfig`).
     """
     p_KB_K_m: list[float] = _vec(0.0, 0.1, -0.5)
     max_order: int = 4
@@ -151,6 +172,9 @@ class GravityConfig:
     proof_mass: ProofMassConfig = field(default_factory=ProofMassConfig)
     allocation_g: float = 1e-16
     imperfection_rel: float = 1e-4
+    map: MapConfig = field(default_factory=MapConfig)
+    allowed_volume: AllowedVolumeConfig = field(default_factory=AllowedVolumeConfig)
+    compensation: CompensationConfig = field(default_factory=CompensationConfig)
 
 
 # ---------------------------------------------------------------------------------------------- detector
@@ -285,6 +309,8 @@ class SimulationConfig:
     capsule_accel_W_m_s2: list[float] = _vec(0.0, 0.0, 0.0)
     gravity_extra_orders: int = 5
     gravity_lattice_m: float = 0.01
+    # ``capsule_motion``: the capsule's motion relative to the detector (:class:`CapsuleMotionConfig`)
+    capsule_motion: CapsuleMotionConfig = field(default_factory=CapsuleMotionConfig)
 
 
 @dataclass
@@ -361,6 +387,40 @@ class LimitsConfig:
 
 
 @dataclass
+class DesignConfig:
+    """Design exploration (``eptest-drake design``): the spin rate and case C's principal moments that maximise
+    the commensurability margin (:mod:`eptest_drake.analysis.design`).
+
+    Bounds: ``spin_rate_hz_range`` [lo, hi] [Hz]; ``inertia_C_min_kg_m2``/``inertia_C_max_kg_m2``: C's
+    principal moments (I_x, I_y, I_z) [kg m²] (a bound with lo = hi fixes that variable); ``axisymmetric``: C
+    keeps I_y = I_z (one transverse variable, whose bounds are the y ones; the z bounds must equal them).
+    Constraints: a minor-axis (prograde) package, torsion modes at spin above ``min_torsion_hz`` [Hz].
+    ``record_lengths_s``: record lengths [s] at which the margin is also reported and required (at least
+    ``modes.flag_within_bins`` bins), beside ``modes.record_length_s``.  ``precession_order``: order of the
+    precession family ``|n f_s + m λ|`` (harmonics of λ and f_s ± nλ) added to the modes' combination set.
+    Optimiser: scipy's differential evolution with ``seed``, ``maxiter`` generations of ``popsize`` × (number
+    of free variables) designs, then at most ``polish_evaluations`` Nelder–Mead evaluations (0: none); among the
+    designs within ``tie_tolerance_bins`` of the best margin, the one with the largest margin of the paper's
+    lines (precession family and elastic modes) is returned.  Design-space figure: ``map_points`` [n_spin,
+    n_ratio] grid points, elastic modes interpolated from ``map_nodes`` [n_spin, n_ratio] Drake linearisations.
+    """
+    spin_rate_hz_range: list[float] = _vec(0.2, 0.5)
+    inertia_C_min_kg_m2: list[float] = _vec(0.5, 1.0, 1.0)
+    inertia_C_max_kg_m2: list[float] = _vec(1.5, 2.0, 2.0)
+    axisymmetric: bool = True
+    min_torsion_hz: float = 2.5
+    record_lengths_s: list[float] = _vec(20.0, 28.0)
+    precession_order: int = 4
+    seed: int = 20240601
+    maxiter: int = 40
+    popsize: int = 10
+    polish_evaluations: int = 200
+    tie_tolerance_bins: float = 0.01
+    map_points: list[int] = _vec(81, 101)
+    map_nodes: list[int] = _vec(7, 7)
+
+
+@dataclass
 class Config:
     """The whole configuration; every command reads the section it needs."""
     gravity: GravityConfig = field(default_factory=GravityConfig)
@@ -372,6 +432,7 @@ class Config:
     budget: BudgetConfig = field(default_factory=BudgetConfig)
     sweep: SweepConfig = field(default_factory=SweepConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
+    design: DesignConfig = field(default_factory=DesignConfig)
 
 
 def default_config() -> Config:

@@ -27,6 +27,8 @@ import numpy as np
 from distributed import Client, LocalCluster, as_completed
 from distributed.comm import parse_address
 
+from eptest_drake.progress import advance
+
 from .cases import Case, Sweep, SweepError, effective_config
 from .metrics import run_case
 from .store import CaseLock, check_record, config_hash, record_path, write_record
@@ -237,6 +239,7 @@ def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int]
             todo.append(i)
     done = total - len(todo)
     progress(f"{label}: {done}/{total} cases done ({done} from the store), {len(todo)} to run")
+    advance(progress, label, done, total, "cases")
     if not todo:
         return recs
     state = {"done": done, "owner": None, "client": client}
@@ -268,6 +271,7 @@ def _compute(config_yaml, recs, todo, store, task, workers, scheduler, state, er
         if state["client"] is None:
             state["owner"] = Cluster(workers, scheduler)
             state["client"] = state["owner"].client
+            progress(f"{label}: Dask dashboard at {state['client'].dashboard_link}")
         return state["client"]
 
     def claim(i, blocking) -> bool:
@@ -337,7 +341,7 @@ def _compute(config_yaml, recs, todo, store, task, workers, scheduler, state, er
                 if store is not None:
                     write_record(record_path(store, r["hash"]), r)
                 state["done"] += 1
-                progress(f"{label}: {state['done']}/{total} cases done")
+                advance(progress, label, state["done"], total, "cases", f"{label}: {state['done']}/{total} cases done")
             if i in locks:
                 locks.pop(i).release()
     finally:

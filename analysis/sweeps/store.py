@@ -1,8 +1,8 @@
 """The on-disk store of finished cases: one ``<store>/<hash>.json`` per case, keyed by what determines its result.
 
-The key (:func:`config_hash`) hashes the case's effective configuration (without the sweep section's grids and,
-without readout noise, without the noise seed), the metric settings, the metric version and runner name
-(:data:`~.metrics.METRIC_VERSION`, :data:`~.metrics.RUNNER_NAME`) and a fingerprint of the source of every
+The key (:func:`config_hash`) hashes the case's effective configuration (without the sweep section's grids, the
+design section and, without readout noise, without the noise seed), the metric settings, the metric version and
+runner name (:data:`~.metrics.METRIC_VERSION`, :data:`~.metrics.RUNNER_NAME`) and a fingerprint of the source of every
 module a case runs (:func:`code_fingerprint`), so a stored case computed by other code or other settings is
 never reused.  Each record also carries a SHA-256 checksum of its result (:func:`result_checksum`) and the
 versions of the package, Drake, NumPy and SciPy that computed it (:func:`library_versions`).
@@ -29,7 +29,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import List, Optional, Tuple
 
-from eptest_drake.config import Config, LimitsConfig, SweepConfig, dump_config
+from eptest_drake.config import Config, DesignConfig, LimitsConfig, SweepConfig, dump_config
 
 from .metrics import METRIC_VERSION, RESULT_KEYS, RUNNER_NAME
 
@@ -45,9 +45,9 @@ _FINGERPRINT_PACKAGES = ("eptest_drake.analysis", "eptest_drake", "eptest_drake.
 
 def config_hash(cfg: Config) -> str:
     """Hex SHA-256 (first 24 digits) of what determines a case's result: the effective configuration without
-    the sweep section (grid sizes do not change a case) and the resource limits and, without readout noise, without the case's noise
-    seed; the metric settings it uses, :data:`~.metrics.METRIC_VERSION` and :func:`code_fingerprint`."""
-    core = dataclasses.replace(cfg, sweep=SweepConfig(), limits=LimitsConfig())
+    the sweep, design and resource-limit sections (grid sizes, design bounds and limits do not change a case)
+    and, without readout noise, without the case's noise seed; the metric settings it uses, :data:`~.metrics.METRIC_VERSION` and :func:`code_fingerprint`."""
+    core = dataclasses.replace(cfg, sweep=SweepConfig(), design=DesignConfig(), limits=LimitsConfig())
     if cfg.sensor.white_noise_m_per_rthz == 0:
         # without readout noise the case seed cannot change the result: leave it out, so the same physical
         # case is reused whatever its position in a grid

@@ -98,25 +98,39 @@ def probe_writable(directory: Path, option: str = "--out") -> None:
 #: What each command writes in ``--out`` (paths relative to it), besides ``config.yaml``.
 OUTPUTS = {
     "gravity": ("fig4_forces.png", "fig5_torques.png", "gravity.json", "gravity_orders.csv",
-                "capsule_convergence.csv"),
+                "capsule_convergence.csv", "fig_map.png", "fig_map_orders.png", "map.npz", "fig_path.png",
+                "fig_compensation.png"),
     "similarity": ("table1.csv", "fig6_similarity.png", "requirements.json", "similarity.json"),
     "modes": ("fig9_modes.png", "modes.json", "modes.csv", "lines.csv"),
     "simulate": ("fig10_dy_time.png", "fig11_spectrum.png", "fig12_zoom.png", "fall.npz", "fall.csv",
                  "peaks.json"),
     "budget": ("budget.json", "budget.csv", "fig_budget.png"),
-    "sweep": ("sweeps.json", "sweeps.csv", "sweep_rate_error.png", "sweep_cm_offset.png"),
+    "sweep": ("sweeps.json", "sweeps.csv", "sweep_rate_error.png", "sweep_cm_offset.png", "sweep_inertia_ratio.png",
+              "sweep_monte_carlo.png", "scan.png", "scan.json", "scan.csv"),
+    "design": ("fig_design_space.png", "fig_design_cuts.png", "design.json", "design.csv", "design_space.csv",
+               "design_config.yaml"),
 }
 #: The report's own files and its sub-directories (one per analysis, each holding that command's outputs).
 REPORT_FILES = ("report.html", "report.md", "report.json", "animation.html", "config.yaml")
 REPORT_STEPS = {"gravity": "gravity", "similarity": "similarity", "modes": "modes", "simulate": "simulate",
-                "budget": "budget", "sweeps": "sweep"}
+                "budget": "budget", "sweeps": "sweep", "design": "design"}
+#: a figure may be written in any of these formats (``--format``; a PDF gets a PNG beside it)
+_FIGURE_FORMATS = ("png", "svg", "pdf")
+
+
+def _with_formats(names) -> tuple:
+    out = []
+    for n in names:
+        out += [n[:-4] + "." + f for f in _FIGURE_FORMATS] if n.endswith(".png") else [n]
+    return tuple(out)
 
 
 def outputs_of(command: str) -> tuple:
     """Every file ``command`` writes in ``--out`` (relative paths; the sweep store is not an output)."""
     if command == "report":
-        return REPORT_FILES + tuple(f"{sub}/{f}" for sub, cmd in REPORT_STEPS.items() for f in OUTPUTS[cmd])
-    return OUTPUTS.get(command, ())
+        return REPORT_FILES + tuple(f"{sub}/{f}" for sub, cmd in REPORT_STEPS.items()
+                                    for f in _with_formats(OUTPUTS[cmd]))
+    return _with_formats(OUTPUTS.get(command, ()))
 
 
 def _entries(root: Path):
