@@ -45,7 +45,7 @@ def validate_capsule_detail(c) -> None:
         if not 1 <= cap.layers <= MAX_CAP_LAYERS:
             raise ConfigError(f"gravity.capsule.{name}.layers: must be in 1..{MAX_CAP_LAYERS}, got {cap.layers}")
     if c.top_cap.thickness_m + c.bottom_cap.thickness_m >= c.height_m:
-        raise ConfigError(f"gravity.capsule.top_cap.thickness_m: the caps' thicknesses ({c.top_cap.thickness_m:g} + "
+        raise ConfigError(f"gravity.capsule.top_cap.thickness_m, gravity.capsule.bottom_cap.thickness_m: the caps' thicknesses ({c.top_cap.thickness_m:g} + "
                           f"{c.bottom_cap.thickness_m:g} m) fill the capsule's height {c.height_m:g} m")
     cap_masses(c)
     for i, r in enumerate(c.rings):
@@ -99,6 +99,11 @@ def validate_map(g) -> None:
                               f"(H = {c.height_m:g} m), got {a.z_min_m:g} .. {a.z_max_m:g}")
 
 
+#: The largest release speed of the detector relative to the capsule that the path analysis accepts [m/s]: the
+#: capsule is a few metres tall, so faster the detector leaves it within a fraction of the fall.
+MAX_RELEASE_SPEED_M_S = 10.0
+
+
 def validate_motion(cfg) -> None:
     """``simulation.capsule_motion`` (the profile, its table or ballistic data, the release velocity, the
     rotation)."""
@@ -137,6 +142,10 @@ def validate_motion(cfg) -> None:
             raise ConfigError(f"simulation.altitude_m: the ballistic profile's standard atmosphere covers "
                               f"{ATMOSPHERE_RANGE_M[0]:g} … {ATMOSPHERE_RANGE_M[1]:g} m, got {sim.altitude_m:g}")
     vector(f"{f}.release_velocity_K_m_s", mc.release_velocity_K_m_s)
+    v = math.hypot(*mc.release_velocity_K_m_s)
+    if v > MAX_RELEASE_SPEED_M_S:
+        raise ConfigError(f"{f}.release_velocity_K_m_s: {v:g} m/s would carry the detector across the capsule in "
+                          f"well under a second (at most {MAX_RELEASE_SPEED_M_S:g} m/s)")
     vector(f"{f}.angular_velocity_W_rad_s", mc.angular_velocity_W_rad_s)
     w = math.hypot(*mc.angular_velocity_W_rad_s)
     if w > MAX_SLOW_RATE_RAD_S:
@@ -151,6 +160,9 @@ def detector_path(cfg, motion=None, max_step_m: float = 0.005):
     t = path_times(cfg.simulation.duration_s)
     p = motion.p_KB(t)
     step = float(np.linalg.norm(np.diff(p, axis=0), axis=1).max()) if t.size > 1 else 0.0
+    if not (np.all(np.isfinite(p)) and math.isfinite(step)):
+        raise ConfigError("simulation.capsule_motion: the detector's path through the capsule is not finite "
+                          "(an absurd acceleration, release velocity or duration)")
     if step > max_step_m:
         t = np.linspace(0.0, cfg.simulation.duration_s, min(200_001, int(t.size * step / max_step_m) + 2))
         p = motion.p_KB(t)
@@ -170,12 +182,18 @@ def check_path(cfg, lumps) -> None:
     motion = capsule_motion(cfg)
     if motion.at_rest:
         return
-    t, p = detector_path(cfg, motion)
+    # the fields that set the path: the constant drag acceleration, or the motion profile
+    src = ("simulation.capsule_accel_W_m_s2, simulation.capsule_motion" if cfg.simulation.capsule_motion.profile ==
+           "constant" and any(v != 0 for v in cfg.simulation.capsule_accel_W_m_s2) else "simulation.capsule_motion")
+    try:
+        t, p = detector_path(cfg, motion)
+    except ConfigError as e:
+        raise ConfigError(f"{src}: {str(e).split(': ', 1)[1]}") from None
     d = nearest_lump_distance(lumps.p_KL_K, p)
     radii = sorted(_pair_radii(cfg).items(), key=lambda kv: -kv[1])        # the largest body first
     for j in range(t.size):
         for name, r in radii:
-            where = (f"simulation.capsule_motion (the detector's path at t = {t[j]:.4g} s, p_KB = "
+            where = (f"{src} (the detector's path at t = {t[j]:.4g} s, p_KB = "
                      f"{np.round(p[j], 4).tolist()} m, {name})")
             check_inside(cfg.gravity.capsule, p[j], r, field=where)
             if d[j] <= r:
