@@ -18,6 +18,12 @@ The simulated terms' σ combine the fit's σ (the noise at f_s, :func:`~eptest_d
 estimate_eta`) with their numerical error, the change of the term when the integrator step is halved (all three
 falls are run at both steps).  A term below 3σ is not resolved: its value is its 95 % upper bound.
 
+The capsule's term belongs to the detector's path when the capsule moves relative to it
+(``simulation.capsule_motion``): the engine's term is then the EP fit of the pair's differential along the path
+(:mod:`eptest_drake.analysis.capsule_path`), the Diagram's fall follows the path by itself, and ``capsule_path``
+holds both beside their fixed-location values (one more fall with the capsule at rest) and the largest release
+speed relative to the capsule for which the path's term fits in what the goal leaves after the other terms.
+
 Totals: the signed sum of the systematic terms (the capsule counted once, the larger of its two terms), its σ
 (the terms' σ and the noise in quadrature) and its 95 % upper bound |total| + 1.96 σ, on which the goal
 ``budget.eta_goal`` (paper: 5e-15) is met or not; also the worst-case linear sum of the magnitudes and the RSS.
@@ -44,6 +50,7 @@ from .budget_terms import (  # noqa: F401  (re-exported: the budget's closed for
     noise_sigma_amplitude,
     pair_differential,
 )
+from .capsule_path import max_release_speed, path_term
 from .ep_estimate import estimate_eta, noise_sigma_mc
 from .fall import run_fall
 from .fall_analysis import analyse_record, precession_line_hz, record_length_refusal
@@ -107,7 +114,8 @@ def _estimates(cfg, recs, modes, response):
 
 def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None) -> dict:
     """The budget on ``cfg``: three η = 0 falls (no gravity sources; + Earth gradient; + capsule gravity), each at
-    the configured step and at half of it.
+    the configured step and at half of it, and a seventh when the capsule moves relative to the detector (capsule
+    gravity with the capsule at rest).
 
     ``gravity_result``: the JSON of ``eptest-drake gravity`` (for the differential P1 of the pair).
     Returns ``{"terms": [...], "leakage": [...], "total_eta", "total_sigma_eta", "total_upper_95_eta",
@@ -141,6 +149,19 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
     E = _estimates(cfg, _falls(cfg, h, progress), modes, response)
     Eh = _estimates(cfg, _falls(cfg, 0.5 * h, progress), modes, response)
     e0, ana0 = E["dynamics"], E["analysis"]
+    path = gravity_result.get("path") or path_term(cfg)
+    moving = not path["at_rest"]
+    ec_fixed = E["capsule"]
+    if moving:          # the same fall with the capsule at rest relative to the detector: the fixed-location term
+        still = dataclasses.replace(sim.capsule_motion, profile="constant", table_times_s=[], table_accel_W_m_s2=[],
+                                    release_velocity_K_m_s=[0.0, 0.0, 0.0], angular_velocity_W_rad_s=[0.0, 0.0, 0.0])
+        cfg_still = dataclasses.replace(cfg, simulation=dataclasses.replace(
+            sim, eta=0.0, include_capsule_gravity=True, include_earth_gradient=False, capsule_motion=still,
+            capsule_accel_W_m_s2=[0.0, 0.0, 0.0]))
+        progress("budget: fall with capsule gravity, the capsule at rest relative to the detector")
+        rec_still = run_fall(cfg_still, progress=None, step_s=h)
+        ec_fixed = estimate_eta(rec_still, response, f_s, e0.precession_hz,
+                                signal=rec_still.gap[:, 2] - E["record"].gap[:, 2], pinned=e0)
 
     pre = modes["precession"]
     earth_cf = earth_gradient_estimate(cfg, pre["I_x_kg_m2"], pre["I_t_kg_m2"])
@@ -167,7 +188,13 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
     terms = [
         make_term("capsule_engine", "capsule gravity (gravity engine, differential P1 of the pair)",
                   p1 * STANDARD_GRAVITY / gl, gl, "eptest-drake gravity: differential_P1_accel_g",
-                  numerical=abs(p1_more - p1) * STANDARD_GRAVITY / gl),
+                  numerical=abs(p1_more - p1) * STANDARD_GRAVITY / gl) if not moving else
+        make_term("capsule_engine",
+                  "capsule gravity (gravity engine, differential P1 of the pair along the detector's path)",
+                  path["path_accel_g"] * STANDARD_GRAVITY / gl, gl,
+                  "eptest-drake gravity: path.path_accel_g (EP fit of the differential along the path); numerical "
+                  "error: the fixed location's truncation scaled to the path's term",
+                  numerical=abs(p1_more - p1) / max(abs(p1), 1e-300) * path["path_accel_g"] * STANDARD_GRAVITY / gl),
         sim_term("capsule_diagram", "capsule gravity in the Diagram (EP fit of its response, detector bodies)",
                  E["capsule"], Eh["capsule"], "fall with capsule gravity minus fall without, fitted with the "
                  "dynamics fall's line frequencies"),
@@ -193,6 +220,27 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
     else:
         s_max = 0.0
 
+    # the capsule's term along the path against the fixed location, and the release speed the goal leaves room
+    # for: the goal less the 95 % upper bound of the other terms
+    t = {x["key"]: x for x in terms}
+    others = (abs(t["dynamics"]["eta_equiv"] + t["earth_gradient"]["eta_equiv"]) + Z95 * float(np.sqrt(
+        t["dynamics"]["sigma_eta"] ** 2 + t["earth_gradient"]["sigma_eta"] ** 2 + sigma_noise_eta ** 2)))
+    goal = cfg.budget.eta_goal
+    ec = E["capsule"]
+    capsule_path = {
+        "moving": moving, "profile": path["profile"], "travel_m": path["travel_m"],
+        "engine_fixed_location_eta": float(p1 * STANDARD_GRAVITY / gl),
+        "engine_path_eta": float(path["path_accel_g"] * STANDARD_GRAVITY / gl),
+        "engine_path_max_eta": float(path["max_along_path_accel_g"] * STANDARD_GRAVITY / gl),
+        # the engine's part along the EP template (signed, what the Diagram's fit estimates)
+        "engine_fixed_location_in_phase_eta": float(path["fixed_location_fit"]["in_phase_g"] * STANDARD_GRAVITY / gl),
+        "engine_path_in_phase_eta": float(path["path_fit"]["in_phase_g"] * STANDARD_GRAVITY / gl),
+        "diagram_path_eta": float(ec.eta), "diagram_fixed_location_eta": float(ec_fixed.eta),
+        "diagram_path_sigma_eta": float(ec.sigma), "diagram_fixed_location_sigma_eta": float(ec_fixed.sigma),
+        "capsule_allowance_eta": float(goal - others),
+        "max_release_speed": max_release_speed(cfg, limit_g=max(goal - others, 0.0) * gl / STANDARD_GRAVITY),
+    }
+
     win = cfg.budget.leakage_window
     leak = []
     for p in ana0["peaks"]:
@@ -209,5 +257,5 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
         "earth_gradient_closed_form": {**earth_cf, "eta_equiv": earth_cf["accel_m_s2"] / gl},
         "max_sensor_noise_m_per_rthz": float(s_max), "g_local_m_s2": gl,
         "noise_sigma_eta_at_max": float(sig_at_max), "noise_eta_per_asd_single_line": naive_eta_per_asd,
-        "response_y_m_per_m_s2": resp_y,
+        "response_y_m_per_m_s2": resp_y, "capsule_path": capsule_path,
     }

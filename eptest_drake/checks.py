@@ -4,14 +4,67 @@ one-line message that names the field.  They are the building blocks of :func:`e
 section checks too when used directly from Python.
 """
 
+import dataclasses
 import math
 
 import numpy as np
 
-from .schema import ConfigError, ProofMassConfig, RigidBodyConfig, SuspensionConfig
+from .schema import ConfigError, DesignConfig, ProofMassConfig, RigidBodyConfig, SuspensionConfig
 
 __all__ = ["positive", "nonnegative", "vector", "validate_proof_mass", "validate_rigid_body",
-           "validate_suspension", "suspension_stiffness", "combination_line_count"]
+           "validate_suspension", "suspension_stiffness", "combination_line_count", "check_numbers", "INT64_MAX",
+           "MAX_SPRING_N_PER_M", "MAX_TORSION_NM_PER_RAD", "validate_design", "MAX_DESIGN_MAP_POINTS"]
+
+#: the largest integer any field may hold (the numerical libraries index with 64-bit integers)
+INT64_MAX = 2 ** 63 - 1
+#: Plausibility bounds of the suspension: far stiffer than a 1 mm long steel rod of 1 cm² section (2e10 N/m) or
+#: a 1 cm thick one in torsion (1e6 N m/rad), i.e. beyond any spring of the detector's size.
+MAX_SPRING_N_PER_M = 1e12
+MAX_TORSION_NM_PER_RAD = 1e10
+
+
+def _fields(obj):
+    """(name, value) of a dataclass's fields, or of Drake's SimulatorConfig (``__fields__``); None otherwise."""
+    if dataclasses.is_dataclass(obj):
+        return [(f.name, getattr(obj, f.name)) for f in dataclasses.fields(obj)]
+    if hasattr(obj, "__fields__"):
+        return [(f.name, getattr(obj, f.name)) for f in obj.__fields__]
+    return None
+
+
+def _check_number(where: str, v) -> None:
+    if isinstance(v, (bool, str)) or v is None:
+        return
+    if isinstance(v, float) and not math.isfinite(v):
+        raise ConfigError(f"{where}: must be a finite number, got {v}")
+    if isinstance(v, int) and abs(v) > INT64_MAX:
+        raise ConfigError(f"{where}: {v} is beyond the 64-bit integer range (|n| <= {INT64_MAX})")
+    if isinstance(v, list):
+        if all(isinstance(x, (int, float)) for x in v):
+            bad = [x for x in v if not isinstance(x, bool) and
+                   ((isinstance(x, float) and not math.isfinite(x)) or (isinstance(x, int) and abs(x) > INT64_MAX))]
+            if bad:
+                raise ConfigError(f"{where}: every value must be a finite number, got {v}")
+            return
+        for i, x in enumerate(v):
+            _check_number(f"{where}[{i}]", x)
+        return
+    sub = _fields(v)
+    if sub is not None:
+        for name, x in sub:
+            _check_number(f"{where}.{name}", x)
+
+
+def check_numbers(cfg) -> None:
+    """Every float of the configuration finite and every integer within the 64-bit range, walking the whole
+    dataclass tree (Drake's SimulatorConfig included); the message names the dotted field."""
+    for name, v in _fields(cfg):
+        _check_number(name, v)
+
+#: Resource bound on the design-space figure's grid (``design.map_points``) and its Drake linearisations
+#: (``design.map_nodes``).
+MAX_DESIGN_MAP_POINTS = 1_000_000
+MAX_DESIGN_MAP_NODES = 2_500
 
 
 def positive(name, value):
@@ -81,18 +134,29 @@ def validate_rigid_body(name: str, b: RigidBodyConfig) -> None:
     vector(f"{name}.p_BoBcm_B_m", b.p_BoBcm_B_m)
 
 
-def suspension_stiffness(s: SuspensionConfig):
-    """6×6 stiffness of a proof mass's suspension for a small motion (dp, dθ) of P about Po relative to C, in C
-    [N/m, N/rad; N m/m, N m/rad]: each spring's (kx, ky, kz) at its attachment point r (the point moves by
-    dp + dθ × r) plus the torsional stiffness (the plant's bushings at small motion)."""
+def _six(s: SuspensionConfig, per_spring, torsion):
+    """Σ over the springs of Bᵀ diag(per_spring) B (B maps (dp, dθ) to the attachment point's motion) + diag(torsion)."""
     K6 = np.zeros((6, 6))
-    kdiag = np.diag(np.asarray(s.spring_stiffness_N_per_m, float))
+    kdiag = np.diag(np.asarray(per_spring, float))
     for p in s.attachment_points_m:
         r = np.asarray(p, float)
         Bm = np.hstack([np.eye(3), -np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])])
         K6 += Bm.T @ kdiag @ Bm
-    K6[3:, 3:] += np.diag(np.asarray(s.torsion_stiffness_Nm_per_rad, float))
+    K6[3:, 3:] += np.diag(np.asarray(torsion, float))
     return K6
+
+
+def suspension_stiffness(s: SuspensionConfig):
+    """6×6 stiffness of a proof mass's suspension for a small motion (dp, dθ) of P about Po relative to C, in C
+    [N/m, N/rad; N m/m, N m/rad]: each spring's (kx, ky, kz) at its attachment point r (the point moves by
+    dp + dθ × r) plus the torsional stiffness (the plant's bushings at small motion)."""
+    return _six(s, s.spring_stiffness_N_per_m, s.torsion_stiffness_Nm_per_rad)
+
+
+def suspension_damping(s: SuspensionConfig):
+    """6×6 viscous damping of a proof mass's suspension for a small motion, the same law as
+    :func:`suspension_stiffness` with each spring's (cx, cy, cz) and the torsional damping [N s/m, ...]."""
+    return _six(s, s.spring_damping_N_s_per_m, s.torsion_damping_Nm_s_per_rad)
 
 
 def validate_suspension(name: str, s: SuspensionConfig) -> None:
@@ -113,11 +177,13 @@ def validate_suspension(name: str, s: SuspensionConfig) -> None:
         if not all(v >= 0 for v in vals):
             raise ConfigError(f"{name}.{field_name}: must be >= 0 (a damping), got {vals}")
     for k in s.spring_stiffness_N_per_m:
-        if not k >= 0:
-            raise ConfigError(f"{name}.spring_stiffness_N_per_m: must be >= 0, got {s.spring_stiffness_N_per_m}")
+        if not 0 <= k <= MAX_SPRING_N_PER_M:
+            raise ConfigError(f"{name}.spring_stiffness_N_per_m: must be >= 0 and at most {MAX_SPRING_N_PER_M:g} N/m "
+                              f"(beyond any spring of the detector's size), got {s.spring_stiffness_N_per_m}")
     for k in s.torsion_stiffness_Nm_per_rad:
-        if not k >= 0:
-            raise ConfigError(f"{name}.torsion_stiffness_Nm_per_rad: must be >= 0, "
+        if not 0 <= k <= MAX_TORSION_NM_PER_RAD:
+            raise ConfigError(f"{name}.torsion_stiffness_Nm_per_rad: must be >= 0 and at most "
+                              f"{MAX_TORSION_NM_PER_RAD:g} N m/rad (beyond any spring of the detector's size), "
                               f"got {s.torsion_stiffness_Nm_per_rad}")
     if not any(k > 0 for k in s.spring_stiffness_N_per_m):
         raise ConfigError(f"{name}.spring_stiffness_N_per_m: zero on every axis leaves the proof mass free")
@@ -146,3 +212,47 @@ def combination_line_count(n_bases: int, order: int) -> int:
     d, n = int(n_bases) + 1, int(order)
     D = sum(2 ** i * math.comb(d, i) * math.comb(n, i) for i in range(min(d, n) + 1))
     return (D - (2 * n + 1)) // 2
+
+
+def _integer(name, value, lo, hi=None):
+    if isinstance(value, bool) or not isinstance(value, int) or value < lo or (hi is not None and value > hi):
+        rng = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+        raise ConfigError(f"{name}: must be an integer {rng}, got {value!r}")
+
+
+def validate_design(d: DesignConfig) -> None:
+    """The design section: ordered bounds (spin rate > 0, C's moments > 0), equal transverse bounds when
+    ``axisymmetric``, positive record lengths, optimiser settings and the design-space grid within bounds."""
+    vector("design.spin_rate_hz_range", d.spin_rate_hz_range, 2)
+    lo, hi = d.spin_rate_hz_range
+    if not 0 < lo <= hi:
+        raise ConfigError(f"design.spin_rate_hz_range: must be [lo, hi] with 0 < lo <= hi, got {d.spin_rate_hz_range}")
+    vector("design.inertia_C_min_kg_m2", d.inertia_C_min_kg_m2)
+    vector("design.inertia_C_max_kg_m2", d.inertia_C_max_kg_m2)
+    for v in d.inertia_C_min_kg_m2:
+        positive("design.inertia_C_min_kg_m2", v)
+    for i, (a, b) in enumerate(zip(d.inertia_C_min_kg_m2, d.inertia_C_max_kg_m2)):
+        if b < a:
+            raise ConfigError(f"design.inertia_C_max_kg_m2: [{i}] = {b} is below design.inertia_C_min_kg_m2[{i}] = {a}")
+    for name in ("inertia_C_min_kg_m2", "inertia_C_max_kg_m2"):
+        v = getattr(d, name)
+        if d.axisymmetric and v[1] != v[2]:
+            raise ConfigError(f"design.{name}: with design.axisymmetric the y and z bounds must be equal, got {v}")
+    nonnegative("design.min_torsion_hz", d.min_torsion_hz)
+    for v in d.record_lengths_s:
+        positive("design.record_lengths_s", v)
+    _integer("design.precession_order", d.precession_order, 1, 64)
+    _integer("design.seed", d.seed, 0, 2 ** 32 - 1)
+    _integer("design.maxiter", d.maxiter, 1)
+    _integer("design.popsize", d.popsize, 2)
+    _integer("design.polish_evaluations", d.polish_evaluations, 0)
+    nonnegative("design.tie_tolerance_bins", d.tie_tolerance_bins)
+    # the map's elastic modes are cubic interpolants of the Drake linearisations at the nodes: 4 per axis at least
+    for name, least, lim in (("map_points", 2, MAX_DESIGN_MAP_POINTS), ("map_nodes", 4, MAX_DESIGN_MAP_NODES)):
+        v = getattr(d, name)
+        if len(v) != 2:
+            raise ConfigError(f"design.{name}: must be [n_spin, n_ratio], got {v}")
+        for n in v:
+            _integer(f"design.{name}", n, least)
+        if v[0] * v[1] > lim:
+            raise ConfigError(f"design.{name}: at most {lim} points in all, got {v[0]} x {v[1]}")

@@ -350,7 +350,8 @@ def test_bench_modes(cfg):
 @pytest.mark.parametrize("yaml_text, field, command", [
     ("detector: {C: {inertia_kg_m2: [1.0, 0.9, 1.46]}}", "detector.C.inertia_kg_m2", "simulate"),
     ("detector: {C: {inertia_kg_m2: [1.0, 0.9, 1.46]}}", "detector.C.inertia_kg_m2", "budget"),
-    ("detector: {C: {p_BoBcm_B_m: [0.0, 0.0, 0.5]}}", "detector", "modes"),
+    ("detector: {C: {p_BoBcm_B_m: [0.0, 0.0, 0.28]}}", "detector", "modes"),      # inside C, too far for the modes
+    ("detector: {C: {p_BoBcm_B_m: [0.0, 0.0, 0.5]}}", "detector.C.p_BoBcm_B_m", "modes"),   # outside C: at load
 ])
 def test_unusable_packages_give_one_line_errors(cli_errors, yaml_text, field, command):
     """An intermediate-axis package has no precession line: the fall analyses refuse it in one line (the modes

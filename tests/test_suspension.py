@@ -186,3 +186,41 @@ def test_damping_dissipates_what_the_damping_law_says():
     dissipated = np.trapezoid(P, rec.t)
     assert E[-1] < E[0] and dissipated < 0
     assert E[-1] - E[0] == pytest.approx(dissipated, rel=1e-3)
+
+
+def _damped_rest(scale):
+    """(modal f, modal ζ, Drake's damped eigenvalues λ (12,), one per pair, ascending |λ|) of the damped
+    detector with its damping scaled by ``scale``."""
+    from eptest_drake.plausibility import rest_modal_damping
+
+    det = _damped_detector()
+    s = det.suspension_A
+    s = dataclasses.replace(s, spring_damping_N_s_per_m=list(scale * np.asarray(s.spring_damping_N_s_per_m)),
+                            torsion_damping_Nm_s_per_rad=list(scale * np.asarray(s.torsion_damping_Nm_s_per_rad)))
+    det = dataclasses.replace(det, suspension_A=s)
+    f, zeta, _ = rest_modal_damping(det)
+    dp = build_detector_plant(det)
+    lam = np.linalg.eigvals(linearize_detector(dp, steady_spin_state(dp, 0.0)).A)
+    lam = lam[(lam.imag > 1e-3)]                         # one of each pair, the rigid modes (0) dropped
+    return f, zeta, lam[np.argsort(np.abs(lam))]
+
+
+def test_modal_damping_matches_the_damped_eigenvalues():
+    """The load-time modal damping ratios (core, 18-coordinate small-motion model) against the eigenvalues of
+    Drake's linearisation of the damped plant at rest (its bushings apply the damping), ζ = −Re λ / |λ| per
+    elastic mode: at Q of a few hundred to 1e-6 in ζ and 1e-4 relative in frequency, and the modal
+    approximation's error falls at least 100× when the damping is 10× lighter (it is second order in ζ); a
+    suspension damped beyond critical is refused in one line naming its damping fields."""
+    from eptest_drake.config import ConfigError, load_config
+
+    errs = []
+    for scale in (1.0, 0.1):
+        f, zeta, lam = _damped_rest(scale)
+        assert lam.size == 12
+        errs.append(np.abs(-lam.real / np.abs(lam) - zeta).max())
+    np.testing.assert_allclose(np.abs(lam) / (2 * np.pi), f, rtol=1e-4)
+    assert 1e-4 < zeta.max() < 1e-2 and errs[1] < 1e-6       # the light damping is visible and matched
+    assert errs[1] < 1e-2 * errs[0]
+    with pytest.raises(ConfigError, match=r"^detector\.suspension_A\.spring_damping_N_s_per_m, "
+                                          r"detector\.suspension_A\.torsion_damping_Nm_s_per_rad: .*critically"):
+        load_config(text="detector: {suspension_A: {spring_damping_N_s_per_m: [1e6, 1e6, 1e6]}}")

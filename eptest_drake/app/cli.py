@@ -1,14 +1,17 @@
 """The ``eptest-drake`` command line.
 
-    eptest-drake COMMAND [--config FILE|NAME] [--out DIR] [--json] [-q] [args]
+    eptest-drake COMMAND [--config FILE|NAME] [--out DIR] [--json] [-q] [--format png|svg|pdf] [args]
 
 Commands: ``config`` (print the effective configuration), ``gravity`` (Figures 4/5 and the ordered gravity
 tables), ``similarity`` (Table 1, Figure 6, derived proof-mass requirements), ``modes`` (Figure 9, precession,
-commensurability), ``simulate`` (Figures 10-12, the EP estimate), ``sweep`` (release tolerances on Dask),
-``report`` (the main job: everything, one HTML/Markdown page), ``golden`` (headline numbers vs the golden
-file), ``bench gravity|modes|simulate|sweep`` (timings with ratios against baselines measured in the same run).
+commensurability), ``simulate`` (Figures 10-12, the EP estimate), ``sweep`` (release tolerances on Dask; with
+``--param PATH=START:STOP:N`` a scan of any numeric config field), ``design`` (the spin rate and package
+inertia that maximise the commensurability margin), ``report`` (the main job: everything, one HTML/Markdown
+page), ``golden`` (headline numbers vs the golden file), ``bench gravity|modes|simulate|sweep|map``
+(timings with ratios against baselines measured in the same run).
 Every command writes the effective configuration (``config.yaml``) beside its outputs in ``--out``
-(default ``out/``) and with ``--json`` prints its result as JSON on stdout; progress goes to stderr.
+(default ``out/``) and with ``--json`` prints its result as JSON on stdout; progress goes to stderr (one bar
+with an ETA per running task on a terminal, plain lines every tenth otherwise, nothing with ``-q``).
 Options are accepted before or after the command.  Bad input ends with a one-line ``error: …`` naming the field
 or option and exit status 2; a failed check (``golden``) exits 1; Ctrl-C exits 130.
 """
@@ -22,20 +25,19 @@ from pathlib import Path
 
 import yaml
 
+from eptest_drake.analysis.sweeps import SchedulerError, check_scheduler
 from eptest_drake.config import ConfigError, config_text, dump_config, load_config, shipped_configs, validate
 
-from . import bench, golden, jsonio, report
-from .commands import budget, gravity, modes, similarity, simulate, sweep
+from . import bench, figures, golden, jsonio, report
+from .commands import budget, design, gravity, modes, scan, similarity, simulate, sweep
+from .outputs import ReplaceTogether, outputs_of, probe_writable, write_text
+from .progress import Progress
 
 __all__ = ["main"]
 
 
-_QUIET = False
-
-
-def _progress(msg: str) -> None:
-    if not _QUIET:
-        print(f"[eptest-drake] {msg}", file=sys.stderr, flush=True)
+#: the progress sink of the running command (one bar per task on a terminal, plain lines otherwise; -q: none)
+_progress = Progress()
 
 
 def _cmd_config(cfg, out, args):
@@ -67,7 +69,14 @@ def _cmd_budget(cfg, out, args):
 
 
 def _cmd_sweep(cfg, out, args):
+    if args.param:
+        return scan.run(cfg, out, args.param, log=args.log, measures=args.measure or "modes", workers=args.workers,
+                        scheduler=args.scheduler, progress=_progress)
     return sweep.run(cfg, out, workers=args.workers, scheduler=args.scheduler, progress=_progress)
+
+
+def _cmd_design(cfg, out, args):
+    return design.run(cfg, out, confirm=not args.no_confirm, progress=_progress)
 
 
 def _cmd_report(cfg, out, args):
@@ -92,6 +101,8 @@ def _cmd_bench(cfg, out, args):
         return bench.bench_modes(cfg)
     if args.what == "simulate":
         return bench.bench_simulate(cfg, progress=_progress)
+    if args.what == "map":
+        return bench.bench_map(cfg, progress=_progress)
     return bench.bench_sweep(cfg, progress=_progress)
 
 
@@ -117,10 +128,16 @@ _COMMAND_HELP = {
                  "fig10_dy_time.png, fig11_spectrum.png, fig12_zoom.png, fall.npz, fall.csv, peaks.json"),
     "budget": ("error budget at the signal frequency, each term in g and as eta",
                "budget.json, budget.csv, fig_budget.png"),
-    "sweep": ("release-tolerance sweeps on Dask (grid and Monte Carlo), resumable",
-              "sweeps.json, sweeps.csv, sweep_rate_error.png, sweep_cm_offset.png, sweep_store/"),
+    "sweep": ("release-tolerance sweeps on Dask (grid and Monte Carlo), resumable; with --param a scan of any "
+              "numeric config fields measured by the named analyses",
+              "sweeps.json, sweeps.csv, sweep_rate_error.png, sweep_cm_offset.png, sweep_inertia_ratio.png, "
+              "sweep_monte_carlo.png, sweep_store/ (with --param: scan.png, scan.json, scan.csv, sweep_store/)"),
+    "design": ("choose the spin rate and C's principal moments that maximise the commensurability margin, map "
+               "the design space, confirm with a full fall and its budget",
+               "fig_design_space.png, fig_design_cuts.png, design.json, design.csv, design_space.csv, "
+               "design_config.yaml"),
     "report": ("the main job: every analysis on the configuration, one HTML/Markdown page",
-               "report.html, report.md, report.json, one sub-directory per analysis, animation.html"),
+               "report.html, report.md, report.json, one sub-directory per analysis, animation.html, docs/"),
     "golden": ("check the headline numbers against the shipped golden file (exit 1 on any drift)",
                "nothing, unless --write PATH"),
     "bench": ("benchmarks with ratios against a baseline measured in the same run", "nothing (stdout only)"),
@@ -137,7 +154,10 @@ def _common(sub: bool) -> argparse.ArgumentParser:
                         "(see `config --list`)")
     c.add_argument("--out", metavar="DIR", default=d("out"), help="output directory (default: out)")
     c.add_argument("--json", action="store_true", default=d(False), help="print the result as JSON on stdout")
-    c.add_argument("-q", "--quiet", action="store_true", default=d(False), help="no progress lines on stderr")
+    c.add_argument("-q", "--quiet", action="store_true", default=d(False),
+                   help="no progress on stderr (otherwise a bar with an ETA on a terminal, plain lines in a log)")
+    c.add_argument("--format", choices=figures.FORMATS, default=d("png"),
+                   help="figure format (default png; pdf also writes a png beside each figure)")
     return c
 
 
@@ -166,7 +186,8 @@ def _parser() -> argparse.ArgumentParser:
     sp = {}
     for name, (helptext, writes) in _COMMAND_HELP.items():
         sp[name] = sub.add_parser(name, help=helptext, description=helptext[0].upper() + helptext[1:] + ".",
-                                  epilog=f"Writes in --out (beside the effective config.yaml): {writes}.",
+                                  epilog=f"Writes in --out (beside the effective config.yaml): {writes}"
+                                         + (" (figures in --format: png, svg or pdf)." if ".png" in writes else "."),
                                   parents=[common])
     sp["config"].add_argument("--list", action="store_true", help="list the shipped configurations by name")
     sp["simulate"].add_argument("--duration", type=float, metavar="S", help="fall duration [s] (default 28)")
@@ -174,12 +195,22 @@ def _parser() -> argparse.ArgumentParser:
     for name in ("sweep", "report"):
         sp[name].add_argument("--workers", type=int, metavar="N", help="local Dask workers (default: cores)")
         sp[name].add_argument("--scheduler", metavar="ADDRESS", help="use an existing Dask scheduler instead")
+    sp["sweep"].add_argument("--param", action="append", metavar="PATH=START:STOP:N",
+                             help="scan a numeric config field (dotted path, a list element by index: "
+                                  "detector.C.inertia_kg_m2[0]) over N values; repeat for a grid")
+    sp["sweep"].add_argument("--log", action="store_true", help="geometric grids for --param")
+    sp["sweep"].add_argument("--measure", metavar="LIST",
+                             help="analyses per --param case: modes, simulate, budget (comma-separated; "
+                                  "default modes)")
+    sp["design"].add_argument("--no-confirm", action="store_true",
+                              help="skip the confirming fall and budget (confirmed: null)")
     sp["golden"].add_argument("--write", metavar="PATH", help="recompute and write the golden file to PATH")
     bsub = sp["bench"].add_subparsers(dest="what", required=True, metavar="WHAT", parser_class=_Parser)
     for what, text in (("gravity", "tensor method vs per-element vs brute-force quadrature"),
                        ("modes", "linearisation + eigen-analysis, 1 and 10 detectors"),
                        ("simulate", "the full Diagram's fall against the bare plant's"),
-                       ("sweep", "the same small sweep on 1 worker and on N")):
+                       ("sweep", "the same small sweep on 1 worker and on N"),
+                       ("map", "the interior map's kernel on 1e4 points vs the per-point engine and brute force")):
         bsub.add_parser(what, help=text, description=f"bench {what}: {text}; ratios against a baseline measured "
                         "in the same run.", epilog="Writes nothing; prints its timings (JSON with --json).",
                         parents=[common])
@@ -188,9 +219,9 @@ def _parser() -> argparse.ArgumentParser:
 
 _COMMANDS = {"config": _cmd_config, "gravity": _cmd_gravity, "similarity": _cmd_similarity,
              "modes": _cmd_modes, "simulate": _cmd_simulate, "budget": _cmd_budget, "sweep": _cmd_sweep,
-             "report": _cmd_report, "golden": _cmd_golden, "bench": _cmd_bench}
+             "report": _cmd_report, "golden": _cmd_golden, "bench": _cmd_bench, "design": _cmd_design}
 #: commands that write files in --out (the others print only)
-_WRITES = ("gravity", "similarity", "modes", "simulate", "budget", "sweep", "report")
+_WRITES = ("gravity", "similarity", "modes", "simulate", "budget", "sweep", "report", "design")
 
 
 def _apply_options(cfg, args):
@@ -203,8 +234,13 @@ def _apply_options(cfg, args):
         cfg = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, duration_s=args.duration))
     if getattr(args, "eta", None) is not None:
         cfg = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, eta=args.eta))
+    for opt in ("measure", "log"):
+        if getattr(args, opt, None) and not getattr(args, "param", None):
+            raise ConfigError(f"--{opt}: only with --param (a scan); without it sweep runs the default sweeps")
     if getattr(args, "workers", None) is not None and args.workers < 1:
         raise ConfigError(f"--workers: must be >= 1, got {args.workers}")
+    if getattr(args, "scheduler", None) is not None:
+        check_scheduler(args.scheduler)       # parses and answers: refused before any work
     validate(cfg)
     return cfg
 
@@ -222,26 +258,29 @@ def _check_out(out_arg: str) -> Path:
         raise ConfigError(f"--out: cannot create {out} ({e.strerror})") from None
     if not os.access(out, os.W_OK | os.X_OK):
         raise ConfigError(f"--out: {out} is not writable")
+    probe_writable(out)
     return out
 
 
 def _write_config(out: Path, text: str) -> None:
     """Write ``config.yaml`` in ``out`` through a temporary file and a rename, never through a symlink."""
-    dest = out / "config.yaml"
-    tmp = out / ".config.yaml.tmp"
-    try:
-        tmp.unlink(missing_ok=True)
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, dest)          # replaces a symlink itself, never the file it points to
-    except OSError as e:
-        raise ConfigError(f"--out: cannot write {dest} ({e.strerror})") from None
+    write_text(out / "config.yaml", text)
+
+
+def _interrupted(e: KeyboardInterrupt) -> str:
+    kept = getattr(e, "cases_kept", None)
+    if kept is not None:
+        return f"interrupted: {kept} cases kept in the store; rerun to resume"
+    return "interrupted: --out is as it was before this run"
 
 
 def main(argv=None) -> int:
     """Run the CLI; returns the exit status (0 ok, 1 a failed check, 2 bad input, 130 interrupted)."""
     args = _parser().parse_args(argv)
-    global _QUIET
-    _QUIET = bool(args.quiet)
+    global _progress
+    _progress = Progress(quiet=args.quiet)
+    previous_format = figures.figure_format()
+    figures.set_format(args.format)        # for this command only (main may be called again in-process)
     try:
         if args.command == "config" and args.list:
             for name, text in shipped_configs().items():
@@ -257,16 +296,24 @@ def main(argv=None) -> int:
         if getattr(args, "write", None):
             golden.check_writable(args.write)
         effective = dump_config(cfg)
-        if args.command in _WRITES:
-            _write_config(out, effective)
-        result = _COMMANDS[args.command](cfg, out, args)
+        if args.command in _WRITES:      # the run's outputs and its config.yaml replace the previous ones together
+            with ReplaceTogether(out, outputs_of(args.command)) as outputs:
+                result = _COMMANDS[args.command](cfg, out, args)
+                outputs.commit(effective)
+        else:
+            result = _COMMANDS[args.command](cfg, out, args)
+    except SchedulerError as e:      # "scheduler: ..." from the engine: the option that gave it
+        print(f"error: --{' '.join(str(e).split())}", file=sys.stderr)
+        return 2
     except ConfigError as e:         # bad input only: an internal error stays a traceback
         print(f"error: {' '.join(str(e).split())}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("interrupted: partial results are kept in --out (a sweep's finished cases stay in its store; "
-              "rerun to resume)", file=sys.stderr)
+    except KeyboardInterrupt as e:
+        print(_interrupted(e), file=sys.stderr)
         return 130
+    finally:
+        _progress.close()
+        figures.set_format(previous_format)
     if args.json and result is not None:
         if isinstance(result, dict):
             result = {**result, "provenance": jsonio.provenance(effective)}

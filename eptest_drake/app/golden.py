@@ -24,6 +24,7 @@ from .commands.gravity import run as run_gravity
 from .commands.modes import run as run_modes
 from .commands.similarity import run as run_similarity
 from .commands.simulate import run as run_simulate
+from .outputs import probe_writable, write_text
 
 __all__ = ["headline_numbers", "headline_from_results", "compute_results", "write_golden", "compare_to_golden",
            "load_golden", "check_writable", "DEFAULT_PATH"]
@@ -110,9 +111,26 @@ def _simulate_numbers(res):
     return rows
 
 
+def _map_numbers(res):
+    grav = res["gravity"]
+    m, speed = grav.get("map"), grav.get("max_release_speed")
+    rows = []
+    if m is not None:
+        rows.append(dict(name="worst differential A-B P1 accel over the capsule's interior map", unit="g",
+                         ours=m["worst_differential_P1_accel_g"], drift_rel=1e-4, paper=None, paper_check=None,
+                         paper_tol=None, source="eptest-drake gravity: map (slices refined by SLSQP, where the "
+                         "series is trusted); the assumed location's value is the differential above"))
+    if speed is not None:
+        rows.append(dict(name="largest release speed relative to the capsule (path within the trusted interior, "
+                         "term below the goal)", unit="m/s", ours=speed["min_speed_m_s"], drift_rel=3e-3, paper=None,
+                         paper_check=None, paper_tol=None,
+                         source="eptest-drake gravity: max_release_speed (bisection to 1e-3, over ±Kx, ±Ky, ±Kz)"))
+    return rows
+
+
 #: The groups of headline numbers: each takes the analyses' JSON results ({"gravity": .., "similarity": ..,
 #: "modes": ..}) and returns its rows.  The report builds its paper-vs-ours table from the same functions.
-GROUPS = {"gravity": _gravity_numbers, "modes": _modes_numbers, "simulate": _simulate_numbers}
+GROUPS = {"gravity": _gravity_numbers, "modes": _modes_numbers, "simulate": _simulate_numbers, "map": _map_numbers}
 
 #: The commands whose results the headline numbers need, in the order they run.
 NEEDS = ("gravity", "similarity", "modes", "simulate")
@@ -157,6 +175,7 @@ def check_writable(path) -> Path:
         raise ConfigError(f"--write: the directory {parent} does not exist")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise ConfigError(f"--write: the directory {parent} is not writable")
+    probe_writable(parent, option="--write")
     return p
 
 
@@ -165,9 +184,7 @@ def write_golden(path=DEFAULT_PATH, cfg=None) -> list[dict]:
     temporary file in the same directory and a rename."""
     p = check_writable(path)
     rows = headline_numbers(cfg)
-    tmp = p.with_name(f".{p.name}.tmp")
-    tmp.write_text(json.dumps(rows, indent=1, sort_keys=True) + "\n", encoding="utf-8")
-    os.replace(tmp, p)
+    write_text(p, json.dumps(rows, indent=1, sort_keys=True) + "\n", option="--write")
     return rows
 
 

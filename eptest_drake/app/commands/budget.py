@@ -1,36 +1,68 @@
 """``eptest-drake budget``: the error budget at the signal frequency (``budget.json``, ``budget.csv``,
-``fig_budget.png``: each term as an equivalent η against the goal, and the line-leakage table)."""
+``fig_budget.png`` (or ``.svg``/``.pdf``): each term as it is counted, an equivalent η with its 1 σ error bar and
+its 95 % upper bound, against the goal; and the line-leakage table)."""
 
 import csv
-import json
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from eptest_drake.analysis.budget import error_budget, pair_differential
 
-from ..figures import new_figure, save
+from .. import jsonio
+from ..figures import COLORS, new_figure, save
+from ..outputs import atomic_open
 
 __all__ = ["run"]
 
 
-def _figure(b: dict, path: Path):
-    fig, axes = new_figure(1, 1, figsize=(9, 4.5))
+def _counted_terms(b: dict) -> list[dict]:
+    """The budget's terms as its total counts them: the capsule once (``capsule_term_counted``: the larger of the
+    gravity engine's and the Diagram's estimate, which describe the same pull), the others as they are."""
+    counted = b.get("capsule_term_counted", "capsule_engine")
+    return [t for t in b["terms"] if t["key"] == counted] + [
+        t for t in b["terms"] if t["key"] not in ("capsule_engine", "capsule_diagram")]
+
+
+def _figure(b: dict, out_dir: Path) -> str:
+    """Each counted term as |η̂| with its 1 σ error bar and its 95 % upper bound (grey: below 3σ, an upper bound),
+    the goal and the total's 95 % upper bound; a term that is exactly zero (readout noise off) is named, not
+    drawn as a bar."""
+    terms = _counted_terms(b)
+    fig, axes = new_figure(1, 1, figsize=(9, 4.8))
     ax = axes[0][0]
-    names = [t["term"].split(" (")[0] for t in b["terms"]]
-    vals = [max(abs(t["eta_equiv"]), 1e-22) for t in b["terms"]]
-    up = [max(t["upper_95_eta"], 1e-22) for t in b["terms"]]
-    ax.barh(range(len(vals)), vals, color=["tab:blue" if t["resolved"] else "0.7" for t in b["terms"]],
-            label="|η̂| (grey: below 3σ)")
-    ax.plot(up, range(len(up)), "k|", ms=12, label="95 % upper bound")
-    ax.axvline(b["goal_eta"], color="r", ls="--", label=f"goal η = {b['goal_eta']:g}")
-    ax.axvline(b["total_upper_95_eta"], color="k", ls=":",
+    y = np.arange(len(terms))[::-1]
+    nonzero = [abs(t["eta_equiv"]) for t in terms if t["eta_equiv"] != 0]
+    lo = min(nonzero + [b["goal_eta"]]) / 30
+    for yi, t in zip(y, terms):
+        v = abs(t["eta_equiv"])
+        s = t.get("sigma_eta")
+        if v == 0:
+            ax.text(lo * 1.3, yi, "0 (off in this configuration)", va="center", fontsize=8, color="0.3")
+            continue
+        ax.barh(yi, v - lo, left=lo, color=COLORS["x"] if t.get("resolved", True) else "0.7", height=0.6)
+        if s:
+            ax.errorbar(v, yi, xerr=[[min(s, v - lo * 1.0001)], [s]], fmt="none", ecolor="0.15", capsize=3,
+                        lw=1)
+        if t.get("upper_95_eta"):
+            ax.plot(t["upper_95_eta"], yi, "k|", ms=12)
+    ax.plot([], [], "k|", ms=12, label="95 % upper bound (grey bar: below 3σ)")
+    ax.axvline(b["goal_eta"], color=COLORS["goal"], ls="--", label=rf"goal $\eta$ = {b['goal_eta']:g}")
+    ax.axvline(b["total_upper_95_eta"], color=COLORS["total"], ls=":",
                label=f"total, 95 % upper bound {b['total_upper_95_eta']:.2g}")
-    ax.set_yticks(range(len(vals)), names, fontsize=8)
+    names = [t["term"].split(" (")[0] for t in terms]
+    names[0] = names[0] + "\n(larger of engine and Diagram)"
+    ax.set_yticks(y, names, fontsize=8)
+    ax.set_ylim(-0.6, len(terms) - 0.4)
+    ax.set_axisbelow(True)
     ax.set_xscale("log")
-    ax.set_xlabel("equivalent η at f_s")
+    ax.set_xlim(lo, max([b["goal_eta"] * 3, b["total_upper_95_eta"]]
+                        + [abs(t["eta_equiv"]) + (t.get("sigma_eta") or 0) for t in terms]) * 1.5)
+    ax.set_xlabel(r"equivalent $\eta$ at $f_s$ (error bars: 1σ, the fit's and the numerical error)")
     ax.set_title(f"Error budget at the signal frequency: goal {b['verdict']}")
-    ax.legend(fontsize=7)
-    save(fig, path)
+    ax.legend(fontsize=7.5, loc="lower right")
+    return save(fig, out_dir, "fig_budget")
 
 
 def run(cfg, out_dir, progress=lambda m: None, gravity_result=None, modes=None) -> dict:
@@ -39,15 +71,15 @@ def run(cfg, out_dir, progress=lambda m: None, gravity_result=None, modes=None) 
     out_dir.mkdir(parents=True, exist_ok=True)
     gravity_result = pair_differential(cfg) if gravity_result is None else gravity_result
     b = error_budget(cfg, gravity_result, progress=progress, modes=modes)
-    (out_dir / "budget.json").write_text(json.dumps(b, indent=1))
-    with open(out_dir / "budget.csv", "w", newline="") as f:
+    jsonio.write(out_dir / "budget.json", b, cfg)
+    with atomic_open(out_dir / "budget.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["key", "term", "accel_m_s2", "accel_g", "eta_equiv", "sigma_eta", "resolved", "upper_95_eta",
                     "source"])
         for t in b["terms"]:
             w.writerow([t["key"], t["term"], t["accel_m_s2"], t["accel_g"], t["eta_equiv"], t["sigma_eta"],
                         t["resolved"], t["upper_95_eta"], t["source"]])
-    _figure(b, out_dir / "fig_budget.png")
+    _figure(b, out_dir)
     for w in b["warnings"]:                          # on stderr even with -q: they qualify the result
         print(f"warning: {w}", file=sys.stderr, flush=True)
     progress(f"budget: total {b['total_eta']:.3g} ± {b['total_sigma_eta']:.2g} (95 % upper bound "
