@@ -97,6 +97,34 @@ class FastWrench:
         self._half = 0.5 * ev.field.lattice_m * (1.0 - 1e-9)
         self._quadratic = None
         self.num_general_calls = 0
+        # the moment tensors T_k = ∫ x^⊗k dm (flat, row-major, orders 0..n one after the other) for a compiled
+        # contraction (:meth:`kernel_tables`)
+        starts = np.concatenate([[0], np.cumsum([3 ** k for k in range(n + 1)])]).astype(np.int64)
+        T0 = np.zeros((B, int(starts[-1])))
+        for k in range(n + 1):
+            for j, t in enumerate(itertools.product(range(3), repeat=k)):
+                T0[:, starts[k] + j] = J0[:, tb.pos[(t.count(0), t.count(1), t.count(2))]]
+        rep = np.zeros(tb.nm, dtype=np.int64)
+        ordm = np.zeros(tb.nm, dtype=np.int64)
+        for m, al in enumerate(tb.alphas):
+            t = (0,) * al[0] + (1,) * al[1] + (2,) * al[2]
+            ordm[m] = len(t)
+            rep[m] = sum(d * 3 ** (len(t) - 1 - i) for i, d in enumerate(t))
+        self._tensors = (T0, starts, ordm, rep, np.array(self._exps, dtype=np.int64).reshape(-1, 3),
+                         np.array(self._rows_upto, dtype=np.int64))
+
+    def kernel_tables(self):
+        """The contraction's tables for a compiled evaluation
+        (:func:`eptest_drake.systems.wrench_kernel.tensor_contraction`), or None before the first call (no
+        centre yet): ``(centre (3,) [m], half-cell [m], T0 (B, Σ 3^k) the bodies' moment tensors of orders 0..n in
+        their own frames (flat, row-major, in this object's body order), starts (n + 2,) where each order begins,
+        the order and the flat index of one index tuple of each moment α (nm,) each, the centre's weights by
+        shift row (nm, n_δ · 6), the shift exponents (n_δ, 3), the rows of degree ≤ k (N,), the radius of
+        convergence r [m], log of the tail)``."""
+        if self._centre is None:
+            return None
+        T0, starts, ordm, rep, exps, upto = self._tensors
+        return (self._centre_arr, self._half, T0, starts, ordm, rep, self._Hr, exps, upto, self._r, self._log_tail)
 
     def integrals_at_identity(self) -> np.ndarray:
         """The bodies' integrals (B, nm) in their own frames (R = I), in this object's body order, as the
@@ -147,6 +175,7 @@ class FastWrench:
         if self._quadratic is not None:
             H = H + self.evaluator.H_from_coefficients(self._quadratic_coefficients(c))
         self._index, self._centre, self._H = idx, c, H
+        self._centre_arr = np.array(c, dtype=float)
         # the weights by shift monomial r, as one (nm, n_δ·6) matrix: Y = J_K @ Hr, wrench = Σ_r d^δ_r Y[r]
         nm = self._nm
         self._Hr = np.ascontiguousarray(H.reshape(-1, nm, 6).transpose(1, 0, 2).reshape(nm, -1))

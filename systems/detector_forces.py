@@ -291,7 +291,9 @@ def DetectorForces_(T):
             if T is float:
                 fast = self._fast
                 pose = fast.capsule_pose(self.capsule_pose_vector(context)) if self._evaluator is not None else None
-                output.SetFromVector(fast.generalized_forces(x.tolist(), pose, self.eta(context)))
+                eta = self.eta(context)
+                out = fast.compiled_forces(x, pose, eta)
+                output.SetFromVector(out if out is not None else fast.generalized_forces(x.tolist(), pose, eta))
             else:
                 X_WK = vector12_to_pose(self.capsule_pose_vector(context)) if self._evaluator is not None else None
                 output.SetFromVector(self.generalized_forces(x, X_WK, self.eta(context)))

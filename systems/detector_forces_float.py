@@ -16,6 +16,7 @@ import numpy as np
 
 from eptest_drake.capsule_wrench_fast import FastWrench, LeftCentre
 
+from . import forces_kernel
 from .multipole_gravity import vector12_to_pose
 from .suspension import rpy_rotation_parts, spring_wrench
 
@@ -31,6 +32,7 @@ class FloatForces:
 
     def __init__(self, system):
         self.system = system
+        self.compiled = False
         self.nq, self.nv = system._nq, system._nv
         self.qC, self.vC = system._qC, system._vC
         self.ok = [P[0] for P in system._P] == ["A", "B"] and all(P[3] == "rpy" for P in system._P)
@@ -58,6 +60,50 @@ class FloatForces:
         m, c, _, g, down = system._ep
         self.ep = (m * g, tuple(down.tolist()), tuple(c.tolist()))
         self.can_merge = self.fast is not None and self.tidal is not None and self._same_tidal_bodies(td)
+        self._setup_compiled()
+
+    def _setup_compiled(self):
+        """The arrays of :func:`eptest_drake.systems.forces_kernel.generalized_forces` (``self.compiled``: False
+        when numba is not installed)."""
+        self.compiled = forces_kernel.AVAILABLE
+        if not self.compiled:
+            return
+        (_, qA, vA, _), (_, qB, vB, _) = [(n, q0, v0, t) for n, q0, v0, t in self.system._P]
+        self._layout = np.array([self.nq, self.nv, self.qC, self.vC, qA, vA, qB, vB], dtype=np.int64)
+        self._springs = np.zeros((2, 19))
+        for j, (_, _, law) in enumerate(self.P):
+            if law is not None:
+                self._springs[j] = (list(law.points[0]) + list(law.points[1]) + list(law.k) + list(law.c)
+                                    + list(law.kt) + list(law.ct) + [2.0 if law.damped else 1.0])
+        mg, down, c = self.ep
+        self._ep = np.array([mg, *down, *c], dtype=float)
+        self._tidal = np.zeros(43)
+        if self.tidal is not None:
+            k, u, ms, mcs, Ss = self.tidal
+            self._tidal[:] = [k, *u, *ms, *np.ravel(mcs), *np.ravel(Ss)]
+        self._no_tables = (np.zeros(3), 0.0, np.zeros((3, 1)), np.zeros(2, dtype=np.int64),
+                           np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.zeros((1, 6)),
+                           np.zeros((1, 3), dtype=np.int64), np.zeros(1, dtype=np.int64), 1.0, 0.0)
+        self._pose_arr = np.zeros(12)
+        self._out = np.zeros(self.nv)
+
+    def compiled_forces(self, x, pose, eta):
+        """The generalized forces (nv,) of :meth:`generalized_forces` from the compiled kernel
+        (:mod:`eptest_drake.systems.forces_kernel`), or None when it cannot be used for this call (no numba, a
+        plant layout the float path does not cover, no expansion centre yet, or a body outside the current one:
+        the Python path then runs and moves the centre)."""
+        if not (self.compiled and self.ok):
+            return None
+        tabs = self._no_tables
+        if self.fast is not None:
+            tabs = self.fast.kernel_tables()
+            if tabs is None:
+                return None
+        ident = True if pose is None else pose[2]
+        ok = forces_kernel.generalized_forces(
+            x, self._layout, self._springs, self._ep, float(eta), self.tidal is not None and not self.tidal_merged,
+            self._tidal, self.fast is not None, ident, self._pose_arr, *tabs, self._out)
+        return self._out.copy() if ok else None
 
     def _same_tidal_bodies(self, td) -> bool:
         """Whether the capsule gravity's bodies (their integrals, C, A, B) have the tidal bodies' masses, first
@@ -90,6 +136,8 @@ class FloatForces:
         if key != self._pose_key:
             R, p = vector12_to_pose(np.array(key))
             self._pose = (R, p.tolist(), bool(np.array_equal(R, np.eye(3))))
+            if getattr(self, "compiled", False):
+                self._pose_arr = np.concatenate([R.reshape(-1), p])
             if self.can_merge:
                 if self._pose_key is None:
                     G = self.system._tidal.Gamma

@@ -7,14 +7,18 @@ import dataclasses
 
 import numpy as np
 import pytest
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
 from scipy.spatial.transform import Rotation
 
 from eptest_drake.analysis.fall import run_fall
 from eptest_drake.capsule_wrench_fast import FastWrench, LeftCentre
 from eptest_drake.config import default_config
+from eptest_drake.systems import forces_kernel
 from eptest_drake.systems.diagram import build_fall_diagram
 from eptest_drake.systems.earth_gradient import tidal_tensor
+from eptest_drake.systems.multipole_gravity import pose_to_vector12
+from eptest_drake.systems.suspension import SpringLaw
 
 
 @pytest.fixture(scope="module")
@@ -151,3 +155,51 @@ def test_lean_and_reference_diagrams_fall_alike():
     # to the reference's own floor (its bushings' rounding, ~1e-17 m), 1e-5 of the peak
     assert np.abs(a.dy - b.dy).max() < 1e-16 and np.abs(b.dy).max() > 1e-11
     assert a.integrator["num_derivative_evaluations"] == b.integrator["num_derivative_evaluations"]
+
+
+def test_compiled_forces_match_the_float_path(diagrams):
+    """The compiled kernel (systems.forces_kernel: springs, poses, tidal field, EP force in loops; the capsule's
+    moment tensors rotated by mode products) against the generic object-array path of DetectorForces, an
+    independent formulation, at random states: the tidal field merged or separate, the capsule at rest (R_WK = I)
+    or turned, with suspension damping on A; to 1e-13 of the largest force.  A body beyond the current centre's
+    half cell sends the call back to the Python path (None)."""
+    if not forces_kernel.AVAILABLE:
+        pytest.skip("numba is not installed: the Python path runs")
+    _, lean, _ = diagrams
+    sys = lean.forces
+    fast = sys._fast
+    rng = np.random.default_rng(11)
+    v_fixed = np.asarray(sys._fixed_pose, float)
+    R0, p0 = v_fixed.reshape(3, 4)[:, :3], v_fixed.reshape(3, 4)[:, 3]
+    turned = pose_to_vector12(RigidTransform(RotationMatrix(Rotation.from_rotvec([0.3, -0.2, 0.5]).as_matrix() @ R0),
+                                             p0 + 1e-4))
+    saved_law, saved_row = fast.P[0], fast._springs[0].copy()
+    law = saved_law[2]
+    damped = SpringLaw(points=law.points, k=law.k, c=(3.0, 5.0, 7.0), kt=law.kt, ct=(0.1, 0.15, 0.2))
+    fast.P[0] = (saved_law[0], saved_law[1], damped)
+    sys._springs["A"] = damped                             # the generic path's law too
+    fast._springs[0, 9:12], fast._springs[0, 15:18], fast._springs[0, 18] = (3.0, 5.0, 7.0), (0.1, 0.15, 0.2), 2.0
+    try:
+        for vec, merged in ((v_fixed, True), (v_fixed, False), (turned, False)):
+            fast._pose_key = fast._pose_v = None
+            fast.fast.set_quadratic()
+            fast.tidal_merged = False
+            if not merged:
+                fast._pose_key = [0.0] * 12                 # a pose seen before: the tidal field stays separate
+            pose = fast.capsule_pose(vec)
+            assert fast.tidal_merged == merged
+            x = _perturbed_state(lean, rng)
+            fast.generalized_forces(x.tolist(), pose, 2e-9)        # sets the expansion centre
+            a = fast.compiled_forces(x, pose, 2e-9)
+            b = np.asarray(sys.generalized_forces(x, pose[:2], 2e-9))
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-13 * np.abs(b).max())
+        x[fast.qC + 4] += 0.01                             # every body 1 cm away: beyond half a lattice step
+        assert fast.compiled_forces(x, pose, 0.0) is None
+    finally:
+        fast.P[0], fast._springs[0] = saved_law, saved_row
+        sys._springs["A"] = law
+        fast._pose_key = fast._pose_v = None
+        fast.fast.set_quadratic()
+        fast.tidal_merged = False
+        fast.capsule_pose(sys._fixed_pose)
+    assert fast.tidal_merged
