@@ -129,8 +129,9 @@ def _non_finite(obj, where=""):
     return None
 
 
-def check_record(path: Path, h: str) -> Tuple[Optional[dict], Optional[str]]:
-    """(record, None) if the record at ``path`` is sound and carries key ``h``; (None, None) if there is none;
+def check_record(path: Path, h: str, keys=RESULT_KEYS) -> Tuple[Optional[dict], Optional[str]]:
+    """(record, None) if the record at ``path`` is sound, carries key ``h`` and its result holds ``keys`` (default:
+    a sweep case's :data:`~.metrics.RESULT_KEYS`; a scan's: its measures); (None, None) if there is none;
     (None, why) if there is one that must not be trusted (see the module docstring).  A directory in the
     record's place is renamed to ``<name>.damaged-<n>`` (nothing is deleted)."""
     path = Path(path)
@@ -160,7 +161,7 @@ def check_record(path: Path, h: str) -> Tuple[Optional[dict], Optional[str]]:
     res = rec.get("result")
     if not isinstance(res, dict):
         return None, "no result"
-    missing = [k for k in RESULT_KEYS if k not in res]
+    missing = [k for k in keys if k not in res]
     if missing:
         return None, f"its result lacks {', '.join(missing[:4])}{' …' if len(missing) > 4 else ''}"
     if rec.get("checksum") != result_checksum(h, res, rec.get("wall_s")):

@@ -118,8 +118,9 @@ _COMMAND_HELP = {
     "config": ("print the effective configuration (YAML, or JSON with --json); --list names the shipped ones",
                "nothing (stdout only)"),
     "gravity": ("capsule gravity per order at the worst location, spin harmonics, the A-B differential "
-                "(Figures 4, 5)", "fig4_forces.png, fig5_torques.png, gravity.json, gravity_orders.csv, "
-                "capsule_convergence.csv"),
+                "(Figures 4, 5), the capsule's map and the detector's path", "fig4_forces.png, fig5_torques.png, "
+                "gravity.json, gravity_orders.csv, capsule_convergence.csv, fig_map.png, fig_map_orders.png, "
+                "map.npz, fig_path.png, fig_compensation.png"),
     "similarity": ("similarity laws (Table 1, Figure 6) and the proof-mass requirements",
                    "table1.csv, fig6_similarity.png, requirements.json, similarity.json"),
     "modes": ("linearised modes, precession and commensurability (Figure 9)",
@@ -129,9 +130,9 @@ _COMMAND_HELP = {
     "budget": ("error budget at the signal frequency, each term in g and as eta",
                "budget.json, budget.csv, fig_budget.png"),
     "sweep": ("release-tolerance sweeps on Dask (grid and Monte Carlo), resumable; with --param a scan of any "
-              "numeric config fields measured by the named analyses",
+              "numeric config fields measured by the named analyses (its files: scan.*)",
               "sweeps.json, sweeps.csv, sweep_rate_error.png, sweep_cm_offset.png, sweep_inertia_ratio.png, "
-              "sweep_monte_carlo.png, sweep_store/ (with --param: scan.png, scan.json, scan.csv, sweep_store/)"),
+              "sweep_monte_carlo.png, scan.png, scan.json, scan.csv, sweep_store/"),
     "design": ("choose the spin rate and C's principal moments that maximise the commensurability margin, map "
                "the design space, confirm with a full fall and its budget",
                "fig_design_space.png, fig_design_cuts.png, design.json, design.csv, design_space.csv, "
