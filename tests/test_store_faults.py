@@ -126,7 +126,9 @@ def test_ctrl_c_during_a_sweep_is_one_line_exit_130_and_the_rerun_resumes(tmp_pa
     out = tmp_path / "out"
     cli = [sys.executable, "-m", "eptest_drake.app.cli", "--config", str(tmp_path / "c.yaml"), "--out", str(out),
            "sweep", "--workers", "2"]
-    p = subprocess.Popen(cli, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # the child starts with SIGINT at its default, as under a terminal (not whatever this test process inherited)
+    p = subprocess.Popen(cli, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     t0 = time.time()
     while time.time() - t0 < 300 and len(list(out.glob("sweep_store/*.json"))) < 2 and p.poll() is None:
         time.sleep(0.05)
