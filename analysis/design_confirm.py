@@ -12,7 +12,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from eptest_drake.config import Config
+from eptest_drake.config import Config, ConfigError
 
 from .budget import error_budget, pair_differential
 from .fall_analysis import analyse_record
@@ -36,8 +36,9 @@ def confirm_design(cfg: Config, *, budget: bool = True, gravity_result: Optional
       for the minor-axis package the search requires);
     - ``lines_near_signal``: the fitted lines of the fall within ``near_bins`` bins of f_s or 2 f_s (the
       harmonics of f_s themselves aside);
-    - ``budget``: ``total_linear_eta``, ``total_rss_eta``, ``goal_eta``, ``ok``, ``terms`` [{``term``,
-      ``eta_equiv``}] (None without ``budget``).
+    - ``budget``: ``total_eta``, ``total_sigma_eta``, ``total_upper_95_eta``, ``verdict``, ``total_linear_eta``,
+      ``total_rss_eta``, ``goal_eta``, ``ok``, ``terms`` [{``key``, ``term``, ``eta_equiv``, ``sigma_eta``}] (None
+      without ``budget``; ``{"refused": why}`` when the record is too short for the design's λ and f_s).
     """
     progress("design: confirming the chosen design (linear analysis)")
     la = linear_analysis(cfg)
@@ -72,8 +73,16 @@ def confirm_design(cfg: Config, *, budget: bool = True, gravity_result: Optional
            "lines_near_signal": near, "budget": None}
     if budget:
         g = pair_differential(cfg) if gravity_result is None else gravity_result
-        b = error_budget(cfg, g, progress=progress, modes=la)
-        out["budget"] = {"total_linear_eta": b["total_linear_eta"], "total_rss_eta": b["total_rss_eta"],
+        try:
+            b = error_budget(cfg, g, progress=progress, modes=la)
+        except ConfigError as e:           # the record cannot tell the chosen design's λ from f_s
+            progress(f"design: warning: no confirming budget: {e}")
+            out["budget"] = {"refused": str(e)}
+            return out
+        out["budget"] = {"total_eta": b["total_eta"], "total_sigma_eta": b["total_sigma_eta"],
+                         "total_upper_95_eta": b["total_upper_95_eta"], "verdict": b["verdict"],
+                         "total_linear_eta": b["total_linear_eta"], "total_rss_eta": b["total_rss_eta"],
                          "goal_eta": b["goal_eta"], "ok": b["ok"],
-                         "terms": [{"term": t["term"], "eta_equiv": t["eta_equiv"]} for t in b["terms"]]}
+                         "terms": [{"key": t["key"], "term": t["term"], "eta_equiv": t["eta_equiv"],
+                                    "sigma_eta": t["sigma_eta"]} for t in b["terms"]]}
     return out

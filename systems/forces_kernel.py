@@ -243,8 +243,5 @@ def _generalized_forces(x, layout, springs, ep, eta, use_tidal, tidal, use_capsu
     return True
 
 
-if AVAILABLE:
-    _spring = numba.njit(cache=True, nogil=True)(_spring)
-    generalized_forces = numba.njit(cache=True, nogil=True)(_generalized_forces)
-else:
-    generalized_forces = None
+_spring = numba.njit(cache=True, nogil=True)(_spring)
+generalized_forces = numba.njit(cache=True, nogil=True)(_generalized_forces)

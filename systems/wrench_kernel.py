@@ -24,16 +24,14 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
-
-try:
-    import numba
-except ImportError:                                   # numba is a dependency; without it the numpy path runs
-    numba = None
 
 __all__ = ["AVAILABLE", "numba", "tensor_contraction"]
 
-AVAILABLE = numba is not None
+#: whether the compiled kernels are in use (numba is a dependency; the Python path is the reference they are
+#: tested against and the fallback where they do not apply)
+AVAILABLE = True
 
 
 def _tensor_contraction(R_KB, p_KB, centre, T0, tensor_start, order_of_moment, rep_of_moment, Hr, exps, rows_upto,
@@ -111,4 +109,4 @@ def _tensor_contraction(R_KB, p_KB, centre, T0, tensor_start, order_of_moment, r
     return out
 
 
-tensor_contraction = numba.njit(cache=True, nogil=True)(_tensor_contraction) if AVAILABLE else None
+tensor_contraction = numba.njit(cache=True, nogil=True)(_tensor_contraction)

@@ -19,13 +19,13 @@ def cli_errors(capsys, tmp_path):
 
 
 #: A short configuration for an end-to-end report in the default suite (about a minute on 2 cores): a coarse
-#: capsule, a 10 s fall, a 7-case sweep of 2 s falls, a two-generation design search on a coarse map.
+#: capsule, a 12 s fall, a 7-case sweep of 2 s falls, a two-generation design search on a coarse map.
 REDUCED_REPORT = """
 gravity:
   spin_angles: 32
   capsule: {n_nodes: 2000}
 simulation:
-  duration_s: 10.0   # the budget refuses records shorter than 2/(f_s − λ) = 9.3 s
+  duration_s: 12.0   # the budget refuses records shorter than 2/(f_s − λ): 9.3 s, 11.5 s for the chosen design
 sweep:
   duration_s: 2.0
   rate_error_deg_s: [0.0, 1.0]

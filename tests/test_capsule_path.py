@@ -155,16 +155,16 @@ def test_budget_capsule_term_along_a_moving_path_short():
     from eptest_drake.analysis.budget import error_budget, pair_differential
 
     cfg = load_config(text="gravity: {p_KB_K_m: [0.0, 0.1, 0.5], capsule: {n_nodes: 2000}}\nsimulation: "
-                           "{duration_s: 3.0, capsule_accel_W_m_s2: [0.0, 0.0, 0.2]}")
+                           "{duration_s: 10.0, capsule_accel_W_m_s2: [0.0, 0.0, 0.018]}")
     b = error_budget(cfg, pair_differential(cfg))
     cp = b["capsule_path"]
-    assert cp["moving"] and cp["travel_m"] == pytest.approx(0.9, rel=1e-9, abs=0)
+    assert cp["moving"] and cp["travel_m"] == pytest.approx(0.5 * 0.018 * 10.0 ** 2, rel=1e-9, abs=0)
     assert "along the detector's path" in b["terms"][0]["term"]
     assert b["terms"][0]["eta_equiv"] == pytest.approx(cp["engine_path_eta"], rel=1e-12, abs=0)
     assert cp["engine_path_eta"] != pytest.approx(cp["engine_fixed_location_eta"], rel=1e-2, abs=0)
     assert b["terms"][1]["eta_equiv"] == pytest.approx(cp["diagram_path_eta"], rel=1e-12, abs=0)
     assert cp["diagram_path_eta"] != pytest.approx(cp["diagram_fixed_location_eta"], rel=1e-3, abs=0)
-    # the release speed is judged against what the goal leaves after the other terms (nothing, in a 3 s fall)
+    # the release speed is judged against what the goal leaves after the other terms (in a 10 s fall)
     allowance_g = max(cp["capsule_allowance_eta"], 0.0) * b["g_local_m_s2"] / 9.80665
     assert cp["max_release_speed"]["limit_g"] == pytest.approx(allowance_g, rel=1e-12, abs=0)
     if allowance_g == 0.0:

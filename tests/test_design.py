@@ -168,7 +168,9 @@ def test_design_command_json_confirms_with_a_fall_and_its_budget(tmp_path, capsy
     assert len(out["inertia_kg_m2"]) == 3 and out["margin_bins"] >= out["default_margin_bins"]
     conf = out["confirmed"]
     assert math.isfinite(conf["eta_estimate"]) and conf["eta_uncertainty"] > 0
-    assert conf["duration_s"] == pytest.approx(2.0, abs=0.02) and conf["budget"]["total_linear_eta"] > 0
+    # a 2 s record cannot tell the design's λ from f_s: the confirming budget is refused, and says why
+    assert conf["duration_s"] == pytest.approx(2.0, abs=0.02)
+    assert conf["budget"]["refused"].startswith("simulation.duration_s: a 2 s record cannot tell")
     # the design's line set holds the modes' one: its margin is at most the one modes reports for the design
     assert out["margin_bins"] <= conf["modes"]["closest_bins"] + 1e-12
     # the linearised elastic detector precesses prograde: the minor-axis constraint as Drake's dynamics see it

@@ -156,7 +156,7 @@ def test_the_design_section_does_not_change_a_case_key():
 
 
 def test_budget_measure_is_the_budget_analysis(tmp_path, capsys):
-    text = "simulation: {duration_s: 1.0}\ngravity: {spin_angles: 32, capsule: {n_nodes: 2000}}\n"
+    text = "simulation: {duration_s: 10.0}\ngravity: {spin_angles: 32, capsule: {n_nodes: 2000}}\n"
     f = tmp_path / "c.yaml"
     f.write_text(text)
     assert main(["--config", str(f), "--out", str(tmp_path / "o"), "--json", "-q", "sweep", "--param",
@@ -169,7 +169,18 @@ def test_budget_measure_is_the_budget_analysis(tmp_path, capsys):
     got = out["cases"][1]["result"]["budget"]
     assert got["total_linear_eta"] == pytest.approx(b["total_linear_eta"], rel=1e-12)
     assert got["dynamics_eta"] == pytest.approx(b["terms"][2]["eta_equiv"], rel=1e-12)
+    assert got["total_upper_95_eta"] == pytest.approx(b["total_upper_95_eta"], rel=1e-12)
     assert "modes" not in out["cases"][0]["result"]
+
+
+def test_a_budget_case_with_a_record_too_short_is_refused_in_its_result(tmp_path, capsys):
+    f = tmp_path / "c.yaml"
+    f.write_text("simulation: {duration_s: 1.0}\ngravity: {spin_angles: 32, capsule: {n_nodes: 2000}}\n")
+    assert main(["--config", str(f), "--out", str(tmp_path / "o"), "--json", "-q", "sweep", "--param",
+                 "detector.A.p_BoBcm_B_m[2]=1e-6:1e-5:2", "--measure", "budget", "--workers", "1"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for case in out["cases"]:
+        assert case["result"]["budget"]["refused"].startswith("simulation.duration_s: a 1 s record cannot tell")
 
 
 @pytest.mark.parametrize("n_axes", [1, 2, 3])

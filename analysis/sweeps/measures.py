@@ -7,8 +7,9 @@ each reduced to plain numbers (:func:`measure_case`), and the Dask task that run
 - ``simulate``: a free fall (:func:`~eptest_drake.analysis.simulate.run_fall`) and its EP fit
   (:func:`~eptest_drake.analysis.fall_analysis.analyse_record`, ``eptest-drake simulate``): η̂, its formal
   uncertainty, the peak |y_A − y_B|;
-- ``budget``: :func:`~eptest_drake.analysis.budget.error_budget` (``eptest-drake budget``): the total and each
-  term as an equivalent η.
+- ``budget``: :func:`~eptest_drake.analysis.budget.error_budget` (``eptest-drake budget``): the total with its σ
+  and 95 % upper bound, and each term as an equivalent η; ``{"refused": why}`` for a case whose record is too
+  short to tell λ from f_s (the budget's one-line refusal).
 
 A case runs the configuration :func:`~.cases.effective_config` gives; the scan command hands it a base whose
 sweep section keeps the ``simulation`` settings, so a case runs what the named command runs on that
@@ -26,7 +27,7 @@ from eptest_drake.analysis.budget import error_budget, pair_differential
 from eptest_drake.analysis.fall_analysis import analyse_record
 from eptest_drake.analysis.linear_analysis import linear_analysis
 from eptest_drake.analysis.simulate import run_fall
-from eptest_drake.config import Config
+from eptest_drake.config import Config, ConfigError
 
 from .cases import SweepError, effective_config
 
@@ -43,7 +44,7 @@ HEADLINE: Dict[str, Tuple[Tuple[str, str], ...]] = {
               ("common_torsion_hz", "common torsion at spin [Hz]")),
     "simulate": (("eta_estimate", "EP estimate η̂"), ("eta_uncertainty", "σ(η̂)"),
                  ("peak_dy_m", "peak |y_A − y_B| [m]")),
-    "budget": (("total_linear_eta", "budget total η"), ("dynamics_eta", "dynamics term η"),
+    "budget": (("total_upper_95_eta", "budget total η, 95 % upper bound"), ("dynamics_eta", "dynamics term η"),
                ("earth_gradient_eta", "Earth-gradient term η")),
 }
 
@@ -81,9 +82,14 @@ def _simulate(cfg: Config, la: dict) -> dict:
 
 
 def _budget(cfg: Config, la: dict) -> dict:
-    b = error_budget(cfg, pair_differential(cfg), modes=la)
+    try:
+        b = error_budget(cfg, pair_differential(cfg), modes=la)
+    except ConfigError as e:                 # a record too short to tell λ from f_s: this case has no budget
+        return {"refused": str(e)}
     t = b["terms"]
-    return {"total_linear_eta": b["total_linear_eta"], "total_rss_eta": b["total_rss_eta"], "ok": b["ok"],
+    return {"total_eta": b["total_eta"], "total_sigma_eta": b["total_sigma_eta"],
+            "total_upper_95_eta": b["total_upper_95_eta"],
+            "total_linear_eta": b["total_linear_eta"], "total_rss_eta": b["total_rss_eta"], "ok": b["ok"],
             "goal_eta": b["goal_eta"], "capsule_eta": t[0]["eta_equiv"], "capsule_diagram_eta": t[1]["eta_equiv"],
             "dynamics_eta": t[2]["eta_equiv"], "earth_gradient_eta": t[3]["eta_equiv"],
             "noise_eta": t[4]["eta_equiv"], "max_sensor_noise_m_per_rthz": b["max_sensor_noise_m_per_rthz"]}

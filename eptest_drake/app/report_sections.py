@@ -249,7 +249,8 @@ def design_section(page: Page, design: dict, results: dict) -> None:
              for a, b in zip(dft["margin_bins_by_record_length"], c["margin_bins_by_record_length"])]
     rows += [["EP estimate η̂ (a full fall)", fmt(sim.get("eta_estimate")), fmt(conf.get("eta_estimate"))],
              ["its uncertainty", fmt(sim.get("eta_uncertainty")), fmt(conf.get("eta_uncertainty"))],
-             ["budget total (linear) η", fmt(bud.get("total_linear_eta")), fmt(cb.get("total_linear_eta"))]]
+             ["budget total η, 95 % upper bound", fmt(bud.get("total_upper_95_eta")),
+              fmt(cb.get("total_upper_95_eta")) if "refused" not in cb else "no budget: " + cb["refused"]]]
     page.table(["quantity", "default", "chosen"], rows)
     figure(page, "design", "fig_design_space", "Design space: margin over (spin rate, I_x/I_t), rational "
            "resonances λ/f_s = p/q as valleys, default and chosen designs marked")

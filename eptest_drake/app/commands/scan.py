@@ -71,7 +71,7 @@ def _log_y(y: np.ndarray) -> bool:
 def _guides(ax, measure: str, key: str, cfg: Config) -> None:
     if measure == "modes" and key in ("closest_bins", "paper_closest_bins"):
         ax.axhline(cfg.modes.flag_within_bins, color="r", ls="--", lw=1, label="commensurate below")
-    if measure == "budget" and key == "total_linear_eta":
+    if measure == "budget" and key in ("total_linear_eta", "total_upper_95_eta"):
         ax.axhline(cfg.budget.eta_goal, color="r", ls="--", lw=1, label="goal")
 
 
