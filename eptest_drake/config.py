@@ -30,16 +30,19 @@ from .checks import (
     vector,
 )
 from .checks_capsule import check_path, validate_capsule_detail, validate_compensation, validate_map, validate_motion
+from .checks_noise import validate_campaign, validate_noise
 from .config_keys import check_keys
 from .multipole import check_convergence
 from .package import package_mass_properties
 from .plausibility import (
     MAX_DENSITY_KG_M3,
+    MAX_SPIN_FRACTION,
     MIN_INERTIA_RATIO,
     check_body_density,
     check_body_extent,
     check_case_body,
     check_cm_inside_ellipsoid,
+    rest_elastic_frequencies,
     validate_plausibility,
 )
 from .resources import check_resources
@@ -265,6 +268,11 @@ def _validate(cfg: Config, sweep_case: bool) -> None:
         raise ConfigError(f"budget.leakage_window: unknown window {cfg.budget.leakage_window!r}")
     _validate_sweep(cfg)
     validate_plausibility(cfg, case_axes, sweep_case)
+    f_modes = rest_elastic_frequencies(d)
+    validate_noise(cfg, f_modes)
+    if not sweep_case:
+        r = max(bounding_radius(pm, f"detector.{n}.shape") for n, pm in pair_proof_masses(d).items())
+        validate_campaign(cfg, lumps, r, case_axes, 2 * math.pi * MAX_SPIN_FRACTION * float(np.min(f_modes)))
 
 
 def _validate_sizes(cfg: Config) -> None:

@@ -20,3 +20,6 @@ EARTH_RADIUS = 6378136.6
 
 #: Vacuum permittivity epsilon_0 [F/m].  Source: CODATA 2018, 8.8541878128(13) x 10^-12 F/m.
 EPSILON_0 = 8.8541878128e-12
+
+#: Boltzmann constant k_B [J/K].  Source: SI (2019 redefinition), 1.380649 x 10^-23 J/K (exact).
+BOLTZMANN = 1.380649e-23

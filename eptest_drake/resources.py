@@ -1,13 +1,14 @@
 """Pre-flight estimate of the memory and CPU time a configuration needs, checked at load time against the
 machine or ``limits`` (:class:`~eptest_drake.schema.LimitsConfig`), before any computation.
 
-Three parts are estimated separately, each from the arrays and loops that dominate it:
+Four parts are estimated separately, each from the arrays and loops that dominate it:
 
 - ``gravity``: the ordered gravity of the proof masses (the rotated inertia tensors, 3^n components per spin
   angle for the order-n term, and the Taylor coefficients of the potential summed over the capsule's lumps);
 - ``fall``: one free fall of the Diagram (integrator steps × derivative evaluations per step, the capsule-gravity
   system's expansion tables, the recorded samples);
-- ``sweep``: every case of the default sweeps (a fall each) and their records.
+- ``sweep``: every case of the default sweeps (a fall each) and their records;
+- ``campaign``: every fall of a campaign (``campaign.falls`` and the noise-free reference fall).
 
 The cost constants were measured on this project's 2-core reference machine (docs/robustness.md); the
 estimate is meant to be right to a factor of a few, which is all that refusing a run that cannot finish needs.
@@ -116,7 +117,7 @@ def sweep_case_count(cfg: Config) -> int:
 
 
 def estimate(cfg: Config) -> List[Estimate]:
-    """The three parts' estimates (see the module docstring)."""
+    """The four parts' estimates (see the module docstring)."""
     g, sim, sw = cfg.gravity, cfg.simulation, cfg.sweep
     n = g.max_order
     p3 = 3.0 ** min(n, 600)                          # beyond that every estimate is infinite anyway
@@ -145,6 +146,14 @@ def estimate(cfg: Config) -> List[Estimate]:
     out.append(Estimate("the sweep", "sweep.mc_cases, sweep.step_s, sweep.duration_s and the sweep grids",
                         c_mem + n_cases * float(_CASE_BYTES), n_cases * c_cpu,
                         f"{n_cases} cases of {c_steps:.3g} steps each"))
+    cp = cfg.campaign
+    T = cp.duration_s if cp.duration_s > 0 else sim.duration_s
+    f_mem, f_cpu, f_steps, _ = _fall(cfg, T, sc.integration_scheme, sc.max_step_size, fixed, sim.include_capsule_gravity,
+                                     "case")
+    n_falls = int(cp.falls) + 1                      # and the noise-free reference fall
+    out.append(Estimate("the campaign", "campaign.falls, campaign.duration_s and the simulation settings",
+                        f_mem + n_falls * float(_CASE_BYTES), n_falls * f_cpu,
+                        f"{n_falls} falls of {f_steps:.3g} steps each"))
     return out
 
 

@@ -25,6 +25,7 @@ from .schema_capsule import (
     MapConfig,
     RingConfig,
 )
+from .schema_noise import CampaignConfig, DistributionConfig, NoiseConfig
 
 __all__ = [
     "ConfigError", "PointMassConfig", "CapConfig", "RingConfig", "CapsuleConfig", "AllowedVolumeConfig", "MapConfig",
@@ -32,7 +33,7 @@ __all__ = [
     "GravityConfig",
     "RigidBodyConfig", "SuspensionConfig", "DetectorConfig", "ReleaseConfig", "SensorConfig",
     "SimulationConfig", "ModesConfig", "BudgetConfig", "SweepConfig", "LimitsConfig", "DesignConfig", "Config",
-    "SimulatorConfig",
+    "SimulatorConfig", "NoiseConfig", "CampaignConfig", "DistributionConfig",
     "default_config", "default_simulator_config", "pair_proof_masses", "SPECTRAL_WINDOWS", "RELEASE_SPRINGS", "INTEGRATION_SCHEMES",
     "FIXED_STEP_ONLY_SCHEMES", "MAX_COMBINATION_LINES", "NUM_ELASTIC_MODES",
 ]
@@ -443,6 +444,8 @@ class Config:
     sweep: SweepConfig = field(default_factory=SweepConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
     design: DesignConfig = field(default_factory=DesignConfig)
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    campaign: CampaignConfig = field(default_factory=CampaignConfig)
 
 
 def default_config() -> Config:

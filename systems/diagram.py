@@ -53,16 +53,19 @@ from eptest_drake.capsule_field import CapsuleField
 from eptest_drake.capsule_motion import capsule_motion
 from eptest_drake.checks_capsule import detector_path
 from eptest_drake.config import Config, ConfigError
+from eptest_drake.noise_model import instrument_config
 from eptest_drake.shapes import body_from_config, sphere, stretched
 
-from .capacitive_sensor import CapacitiveSensor, electrode_point, readout_noise, static_compliance
+from .capacitive_sensor import CapacitiveSensor, readout_noise
 from .capsule_gravity import add_capsule_gravity
 from .capsule_motion_source import capsule_pose_trajectory
 from .detector_forces import DetectorForces, detector_forces_layout, spring_laws, tidal_bodies
 from .earth_gradient import EarthGravityGradient, second_moments_about_origin
 from .ep_violation import EpViolation, local_gravity
+from .instrument_noise import accelerometer_omega0_sq, add_thermal_force
 from .multipole_gravity import GravityBody
 from .plant import build_detector_plant, release_state
+from .release_equilibrium import equilibrate_proof_masses
 
 __all__ = ["FallDiagram", "build_fall_diagram", "gravity_bodies", "ellipsoid_integrals", "equilibrate_proof_masses",
            "OUTPUT_PORTS", "FORCE_PATHS"]
@@ -244,6 +247,8 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
     tests/test_detector_forces.py::test_lean_and_reference_diagrams_fall_alike
     """
     sim = cfg.simulation
+    icfg = instrument_config(cfg)          # cfg itself without noise; else its readout noise and damping
+    nsamp = int(np.ceil(sim.duration_s * sim.sample_rate_hz)) + 2
     n = int(sim.gravity_order if gravity_order is None else gravity_order)
     use_grav = bool(sim.include_capsule_gravity if include_capsule_gravity is None else include_capsule_gravity)
     use_earth = bool(sim.include_earth_gradient if include_earth_gradient is None else include_earth_gradient)
@@ -254,7 +259,7 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
     if force_path == "reference" and springs != "bushing":
         raise ValueError("force_path='reference' applies the springs with Drake's bushings (springs='bushing')")
     builder = DiagramBuilder()
-    dp = build_detector_plant(cfg.detector, builder, proof_mass_joint=proof_mass_joint, springs=springs)
+    dp = build_detector_plant(icfg.detector, builder, proof_mass_joint=proof_mass_joint, springs=springs)
     plant = dp.plant
     bodies = dp.bodies
     idx = {k: bodies[k].index() for k in ("A", "B", "C")}
@@ -292,14 +297,17 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
             src_ctx = capsule_src.CreateDefaultContext()
             fixed = np.array(capsule_src.get_source_value(src_ctx).CopyToVector())
         forces = builder.AddSystem(DetectorForces(
-            detector_forces_layout(dp), spring_laws(cfg.detector) if springs == "joint" else None,
+            detector_forces_layout(dp), spring_laws(icfg.detector) if springs == "joint" else None,
             gravity.evaluator if gravity is not None else None, tidal,
             (A.mass_kg, A.p_BoBcm_B_m, float(sim.eta), g_loc, (0.0, 0.0, -1.0)), capsule_pose=fixed))
         forces.set_name("detector_forces")
         builder.Connect(plant.get_state_output_port(), forces.get_plant_state_input_port())
         if gravity is not None and fixed is None:
             builder.Connect(capsule_src.get_output_port(0), forces.get_capsule_pose_input_port())
-        builder.Connect(forces.get_generalized_forces_output_port(), plant.get_applied_generalized_force_input_port())
+        gen = forces.get_generalized_forces_output_port()
+        if cfg.noise.active:
+            gen = add_thermal_force(builder, dp, icfg, nsamp, sim.sample_rate_hz, icfg.sensor.noise_seed, gen)
+        builder.Connect(gen, plant.get_applied_generalized_force_input_port())
         ep = forces
     else:
         sources = [] if gravity is None else [cg.spatial_forces_output_port]
@@ -321,23 +329,18 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
         for i, src in enumerate(sources):
             builder.Connect(src, mux.get_input_port(i))
         builder.Connect(mux.get_output_port(), plant.get_applied_spatial_force_input_port())
+        if cfg.noise.active:
+            builder.Connect(add_thermal_force(builder, dp, icfg, nsamp, sim.sample_rate_hz, icfg.sensor.noise_seed),
+                            plant.get_applied_generalized_force_input_port())
 
     # sensor
-    sc = cfg.sensor
-    electrodes, comp = {}, {}
-    for k in ("A", "B"):
-        susp = getattr(cfg.detector, f"suspension_{k}")
-        electrodes[k] = electrode_point(susp.attachment_points_m, sc.lever_arm_m)
-        rb = getattr(cfg.detector, k)
-        comp[k] = static_compliance(susp, rb.mass_kg, rb.p_BoBcm_B_m, electrodes[k])
-    # the accelerometer's ω0² below resonance: the inverse of the mean static compliance of the two readings
-    w0sq = sc.accel_omega0_rad_s ** 2 if sc.accel_omega0_rad_s > 0 else 2.0 / (comp["A"] + comp["B"])
+    sc = icfg.sensor
+    w0sq, electrodes, comp = accelerometer_omega0_sq(icfg)
     blocks = {b.body: b for b in dp.joint_blocks() if b.detector == 0}
     for k in ("A", "B"):
         j = dp.joints[k]
         if j.frame_on_parent().body().name() != "C" or j.frame_on_child().body().name() != k:
             raise RuntimeError(f"plant: joint {j.name()} does not join C to {k}")
-    nsamp = int(np.ceil(sim.duration_s * sim.sample_rate_hz)) + 2
     noise = readout_noise(nsamp, sim.sample_rate_hz, sc.white_noise_m_per_rthz, sc.flicker_corner_hz, sc.noise_seed)
     sensor = builder.AddSystem(CapacitiveSensor(
         [(blocks[k].kind, blocks[k].q_start) for k in ("A", "B")], [electrodes["A"], electrodes["B"]],
@@ -363,98 +366,3 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
                        capsule_source=capsule_src, outputs=outputs, g_local=g_loc, omega0_sq=w0sq,
                        static_compliance=comp, electrodes=electrodes, gravity_integrals=J, cfg=cfg,
                        body_indices=idx, forces=forces, force_path=force_path)
-
-
-def _rel_indices(fd: FallDiagram):
-    """For A and B: (JointBlock, indices in x of the 6 minimal position unknowns (rpy and p_CoPo_C, or the
-    quaternion's vector part and p_CoPo_C), indices in x of the 6 relative velocities)."""
-    plant = fd.plant
-    nq = plant.num_positions()
-    out = []
-    for b in fd.relative_blocks():
-        if b.kind == "rpy":
-            qi = list(range(b.q_start, b.q_start + 6))
-        else:                                   # quaternion: vector part (x, y, z) and p; w from the norm
-            qi = list(range(b.q_start + 1, b.q_start + 4)) + list(range(b.q_start + 4, b.q_start + 7))
-        vi = list(range(nq + b.v_start, nq + b.v_start + 6))
-        out.append((b, qi, vi))
-    return out
-
-
-def equilibrate_proof_masses(fd: FallDiagram, context, *, iterations: int = 3, dt: float = 2e-3) -> dict:
-    """Move A and B (relative to C) to their quasi-static equilibrium at the context's state, in place.
-
-    Unknowns: the 12 relative coordinates and the 12 relative velocities of A and B; equations: the relative
-    accelerations v̇_rel = 0 and their rate of change along the flow d/dt v̇_rel = 0 (4th-order stencil at
-    ±``dt``, ±2 ``dt`` along ẋ: truncation ~ dt⁴ ω_s⁵, rounding ~ ε_a/dt with ε_a the rounding of the relative
-    acceleration: 9e-19 rad/s² with the springs from the joint coordinates, 3e-13 with Drake's bushings, whose
-    torques carry ~1e-16 rad of world-pose rounding: the residuals the Newton steps reach, measured).  A slowly driven oscillator released like
-    this keeps a transient of relative size (ω_drive/ω_mode)² of its quasi-static response (released from rest at
-    its static deflection it would keep ω_drive/ω_mode; unstretched, 1): ≈ 8e-4 for the 3 Hz torsion driven at
-    the 0.085 Hz precession.  Newton with a finite-difference Jacobian (the relative dynamics are linear at this
-    scale).  Returns ``{"residual_accel", "residual_jerk", "iterations"}`` (the residuals' max-norms
-    [rad/s², m/s²] and [rad/s³, m/s³]).
-
-    Source: quasi-static equilibrium of a slowly driven oscillator (textbook); the 4th-order central difference
-    (a(−2h) − 8 a(−h) + 8 a(h) − a(2h))/(12 h) (textbook); Newton's method.
-    Tested in: tests/test_systems_diagram.py::test_equilibrium_release_zero_relative_acceleration_and_closed_form_rocking
-    (against the closed-form yaw deflection I_A ω̇_z / κ_z from Euler's equations of the package)
-    """
-    plant = fd.plant
-    pctx = plant.GetMyMutableContextFromRoot(context)
-    dctx = context
-    idx = _rel_indices(fd)
-    qcols = [i for _, qi, _ in idx for i in qi]
-    vcols = [i for _, _, vi in idx for i in vi]
-    quat = [(b.q_start, b.q_start + 1) for b, _, _ in idx if b.kind == "quaternion"]
-    x0 = np.array(plant.GetPositionsAndVelocities(pctx))
-    t0 = context.get_time()
-
-    def setx(x, t):
-        x = x.copy()
-        for w_i, v_i in quat:
-            v = x[v_i:v_i + 3]
-            x[w_i] = np.sqrt(max(0.0, 1.0 - v @ v))
-        context.SetTime(t)
-        plant.SetPositionsAndVelocities(pctx, x)
-        return x
-
-    def xdot(x, t):
-        setx(x, t)
-        return fd.diagram.EvalTimeDerivatives(dctx).CopyToVector()
-
-    def residual(u):
-        x = x0.copy()
-        x[qcols] = u[:12]
-        x[vcols] = u[12:]
-        x = setx(x, t0)
-        xd = xdot(x, t0)
-        a0 = xd[vcols]
-        # d/dt a = ∇a·ẋ + ∂a/∂t: the derivative of a along the line (x + s ẋ, t0 + s), 4th-order stencil
-        a = {k: xdot(x + k * dt * xd, t0 + k * dt)[vcols] for k in (-2, -1, 1, 2)}
-        jerk = (a[-2] - 8 * a[-1] + 8 * a[1] - a[2]) / (12 * dt)
-        return np.concatenate([a0, jerk])
-
-    u = np.concatenate([x0[qcols], x0[vcols]])
-    r = residual(u)
-    it = 0
-    for it in range(1, iterations + 1):
-        Jm = np.zeros((24, 24))
-        for j in range(24):
-            h = 1e-8
-            up, um = u.copy(), u.copy()
-            up[j] += h
-            um[j] -= h
-            Jm[:, j] = (residual(up) - residual(um)) / (2 * h)
-        u = u - np.linalg.solve(Jm, r)
-        r_new = residual(u)
-        done = np.linalg.norm(r_new) >= 0.5 * np.linalg.norm(r)
-        r = r_new
-        if done:
-            break
-    x = x0.copy()
-    x[qcols] = u[:12]
-    x[vcols] = u[12:]
-    setx(x, t0)
-    return {"residual_accel": float(np.abs(r[:12]).max()), "residual_jerk": float(np.abs(r[12:]).max()),
-            "iterations": it}

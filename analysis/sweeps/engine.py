@@ -30,7 +30,7 @@ from distributed.comm import parse_address
 from eptest_drake.progress import advance
 
 from .cases import Case, Sweep, SweepError, effective_config
-from .metrics import run_case
+from .metrics import RESULT_KEYS, run_case
 from .store import CaseLock, check_record, config_hash, record_path, write_record
 
 __all__ = ["check_workers", "check_scheduler", "stderr_progress", "Cluster", "SchedulerError", "SweepInterrupted", "warm_up",
@@ -182,11 +182,12 @@ def _use(r: dict, old: dict) -> None:
     r["wall_s"] = old.get("wall_s")
 
 
-def _stored(store, r, warn) -> Optional[dict]:
-    """The sound stored record of ``r``'s case, or None (a damaged one reported through ``warn``)."""
+def _stored(store, r, warn, keys=RESULT_KEYS) -> Optional[dict]:
+    """The sound stored record of ``r``'s case (its result holding ``keys``), or None (a damaged one reported
+    through ``warn``)."""
     if store is None:
         return None
-    rec, why = check_record(record_path(store, r["hash"]), r["hash"])
+    rec, why = check_record(record_path(store, r["hash"]), r["hash"], keys)
     if why:
         warn(f"stored case {r['sweep']}[{r['index']}] ({r['hash']}) is recomputed: {why}")
     return rec
@@ -195,7 +196,8 @@ def _stored(store, r, warn) -> Optional[dict]:
 def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int] = None,
               scheduler: Optional[str] = None, store: Optional[os.PathLike] = None,
               progress: Optional[Callable[[str], None]] = stderr_progress, client=None,
-              label: str = "sweep", task: Callable[[dict], dict] = None) -> List[dict]:
+              label: str = "sweep", task: Callable[[dict], dict] = None,
+              result_keys: Sequence[str] = RESULT_KEYS) -> List[dict]:
     """Evaluate ``cases`` (with the base configuration ``config_yaml``) on Dask; return one record per case in
     the order given: {"sweep", "index", "seed", "hash", "overrides", "result", "wall_s"} (``wall_s``: the
     case's wall time on its worker when it ran, kept in the store; ``result`` is
@@ -210,7 +212,8 @@ def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int]
     raises, the other cases still finish and are stored, then the first error is raised.  Ctrl-C shuts the
     cluster down and raises :class:`SweepInterrupted` (how many cases the store keeps).  Progress (cases done /
     total) and warnings go to ``progress`` (warnings to stderr when it is None).  ``task``: the function run per case (default
-    :func:`run_case_task`; tests wrap it).
+    :func:`run_case_task`; tests wrap it); ``result_keys``: the keys a stored result of ``task`` must hold to be
+    reused (default: :func:`~.metrics.evaluate_case`'s).
     """
     task = task or run_case_task
     workers = check_workers(workers)
@@ -232,7 +235,7 @@ def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int]
     total = len(recs)
     todo = []
     for i, r in enumerate(recs):
-        old = _stored(store, r, warn)
+        old = _stored(store, r, warn, result_keys)
         if old is not None:
             _use(r, old)
         else:
@@ -245,7 +248,8 @@ def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int]
     state = {"done": done, "owner": None, "client": client}
     errors = []
     try:
-        _compute(config_yaml, recs, todo, store, task, workers, scheduler, state, errors, progress, warn, label)
+        _compute(config_yaml, recs, todo, store, task, workers, scheduler, state, errors, progress, warn, label,
+                 result_keys)
     except KeyboardInterrupt:
         if state["owner"] is not None:
             state["owner"].close()
@@ -261,7 +265,8 @@ def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int]
     return recs
 
 
-def _compute(config_yaml, recs, todo, store, task, workers, scheduler, state, errors, progress, warn, label):
+def _compute(config_yaml, recs, todo, store, task, workers, scheduler, state, errors, progress, warn, label,
+             result_keys=RESULT_KEYS):
     """Run the cases ``todo`` (indices into ``recs``), a window of them at a time, each under its case lock."""
     total = len(recs)
     locks: Dict[int, CaseLock] = {}
@@ -283,7 +288,7 @@ def _compute(config_yaml, recs, todo, store, task, workers, scheduler, state, er
         if not lock.acquire(blocking):
             lock.release()
             return False
-        old = _stored(store, r, lambda m: None)      # (a damaged record was reported in the first pass)
+        old = _stored(store, r, lambda m: None, result_keys)     # (a damaged record was reported before)
         if old is not None:                 # another run finished it while we waited
             lock.release()
             _use(r, old)

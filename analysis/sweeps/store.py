@@ -29,7 +29,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import List, Optional, Tuple
 
-from eptest_drake.config import Config, DesignConfig, LimitsConfig, SweepConfig, dump_config
+from eptest_drake.config import CampaignConfig, Config, DesignConfig, LimitsConfig, SweepConfig, dump_config
 
 from .metrics import METRIC_VERSION, RESULT_KEYS, RUNNER_NAME
 
@@ -45,11 +45,13 @@ _FINGERPRINT_PACKAGES = ("eptest_drake.analysis", "eptest_drake", "eptest_drake.
 
 def config_hash(cfg: Config) -> str:
     """Hex SHA-256 (first 24 digits) of what determines a case's result: the effective configuration without
-    the sweep, design and resource-limit sections (grid sizes, design bounds and limits do not change a case)
-    and, without readout noise, without the case's noise seed; the metric settings it uses, :data:`~.metrics.METRIC_VERSION` and :func:`code_fingerprint`."""
+    the sweep, design, resource-limit and campaign sections (grid sizes, design bounds, limits and a campaign's
+    size do not change a case: a fall's draws are already in its configuration) and, without noise (no readout
+    noise, ``noise.active`` false), without the case's noise seed; the metric settings it uses, :data:`~.metrics.METRIC_VERSION` and :func:`code_fingerprint`."""
     core = dataclasses.replace(cfg, sweep=SweepConfig(), design=DesignConfig(), limits=LimitsConfig())
-    if cfg.sensor.white_noise_m_per_rthz == 0:
-        # without readout noise the case seed cannot change the result: leave it out, so the same physical
+    core = dataclasses.replace(core, campaign=CampaignConfig())     # a fall's draws are in its configuration
+    if cfg.sensor.white_noise_m_per_rthz == 0 and not cfg.noise.active:
+        # without noise the case seed cannot change the result: leave it out, so the same physical
         # case is reused whatever its position in a grid
         core = dataclasses.replace(core, sensor=dataclasses.replace(cfg.sensor, noise_seed=0))
     text = dump_config(core) + "\n# " + METRIC_VERSION + f" rigid_band_hz={cfg.sweep.rigid_band_hz!r}" \
@@ -129,10 +131,11 @@ def _non_finite(obj, where=""):
     return None
 
 
-def check_record(path: Path, h: str) -> Tuple[Optional[dict], Optional[str]]:
+def check_record(path: Path, h: str, result_keys=RESULT_KEYS) -> Tuple[Optional[dict], Optional[str]]:
     """(record, None) if the record at ``path`` is sound and carries key ``h``; (None, None) if there is none;
-    (None, why) if there is one that must not be trusted (see the module docstring).  A directory in the
-    record's place is renamed to ``<name>.damaged-<n>`` (nothing is deleted)."""
+    (None, why) if there is one that must not be trusted (see the module docstring; ``result_keys``: the keys
+    its result must hold, by default a release-tolerance case's).  A directory in the record's place is renamed
+    to ``<name>.damaged-<n>`` (nothing is deleted)."""
     path = Path(path)
     if path.is_dir():
         n = 0
@@ -160,7 +163,7 @@ def check_record(path: Path, h: str) -> Tuple[Optional[dict], Optional[str]]:
     res = rec.get("result")
     if not isinstance(res, dict):
         return None, "no result"
-    missing = [k for k in RESULT_KEYS if k not in res]
+    missing = [k for k in result_keys if k not in res]
     if missing:
         return None, f"its result lacks {', '.join(missing[:4])}{' …' if len(missing) > 4 else ''}"
     if rec.get("checksum") != result_checksum(h, res, rec.get("wall_s")):

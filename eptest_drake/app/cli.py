@@ -4,7 +4,8 @@
 
 Commands: ``config`` (print the effective configuration), ``gravity`` (Figures 4/5 and the ordered gravity
 tables), ``similarity`` (Table 1, Figure 6, derived proof-mass requirements), ``modes`` (Figure 9, precession,
-commensurability), ``simulate`` (Figures 10-12, the EP estimate), ``sweep`` (release tolerances on Dask; with
+commensurability), ``simulate`` (Figures 10-12, the EP estimate), ``campaign`` (N noisy falls: the η a
+campaign reaches at 95 % and the falls the goal needs), ``sweep`` (release tolerances on Dask; with
 ``--param PATH=START:STOP:N`` a scan of any numeric config field), ``design`` (the spin rate and package
 inertia that maximise the commensurability margin), ``report`` (the main job: everything, one HTML/Markdown
 page), ``golden`` (headline numbers vs the golden file), ``bench gravity|modes|simulate|sweep|map``
@@ -29,7 +30,7 @@ from eptest_drake.analysis.sweeps import SchedulerError, check_scheduler
 from eptest_drake.config import ConfigError, config_text, dump_config, load_config, shipped_configs, validate
 
 from . import bench, figures, golden, jsonio, report
-from .commands import budget, design, gravity, modes, scan, similarity, simulate, sweep
+from .commands import budget, campaign, design, gravity, modes, scan, similarity, simulate, sweep
 from .outputs import ReplaceTogether, outputs_of, probe_writable, write_text
 from .progress import Progress
 
@@ -73,6 +74,11 @@ def _cmd_sweep(cfg, out, args):
         return scan.run(cfg, out, args.param, log=args.log, measures=args.measure or "modes", workers=args.workers,
                         scheduler=args.scheduler, progress=_progress)
     return sweep.run(cfg, out, workers=args.workers, scheduler=args.scheduler, progress=_progress)
+
+
+def _cmd_campaign(cfg, out, args):
+    return campaign.run(cfg, out, noise=not args.no_noise, workers=args.workers, scheduler=args.scheduler,
+                        progress=_progress)
 
 
 def _cmd_design(cfg, out, args):
@@ -132,6 +138,11 @@ _COMMAND_HELP = {
               "numeric config fields measured by the named analyses",
               "sweeps.json, sweeps.csv, sweep_rate_error.png, sweep_cm_offset.png, sweep_inertia_ratio.png, "
               "sweep_monte_carlo.png, sweep_store/ (with --param: scan.png, scan.json, scan.csv, sweep_store/)"),
+    "campaign": ("N falls, each with its own release draws and noise realisation, on Dask (resumable): each "
+                 "fall's eta estimate, the combined estimate, systematic vs statistical parts, the eta reached at "
+                 "95 % against N and the falls the goal needs",
+                 "campaign.json, campaign.csv, fig_campaign_eta.png, fig_campaign_sensitivity.png, fig_noise_asd.png, "
+                 "campaign_store/"),
     "design": ("choose the spin rate and C's principal moments that maximise the commensurability margin, map "
                "the design space, confirm with a full fall and its budget",
                "fig_design_space.png, fig_design_cuts.png, design.json, design.csv, design_space.csv, "
@@ -192,7 +203,13 @@ def _parser() -> argparse.ArgumentParser:
     sp["config"].add_argument("--list", action="store_true", help="list the shipped configurations by name")
     sp["simulate"].add_argument("--duration", type=float, metavar="S", help="fall duration [s] (default 28)")
     sp["simulate"].add_argument("--eta", type=float, metavar="X", help="injected EP violation eta (default 0)")
-    for name in ("sweep", "report"):
+    sp["campaign"].add_argument("--falls", type=int, metavar="N", help="falls in the campaign (default: "
+                                "campaign.falls, 8)")
+    sp["campaign"].add_argument("--eta", type=float, metavar="X", help="eta injected in every fall (default: "
+                                "campaign.eta, 0)")
+    sp["campaign"].add_argument("--no-noise", action="store_true",
+                                help="falls without the instrument's noise (noise section off)")
+    for name in ("sweep", "report", "campaign"):
         sp[name].add_argument("--workers", type=int, metavar="N", help="local Dask workers (default: cores)")
         sp[name].add_argument("--scheduler", metavar="ADDRESS", help="use an existing Dask scheduler instead")
     sp["sweep"].add_argument("--param", action="append", metavar="PATH=START:STOP:N",
@@ -219,9 +236,10 @@ def _parser() -> argparse.ArgumentParser:
 
 _COMMANDS = {"config": _cmd_config, "gravity": _cmd_gravity, "similarity": _cmd_similarity,
              "modes": _cmd_modes, "simulate": _cmd_simulate, "budget": _cmd_budget, "sweep": _cmd_sweep,
-             "report": _cmd_report, "golden": _cmd_golden, "bench": _cmd_bench, "design": _cmd_design}
+             "report": _cmd_report, "golden": _cmd_golden, "bench": _cmd_bench, "design": _cmd_design,
+             "campaign": _cmd_campaign}
 #: commands that write files in --out (the others print only)
-_WRITES = ("gravity", "similarity", "modes", "simulate", "budget", "sweep", "report", "design")
+_WRITES = ("gravity", "similarity", "modes", "simulate", "budget", "sweep", "report", "design", "campaign")
 
 
 def _apply_options(cfg, args):
@@ -232,7 +250,11 @@ def _apply_options(cfg, args):
             raise ConfigError(f"--{opt}: must be a finite number, got {v}")
     if getattr(args, "duration", None) is not None:
         cfg = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, duration_s=args.duration))
-    if getattr(args, "eta", None) is not None:
+    if args.command == "campaign":                    # --falls and --eta are the campaign's
+        if args.falls is not None and args.falls < 1:
+            raise ConfigError(f"--falls: must be >= 1, got {args.falls}")
+        cfg = campaign.with_options(cfg, args.falls, args.eta)
+    elif getattr(args, "eta", None) is not None:
         cfg = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, eta=args.eta))
     for opt in ("measure", "log"):
         if getattr(args, opt, None) and not getattr(args, "param", None):

@@ -107,6 +107,8 @@ OUTPUTS = {
     "budget": ("budget.json", "budget.csv", "fig_budget.png"),
     "sweep": ("sweeps.json", "sweeps.csv", "sweep_rate_error.png", "sweep_cm_offset.png", "sweep_inertia_ratio.png",
               "sweep_monte_carlo.png", "scan.png", "scan.json", "scan.csv"),
+    "campaign": ("campaign.json", "campaign.csv", "fig_campaign_eta.png", "fig_campaign_sensitivity.png",
+                 "fig_noise_asd.png"),
     "design": ("fig_design_space.png", "fig_design_cuts.png", "design.json", "design.csv", "design_space.csv",
                "design_config.yaml"),
 }

@@ -134,7 +134,7 @@ def run(cfg: Config, out_dir, params: Sequence[str], *, log: bool = False, measu
     store = root / f"{MEASURE_VERSION}_{'-'.join(meas)}"
     text = dump_config(scan_config(cfg))
     recs = S.run_cases(text, sweep.cases, workers=workers, scheduler=scheduler, store=store, progress=progress,
-                       label="scan", task=functools.partial(measure_task, measures=meas))
+                       label="scan", task=functools.partial(measure_task, measures=meas), result_keys=meas)
     cases = [{"index": r["index"], "overrides": r["overrides"], "hash": r["hash"], "result": r["result"],
               "wall_s": r["wall_s"]} for r in recs]
     _figure(cfg, axes_, cases, meas, out / "scan.png")

@@ -1,0 +1,165 @@
+"""The campaign: its draws against their distributions, the combination's closed forms, one fall's σ against a
+Monte Carlo of noise realisations through the estimator and against the lone-line closed form, the combined σ
+against 1/√N, an injected η recovered by a noisy campaign, and the engine's promises (1 and 2 workers identical,
+resumable, refusals before any fall)."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from eptest_drake.analysis import sweeps as S
+from eptest_drake.analysis.budget_terms import noise_sigma_amplitude
+from eptest_drake.analysis.campaign import (
+    FALL_KEYS,
+    campaign_base,
+    draw,
+    fall_cases,
+    fall_draws,
+    fall_task,
+    model_sigma,
+)
+from eptest_drake.analysis.campaign_stats import Z95, combine, eta_95, falls_needed, summarize_campaign
+from eptest_drake.analysis.ep_estimate import estimate_eta
+from eptest_drake.analysis.fall import run_fall
+from eptest_drake.analysis.fall_analysis import analyse_record
+from eptest_drake.analysis.linear_analysis import linear_analysis
+from eptest_drake.app.cli import main
+from eptest_drake.config import dump_config, load_config
+from eptest_drake.noise_model import instrument_config
+from eptest_drake.schema_noise import DistributionConfig
+from eptest_drake.systems.capacitive_sensor import readout_noise
+from eptest_drake.systems.instrument_noise import differential_noise_asd
+
+#: short falls whose draws leave the noise dominant (fixed CM offsets and phase; a rate error near the paper's)
+SHORT = ("simulation: {include_capsule_gravity: false}\n"
+         "campaign: {duration_s: 14.0, falls: 4, eta: 1.0e-13, cm_offset_m: {kind: fixed},"
+         " spin_phase_deg: {kind: fixed}, release_position_m: {kind: fixed},"
+         " rate_error_deg_s: {kind: fixed, mean: 0.573}}\n")
+
+
+def test_draws_follow_their_distributions():
+    """40 000 draws of each kind: mean and standard deviation against the closed forms (normal: μ, σ; uniform:
+    μ, w/√3; Rayleigh: w √(π/2), w √(2 − π/2)) within 5 of the Monte Carlo's own standard errors."""
+    rng = np.random.default_rng(3)
+    n = 40_000
+    cases = {("normal", 2.0, 0.5): (2.0, 0.5), ("uniform", -1.0, 3.0): (-1.0, 3.0 / math.sqrt(3.0)),
+             ("rayleigh", 0.0, 2.0): (2.0 * math.sqrt(math.pi / 2), 2.0 * math.sqrt(2 - math.pi / 2))}
+    for (kind, mean, width), (mu, sd) in cases.items():
+        v = np.array([draw(rng, DistributionConfig(kind, mean, width)) for _ in range(n)])
+        assert abs(v.mean() - mu) < 5 * sd / math.sqrt(n), kind
+        assert abs(v.std() - sd) < 5 * sd / math.sqrt(2 * n), kind
+    assert draw(rng, DistributionConfig("fixed", 1.25, 9.0)) == 1.25
+
+
+def test_a_falls_draws_depend_only_on_the_seed_and_its_index():
+    cfg = load_config(text="campaign: {falls: 3}\n")
+    more = load_config(text="campaign: {falls: 7}\n")
+    assert [fall_draws(cfg, i) for i in range(3)] == [fall_draws(more, i) for i in range(3)]
+    assert fall_draws(cfg, 0) != fall_draws(cfg, 1)
+    assert [c.overrides for c in fall_cases(cfg)][:3] == [c.overrides for c in fall_cases(more)][:3]
+
+
+def test_combination_closed_forms():
+    """Two equal σ: the mean and σ/√2; consistent estimates keep the statistical σ, scattered ones are scaled by
+    the Birge ratio; falls needed against a direct search of η_95(N) ≤ goal; no N when the bias alone fails."""
+    c = combine([1.0, 3.0], [1.0, 1.0])
+    assert c["eta_estimate"] == 2.0 and c["eta_uncertainty_statistical"] == pytest.approx(1 / math.sqrt(2))
+    assert c["chi2"] == pytest.approx(2.0) and c["eta_uncertainty"] == pytest.approx(1.0)
+    c = combine([1.0, 1.1, 0.9], [1.0, 2.0, 2.0])
+    assert c["eta_estimate"] == pytest.approx((1.0 + 1.1 / 4 + 0.9 / 4) / 1.5)
+    assert c["eta_uncertainty"] == c["eta_uncertainty_statistical"] == pytest.approx(1 / math.sqrt(1.5))
+    for goal, s1, b in ((5e-15, 7e-15, 1e-15), (5e-15, 1e-15, 0.0), (1.0, 3.0, 0.2)):
+        n = falls_needed(goal, s1, b, 10 ** 6)
+        direct = next(k for k in range(1, 10 ** 6) if eta_95(k, s1, b) <= goal)
+        assert n == direct
+    assert falls_needed(5e-15, 1e-15, 6e-15, 10 ** 6) is None
+    assert eta_95(4, 2.0, -0.5) == pytest.approx(0.5 + Z95)
+
+
+@pytest.fixture(scope="module")
+def short_fall():
+    """One noisy 28 s fall's record, its noise-free twin and their estimates (the paper's rate error)."""
+    text = "simulation: {include_capsule_gravity: false, eta: 1.0e-13}\n"
+    cfg = load_config(text=text + "noise: {active: true}\n")
+    quiet = load_config(text=text)
+    la = linear_analysis(quiet)
+    rec0 = run_fall(quiet, progress=None)
+    return cfg, quiet, rec0, analyse_record(quiet, rec0, modes=la), la
+
+
+def test_one_fall_sigma_against_the_analytic_value(short_fall):
+    """The fall's model σ (the estimator's covariance at the configured ASD) against (1) the scatter of η̂ over 60
+    readout-noise realisations of that ASD added to the noise-free record and fitted by the same estimator
+    (the Monte Carlo's own error 1/√118 = 9 %; within 25 %), and (2) the lone-line closed form for the ASD, the
+    record and the window (the estimator's nuisance lines next to f_s move it; measured 0.81; within 25 %)."""
+    cfg, quiet, rec0, res, la = short_fall
+    S_y = float(differential_noise_asd(instrument_config(cfg), [0.3])["total_m"][0]) ** 2
+    w = math.sqrt(S_y / 2.0)                                     # per channel, white, the same PSD at f_s
+    est0 = res["estimate"]
+    etas = []
+    for k in range(60):
+        N = readout_noise(rec0.t.size, 100.0, w, 0.0, 500 + k)
+        etas.append(estimate_eta(rec0, res["response"], 0.3, res["lam_linear_hz"], elastic=res["elastic"],
+                                 signal=rec0.gap[:, 2] + N[:, 0] - N[:, 1]).eta)
+    sm = model_sigma(cfg, est0, rec0)
+    assert np.std(etas, ddof=1) == pytest.approx(sm, rel=0.25)
+    lone = noise_sigma_amplitude(math.sqrt(S_y), 100.0, rec0.t[-1], "hann2") / (abs(res["response"]["y"]) * rec0.g_local)
+    assert sm == pytest.approx(lone, rel=0.25)
+
+
+def _run(cfg, workers=1, store=None, task=fall_task):
+    base = campaign_base(cfg)
+    return S.run_cases(dump_config(base), fall_cases(base), workers=workers, progress=None, store=store,
+                       task=task, result_keys=FALL_KEYS)
+
+
+def test_short_campaign_recovers_eta_identically_on_1_and_2_workers_and_resumes(tmp_path):
+    """Four noisy 14 s falls: the combined η̂ within 2σ of the injected η plus the reference fall's bias; the
+    statistical σ of 4 falls half that of one (1/√N, to the spread of the falls' σ); identical results on 1
+    and 2 workers; a run killed after two falls resumes from the store (only the missing falls run)."""
+    cfg = load_config(text=SHORT)
+    one = _run(cfg, workers=1)
+    two = _run(cfg, workers=2)
+    assert [r["result"] for r in one] == [r["result"] for r in two]
+    falls, ref = [r["result"] for r in one[:-1]], one[-1]["result"]
+    s = summarize_campaign(falls, ref, goal=5e-15, max_falls=1000)
+    b = s["systematic"]["eta_bias"]
+    assert abs(s["combined"]["eta_estimate"] - 1e-13 - b) < 2 * s["combined"]["eta_uncertainty"]
+    sig = np.array([f["eta_uncertainty"] for f in falls])
+    assert s["combined"]["eta_uncertainty_statistical"] == pytest.approx(sig[0] / 2, rel=2 * np.std(sig) / sig.mean())
+    # resume: a store holding two of the five cases (a run stopped after two) runs only the other three
+    base = campaign_base(cfg)
+    cases = fall_cases(base)
+    S.run_cases(dump_config(base), cases[:2], workers=1, progress=None, store=tmp_path, task=fall_task,
+                result_keys=FALL_KEYS)
+    said = []
+    again = S.run_cases(dump_config(base), cases, workers=1, progress=said.append, store=tmp_path, task=fall_task,
+                        result_keys=FALL_KEYS)
+    assert [r["result"] for r in again] == [r["result"] for r in one]
+    assert "campaign: 2/5 cases done (2 from the store), 3 to run".replace("campaign", "sweep") in said
+    assert len(list(tmp_path.glob("*.json"))) == 5
+
+
+def test_campaign_command_json_and_refusals(tmp_path, capsys):
+    """``campaign --json`` prints the per-fall estimates, the combined estimate, η_95 and the falls needed; a
+    second run takes every fall from the store; bad input is refused in one line before any fall."""
+    f = tmp_path / "c.yaml"
+    f.write_text(SHORT.replace("falls: 4", "falls: 2"))
+    argv = ["--config", str(f), "--out", str(tmp_path / "o"), "--json", "-q", "campaign", "--workers", "1"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["falls"]) == 2 and {"eta_estimate", "eta_uncertainty"} <= set(out["falls"][0])
+    assert {"eta_estimate", "eta_uncertainty"} <= set(out["combined"])
+    assert out["eta_95"] > 0 and "falls_needed_for_goal" in out
+    for name in ("campaign.json", "campaign.csv", "fig_campaign_eta.png", "fig_campaign_sensitivity.png",
+                 "fig_noise_asd.png"):
+        assert (tmp_path / "o" / name).stat().st_size > 0
+    assert main(argv) == 0
+    cap = capsys.readouterr()
+    assert json.loads(cap.out)["falls"] == out["falls"]
+    for bad, field in ((["--falls", "0"], "--falls"), (["--eta", "2"], "campaign.eta")):
+        rc = main(["--config", str(f), "--out", str(tmp_path / "bad"), "campaign"] + bad)
+        err = capsys.readouterr().err.strip().splitlines()
+        assert rc == 2 and len(err) == 1 and err[0].startswith(f"error: {field}") and not (tmp_path / "bad").exists()

@@ -1,0 +1,111 @@
+"""The instrument's noise: the damping the springs apply against the configured Q (modal analysis), the Brownian
+force samples against their PSD (Welch), the model ASD of the differential channel against a long simulated
+noise record (Welch, within 10 %), and the noise-off fall against the previous code's output, bit for bit."""
+
+import hashlib
+
+import numpy as np
+import pytest
+from scipy.signal import csd, welch
+
+from eptest_drake.analysis.fall import run_fall
+from eptest_drake.config import ConfigError, load_config
+from eptest_drake.noise_model import differential_mode_hz, instrument_config, thermal_force_psd
+from eptest_drake.plausibility import rest_modal_damping
+from eptest_drake.systems.instrument_noise import differential_noise_asd, thermal_force_samples
+
+def test_damping_gives_the_configured_q():
+    """Stiffness-proportional damping β K with β = 1/(Q ω_1): the modal analysis of the damped detector (its own
+    computation, ζ_k = φᵀDφ/(2 ω φᵀMφ)) gives Q at the differential mode and Q f_1/f_k at mode k."""
+    cfg = load_config(text="noise: {active: true, quality_factor: [2.0e4, 2.0e4]}\n")
+    f, zeta, _ = rest_modal_damping(instrument_config(cfg).detector)
+    Q = 0.5 / zeta
+    assert f[0] == pytest.approx(differential_mode_hz(cfg), rel=1e-12)
+    assert Q == pytest.approx(2.0e4 * f[0] / f, rel=1e-6)
+    # noise off: the suspensions keep their own (zero) damping
+    assert instrument_config(load_config()).detector.suspension_A.spring_damping_N_s_per_m == [0.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("loss", ["viscous", "structural"])
+def test_thermal_samples_have_the_model_psd(loss):
+    """The drawn generalized forces' Welch PSD (each of the six components, and the cross term of force y and
+    torque x) against :func:`thermal_force_psd`, averaged over 0.1-5 Hz, within 5 % (the Welch average's own
+    error there is about 1.5 %)."""
+    cfg = load_config(text=f"noise: {{active: true, loss: {loss}}}\n")
+    fs, n = 100.0, 400_000
+    F = thermal_force_samples(cfg, n, fs, seed=11)["A"]
+    f, P = welch(F.T, fs=fs, nperseg=4000)
+    sel = (f > 0.1) & (f < 5.0)
+    S = thermal_force_psd(cfg, "A", f[sel])
+    for j in range(6):
+        assert np.mean(P[j, sel] / S[:, j, j]) == pytest.approx(1.0, rel=0.05), j
+    _, C = csd(F[:, 1], F[:, 3], fs=fs, nperseg=4000)
+    assert np.mean(C.real[sel] / S[:, 1, 3]) == pytest.approx(1.0, rel=0.1)
+
+
+def _noise_record(text: str, duration_s: float):
+    """The differential reading's noise: a noisy fall minus the same fall without noise (the system is linear
+    at this scale, so the difference is the noise's response alone)."""
+    cfg = load_config(text=f"simulation: {{duration_s: {duration_s}, include_capsule_gravity: false, "
+                                   f"include_earth_gradient: false}}\n" + text)
+    quiet = load_config(text=f"simulation: {{duration_s: {duration_s}, include_capsule_gravity: false, "
+                                     f"include_earth_gradient: false}}\n")
+    noisy, ref = run_fall(cfg, progress=None), run_fall(quiet, progress=None)
+    return cfg, noisy.measured[:, 2] - ref.measured[:, 2], noisy
+
+
+def _welch_ratio(cfg, d, lo=0.1, hi=1.2):
+    f, P = welch(d, fs=cfg.simulation.sample_rate_hz, nperseg=2000)
+    sel = (f > lo) & (f < hi)
+    model = differential_noise_asd(instrument_config(cfg), f[sel])
+    return float(np.sqrt(np.mean(P[sel] / model["total_m"] ** 2)))
+
+
+def test_model_asd_matches_a_long_simulated_record():
+    """A 60 s noise record of the full Diagram (readout + Brownian force through the dynamics): its Welch ASD
+    over 0.1-1.2 Hz (below the 3 Hz torsion) within 10 % of the model's (Welch's own error there ~6 %)."""
+    cfg, d, _ = _noise_record("noise: {active: true}\n", 60.0)
+    assert _welch_ratio(cfg, d) == pytest.approx(1.0, rel=0.10)
+    # the default instrument is of the class the issue names: about 1e-14 g/rtHz at f_s
+    g = differential_noise_asd(instrument_config(cfg), [cfg.release.spin_rate_hz])["total_g"][0]
+    assert 0.5e-14 < g < 2e-14
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("text", ["noise: {active: true, readout_white_m_per_rthz: 0.0}\n",
+                                  "noise: {active: true, readout_white_m_per_rthz: 0.0, loss: structural}\n",
+                                  "noise: {active: true, temperature_K: [1.0e-6, 1.0e-6]}\n"])
+def test_model_asd_parts_match_a_300_s_record(text):
+    """Each part alone (thermal viscous, thermal structural, readout) over 300 s, within 10 % in 0.05-0.6 Hz."""
+    cfg, d, _ = _noise_record(text, 300.0)
+    assert _welch_ratio(cfg, d, 0.05, 0.6) == pytest.approx(1.0, rel=0.10)
+
+
+def test_noise_off_reproduces_the_previous_fall_bit_for_bit():
+    """With ``noise.active`` false (the default) a fall is the one the code gave before the noise model existed:
+    the SHA-256 of a 2 s fall's samples (t, gaps, readings, acceleration, states) as the previous commit
+    (b9bd12a) computed it on this project's reference environment."""
+    r = run_fall(load_config(text="simulation: {duration_s: 2.0}\n"), progress=None)
+    h = hashlib.sha256()
+    for a in (r.t, r.gap, r.measured, r.accel, r.x):
+        h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+    assert h.hexdigest() == "25f59a5be8e2fd187e243e0e112519714571085ed170f4b85a92f6bd9b105a3a"
+
+
+@pytest.mark.parametrize("text, field", [
+    ("noise: {quality_factor: [0.0, 1.0e6]}", "noise.quality_factor"),
+    ("noise: {temperature_K: [4.2, 0.0]}", "noise.temperature_K"),
+    ("noise: {loss: hysteretic}", "noise.loss"),
+    ("noise: {readout_white_m_per_rthz: -1.0e-18}", "noise.readout_white_m_per_rthz"),
+    ("noise: {active: true}\ndetector: {suspension_B: {torsion_damping_Nm_s_per_rad: [1.0e-3, 0.0, 0.0]}}",
+     "detector.suspension_B.spring_damping_N_s_per_m"),
+    ("campaign: {falls: 0}", "campaign.falls"),
+    ("campaign: {falls: -3}", "campaign.falls"),
+    ("campaign: {cm_offset_m: {kind: normal, width: -1.0e-6}}", "campaign.cm_offset_m.width"),
+    ("campaign: {spin_phase_deg: {kind: gaussian}}", "campaign.spin_phase_deg.kind"),
+    ("campaign: {rate_error_deg_s: {kind: uniform, mean: 600.0, width: 1.0}}", "campaign.rate_error_deg_s"),
+])
+def test_bad_noise_and_campaign_input_names_the_field(text, field):
+    with pytest.raises(ConfigError) as e:
+        load_config(text=text)
+    assert str(e.value).startswith(field) and "\n" not in str(e.value)
