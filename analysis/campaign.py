@@ -23,6 +23,7 @@ from eptest_drake.config import Config
 from eptest_drake.noise_model import instrument_config
 from eptest_drake.systems.instrument_noise import differential_noise_asd
 
+from .attitude_knowledge import attitude_bias
 from .fall import run_fall
 from .fall_analysis import analyse_record
 from .linear_analysis import linear_analysis
@@ -35,7 +36,8 @@ __all__ = ["draw", "fall_draws", "fall_cases", "campaign_base", "fall_task", "CA
 CAMPAIGN_VERSION = "campaign-1"
 #: The keys of a fall's result (what a stored record must hold to be reused).
 FALL_KEYS = ("eta_estimate", "eta_uncertainty", "eta_uncertainty_estimator", "sigma_model", "eta_injected",
-             "eta_quadrature", "sigma_noise", "peak_dy_m", "duration_s", "valid")
+             "eta_quadrature", "sigma_noise", "peak_dy_m", "duration_s", "valid", "eta_estimate_attitude",
+             "attitude_bias_eta")
 #: The name of the noise-free reference fall's case.
 REFERENCE = "campaign_reference"
 
@@ -153,7 +155,8 @@ def fall_task(payload: dict) -> dict:
     (:func:`~.fall_analysis.analyse_record`).  Returns ``{"result": {FALL_KEYS...}, "wall_s"}``: η̂ and its σ
     (``eta_uncertainty``: :func:`model_sigma` with noise, else the estimator's own σ; both are reported), the
     injected η, the quadrature junk and the noise part of σ, the peak |y_A − y_B| [m], the record length
-    [s] and whether the record resolves the lines (``valid``)."""
+    [s], whether the record resolves the lines (``valid``) and the estimate with the template of the estimated
+    attitude (:func:`~.attitude_knowledge.attitude_bias`)."""
     t0 = time.perf_counter()
     cfg = effective_config(payload["config_yaml"], payload["overrides"], payload["seed"])
     rec = run_fall(cfg, progress=None, record_states=False)
@@ -164,6 +167,6 @@ def fall_task(payload: dict) -> dict:
            "eta_uncertainty_estimator": float(est.sigma), "sigma_model": s_model, "eta_injected": float(rec.eta),
            "eta_quadrature": float(est.eta_quadrature), "sigma_noise": float(est.sigma_noise),
            "peak_dy_m": float(np.abs(rec.dy).max()), "duration_s": float(rec.t[-1]),
-           "valid": bool(res["refusal"] is None)}
+           "valid": bool(res["refusal"] is None), **attitude_bias(rec, est, res, cfg.campaign.attitude)}
     return {"result": out, "wall_s": time.perf_counter() - t0}
 

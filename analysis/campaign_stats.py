@@ -71,28 +71,37 @@ def n_grid(max_falls: int, points: int = 40) -> list:
 
 def summarize_campaign(falls: Sequence[dict], reference: dict, *, goal: float, max_falls: int) -> dict:
     """The campaign's result from its falls' results (each ``{"eta_estimate", "eta_uncertainty",
-    "eta_injected", ...}``) and the reference fall's: ``combined`` (:func:`combine` of the falls),
-    ``systematic`` (``eta_bias`` b = η̂_ref − η_injected and its σ), ``statistical`` (``per_fall_sigma_eta``
+    "eta_injected", "attitude_bias_eta", ...}``) and the reference fall's: ``combined`` (:func:`combine` of
+    the falls), ``systematic`` (``eta_bias`` b = ``fall_bias_eta`` η̂_ref − η_injected + ``attitude_bias_eta``
+    the reference estimate's move with the estimated attitude's template, and its σ), ``attitude`` (that move
+    on the reference fall and its mean and RMS over the falls), ``statistical`` (``per_fall_sigma_eta``
     σ_1 = √N × the combined σ, ``combined_sigma_eta``), ``eta_95`` (at this N: |b| + Z95 × combined σ),
     ``eta_95_vs_n`` ([{"falls", "eta_95"}] on :func:`n_grid`), ``falls_needed_for_goal``, ``goal_eta``,
-    ``error_vs_injected`` (η̄ − η_injected) and ``pull`` ((η̄ − η_injected − b)/√(σ² + σ_ref²): the combined
-    estimate's agreement with the injected η and the known bias, in σ)."""
+    ``error_vs_injected`` (η̄ − η_injected) and ``pull`` ((η̄ − η_injected − b_fall)/√(σ² + σ_ref²): the
+    combined estimate, made with the true attitude, against the injected η and the falls' bias, in σ)."""
     etas = [f["eta_estimate"] for f in falls]
     sig = [f["eta_uncertainty"] for f in falls]
     comb = combine(etas, sig)
     n = len(falls)
     inj = float(falls[0]["eta_injected"])
-    b = float(reference["eta_estimate"]) - float(reference["eta_injected"])
+    b_fall = float(reference["eta_estimate"]) - float(reference["eta_injected"])
+    b_att = float(reference.get("attitude_bias_eta", 0.0))
+    b = b_fall + b_att
     s_ref = float(reference["eta_uncertainty"])
+    att = [float(f.get("attitude_bias_eta", 0.0)) for f in falls]
     sigma_1 = comb["eta_uncertainty"] * math.sqrt(n)
     grid = n_grid(max_falls)
     err = comb["eta_estimate"] - inj
     return {"combined": comb,
-            "systematic": {"eta_bias": b, "eta_uncertainty": s_ref,
-                           "source": "the noise-free fall at the distributions' centres: eta_hat - eta_injected"},
+            "systematic": {"eta_bias": b, "eta_uncertainty": s_ref, "fall_bias_eta": b_fall,
+                           "attitude_bias_eta": b_att,
+                           "source": "the noise-free fall at the distributions' centres: eta_hat - eta_injected, "
+                                     "plus its estimate's move when the template is built from the estimated attitude"},
+            "attitude": {"reference_bias_eta": b_att, "mean_bias_eta": float(np.mean(att)),
+                         "rms_bias_eta": float(np.sqrt(np.mean(np.square(att))))},
             "statistical": {"per_fall_sigma_eta": sigma_1, "combined_sigma_eta": comb["eta_uncertainty"]},
             "eta_95": float(eta_95(n, sigma_1, b)),
             "eta_95_vs_n": [{"falls": k, "eta_95": float(v)} for k, v in zip(grid, eta_95(grid, sigma_1, b))],
             "falls_needed_for_goal": falls_needed(goal, sigma_1, b, max_falls), "goal_eta": float(goal),
             "eta_injected": inj, "error_vs_injected": err,
-            "pull": (err - b) / math.hypot(comb["eta_uncertainty"], s_ref)}
+            "pull": (err - b_fall) / math.hypot(comb["eta_uncertainty"], s_ref)}

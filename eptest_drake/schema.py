@@ -25,7 +25,7 @@ from .schema_capsule import (
     MapConfig,
     RingConfig,
 )
-from .schema_noise import CampaignConfig, DistributionConfig, NoiseConfig
+from .schema_noise import AttitudeKnowledgeConfig, CampaignConfig, DistributionConfig, NoiseConfig
 
 __all__ = [
     "ConfigError", "PointMassConfig", "CapConfig", "RingConfig", "CapsuleConfig", "AllowedVolumeConfig", "MapConfig",
@@ -33,7 +33,7 @@ __all__ = [
     "GravityConfig",
     "RigidBodyConfig", "SuspensionConfig", "DetectorConfig", "ReleaseConfig", "SensorConfig",
     "SimulationConfig", "ModesConfig", "BudgetConfig", "SweepConfig", "LimitsConfig", "DesignConfig", "Config",
-    "SimulatorConfig", "NoiseConfig", "CampaignConfig", "DistributionConfig",
+    "SimulatorConfig", "NoiseConfig", "CampaignConfig", "DistributionConfig", "AttitudeKnowledgeConfig",
     "default_config", "default_simulator_config", "pair_proof_masses", "SPECTRAL_WINDOWS", "RELEASE_SPRINGS", "INTEGRATION_SCHEMES",
     "FIXED_STEP_ONLY_SCHEMES", "MAX_COMBINATION_LINES", "NUM_ELASTIC_MODES",
 ]

@@ -8,7 +8,8 @@ source of each number: ``docs/noise.md``.
 
 from dataclasses import dataclass, field
 
-__all__ = ["NoiseConfig", "DistributionConfig", "CampaignConfig", "LOSS_MODELS", "DISTRIBUTIONS"]
+__all__ = ["NoiseConfig", "DistributionConfig", "AttitudeKnowledgeConfig", "CampaignConfig", "LOSS_MODELS",
+           "DISTRIBUTIONS"]
 
 #: ``noise.loss``: how the suspension dissipates (fluctuation-dissipation: the force noise follows the loss).
 LOSS_MODELS = ("viscous", "structural")
@@ -53,6 +54,18 @@ class DistributionConfig:
     width: float = 0.0
 
 
+@dataclass
+class AttitudeKnowledgeConfig:
+    """How well the case's attitude is known when the EP template is built (``campaign.attitude``): the
+    template uses R̂_WC(t) = R_Wy(tilt) R_WC(t) R_Cx(δφ + δω t), i.e. a spin-phase error ``spin_phase_error_deg``
+    δφ [deg] about the spin axis Cx, a rate-knowledge error ``rate_error_rad_s`` δω [rad/s] about it (a phase
+    error growing through the fall) and a tilt ``tilt_deg`` of the reference vertical about Wy [deg].  The
+    defaults are this project's assumptions (``docs/noise.md``)."""
+    spin_phase_error_deg: float = 0.1
+    tilt_deg: float = 0.01
+    rate_error_rad_s: float = 1e-5
+
+
 def _d(kind, mean, width):
     return field(default_factory=lambda: DistributionConfig(kind=kind, mean=mean, width=width))
 
@@ -70,7 +83,8 @@ class CampaignConfig:
     [deg]), ``release_position_m`` (added to each component of the detector's release position
     ``gravity.p_KB_K_m`` in the capsule [m]).  ``goal_eta``: the η a campaign must reach at 95 % (0:
     ``budget.eta_goal``); ``max_falls``: the largest N the η_95(N) curve and the falls-needed search go to.
-    ``store_dir``: where finished falls are kept for resuming ("": ``<out>/campaign_store``).
+    ``store_dir``: where finished falls are kept for resuming ("": ``<out>/campaign_store``).  ``attitude``: the
+    attitude-knowledge errors each fall's second EP estimate is built with (:class:`AttitudeKnowledgeConfig`).
     """
     falls: int = 8
     eta: float = 0.0
@@ -84,3 +98,4 @@ class CampaignConfig:
     goal_eta: float = 0.0
     max_falls: int = 1000
     store_dir: str = ""
+    attitude: AttitudeKnowledgeConfig = field(default_factory=AttitudeKnowledgeConfig)

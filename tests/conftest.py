@@ -35,6 +35,7 @@ sweep:
   inertia_scale_Cx: [1.0]
   mc_cases: 2
 design: {maxiter: 2, popsize: 3, polish_evaluations: 0, map_points: [5, 6], map_nodes: [4, 4]}
+campaign: {falls: 2}
 """
 
 

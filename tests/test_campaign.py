@@ -3,6 +3,7 @@ Monte Carlo of noise realisations through the estimator and against the lone-lin
 against 1/√N, an injected η recovered by a noisy campaign, and the engine's promises (1 and 2 workers identical,
 resumable, refusals before any fall)."""
 
+import dataclasses
 import json
 import math
 
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 
 from eptest_drake.analysis import sweeps as S
+from eptest_drake.analysis.attitude_knowledge import attitude_bias, estimated_attitude
 from eptest_drake.analysis.budget_terms import noise_sigma_amplitude
 from eptest_drake.analysis.campaign import (
     FALL_KEYS,
@@ -21,14 +23,16 @@ from eptest_drake.analysis.campaign import (
     model_sigma,
 )
 from eptest_drake.analysis.campaign_stats import Z95, combine, eta_95, falls_needed, summarize_campaign
-from eptest_drake.analysis.ep_estimate import estimate_eta
+from eptest_drake.analysis.ep_estimate import ep_template, estimate_eta
 from eptest_drake.analysis.fall import run_fall
 from eptest_drake.analysis.fall_analysis import analyse_record
 from eptest_drake.analysis.linear_analysis import linear_analysis
+from eptest_drake.analysis.spectra import window
+from eptest_drake.app.bench import bench_campaign
 from eptest_drake.app.cli import main
 from eptest_drake.config import dump_config, load_config
 from eptest_drake.noise_model import instrument_config
-from eptest_drake.schema_noise import DistributionConfig
+from eptest_drake.schema_noise import AttitudeKnowledgeConfig, DistributionConfig
 from eptest_drake.systems.capacitive_sensor import readout_noise
 from eptest_drake.systems.instrument_noise import differential_noise_asd
 
@@ -109,6 +113,33 @@ def test_one_fall_sigma_against_the_analytic_value(short_fall):
     assert sm == pytest.approx(lone, rel=0.25)
 
 
+def test_attitude_errors_bias_eta_as_closed_forms_say():
+    """A noise-free fall with η = 1e-12 (its own junk 1e-4 of it in 28 s): refitted with a template 10 deg off in spin
+    phase, η̂ becomes η cos δφ (the quadrature template takes η sin δφ); with the vertical tilted by 10 deg, η/cos τ
+    (the template's vertical is shorter by cos τ); with a rate-knowledge error δω, the
+    η̂ of the weighted projection of η s on the two rotated templates (EP and quadrature, window weights): the
+    first two to 1e-3 of η, the third to 20 % of the bias (the fit's nuisance lines next to f_s take part of
+    the drifting phase's residual: measured −3.6e-14 against the projection's −4.2e-14 for δω = 0.02 rad/s)."""
+    cfg = load_config(text="simulation: {duration_s: 28.0, include_capsule_gravity: false, eta: 1.0e-12}\n")
+    rec = run_fall(cfg, progress=None)
+    res = analyse_record(cfg, rec, modes=linear_analysis(cfg))
+    est = res["estimate"]
+    eta = 1e-12
+    phase = attitude_bias(rec, est, res, AttitudeKnowledgeConfig(10.0, 0.0, 0.0))["attitude_bias_eta"]
+    assert phase == pytest.approx(eta * (math.cos(math.radians(10)) - 1), abs=1e-3 * eta)
+    tilt = attitude_bias(rec, est, res, AttitudeKnowledgeConfig(0.0, 10.0, 0.0))["attitude_bias_eta"]
+    assert tilt == pytest.approx(eta * (1 / math.cos(math.radians(10)) - 1), abs=1e-3 * eta)
+    dw = 0.02
+    w = window("hann2", rec.t.size)
+    Hy, Hz = res["response"]["y"].real, res["response"]["z"].real
+    shifted = dataclasses.replace(rec, R_WC=estimated_attitude(rec.R_WC, rec.t, 0.0, 0.0, dw))
+    E = np.stack([ep_template(shifted, Hy, Hz), ep_template(shifted, Hy, Hz, down_W=(0.0, 1.0, 0.0))])
+    G = (E * w) @ E.T                              # the two templates' weighted normal equations
+    expect = np.linalg.solve(G, (E * w) @ (eta * ep_template(rec, Hy, Hz)))[0] - eta
+    rate = attitude_bias(rec, est, res, AttitudeKnowledgeConfig(0.0, 0.0, dw))["attitude_bias_eta"]
+    assert rate == pytest.approx(expect, rel=0.2)
+
+
 def _run(cfg, workers=1, store=None, task=fall_task):
     base = campaign_base(cfg)
     return S.run_cases(dump_config(base), fall_cases(base), workers=workers, progress=None, store=store,
@@ -163,3 +194,14 @@ def test_campaign_command_json_and_refusals(tmp_path, capsys):
         rc = main(["--config", str(f), "--out", str(tmp_path / "bad"), "campaign"] + bad)
         err = capsys.readouterr().err.strip().splitlines()
         assert rc == 2 and len(err) == 1 and err[0].startswith(f"error: {field}") and not (tmp_path / "bad").exists()
+
+
+def test_bench_campaign_counts_falls_per_minute_from_its_own_clock():
+    """``bench campaign`` on 2 falls of 10 s, 1 and 2 workers: identical results, falls per minute = 60 n / t,
+    and the timed interval holds the work measured on the workers."""
+    b = bench_campaign(load_config(), None, workers=2, n_falls=2, duration_s=10.0)
+    assert b["identical_results"] and b["falls"] == 2
+    assert b["falls_per_minute"] == pytest.approx(120.0 / b["n_workers_s"], rel=1e-12)
+    assert b["parallel_efficiency"] == pytest.approx(b["one_worker_s"] / (2 * b["n_workers_s"]), rel=1e-12)
+    w1, w2 = b["fall_wall_s"]["one_worker"], b["fall_wall_s"]["n_workers"]
+    assert b["one_worker_s"] >= sum(w1) and b["n_workers_s"] >= max(max(w2), sum(w2) / 2)

@@ -3,6 +3,7 @@ force samples against their PSD (Welch), the model ASD of the differential chann
 noise record (Welch, within 10 %), and the noise-off fall against the previous code's output, bit for bit."""
 
 import hashlib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from eptest_drake.config import ConfigError, load_config
 from eptest_drake.noise_model import differential_mode_hz, instrument_config, thermal_force_psd
 from eptest_drake.plausibility import rest_modal_damping
 from eptest_drake.systems.instrument_noise import differential_noise_asd, thermal_force_samples
+
 
 def test_damping_gives_the_configured_q():
     """Stiffness-proportional damping β K with β = 1/(Q ω_1): the modal analysis of the damped detector (its own
@@ -109,3 +111,13 @@ def test_bad_noise_and_campaign_input_names_the_field(text, field):
     with pytest.raises(ConfigError) as e:
         load_config(text=text)
     assert str(e.value).startswith(field) and "\n" not in str(e.value)
+
+
+def test_docs_quote_the_model_numbers():
+    """docs/noise.md's numbers at f_s are the model's, recomputed."""
+    doc = " ".join((Path(__file__).resolve().parent.parent / "docs" / "noise.md").read_text(encoding="utf-8").split())
+    m = differential_noise_asd(instrument_config(load_config(text="noise: {active: true}\n")), [0.3])
+    assert (f"{m['total_g'][0]:.3g} g/√Hz in total ({m['total_m_s2'][0]:.3g} m/s²/√Hz), the readout "
+            f"{m['readout_m_s2'][0]:.3g} m/s²/√Hz and each proof mass's Brownian part {m['thermal_A_m_s2'][0]:.3g} "
+            f"m/s²/√Hz") in doc
+    assert m["thermal_A_m_s2"][0] == m["thermal_B_m_s2"][0]

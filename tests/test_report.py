@@ -9,6 +9,7 @@ import pytest
 from eptest_drake.app import jsonio
 from eptest_drake.app.golden import compare_to_golden, headline_from_results
 from eptest_drake.app.page import FAIL, PASS, slug
+from eptest_drake.app.report_sections import fmt
 
 
 @pytest.fixture(scope="module")
@@ -66,6 +67,16 @@ def test_budget_and_modes_tables_match_json(report):
     m = json.loads((report / "modes" / "modes.json").read_text())
     rows = _table_after(md, "## Detector modes")
     assert [r[1] for r in rows[:len(m["modes"])]] == [x["label"] for x in m["modes"]]
+
+
+def test_campaign_section_matches_json(report):
+    """The campaign section quotes the campaign's JSON: its falls, combined estimate, η_95 and noise at f_s."""
+    md = " ".join((report / "report.md").read_text().split())
+    c = json.loads((report / "campaign" / "campaign.json").read_text())
+    assert c["n_falls"] == 2 and c["noise_on"]
+    assert f"The campaign reaches η = {fmt(c['eta_95'], 3)} at 95 %" in md
+    assert f"combined η̂ = {fmt(c['combined']['eta_estimate'], 3)} ± {fmt(c['combined']['eta_uncertainty'], 3)}" in md
+    assert f"{fmt(c['noise']['total_g_per_rthz_at_fs'], 3)} g/√Hz" in md
 
 
 def test_design_table_matches_json(report):

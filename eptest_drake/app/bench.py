@@ -9,8 +9,12 @@ subset and against brute-force quadrature (body nodes × lumps) on a smaller one
 re-expanded in the body frame at every angle) and of brute-force body quadrature (≥ 1000 body nodes × every
 lump, no expansion).  The brute force is timed on a subset of the angles and scaled linearly to 360
 (its cost is exactly proportional to the number of angles); the subset size is reported.
+
+``bench campaign``: falls per minute of a campaign with every source on (noise, capsule gravity, Earth's
+gradient) and the efficiency of N workers against 1 (:func:`bench_campaign`).
 """
 
+import copy
 import dataclasses
 import os
 import time
@@ -21,6 +25,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from eptest_drake.analysis import sweeps as S
+from eptest_drake.analysis.campaign import FALL_KEYS, REFERENCE, campaign_base, fall_cases, fall_task
 from eptest_drake.analysis.linearize import linearize_detector
 from eptest_drake.analysis.modes import modes_at_rest, modes_at_spin
 from eptest_drake.analysis.simulate import configure_integrator, fall_simulator_config, print_to_stderr, run_fall
@@ -218,6 +223,48 @@ def bench_sweep(cfg: Config, progress: Optional[Callable[[str], None]] = S.stder
             "case_overrides": [dict(c.overrides) for c in sw.cases],
             "case_results": {"one_worker": results[1], "n_workers": results[workers]},
             "case_wall_s": {"one_worker": walls[1], "n_workers": walls[workers]},
+            "load_average_before": {"one_worker": load[1], "n_workers": load[workers]},
+            "note": "other processes on the machine share the cores: read the efficiency with the load average"}
+
+
+def bench_campaign(cfg: Config, progress: Optional[Callable[[str], None]] = S.stderr_progress, *,
+                   workers: Optional[int] = None, n_falls: Optional[int] = None, duration_s: float = 28.0) -> dict:
+    """Throughput and parallel efficiency of a campaign with every source on (the instrument's noise, capsule
+    gravity, Earth's gradient): the same ``n_falls`` falls of ``duration_s`` [s] (default 2 × workers; no
+    store) on a 1-worker and on an N-worker local cluster, in this run (warm-up task first, start-up timed
+    apart).  Returns ``falls_per_minute`` (on N workers) and ``falls_per_minute_one_worker``, the timings,
+    ``speedup``, ``parallel_efficiency`` = t₁/(N t_N), ``identical_results``, each fall's wall time on its
+    worker (``fall_wall_s``) and the load averages."""
+    workers = S.check_workers(workers) or (os.cpu_count() or 1)
+    n_falls = n_falls or 2 * workers
+    progress = progress or (lambda m: None)
+    c = copy.deepcopy(cfg)
+    c.simulation.include_capsule_gravity = c.simulation.include_earth_gradient = True
+    c.campaign.falls, c.campaign.duration_s = int(n_falls), float(duration_s)
+    base = campaign_base(c, noise=True)
+    cases = [k for k in fall_cases(base) if k.sweep != REFERENCE]
+    text = dump_config(base)
+    times, results, walls, load = {}, {}, {}, {}
+    for n in (1, workers):
+        load[n] = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+        t0 = time.perf_counter()
+        with S.Cluster(n, None) as cl:
+            cl.client.run(S.warm_up)
+            t1 = time.perf_counter()
+            recs = S.run_cases(text, cases, client=cl.client, progress=progress, label=f"bench {n} worker(s)",
+                               task=fall_task, result_keys=FALL_KEYS)
+            t2 = time.perf_counter()
+        times[n] = (t1 - t0, t2 - t1)
+        results[n] = [r["result"] for r in recs]
+        walls[n] = [r["wall_s"] for r in recs]
+    t_one, t_n = times[1][1], times[workers][1]
+    return {"falls": n_falls, "fall_duration_s": float(duration_s), "workers": workers, "cores": os.cpu_count(),
+            "one_worker_s": t_one, "n_workers_s": t_n, "falls_per_minute": 60.0 * n_falls / t_n,
+            "falls_per_minute_one_worker": 60.0 * n_falls / t_one,
+            "startup_one_worker_s": times[1][0], "startup_n_workers_s": times[workers][0],
+            "speedup": t_one / t_n, "parallel_efficiency": t_one / (workers * t_n),
+            "identical_results": results[1] == results[workers],
+            "fall_wall_s": {"one_worker": walls[1], "n_workers": walls[workers]},
             "load_average_before": {"one_worker": load[1], "n_workers": load[workers]},
             "note": "other processes on the machine share the cores: read the efficiency with the load average"}
 

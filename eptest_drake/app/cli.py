@@ -8,7 +8,7 @@ commensurability), ``simulate`` (Figures 10-12, the EP estimate), ``campaign`` (
 campaign reaches at 95 % and the falls the goal needs), ``sweep`` (release tolerances on Dask; with
 ``--param PATH=START:STOP:N`` a scan of any numeric config field), ``design`` (the spin rate and package
 inertia that maximise the commensurability margin), ``report`` (the main job: everything, one HTML/Markdown
-page), ``golden`` (headline numbers vs the golden file), ``bench gravity|modes|simulate|sweep|map``
+page), ``golden`` (headline numbers vs the golden file), ``bench gravity|modes|simulate|sweep|map|campaign``
 (timings with ratios against baselines measured in the same run).
 Every command writes the effective configuration (``config.yaml``) beside its outputs in ``--out``
 (default ``out/``) and with ``--json`` prints its result as JSON on stdout; progress goes to stderr (one bar
@@ -86,7 +86,8 @@ def _cmd_design(cfg, out, args):
 
 
 def _cmd_report(cfg, out, args):
-    return report.run(cfg, out, workers=args.workers, scheduler=args.scheduler, progress=_progress)
+    return report.run(cfg, out, workers=args.workers, scheduler=args.scheduler, progress=_progress,
+                      noise=not args.no_noise)
 
 
 def _cmd_golden(cfg, out, args):
@@ -109,6 +110,8 @@ def _cmd_bench(cfg, out, args):
         return bench.bench_simulate(cfg, progress=_progress)
     if args.what == "map":
         return bench.bench_map(cfg, progress=_progress)
+    if args.what == "campaign":
+        return bench.bench_campaign(cfg, progress=_progress)
     return bench.bench_sweep(cfg, progress=_progress)
 
 
@@ -207,8 +210,9 @@ def _parser() -> argparse.ArgumentParser:
                                 "campaign.falls, 8)")
     sp["campaign"].add_argument("--eta", type=float, metavar="X", help="eta injected in every fall (default: "
                                 "campaign.eta, 0)")
-    sp["campaign"].add_argument("--no-noise", action="store_true",
-                                help="falls without the instrument's noise (noise section off)")
+    for name in ("campaign", "report"):
+        sp[name].add_argument("--no-noise", action="store_true",
+                              help="campaign falls without the instrument's noise (noise section off)")
     for name in ("sweep", "report", "campaign"):
         sp[name].add_argument("--workers", type=int, metavar="N", help="local Dask workers (default: cores)")
         sp[name].add_argument("--scheduler", metavar="ADDRESS", help="use an existing Dask scheduler instead")
@@ -227,7 +231,8 @@ def _parser() -> argparse.ArgumentParser:
                        ("modes", "linearisation + eigen-analysis, 1 and 10 detectors"),
                        ("simulate", "the full Diagram's fall against the bare plant's"),
                        ("sweep", "the same small sweep on 1 worker and on N"),
-                       ("map", "the interior map's kernel on 1e4 points vs the per-point engine and brute force")):
+                       ("map", "the interior map's kernel on 1e4 points vs the per-point engine and brute force"),
+                       ("campaign", "falls per minute with every source on, 1 worker and N")):
         bsub.add_parser(what, help=text, description=f"bench {what}: {text}; ratios against a baseline measured "
                         "in the same run.", epilog="Writes nothing; prints its timings (JSON with --json).",
                         parents=[common])

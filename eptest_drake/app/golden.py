@@ -20,6 +20,7 @@ from pathlib import Path
 
 from eptest_drake.config import ConfigError, default_config
 
+from .commands.campaign import run as run_campaign
 from .commands.gravity import run as run_gravity
 from .commands.modes import run as run_modes
 from .commands.similarity import run as run_similarity
@@ -128,12 +129,35 @@ def _map_numbers(res):
     return rows
 
 
+def _campaign_numbers(res):
+    cp = res.get("campaign")
+    if cp is None:
+        return []
+    src = "eptest-drake campaign on the embedded default (8 falls of 28 s, the instrument's noise; docs/noise.md)"
+    return [
+        dict(name="instrument noise of the differential channel at f_s (model)", unit="g/rtHz",
+             ours=cp["noise"]["total_g_per_rthz_at_fs"], drift_rel=1e-9, paper=None, paper_check=None,
+             paper_tol=None, source="docs/noise.md; the class of GReAT (Iafolla et al., Mem. SAIt 2008): about "
+             "1e-14 g/rtHz"),
+        dict(name="campaign: per-fall sigma of eta (statistical part)", unit="1",
+             ours=cp["statistical"]["per_fall_sigma_eta"], drift_rel=1e-6, paper=None, paper_check=None,
+             paper_tol=None, source=src),
+        dict(name="campaign: eta reached at 95 % confidence", unit="1", ours=cp["eta_95"], drift_rel=1e-6,
+             paper=5e-15, paper_check="below", paper_tol=None,
+             source=src + "; the goal eta = 5e-15 at 95 % (GiZero, AIP Conf. Proc. 1998)"),
+        dict(name="campaign: falls the goal needs", unit="falls", ours=float(cp["falls_needed_for_goal"] or 0),
+             drift_rel=1e-9, paper=None, paper_check=None, paper_tol=None,
+             source=src + "; 0: the goal cannot be reached within campaign.max_falls"),
+    ]
+
+
 #: The groups of headline numbers: each takes the analyses' JSON results ({"gravity": .., "similarity": ..,
 #: "modes": ..}) and returns its rows.  The report builds its paper-vs-ours table from the same functions.
-GROUPS = {"gravity": _gravity_numbers, "modes": _modes_numbers, "simulate": _simulate_numbers, "map": _map_numbers}
+GROUPS = {"gravity": _gravity_numbers, "modes": _modes_numbers, "simulate": _simulate_numbers, "map": _map_numbers,
+          "campaign": _campaign_numbers}
 
 #: The commands whose results the headline numbers need, in the order they run.
-NEEDS = ("gravity", "similarity", "modes", "simulate")
+NEEDS = ("gravity", "similarity", "modes", "simulate", "campaign")
 
 
 def headline_from_results(results: dict) -> list[dict]:
@@ -148,7 +172,8 @@ def compute_results(cfg, out_dir) -> dict:
     """Run the commands in :data:`NEEDS` on ``cfg`` into ``out_dir``; their JSON results by name."""
 
     runners = {"gravity": run_gravity, "similarity": run_similarity, "modes": run_modes,
-               "simulate": lambda c, d: run_simulate(c, d, progress=lambda m: None)}
+               "simulate": lambda c, d: run_simulate(c, d, progress=lambda m: None),
+               "campaign": lambda c, d: run_campaign(c, d, progress=None)}
     res = {name: runners[name](cfg, Path(out_dir)) for name in NEEDS}
     return res
 

@@ -115,7 +115,7 @@ OUTPUTS = {
 #: The report's own files and its sub-directories (one per analysis, each holding that command's outputs).
 REPORT_FILES = ("report.html", "report.md", "report.json", "animation.html", "config.yaml")
 REPORT_STEPS = {"gravity": "gravity", "similarity": "similarity", "modes": "modes", "simulate": "simulate",
-                "budget": "budget", "sweeps": "sweep", "design": "design"}
+                "budget": "budget", "sweeps": "sweep", "design": "design", "campaign": "campaign"}
 #: a figure may be written in any of these formats (``--format``; a PDF gets a PNG beside it)
 _FIGURE_FORMATS = ("png", "svg", "pdf")
 

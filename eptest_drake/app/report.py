@@ -1,7 +1,7 @@
 """``eptest-drake report``: the main job.  Runs every analysis on the configuration and writes one page.
 
 Outputs in ``out_dir``: a sub-directory per analysis (``gravity/``, ``similarity/``, ``modes/``, ``simulate/``,
-``budget/``, ``sweeps/``) with its own figures and data; ``report.html`` + ``report.md`` with a table of contents,
+``budget/``, ``sweeps/``, ``design/``, ``campaign/``) with its own figures and data; ``report.html`` + ``report.md`` with a table of contents,
 every figure (click to enlarge), the paper's numbers against ours with pass/fail marks, the requirements, the
 error budget, links to every data file, the animation and the documentation (copied to ``docs/``), the
 provenance and the effective configuration; ``report.json`` (the headline table with its marks, provenance,
@@ -24,6 +24,7 @@ from eptest_drake.progress import advance
 from . import jsonio
 from .animation import write_animation
 from .commands.budget import run as run_budget
+from .commands.campaign import run as run_campaign
 from .commands.design import run as run_design
 from .commands.gravity import run as run_gravity
 from .commands.modes import run as run_modes
@@ -36,6 +37,7 @@ from .page import Page
 from .report_map import map_section
 from .report_sections import (
     budget_section,
+    campaign_section,
     design_section,
     files_section,
     gravity_section,
@@ -49,7 +51,7 @@ from .report_sections import (
 __all__ = ["run", "compute", "write", "Page", "STEPS", "DOCS_DIR"]
 
 #: The analyses the report runs, in order (each writes into its own sub-directory).
-STEPS = ("gravity", "similarity", "modes", "simulate", "budget", "sweeps", "design")
+STEPS = ("gravity", "similarity", "modes", "simulate", "budget", "sweeps", "design", "campaign")
 #: The documentation of a source checkout (absent from an installed wheel).
 DOCS_DIR = Path(__file__).resolve().parents[2] / "docs"
 
@@ -63,9 +65,10 @@ def _animation(cfg, out_dir: Path) -> str:
         return f"not written: {' '.join(str(e).split())}"
 
 
-def compute(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda m: None) -> tuple:
+def compute(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda m: None, noise: bool = True) -> tuple:
     """Run the analyses of :data:`STEPS` into sub-directories of ``out_dir`` and the animation; return
-    ``(results, step_wall_time_s, animation)`` (results: step name → its JSON result)."""
+    ``(results, step_wall_time_s, animation)`` (results: step name → its JSON result).  ``noise``: the campaign's
+    falls carry the instrument's noise (the other steps run the configuration as it is)."""
     out_dir = Path(out_dir)
     modes = analyse_modes(cfg)  # the linear analysis, once: modes, the simulation's line labels and the budget
     runners = {
@@ -76,6 +79,8 @@ def compute(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda 
         "budget": lambda c, d, r: run_budget(c, d, progress=progress, gravity_result=r["gravity"], modes=modes),
         "sweeps": lambda c, d, r: run_sweep(c, d, workers=workers, scheduler=scheduler, progress=progress),
         "design": lambda c, d, r: run_design(c, d, progress=progress, gravity_result=r["gravity"]),
+        "campaign": lambda c, d, r: run_campaign(c, d, noise=noise, workers=workers, scheduler=scheduler,
+                                                 progress=progress),
     }
     n = len(STEPS) + 1
     results, timing = {}, {}
@@ -148,6 +153,8 @@ def write(cfg: Config, out_dir, results: dict, timing: dict, animation: str, wal
     budget_section(page, results["budget"])
     sweeps_section(page, results["sweeps"])
     design_section(page, results["design"], results)
+    if "campaign" in results:
+        campaign_section(page, results["campaign"])
     files_section(page, out_dir, animation, docs)
     _provenance_section(page, prov)
     page.h(1, "Effective configuration")
@@ -165,11 +172,11 @@ def write(cfg: Config, out_dir, results: dict, timing: dict, animation: str, wal
     return summary
 
 
-def run(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda m: None) -> dict:
+def run(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda m: None, noise: bool = True) -> dict:
     """Run the analyses into sub-directories of ``out_dir`` and write the page (:func:`compute`, :func:`write`)."""
     out_dir = Path(out_dir)
     t0 = time.perf_counter()
-    results, timing, animation = compute(cfg, out_dir, workers, scheduler, progress)
+    results, timing, animation = compute(cfg, out_dir, workers, scheduler, progress, noise=noise)
     summary = write(cfg, out_dir, results, timing, animation, wall_time_s=time.perf_counter() - t0)
     progress(f"wrote {out_dir / 'report.html'} in {summary['wall_time_s']:.1f} s")
     return summary

@@ -51,7 +51,8 @@ __all__ = ["run", "with_options", "FILES"]
 FILES = ["campaign.json", "campaign.csv", "fig_campaign_eta.png", "fig_campaign_sensitivity.png",
          "fig_noise_asd.png"]
 _CSV = ["index", "seed", "hash", "eta_estimate", "eta_uncertainty", "eta_injected", "eta_quadrature",
-        "sigma_noise", "rate_error_deg_s", "rate_error_direction_deg", "spin_phase_deg", "peak_dy_m", "valid",
+        "sigma_noise", "sigma_model", "attitude_bias_eta", "rate_error_deg_s", "rate_error_direction_deg",
+        "spin_phase_deg", "peak_dy_m", "valid",
         "wall_s"]
 
 
