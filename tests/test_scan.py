@@ -156,7 +156,7 @@ def test_the_design_section_does_not_change_a_case_key():
 
 
 def test_budget_measure_is_the_budget_analysis(tmp_path, capsys):
-    text = "simulation: {duration_s: 1.0}\ngravity: {spin_angles: 32, capsule: {n_nodes: 2000}}\n"
+    text = "simulation: {duration_s: 10.0}\ngravity: {spin_angles: 32, capsule: {n_nodes: 2000}}\n"
     f = tmp_path / "c.yaml"
     f.write_text(text)
     assert main(["--config", str(f), "--out", str(tmp_path / "o"), "--json", "-q", "sweep", "--param",

@@ -128,7 +128,7 @@ _COMMAND_HELP = {
                "nothing (stdout only)"),
     "gravity": ("capsule gravity per order at the worst location, spin harmonics, the A-B differential "
                 "(Figures 4, 5)", "fig4_forces.png, fig5_torques.png, gravity.json, gravity_orders.csv, "
-                "capsule_convergence.csv"),
+                "capsule_convergence.csv, fig_map.png, fig_map_orders.png, map.npz, fig_path.png, fig_compensation.png"),
     "similarity": ("similarity laws (Table 1, Figure 6) and the proof-mass requirements",
                    "table1.csv, fig6_similarity.png, requirements.json, similarity.json"),
     "modes": ("linearised modes, precession and commensurability (Figure 9)",
@@ -140,7 +140,7 @@ _COMMAND_HELP = {
     "sweep": ("release-tolerance sweeps on Dask (grid and Monte Carlo), resumable; with --param a scan of any "
               "numeric config fields measured by the named analyses",
               "sweeps.json, sweeps.csv, sweep_rate_error.png, sweep_cm_offset.png, sweep_inertia_ratio.png, "
-              "sweep_monte_carlo.png, sweep_store/ (with --param: scan.png, scan.json, scan.csv, sweep_store/)"),
+              "sweep_monte_carlo.png, scan.png, scan.json, scan.csv, sweep_store/"),
     "campaign": ("N falls, each with its own release draws and noise realisation, on Dask (resumable): each "
                  "fall's eta estimate, the combined estimate, systematic vs statistical parts, the eta reached at "
                  "95 % against N and the falls the goal needs",
