@@ -118,8 +118,9 @@ def validate_campaign(cfg: Config, lumps, body_radius_m: float, case_axes, w_max
     if not abs(a.tilt_deg) <= 90.0:
         raise ConfigError(f"campaign.attitude.tilt_deg: a tilt of the vertical within [-90, 90] deg, got {a.tilt_deg}")
     if not abs(a.rate_error_rad_s) < 2 * math.pi * cfg.release.spin_rate_hz:
-        raise ConfigError(f"campaign.attitude.rate_error_rad_s: a knowledge error smaller than the spin rate "
-                          f"({2 * math.pi * cfg.release.spin_rate_hz:.4g} rad/s), got {a.rate_error_rad_s}")
+        raise ConfigError(f"campaign.attitude.rate_error_rad_s, release.spin_rate_hz: the rate-knowledge error must be "
+                          f"smaller than the spin rate ({2 * math.pi * cfg.release.spin_rate_hz:.4g} rad/s), got "
+                          f"{a.rate_error_rad_s}")
     rate = math.hypot(2 * math.pi * cfg.release.spin_rate_hz, draw_extent(c.rate_error_deg_s) * math.pi / 180)
     if rate > w_max:
         raise ConfigError(f"campaign.rate_error_deg_s: draws up to {draw_extent(c.rate_error_deg_s):.4g} deg/s give "

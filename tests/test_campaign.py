@@ -205,3 +205,23 @@ def test_bench_campaign_counts_falls_per_minute_from_its_own_clock():
     assert b["parallel_efficiency"] == pytest.approx(b["one_worker_s"] / (2 * b["n_workers_s"]), rel=1e-12)
     w1, w2 = b["fall_wall_s"]["one_worker"], b["fall_wall_s"]["n_workers"]
     assert b["one_worker_s"] >= sum(w1) and b["n_workers_s"] >= max(max(w2), sum(w2) / 2)
+
+
+@pytest.mark.slow
+def test_combined_sigma_falls_as_one_over_root_n_and_matches_the_scatter():
+    """Sixteen noisy 28 s falls (draws fixed but the noise): the combined statistical σ of 16 falls against that
+    of the first 4 is 1/2 (to the spread of the falls' σ); the scatter of η̂ over the 16 falls against the falls'
+    σ within 2.5 × the Monte Carlo's own error (1/√30 of the σ); the injected η recovered within 2σ."""
+    cfg = load_config(text=SHORT.replace("duration_s: 14.0, falls: 4", "duration_s: 28.0, falls: 16"))
+    recs = _run(cfg, workers=2)
+    falls, ref = [r["result"] for r in recs[:-1]], recs[-1]["result"]
+    sig = np.array([f["eta_uncertainty"] for f in falls])
+    eta = np.array([f["eta_estimate"] for f in falls])
+    c4, c16 = combine(eta[:4], sig[:4]), combine(eta, sig)
+    ratio = c16["eta_uncertainty_statistical"] / c4["eta_uncertainty_statistical"]
+    assert ratio == pytest.approx(0.5, rel=3 * np.std(sig) / sig.mean() + 1e-9)
+    mc_err = 1.0 / math.sqrt(2 * (len(eta) - 1))
+    assert np.std(eta, ddof=1) == pytest.approx(sig.mean(), rel=2.5 * mc_err)
+    s = summarize_campaign(falls, ref, goal=5e-15, max_falls=1000)
+    b = s["systematic"]["fall_bias_eta"]
+    assert abs(s["combined"]["eta_estimate"] - 1e-13 - b) < 2 * s["combined"]["eta_uncertainty"]

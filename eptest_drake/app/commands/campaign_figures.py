@@ -77,7 +77,8 @@ def asd_figure(icfg, out: Path, record=None) -> str:
                   label="one noisy fall: ω0² (y_A − y_B), Welch")
     for k, lab in (("readout", "readout (both channels)"), ("thermal_A", "Brownian force, A"),
                    ("thermal_B", "Brownian force, B"), ("total", "model total")):
-        ax.loglog(f, m[f"{k}_m_s2"] / STANDARD_GRAVITY, lw=2 if k == "total" else 1, label=lab)
+        ax.loglog(f, m[f"{k}_m_s2"] / STANDARD_GRAVITY, lw=2 if k == "total" else 1, label=lab,
+                  ls="--" if k == "thermal_B" else "-")
     f_s = icfg.release.spin_rate_hz
     ax.axvline(f_s, color="k", ls=":", lw=1, label=f"f_s = {f_s:g} Hz")
     ax.set_xlabel("frequency [Hz]")
