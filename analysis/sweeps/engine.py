@@ -212,8 +212,8 @@ def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int]
     raises, the other cases still finish and are stored, then the first error is raised.  Ctrl-C shuts the
     cluster down and raises :class:`SweepInterrupted` (how many cases the store keeps).  Progress (cases done /
     total) and warnings go to ``progress`` (warnings to stderr when it is None).  ``task``: the function run per case (default
-    :func:`run_case_task`; tests wrap it); ``result_keys``: what a stored result must hold to be reused (default
-    a sweep case's; a scan passes its measures).
+    :func:`run_case_task`; tests wrap it); ``result_keys``: the keys a stored result of ``task`` must hold to be
+    reused (default: :func:`~.metrics.evaluate_case`'s).
     """
     task = task or run_case_task
     workers = check_workers(workers)
@@ -245,10 +245,11 @@ def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int]
     advance(progress, label, done, total, "cases")
     if not todo:
         return recs
-    state = {"done": done, "owner": None, "client": client, "keys": tuple(result_keys)}
+    state = {"done": done, "owner": None, "client": client}
     errors = []
     try:
-        _compute(config_yaml, recs, todo, store, task, workers, scheduler, state, errors, progress, warn, label)
+        _compute(config_yaml, recs, todo, store, task, workers, scheduler, state, errors, progress, warn, label,
+                 result_keys)
     except KeyboardInterrupt:
         if state["owner"] is not None:
             state["owner"].close()
@@ -264,7 +265,8 @@ def run_cases(config_yaml: str, cases: Sequence[Case], *, workers: Optional[int]
     return recs
 
 
-def _compute(config_yaml, recs, todo, store, task, workers, scheduler, state, errors, progress, warn, label):
+def _compute(config_yaml, recs, todo, store, task, workers, scheduler, state, errors, progress, warn, label,
+             result_keys=RESULT_KEYS):
     """Run the cases ``todo`` (indices into ``recs``), a window of them at a time, each under its case lock."""
     total = len(recs)
     locks: Dict[int, CaseLock] = {}
@@ -286,7 +288,7 @@ def _compute(config_yaml, recs, todo, store, task, workers, scheduler, state, er
         if not lock.acquire(blocking):
             lock.release()
             return False
-        old = _stored(store, r, lambda m: None, state["keys"])   # (a damaged record was reported in the first pass)
+        old = _stored(store, r, lambda m: None, result_keys)     # (a damaged record was reported before)
         if old is not None:                 # another run finished it while we waited
             lock.release()
             _use(r, old)

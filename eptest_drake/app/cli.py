@@ -4,10 +4,11 @@
 
 Commands: ``config`` (print the effective configuration), ``gravity`` (Figures 4/5 and the ordered gravity
 tables), ``similarity`` (Table 1, Figure 6, derived proof-mass requirements), ``modes`` (Figure 9, precession,
-commensurability), ``simulate`` (Figures 10-12, the EP estimate), ``sweep`` (release tolerances on Dask; with
+commensurability), ``simulate`` (Figures 10-12, the EP estimate), ``campaign`` (N noisy falls: the η a
+campaign reaches at 95 % and the falls the goal needs), ``sweep`` (release tolerances on Dask; with
 ``--param PATH=START:STOP:N`` a scan of any numeric config field), ``design`` (the spin rate and package
 inertia that maximise the commensurability margin), ``report`` (the main job: everything, one HTML/Markdown
-page), ``golden`` (headline numbers vs the golden file), ``bench gravity|modes|simulate|sweep|map``
+page), ``golden`` (headline numbers vs the golden file), ``bench gravity|modes|simulate|sweep|map|campaign``
 (timings with ratios against baselines measured in the same run).
 Every command writes the effective configuration (``config.yaml``) beside its outputs in ``--out``
 (default ``out/``) and with ``--json`` prints its result as JSON on stdout; progress goes to stderr (one bar
@@ -29,7 +30,7 @@ from eptest_drake.analysis.sweeps import SchedulerError, check_scheduler
 from eptest_drake.config import ConfigError, config_text, dump_config, load_config, shipped_configs, validate
 
 from . import bench, figures, golden, jsonio, report
-from .commands import budget, design, gravity, modes, scan, similarity, simulate, sweep
+from .commands import budget, campaign, design, gravity, modes, scan, similarity, simulate, sweep
 from .outputs import ReplaceTogether, outputs_of, probe_writable, write_text
 from .progress import Progress
 
@@ -75,12 +76,18 @@ def _cmd_sweep(cfg, out, args):
     return sweep.run(cfg, out, workers=args.workers, scheduler=args.scheduler, progress=_progress)
 
 
+def _cmd_campaign(cfg, out, args):
+    return campaign.run(cfg, out, noise=not args.no_noise, workers=args.workers, scheduler=args.scheduler,
+                        progress=_progress)
+
+
 def _cmd_design(cfg, out, args):
     return design.run(cfg, out, confirm=not args.no_confirm, progress=_progress)
 
 
 def _cmd_report(cfg, out, args):
-    return report.run(cfg, out, workers=args.workers, scheduler=args.scheduler, progress=_progress)
+    return report.run(cfg, out, workers=args.workers, scheduler=args.scheduler, progress=_progress,
+                      noise=not args.no_noise)
 
 
 def _cmd_golden(cfg, out, args):
@@ -103,6 +110,8 @@ def _cmd_bench(cfg, out, args):
         return bench.bench_simulate(cfg, progress=_progress)
     if args.what == "map":
         return bench.bench_map(cfg, progress=_progress)
+    if args.what == "campaign":
+        return bench.bench_campaign(cfg, progress=_progress)
     return bench.bench_sweep(cfg, progress=_progress)
 
 
@@ -133,6 +142,11 @@ _COMMAND_HELP = {
               "numeric config fields measured by the named analyses (its files: scan.*)",
               "sweeps.json, sweeps.csv, sweep_rate_error.png, sweep_cm_offset.png, sweep_inertia_ratio.png, "
               "sweep_monte_carlo.png, scan.png, scan.json, scan.csv, sweep_store/"),
+    "campaign": ("N falls, each with its own release draws and noise realisation, on Dask (resumable): each "
+                 "fall's eta estimate, the combined estimate, systematic vs statistical parts, the eta reached at "
+                 "95 % against N and the falls the goal needs",
+                 "campaign.json, campaign.csv, fig_campaign_eta.png, fig_campaign_sensitivity.png, fig_noise_asd.png, "
+                 "campaign_store/"),
     "design": ("choose the spin rate and C's principal moments that maximise the commensurability margin, map "
                "the design space, confirm with a full fall and its budget",
                "fig_design_space.png, fig_design_cuts.png, design.json, design.csv, design_space.csv, "
@@ -193,7 +207,14 @@ def _parser() -> argparse.ArgumentParser:
     sp["config"].add_argument("--list", action="store_true", help="list the shipped configurations by name")
     sp["simulate"].add_argument("--duration", type=float, metavar="S", help="fall duration [s] (default 28)")
     sp["simulate"].add_argument("--eta", type=float, metavar="X", help="injected EP violation eta (default 0)")
-    for name in ("sweep", "report"):
+    sp["campaign"].add_argument("--falls", type=int, metavar="N", help="falls in the campaign (default: "
+                                "campaign.falls, 8)")
+    sp["campaign"].add_argument("--eta", type=float, metavar="X", help="eta injected in every fall (default: "
+                                "campaign.eta, 0)")
+    for name in ("campaign", "report"):
+        sp[name].add_argument("--no-noise", action="store_true",
+                              help="campaign falls without the instrument's noise (noise section off)")
+    for name in ("sweep", "report", "campaign"):
         sp[name].add_argument("--workers", type=int, metavar="N", help="local Dask workers (default: cores)")
         sp[name].add_argument("--scheduler", metavar="ADDRESS", help="use an existing Dask scheduler instead")
     sp["sweep"].add_argument("--param", action="append", metavar="PATH=START:STOP:N",
@@ -211,7 +232,8 @@ def _parser() -> argparse.ArgumentParser:
                        ("modes", "linearisation + eigen-analysis, 1 and 10 detectors"),
                        ("simulate", "the full Diagram's fall against the bare plant's"),
                        ("sweep", "the same small sweep on 1 worker and on N"),
-                       ("map", "the interior map's kernel on 1e4 points vs the per-point engine and brute force")):
+                       ("map", "the interior map's kernel on 1e4 points vs the per-point engine and brute force"),
+                       ("campaign", "falls per minute with every source on, 1 worker and N")):
         bsub.add_parser(what, help=text, description=f"bench {what}: {text}; ratios against a baseline measured "
                         "in the same run.", epilog="Writes nothing; prints its timings (JSON with --json).",
                         parents=[common])
@@ -220,9 +242,10 @@ def _parser() -> argparse.ArgumentParser:
 
 _COMMANDS = {"config": _cmd_config, "gravity": _cmd_gravity, "similarity": _cmd_similarity,
              "modes": _cmd_modes, "simulate": _cmd_simulate, "budget": _cmd_budget, "sweep": _cmd_sweep,
-             "report": _cmd_report, "golden": _cmd_golden, "bench": _cmd_bench, "design": _cmd_design}
+             "report": _cmd_report, "golden": _cmd_golden, "bench": _cmd_bench, "design": _cmd_design,
+             "campaign": _cmd_campaign}
 #: commands that write files in --out (the others print only)
-_WRITES = ("gravity", "similarity", "modes", "simulate", "budget", "sweep", "report", "design")
+_WRITES = ("gravity", "similarity", "modes", "simulate", "budget", "sweep", "report", "design", "campaign")
 
 
 def _apply_options(cfg, args):
@@ -233,7 +256,11 @@ def _apply_options(cfg, args):
             raise ConfigError(f"--{opt}: must be a finite number, got {v}")
     if getattr(args, "duration", None) is not None:
         cfg = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, duration_s=args.duration))
-    if getattr(args, "eta", None) is not None:
+    if args.command == "campaign":                    # --falls and --eta are the campaign's
+        if args.falls is not None and args.falls < 1:
+            raise ConfigError(f"--falls: must be >= 1, got {args.falls}")
+        cfg = campaign.with_options(cfg, args.falls, args.eta)
+    elif getattr(args, "eta", None) is not None:
         cfg = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, eta=args.eta))
     for opt in ("measure", "log"):
         if getattr(args, opt, None) and not getattr(args, "param", None):

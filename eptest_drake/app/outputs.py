@@ -107,13 +107,15 @@ OUTPUTS = {
     "budget": ("budget.json", "budget.csv", "fig_budget.png"),
     "sweep": ("sweeps.json", "sweeps.csv", "sweep_rate_error.png", "sweep_cm_offset.png", "sweep_inertia_ratio.png",
               "sweep_monte_carlo.png", "scan.png", "scan.json", "scan.csv"),
+    "campaign": ("campaign.json", "campaign.csv", "fig_campaign_eta.png", "fig_campaign_sensitivity.png",
+                 "fig_noise_asd.png"),
     "design": ("fig_design_space.png", "fig_design_cuts.png", "design.json", "design.csv", "design_space.csv",
                "design_config.yaml"),
 }
 #: The report's own files and its sub-directories (one per analysis, each holding that command's outputs).
 REPORT_FILES = ("report.html", "report.md", "report.json", "animation.html", "config.yaml")
 REPORT_STEPS = {"gravity": "gravity", "similarity": "similarity", "modes": "modes", "simulate": "simulate",
-                "budget": "budget", "sweeps": "sweep", "design": "design"}
+                "budget": "budget", "sweeps": "sweep", "design": "design", "campaign": "campaign"}
 #: a figure may be written in any of these formats (``--format``; a PDF gets a PNG beside it)
 _FIGURE_FORMATS = ("png", "svg", "pdf")
 
