@@ -26,7 +26,9 @@ Free fall (paper "Detector Dynamics", Figures 10-12):
 Requirements (paper "Conclusions"):
 
 - :mod:`.budget`: the error budget at f_s;
-- :mod:`.sweeps` (package): release-tolerance sweeps and campaigns on Dask.
+- :mod:`.sweeps` (package): release-tolerance sweeps and scans on Dask;
+- :mod:`.campaign`, :mod:`.campaign_stats`, :mod:`.attitude_knowledge`: a campaign of noisy falls on the sweeps'
+  engine, its combined estimate, η at 95 % against N, and the EP template from an estimated attitude.
 
 The commands that write these results are in the app layer (``eptest_drake.app.commands``).
 """

@@ -155,7 +155,7 @@ def test_budget_capsule_term_along_a_moving_path_short():
     from eptest_drake.analysis.budget import error_budget, pair_differential
 
     cfg = load_config(text="gravity: {p_KB_K_m: [0.0, 0.1, 0.5], capsule: {n_nodes: 2000}}\nsimulation: "
-                           "{duration_s: 3.0, capsule_accel_W_m_s2: [0.0, 0.0, 0.2]}")
+                           "{duration_s: 10.0, capsule_accel_W_m_s2: [0.0, 0.0, 0.018]}")   # the same 0.9 m path in 10 s
     b = error_budget(cfg, pair_differential(cfg))
     cp = b["capsule_path"]
     assert cp["moving"] and cp["travel_m"] == pytest.approx(0.9, rel=1e-9, abs=0)

@@ -160,7 +160,7 @@ def test_design_space_map_agrees_with_the_exact_evaluation():
 
 def test_design_command_json_confirms_with_a_fall_and_its_budget(tmp_path, capsys):
     f = tmp_path / "c.yaml"
-    f.write_text(SMALL + "simulation: {duration_s: 2.0}\ngravity: {spin_angles: 32, capsule: {n_nodes: 2000}}\n")
+    f.write_text(SMALL + "simulation: {duration_s: 15.0}\ngravity: {spin_angles: 32, capsule: {n_nodes: 2000}}\n")
     assert main(["--config", str(f), "--out", str(tmp_path / "o"), "--json", "-q", "design"]) == 0
     out = json.loads(capsys.readouterr().out)
     for k in ("spin_rate_hz", "inertia_kg_m2", "margin_bins", "default_margin_bins", "confirmed"):
@@ -168,7 +168,7 @@ def test_design_command_json_confirms_with_a_fall_and_its_budget(tmp_path, capsy
     assert len(out["inertia_kg_m2"]) == 3 and out["margin_bins"] >= out["default_margin_bins"]
     conf = out["confirmed"]
     assert math.isfinite(conf["eta_estimate"]) and conf["eta_uncertainty"] > 0
-    assert conf["duration_s"] == pytest.approx(2.0, abs=0.02) and conf["budget"]["total_linear_eta"] > 0
+    assert conf["duration_s"] == pytest.approx(15.0, abs=0.02) and conf["budget"]["total_linear_eta"] > 0
     # the design's line set holds the modes' one: its margin is at most the one modes reports for the design
     assert out["margin_bins"] <= conf["modes"]["closest_bins"] + 1e-12
     # the linearised elastic detector precesses prograde: the minor-axis constraint as Drake's dynamics see it

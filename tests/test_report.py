@@ -110,7 +110,7 @@ def test_every_data_file_the_animation_and_the_docs_are_linked(report):
     html = (report / "report.html").read_text()
     hrefs = set(re.findall(r"<a href='([^'#]+)'", html))
     data = {str(p.relative_to(report)) for p in report.rglob("*") if p.is_file()
-            and p.suffix in (".json", ".csv", ".npz", ".yaml") and "sweep_store" not in p.parts}
+            and p.suffix in (".json", ".csv", ".npz", ".yaml") and not {"sweep_store", "campaign_store"} & set(p.parts)}
     data.discard("reduced.yaml")         # the test's own input, not an output
     assert data <= hrefs, sorted(data - hrefs)
     assert "animation.html" in hrefs
@@ -145,7 +145,7 @@ def test_provenance_in_the_page_and_every_json_file(report):
     cfg_text = (report / "config.yaml").read_text()
     prov = jsonio.provenance(cfg_text)
     assert prov["config_sha256"] in html and prov["versions"]["drake"] in html
-    files = [p for p in report.rglob("*.json") if "sweep_store" not in p.parts]
+    files = [p for p in report.rglob("*.json") if not {"sweep_store", "campaign_store"} & set(p.parts)]
     assert len(files) >= 8
     for p in files:
         d = json.loads(p.read_text(), parse_constant=lambda c: pytest.fail(f"{p}: {c} is not strict JSON"))

@@ -135,5 +135,5 @@ def run(cfg: Config, out_dir, *, noise: bool = True, workers: Optional[int] = No
             w.writeheader()
             for f in falls:
                 w.writerow({k: repr(f[k]) if isinstance(f[k], float) else f[k] for k in _CSV})
-        jsonio.write(out / "campaign.json", result, dump_config(base))
+        jsonio.write(out / "campaign.json", result, dump_config(cfg))
     return result
