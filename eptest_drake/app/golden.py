@@ -134,15 +134,19 @@ def _campaign_numbers(res):
     if cp is None:
         return []
     src = "eptest-drake campaign on the embedded default (8 falls of 28 s, the instrument's noise; docs/noise.md)"
+    # the statistics of 8 noisy falls move by about 1 % under a rounding-level change of the forces (measured:
+    # 0.95 % between the Python and the compiled force path, whose falls differ by 5e-23 m): each noisy fall's
+    # line fit refines its nuisance frequencies, and the Birge-scaled σ of 8 falls amplifies that; 5 % drift
+    stat_drift = 0.05
     return [
         dict(name="instrument noise of the differential channel at f_s (model)", unit="g/rtHz",
              ours=cp["noise"]["total_g_per_rthz_at_fs"], drift_rel=1e-9, paper=None, paper_check=None,
              paper_tol=None, source="docs/noise.md; the class of GReAT (Iafolla et al., Mem. SAIt 2008): about "
              "1e-14 g/rtHz"),
         dict(name="campaign: per-fall sigma of eta (statistical part)", unit="1",
-             ours=cp["statistical"]["per_fall_sigma_eta"], drift_rel=1e-6, paper=None, paper_check=None,
+             ours=cp["statistical"]["per_fall_sigma_eta"], drift_rel=stat_drift, paper=None, paper_check=None,
              paper_tol=None, source=src),
-        dict(name="campaign: eta reached at 95 % confidence", unit="1", ours=cp["eta_95"], drift_rel=1e-6,
+        dict(name="campaign: eta reached at 95 % confidence", unit="1", ours=cp["eta_95"], drift_rel=stat_drift,
              paper=5e-15, paper_check="below", paper_tol=None,
              source=src + "; the goal eta = 5e-15 at 95 % (GiZero, AIP Conf. Proc. 1998)"),
         dict(name="campaign: falls the goal needs", unit="falls", ours=float(cp["falls_needed_for_goal"] or 0),
