@@ -202,18 +202,7 @@ def bench_sweep(cfg: Config, progress: Optional[Callable[[str], None]] = S.stder
     base = {"sweep.duration_s": float(duration_s)}
     sw = S.grid_sweep("bench", {"rate_error_deg_s": list(np.linspace(0.05, 0.5, n_cases))}, seed=cfg.sweep.seed,
                       base=base)
-    times, results, walls, load = {}, {}, {}, {}
-    for n in (1, workers):
-        load[n] = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
-        t0 = time.perf_counter()
-        with S.Cluster(n, None) as cl:
-            cl.client.run(S.warm_up)
-            t1 = time.perf_counter()
-            recs = S.run_cases(text, sw.cases, client=cl.client, progress=progress, label=f"bench {n} worker(s)")
-            t2 = time.perf_counter()
-        times[n] = (t1 - t0, t2 - t1)
-        results[n] = [r["result"] for r in recs]
-        walls[n] = [r["wall_s"] for r in recs]
+    times, results, walls, load = _on_one_and_n_workers(text, sw.cases, workers, progress)
     t_one, t_n = times[1][1], times[workers][1]
     return {"one_worker_s": t_one, "n_workers_s": t_n, "workers": workers, "cases": n_cases,
             "case_duration_s": float(duration_s), "cores": os.cpu_count(),
@@ -225,6 +214,26 @@ def bench_sweep(cfg: Config, progress: Optional[Callable[[str], None]] = S.stder
             "case_wall_s": {"one_worker": walls[1], "n_workers": walls[workers]},
             "load_average_before": {"one_worker": load[1], "n_workers": load[workers]},
             "note": "other processes on the machine share the cores: read the efficiency with the load average"}
+
+
+def _on_one_and_n_workers(text: str, cases, workers: int, progress, **run_kw):
+    """The same ``cases`` on a 1-worker and on a ``workers``-worker local cluster, each after a warm-up task:
+    ``(times {n: (start-up s, run s)}, results {n: [result, ...]}, walls {n: [case wall s, ...]},
+    load {n: 1-minute load average before})``; ``run_kw`` go to :func:`~eptest_drake.analysis.sweeps.run_cases`."""
+    times, results, walls, load = {}, {}, {}, {}
+    for n in (1, workers):
+        load[n] = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+        t0 = time.perf_counter()
+        with S.Cluster(n, None) as cl:
+            cl.client.run(S.warm_up)
+            t1 = time.perf_counter()
+            recs = S.run_cases(text, cases, client=cl.client, progress=progress, label=f"bench {n} worker(s)",
+                               **run_kw)
+            t2 = time.perf_counter()
+        times[n] = (t1 - t0, t2 - t1)
+        results[n] = [r["result"] for r in recs]
+        walls[n] = [r["wall_s"] for r in recs]
+    return times, results, walls, load
 
 
 def bench_campaign(cfg: Config, progress: Optional[Callable[[str], None]] = S.stderr_progress, *,
@@ -244,19 +253,8 @@ def bench_campaign(cfg: Config, progress: Optional[Callable[[str], None]] = S.st
     base = campaign_base(c, noise=True)
     cases = [k for k in fall_cases(base) if k.sweep != REFERENCE]
     text = dump_config(base)
-    times, results, walls, load = {}, {}, {}, {}
-    for n in (1, workers):
-        load[n] = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
-        t0 = time.perf_counter()
-        with S.Cluster(n, None) as cl:
-            cl.client.run(S.warm_up)
-            t1 = time.perf_counter()
-            recs = S.run_cases(text, cases, client=cl.client, progress=progress, label=f"bench {n} worker(s)",
-                               task=fall_task, result_keys=FALL_KEYS)
-            t2 = time.perf_counter()
-        times[n] = (t1 - t0, t2 - t1)
-        results[n] = [r["result"] for r in recs]
-        walls[n] = [r["wall_s"] for r in recs]
+    times, results, walls, load = _on_one_and_n_workers(text, cases, workers, progress, task=fall_task,
+                                                        result_keys=FALL_KEYS)
     t_one, t_n = times[1][1], times[workers][1]
     return {"falls": n_falls, "fall_duration_s": float(duration_s), "workers": workers, "cores": os.cpu_count(),
             "one_worker_s": t_one, "n_workers_s": t_n, "falls_per_minute": 60.0 * n_falls / t_n,
