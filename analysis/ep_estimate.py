@@ -151,7 +151,6 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
     t = rec.t
     y = rec.measured[:, 2] if signal is None else np.asarray(signal, float)
     T = t[-1] - t[0]
-    fs = (t.size - 1) / T
     b = 1.0 / T
     band = 2 * f_s + 12 * b if band_hz is None else float(band_hz)
     lines_H = response.get("lines")
@@ -184,18 +183,8 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
             continue
         kept.append(ln)
     lines = kept
-    f, A = amplitude_spectrum(y, fs, win="nuttall_c1")
-    pk = find_peaks(f, A, min_rel=extra_rel, max_peaks=60, win="nuttall_c1", n_samples=t.size,
-                    min_separation_hz=1.5 * b, fmin=0.5 * b)
-    # a peak is a line only well above the spectrum's broadband floor (the median over the band: readout noise
-    # when there is some, the numerical floor otherwise); noise peaks fitted as lines would absorb the noise
-    inband = (f > 0.5 * b) & (f < band)
-    broadband = float(np.median(A[inband])) if np.any(inband) else 0.0
-    for p in pk:
-        if p.amplitude < 5.0 * broadband:
-            continue
-        if abs(p.frequency_hz - f_s) > 1.5 * b and all(abs(p.frequency_hz - ln[4]) > 1.5 * b for ln in lines):
-            lines.append((f"unexplained {p.frequency_hz:.4f} Hz", "extra", 0, 0, p.frequency_hz))
+    for fp in _unexplained_peaks(t, y, f_s, [ln[4] for ln in lines], extra_rel=extra_rel, band=band):
+        lines.append((f"unexplained {fp:.4f} Hz", "extra", 0, 0, fp))
     fit0 = fit_lines(t, y, [ln[4] for ln in lines], templates=tmpl, poly=poly, win=win)
     big = max(fit0.amplitudes.max(), 1e-300)
     # parameters: λ, and the frequency of every clearly present elastic/unexplained line
@@ -231,24 +220,35 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
     return est
 
 
+def _unexplained_peaks(t, y, f_s: float, known_hz, *, extra_rel: float, band: float) -> list:
+    """Frequencies [Hz] of the peaks of ``y``'s spectrum that no known line explains, in the order found: well
+    above the spectrum's broadband floor (5 × its median over 0.5/T to ``band``: readout noise when there is
+    some, the numerical floor otherwise; noise peaks fitted as lines would absorb the noise) and more than
+    1.5 bins from f_s, from every frequency of ``known_hz`` and from every peak already taken."""
+    T = t[-1] - t[0]
+    b = 1.0 / T
+    f, A = amplitude_spectrum(y, (t.size - 1) / T, win="nuttall_c1")
+    pk = find_peaks(f, A, min_rel=extra_rel, max_peaks=60, win="nuttall_c1", n_samples=t.size,
+                    min_separation_hz=1.5 * b, fmin=0.5 * b)
+    inband = (f > 0.5 * b) & (f < band)
+    broadband = float(np.median(A[inband])) if np.any(inband) else 0.0
+    taken, out = list(known_hz), []
+    for p in pk:
+        if p.amplitude >= 5.0 * broadband and abs(p.frequency_hz - f_s) > 1.5 * b and \
+                all(abs(p.frequency_hz - k) > 1.5 * b for k in taken):
+            taken.append(p.frequency_hz)
+            out.append(p.frequency_hz)
+    return out
+
+
 def _pinned_fit(rec, y, s, tmpl, f_s, pinned, response, *, win, poly, extra_rel, band) -> "EtaEstimate":
     """The fit of a difference of falls: every line of ``pinned`` (the dynamics fall's estimate) at its fitted
     frequency, held fixed, plus any peak of this record clear of them (at its peak frequency); no frequency is
     refined, since a difference record holds too little of λ to place it."""
     t = rec.t
-    T = t[-1] - t[0]
-    fs = (t.size - 1) / T
-    b = 1.0 / T
     final = [(name, fr, kind) for name, fr, _, _, kind in pinned.named_lines]
-    f, A = amplitude_spectrum(y, fs, win="nuttall_c1")
-    pk = find_peaks(f, A, min_rel=extra_rel, max_peaks=60, win="nuttall_c1", n_samples=t.size,
-                    min_separation_hz=1.5 * b, fmin=0.5 * b)
-    inband = (f > 0.5 * b) & (f < band)
-    broadband = float(np.median(A[inband])) if np.any(inband) else 0.0
-    for p in pk:
-        if p.amplitude >= 5.0 * broadband and abs(p.frequency_hz - f_s) > 1.5 * b and \
-                all(abs(p.frequency_hz - ln[1]) > 1.5 * b for ln in final):
-            final.append((f"unexplained {p.frequency_hz:.4f} Hz", p.frequency_hz, "extra"))
+    for fp in _unexplained_peaks(t, y, f_s, [ln[1] for ln in final], extra_rel=extra_rel, band=band):
+        final.append((f"unexplained {fp:.4f} Hz", fp, "extra"))
     fit = fit_lines(t, y, [ln[1] for ln in final], templates=tmpl, poly=poly, win=win)
     # a source's own component in quadrature with the EP signal is part of that source (the EP fit separates it),
     # not junk the fit leaves: here σ is the noise at f_s alone
