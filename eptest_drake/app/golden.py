@@ -7,7 +7,8 @@ the stored value, or when ours leaves the paper's band.  Regenerate it (and revi
     eptest-drake golden --write eptest_drake/data/golden_headline.json
 
 Each entry: ``name``, ``unit``, ``ours`` (the stored value), ``drift_rel`` (allowed relative drift of ours),
-``paper`` (the paper's value or bound, or null), ``paper_check`` (``"rel"``: |ours/paper − 1| ≤ paper_tol;
+``allowed_range`` (optional ``[low, high]``: ours is compared within it instead of by ``drift_rel``; for an
+integer derived from a noisy statistic), ``paper`` (the paper's value or bound, or null), ``paper_check`` (``"rel"``: |ours/paper − 1| ≤ paper_tol;
 ``"below"``: ours < paper; ``"above"``: ours > paper; null: no paper comparison), ``paper_tol``, ``source``.
 """
 
@@ -25,6 +26,8 @@ from .commands.gravity import run as run_gravity
 from .commands.modes import run as run_modes
 from .commands.similarity import run as run_similarity
 from .commands.simulate import run as run_simulate
+from eptest_drake.analysis.campaign_stats import falls_needed
+
 from .outputs import probe_writable, write_text
 
 __all__ = ["headline_numbers", "headline_from_results", "compute_results", "write_golden", "compare_to_golden",
@@ -129,15 +132,31 @@ def _map_numbers(res):
     return rows
 
 
+#: Allowed relative drift of the campaign's statistical rows across machines.  Measured: the same commit and
+#: seeds on two machines of one kind gave a per-fall σ 4.98 % and an η_95 4.7 % apart; perturbing the drawn rate
+#: errors by 1e-15 relative (``campaign.rate_error_deg_s.mean`` × (1 + k·1e-15), k = 1..3) moved them by 1.2-1.3 %
+#: on one machine (tests/test_golden.py::test_campaign_rows_hold_under_a_rounding_level_perturbation, slow).
+#: 8 noisy falls' Birge-scaled σ amplify rounding-level differences of the forces (each fall's line fit refines
+#: its nuisance frequencies); three times the largest measured difference.
+CAMPAIGN_STAT_DRIFT = 0.15
+
+
+def falls_needed_range(cp: dict, drift: float = CAMPAIGN_STAT_DRIFT) -> list:
+    """[low, high]: the falls the goal needs (:func:`~eptest_drake.analysis.campaign_stats.falls_needed`) with
+    the per-fall σ at (1 − drift) and (1 + drift) times the campaign's, the bias as computed; an integer derived
+    from a noisy statistic is compared within that range, not exactly.  0 stands for "not reachable"."""
+    sigma_1, bias = cp["statistical"]["per_fall_sigma_eta"], cp["systematic"]["eta_bias"]
+    max_falls = max(int(cp.get("max_falls") or 1000), 1)
+    out = [falls_needed(cp["goal_eta"], sigma_1 * f, bias, max_falls) for f in (1.0 - drift, 1.0 + drift)]
+    return [float(n or 0) for n in out]
+
+
 def _campaign_numbers(res):
     cp = res.get("campaign")
     if cp is None:
         return []
     src = "eptest-drake campaign on the embedded default (8 falls of 28 s, the instrument's noise; docs/noise.md)"
-    # the statistics of 8 noisy falls move by about 1 % under a rounding-level change of the forces (measured:
-    # 0.95 % between the Python and the compiled force path, whose falls differ by 5e-23 m): each noisy fall's
-    # line fit refines its nuisance frequencies, and the Birge-scaled σ of 8 falls amplifies that; 5 % drift
-    stat_drift = 0.05
+    stat_drift = CAMPAIGN_STAT_DRIFT
     return [
         dict(name="instrument noise of the differential channel at f_s (model)", unit="g/rtHz",
              ours=cp["noise"]["total_g_per_rthz_at_fs"], drift_rel=1e-9, paper=None, paper_check=None,
@@ -150,8 +169,9 @@ def _campaign_numbers(res):
              paper=5e-15, paper_check="below", paper_tol=None,
              source=src + "; the goal eta = 5e-15 at 95 % (GiZero, AIP Conf. Proc. 1998)"),
         dict(name="campaign: falls the goal needs", unit="falls", ours=float(cp["falls_needed_for_goal"] or 0),
-             drift_rel=1e-9, paper=None, paper_check=None, paper_tol=None,
-             source=src + "; 0: the goal cannot be reached within campaign.max_falls"),
+             drift_rel=1.0, allowed_range=falls_needed_range(cp), paper=None, paper_check=None, paper_tol=None,
+             source=src + "; 0: the goal cannot be reached within campaign.max_falls; compared within "
+             "allowed_range, the falls needed with the per-fall sigma moved by its allowed drift"),
     ]
 
 
@@ -228,7 +248,11 @@ def compare_to_golden(current: list[dict], golden: list[dict]) -> list[str]:
             continue
         ours = cur[name]["ours"]
         ref = gold["ours"]
-        if abs(ours - ref) > gold["drift_rel"] * abs(ref):
+        rng = gold.get("allowed_range")
+        if rng is not None:
+            if not rng[0] <= ours <= rng[1]:
+                msgs.append(f"{name}: {ours:.10g} {gold['unit']} is outside the golden range [{rng[0]:g}, {rng[1]:g}]")
+        elif abs(ours - ref) > gold["drift_rel"] * abs(ref):
             msgs.append(f"{name}: {ours:.10g} {gold['unit']} drifted from the golden {ref:.10g} "
                         f"(allowed {gold['drift_rel']:g} relative)")
         check, paper = gold["paper_check"], gold["paper"]
