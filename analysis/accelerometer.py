@@ -13,7 +13,7 @@ import numpy as np
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 
-from eptest_drake.systems.capacitive_sensor import electrode_point
+from eptest_drake.model.sensor import electrode_point
 from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
 
 from .linearize import linearize_detector

@@ -38,7 +38,7 @@ def estimated_attitude(R_WC, t, spin_phase_error_deg: float, tilt_deg: float, ra
 
 def attitude_bias(rec, est, res, attitude) -> dict:
     """The EP estimate of the fall ``rec`` refitted with the template of the estimated attitude
-    (:func:`estimated_attitude` with ``attitude``, a :class:`~eptest_drake.schema_noise.AttitudeKnowledgeConfig`),
+    (:func:`estimated_attitude` with ``attitude``, a :class:`~eptest_drake.schema.noise.AttitudeKnowledgeConfig`),
     the same response, lines and record: ``{"eta_estimate_attitude", "attitude_bias_eta"}`` (the second minus
     ``est.eta``, the estimate with the true attitude).  ``res``: the fall's
     :func:`~eptest_drake.analysis.fall_analysis.analyse_record` result."""

@@ -4,7 +4,7 @@ Each term is a differential acceleration at f_s [m/s² and g] and its equivalent
 along W's vertical, so η_equiv = a / g_local), with its uncertainty σ and a stable ``key``:
 
 1. ``capsule_engine``: the differential A − B P1 acceleration of the proof-mass pair from the gravity engine
-   (:mod:`eptest_drake.gravity`); σ: the series' truncation, the change when two more orders are included;
+   (:mod:`eptest_drake.engines.gravity`); σ: the series' truncation, the change when two more orders are included;
 2. ``capsule_diagram``: the EP fit of the Diagram's response to the capsule's gravity (the difference of falls
    with it on and off, fitted with the dynamics fall's line frequencies);
 3. ``dynamics``: the EP estimate of a fall with η = 0 and no gravity sources (release errors and CM offsets
@@ -37,7 +37,7 @@ import dataclasses
 import numpy as np
 
 from eptest_drake.config import ConfigError
-from eptest_drake.constants import STANDARD_GRAVITY
+from eptest_drake.model.constants import STANDARD_GRAVITY
 
 from .accelerometer import template_response
 from .budget_terms import (  # noqa: F401  (re-exported: the budget's closed forms)

@@ -11,8 +11,8 @@ import numpy as np
 
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.config import pair_proof_masses
-from eptest_drake.constants import EARTH_GM, EARTH_RADIUS, STANDARD_GRAVITY
-from eptest_drake.gravity import capsule_field, differential_P1, proof_mass_gravity
+from eptest_drake.model.constants import EARTH_GM, EARTH_RADIUS, STANDARD_GRAVITY
+from eptest_drake.engines.gravity import capsule_field, differential_P1, proof_mass_gravity
 from eptest_drake.systems.ep_violation import local_gravity
 
 from .spectra import window
@@ -116,7 +116,7 @@ def make_term(key: str, name: str, eta: float, gl: float, source: str, *, fit_si
 
 def pair_differential(cfg, max_order=None) -> dict:
     """The gravity engine's differential A − B P1 of the configured pair, as the gravity command reports it
-    (``{"differential_P1_accel_g"}`` in g; :func:`eptest_drake.gravity.differential_P1`), to ``max_order``
+    (``{"differential_P1_accel_g"}`` in g; :func:`eptest_drake.engines.gravity.differential_P1`), to ``max_order``
     (default ``gravity.max_order``).
 
     Tested in: tests/test_budget.py::test_budget_short_fall_is_consistent

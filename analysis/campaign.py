@@ -20,8 +20,8 @@ from typing import List
 import numpy as np
 
 from eptest_drake.config import Config
-from eptest_drake.noise_model import instrument_config
-from eptest_drake.systems.instrument_noise import differential_noise_asd
+from eptest_drake.model.noise import instrument_config
+from eptest_drake.model.noise import differential_noise_asd
 
 from .attitude_knowledge import attitude_bias
 from .fall import run_fall
@@ -43,7 +43,7 @@ REFERENCE = "campaign_reference"
 
 
 def draw(rng: np.random.Generator, d) -> float:
-    """One value of a :class:`~eptest_drake.schema_noise.DistributionConfig` from ``rng``: ``fixed`` → mean;
+    """One value of a :class:`~eptest_drake.schema.noise.DistributionConfig` from ``rng``: ``fixed`` → mean;
     ``normal`` → mean + width·N(0, 1); ``uniform`` → mean + width·U(−1, 1); ``rayleigh`` → width·√(N₁² + N₂²).
     Each kind consumes the same two normal draws and one uniform (so changing one draw's kind leaves the others
     of that fall unchanged).
@@ -133,7 +133,7 @@ def campaign_base(cfg: Config, *, noise: bool = True) -> Config:
 def model_sigma(cfg: Config, est, rec) -> float:
     """σ of this fall's η̂ for the configured noise: the estimator's covariance for white noise of the model's
     level at f_s (per-sample variance S_y(f_s) fs/2, S_y the reading's PSD of
-    :func:`~eptest_drake.systems.instrument_noise.differential_noise_asd`), i.e. its sandwich error rescaled
+    :func:`~eptest_drake.model.noise.differential_noise_asd`), i.e. its sandwich error rescaled
     from the residual's variance to the model's: σ_formal √(S_y fs/2)/σ_residual.  It counts the nuisance lines
     the fit carries next to f_s, which a lone-line formula does not; 0 without noise.
 

@@ -2,7 +2,7 @@
 the detector's path, the largest release speed relative to the capsule, and the compensation masses.
 
 Frames and units: K the capsule; positions [m], accelerations [g], masses [kg].  Each part is computed by the
-core (:mod:`eptest_drake.interior_map`, :mod:`eptest_drake.compensation`) and by
+core (:mod:`eptest_drake.capsule.interior_map`, :mod:`eptest_drake.capsule.compensation`) and by
 :mod:`eptest_drake.analysis.capsule_path`; this module assembles them into plain data for ``gravity --json``
 and keeps the arrays the figures need.
 
@@ -20,9 +20,9 @@ import time
 import numpy as np
 
 from eptest_drake.capsule import capsule_lumps
-from eptest_drake.capsule_motion import capsule_motion
-from eptest_drake.compensation import compensate, unit_responses
-from eptest_drake.interior_map import (
+from eptest_drake.capsule.motion import capsule_motion
+from eptest_drake.capsule.compensation import compensate, unit_responses
+from eptest_drake.capsule.interior_map import (
     goal_accel_g,
     in_allowed_volume,
     interior_map,
@@ -31,7 +31,7 @@ from eptest_drake.interior_map import (
     reachable,
     worst_location_checks,
 )
-from eptest_drake.p1_field import p1_at
+from eptest_drake.model.p1_field import p1_at
 
 from .capsule_path import max_release_speed, path_fit, path_p1, path_term
 

@@ -3,8 +3,8 @@ moment of the fall, what the EP fit makes of it, and the largest release velocit
 goal allows.
 
 Frames and units: K the capsule, W the freely falling frame (the spin axis stays along Wx); accelerations [g].
-The path p_KB(t) and the capsule's attitude R_WK(t) come from :mod:`eptest_drake.capsule_motion`.  At each
-sample the pair's complex P1 coefficient C₁(t) (:mod:`eptest_drake.p1_field`; in W when the capsule turns) gives
+The path p_KB(t) and the capsule's attitude R_WK(t) come from :mod:`eptest_drake.capsule.motion`.  At each
+sample the pair's complex P1 coefficient C₁(t) (:mod:`eptest_drake.model.p1_field`; in W when the capsule turns) gives
 the body-frame signal a_y(t) = Re(C₁(t) e^{iφ(t)}) g_n with φ = 2π f_s t (release phase 0).  The EP fit of a
 fall (weights: the estimator's sin⁴ window, a Legendre polynomial of degree 2, the EP template −g sin φ and the
 quadrature template g cos φ, :func:`eptest_drake.analysis.spectra.fit_lines`) applied to a_y gives the path's
@@ -12,7 +12,7 @@ term: its magnitude over both templates, in g.  For a detector at rest in the ca
 gravity command's ``differential_P1_accel_g`` (tested).
 
 The largest release speed along a direction u: the path with ``release_velocity_K_m_s`` = s u must stay in the
-allowed volume where the map trusts the series (:func:`eptest_drake.interior_map.reachable`), and its term must
+allowed volume where the map trusts the series (:func:`eptest_drake.capsule.interior_map.reachable`), and its term must
 not exceed the limit; s is found by bisection (the geometric bound first, then the goal within it).
 
 Source: the gravity engine along a path (this module); the EP fit of :mod:`eptest_drake.analysis.simulate`.
@@ -28,9 +28,9 @@ import dataclasses
 import numpy as np
 
 from eptest_drake.capsule import capsule_lumps
-from eptest_drake.capsule_motion import capsule_motion, path_times
-from eptest_drake.interior_map import goal_accel_g, in_allowed_volume, map_bodies, pair_p1, reachable
-from eptest_drake.p1_field import p1_at
+from eptest_drake.capsule.motion import capsule_motion, path_times
+from eptest_drake.capsule.interior_map import goal_accel_g, in_allowed_volume, map_bodies, pair_p1, reachable
+from eptest_drake.model.p1_field import p1_at
 
 from .spectra import fit_lines
 

@@ -36,7 +36,7 @@ import numpy as np
 import scipy.optimize as so
 
 from eptest_drake.config import Config, validate
-from eptest_drake.package import package_mass_properties
+from eptest_drake.model.package import package_mass_properties
 from eptest_drake.systems.plant import build_detector_plant, release_state
 
 from .linearize import linearize_detector

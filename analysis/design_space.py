@@ -23,7 +23,7 @@ import numpy as np
 from scipy.interpolate import RegularGridInterpolator
 
 from eptest_drake.config import Config
-from eptest_drake.package import package_mass_properties
+from eptest_drake.model.package import package_mass_properties
 
 from .design import DesignPoint, design_line_sets, evaluate_design
 from .margin import margin_many, rational_resonances

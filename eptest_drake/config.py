@@ -1,7 +1,7 @@
 """Configuration: load a (partial) YAML file over the embedded default, dump it, and validate it.
 
 A YAML file given with ``--config`` only needs the keys it changes; everything else keeps its default
-(:mod:`eptest_drake.schema`).  Loading uses Drake's :func:`pydrake.common.yaml.yaml_load_typed` after a walk that
+(:mod:`eptest_drake.schema.sections`).  Loading uses Drake's :func:`pydrake.common.yaml.yaml_load_typed` after a walk that
 names unknown keys and wrong types by their dotted path.  :func:`validate` is the one validation home: it runs
 at load time and checks every field and every cross-field condition a command would otherwise reject later
 (the proof masses' placement in the capsule and the convergence of the multipole series there, integrator
@@ -16,25 +16,23 @@ from pathlib import Path
 
 import numpy as np
 
-from .capsule import capsule_lumps, check_inside
-from .checks import *  # noqa: F401,F403  (the section checks are part of this module's API)
-from .checks import (
+from eptest_drake.capsule import capsule_lumps, check_inside
+from eptest_drake.validation.common import *  # noqa: F401,F403  (the section checks are part of this module's API)
+from eptest_drake.validation.common import (
     check_numbers,
     combination_line_count,
-    nonnegative,
-    positive,
     validate_design,
-    validate_proof_mass,
     validate_rigid_body,
     validate_suspension,
-    vector,
 )
-from .checks_capsule import check_path, validate_capsule_detail, validate_compensation, validate_map, validate_motion
-from .checks_noise import validate_campaign, validate_noise
-from .config_keys import check_keys
-from .multipole import check_convergence
-from .package import package_mass_properties
-from .plausibility import (
+from eptest_drake.shapes.arguments import nonnegative, positive, validate_proof_mass, vector
+from eptest_drake.validation.capsule import check_path, validate_capsule_detail, validate_compensation, validate_map, validate_motion
+from eptest_drake.validation.noise import validate_campaign, validate_noise
+from eptest_drake.validation.keys import check_keys
+from eptest_drake.model.multipole import check_convergence
+from eptest_drake.model.package import package_mass_properties
+from eptest_drake.model.rest_modes import rest_elastic_frequencies
+from eptest_drake.validation.plausibility import (
     MAX_DENSITY_KG_M3,
     MAX_SPIN_FRACTION,
     MIN_INERTIA_RATIO,
@@ -42,12 +40,11 @@ from .plausibility import (
     check_body_extent,
     check_case_body,
     check_cm_inside_ellipsoid,
-    rest_elastic_frequencies,
     validate_plausibility,
 )
-from .resources import check_resources
-from .schema import *  # noqa: F401,F403  (the schema is part of this module's API)
-from .schema import (
+from eptest_drake.validation.resources import check_resources
+from eptest_drake.schema.sections import *  # noqa: F401,F403  (the schema is part of this module's API)
+from eptest_drake.schema.sections import (
     FIXED_STEP_ONLY_SCHEMES,
     INTEGRATION_SCHEMES,
     RELEASE_SPRINGS,
@@ -56,7 +53,7 @@ from .schema import (
     ConfigError,
     default_config,
 )
-from .shapes import body_from_config, body_parameters, bounding_radius
+from eptest_drake.shapes import body_from_config, body_parameters, bounding_radius
 
 __all__ = ["load_config", "dump_config", "validate", "validate_sweep_grid", "replace", "MAX_CAPSULE_NODES",
            "shipped_configs", "config_text", "intermediate_axis_message"]
@@ -106,7 +103,7 @@ def load_config(path=None, text: str | None = None) -> Config:
     Raises :class:`ConfigError` with a one-line message for unknown keys, wrong types and bad values.
     """
     # Deferred: only reading YAML needs Drake's loader; the core's one Drake import at module level is the
-    # SimulatorConfig schema type (eptest_drake.schema).
+    # SimulatorConfig schema type (eptest_drake.schema.sections).
     from pydrake.common.yaml import yaml_load_typed
 
     if path is not None:

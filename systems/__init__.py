@@ -1,8 +1,8 @@
 """Drake systems and plant/Diagram builders (imported as ``eptest_drake.systems``).
 
-``CapsuleField`` is the core's (:mod:`eptest_drake.capsule_field`), re-exported here for the systems' users.
+``CapsuleField`` is the core's (:mod:`eptest_drake.capsule.field`), re-exported here for the systems' users.
 """
-from eptest_drake.capsule_field import CapsuleField  # noqa: F401
+from eptest_drake.capsule.field import CapsuleField  # noqa: F401
 
 from .capacitive_sensor import CapacitiveSensor, CapacitiveSensor_  # noqa: F401
 from .capsule_gravity import CapsuleGravity, add_capsule_gravity, check_gravity_bodies  # noqa: F401

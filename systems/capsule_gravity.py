@@ -22,7 +22,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 
-from eptest_drake.capsule_field import CapsuleField
+from eptest_drake.capsule.field import CapsuleField
 
 from .multipole_gravity import CapsulePoseSource, GravityBody, MultipoleGravity, pose_to_vector12
 
@@ -93,7 +93,7 @@ def add_capsule_gravity(builder, plant, bodies, capsule, max_order: int = 4, *, 
 
     ``bodies``: a sequence of :class:`~eptest_drake.systems.multipole_gravity.GravityBody`, or a mapping from
     plant body name to its InertiaIntegrals ``J_B`` (about Bo, in B, to order ≥ ``max_order``).
-    ``capsule``: a :class:`~eptest_drake.capsule_field.CapsuleField` (its own order, lattice and anchor are used),
+    ``capsule``: a :class:`~eptest_drake.capsule.field.CapsuleField` (its own order, lattice and anchor are used),
     an :class:`eptest_drake.capsule.Lumps`, or a pair ``(p_KL_K (N, 3) [m], mass_kg (N,))``.
     ``X_WK``: the capsule pose at t = 0 (default identity); ``v_WK_W`` [m/s] and ``a_WK_W`` [m/s²]: its constant
     velocity and acceleration in W (both zero: a ConstantVectorSource, else a CapsulePoseSource);

@@ -1,7 +1,7 @@
 """The capsule's pose in W along a configured motion, as a Drake trajectory for a ``TrajectorySource``.
 
 Frames (Drake monogram notation): W the freely falling frame, K the capsule.  The pose X_WK(t) of a
-:class:`eptest_drake.capsule_motion.CapsuleMotion` (a table or ballistic drift, a release velocity, a slow
+:class:`eptest_drake.capsule.motion.CapsuleMotion` (a table or ballistic drift, a release velocity, a slow
 rotation) is sampled on knots every ``knot_step_s`` (and at the profile's own kinks) with its exact time
 derivative (ṗ_WK = v_WK, Ṙ_WK = [ω]× R_WK) and interpolated by Drake's
 ``PiecewisePolynomial.CubicHermite``: exact for a piecewise-cubic position (a table's piecewise-linear

@@ -4,7 +4,7 @@ tidal field at the release altitude).
 
 One Python callback per derivative evaluation gives the plant's ``applied_generalized_force`` input: the
 suspension springs of A and B (from their joint coordinates, :mod:`eptest_drake.systems.suspension`), the
-capsule's gravity on A, B and C (the core's :class:`~eptest_drake.capsule_field.WrenchEvaluator`, the same
+capsule's gravity on A, B and C (the core's :class:`~eptest_drake.capsule.field.WrenchEvaluator`, the same
 numbers as :class:`~eptest_drake.systems.multipole_gravity.MultipoleGravity`), Earth's tidal field (the wrench
 of :class:`~eptest_drake.systems.earth_gradient.EarthGravityGradient`) and the EP force on A
 (:class:`~eptest_drake.systems.ep_violation.EpViolation`).  The separate systems remain the reference each part
@@ -35,7 +35,7 @@ from typing import Optional, Sequence
 import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_, NumericParameterIndex
 
-from eptest_drake.capsule_field import WrenchEvaluator
+from eptest_drake.capsule.field import WrenchEvaluator
 
 from .capacitive_sensor import rotation_minus_identity
 from .detector_forces_float import FloatForces
@@ -142,7 +142,7 @@ def DetectorForces_(T):
       plant's joints (C a quaternion floating joint in W; A and B floating joints in C, ``kind`` ``"rpy"`` or
       ``"quaternion"``) and ``"gravity_bodies"``: the evaluator's body order (names, default C, A, B);
     - ``springs``: ``{"A": SpringLaw, "B": SpringLaw}`` or None (the plant then has its own bushings);
-    - ``evaluator``: a :class:`~eptest_drake.capsule_field.WrenchEvaluator` for the bodies (C, A, B) in that
+    - ``evaluator``: a :class:`~eptest_drake.capsule.field.WrenchEvaluator` for the bodies (C, A, B) in that
       order, or None (no capsule gravity; the ``capsule_pose`` input is then unused);
     - ``tidal``: a :class:`TidalBodies` or None;
     - ``ep``: ``(mass_kg, p_BoBcm_B (3,), eta, g_m_s2, down_W (3,))`` of the EP force on A (None: none); η is a

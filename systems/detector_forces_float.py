@@ -1,6 +1,6 @@
 """The float path of :class:`~eptest_drake.systems.detector_forces.DetectorForces`: its formulas written out in
 Python scalars for the fall Diagram's plant (C on a quaternion joint in W, A and B on roll-pitch-yaw joints in
-C), with the capsule gravity in a few numpy calls (:class:`~eptest_drake.capsule_wrench_fast.FastWrench`).
+C), with the capsule gravity in a few numpy calls (:class:`~eptest_drake.capsule.wrench_fast.FastWrench`).
 
 Frames, units and formulas: as :mod:`eptest_drake.systems.detector_forces` (generalized forces of each body's
 wrench about its origin; the springs from the joint coordinates, :mod:`eptest_drake.systems.suspension`; Earth's
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from eptest_drake.capsule_wrench_fast import FastWrench, LeftCentre
+from eptest_drake.capsule.wrench_fast import FastWrench, LeftCentre
 
 from . import forces_kernel
 from .multipole_gravity import vector12_to_pose
@@ -26,7 +26,7 @@ __all__ = ["FloatForces"]
 class FloatForces:
     """The float path of :class:`DetectorForces`: the same formulas as its generic (object-array) path, written
     out in Python scalars (the bodies are C, A, B), with a few numpy calls for the capsule gravity
-    (:class:`~eptest_drake.capsule_wrench_fast.FastWrench`).  Used when C floats on a quaternion joint and A, B
+    (:class:`~eptest_drake.capsule.wrench_fast.FastWrench`).  Used when C floats on a quaternion joint and A, B
     on roll-pitch-yaw joints (the fall Diagram's plant) and the tidal tensor has the form k (3 û ûᵀ − 1);
     otherwise the generic path runs."""
 
@@ -127,7 +127,7 @@ class FloatForces:
 
         While the capsule keeps one pose, Earth's tidal field is fixed in K too and, when the gravity bodies are
         the tidal bodies (:meth:`_same_tidal_bodies`), is added to the capsule's potential
-        (:meth:`~eptest_drake.capsule_wrench_fast.FastWrench.set_quadratic`: one contraction gives both wrenches);
+        (:meth:`~eptest_drake.capsule.wrench_fast.FastWrench.set_quadratic`: one contraction gives both wrenches);
         once the pose changes it is applied separately for good."""
         if v is self._pose_v:
             return self._pose

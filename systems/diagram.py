@@ -21,10 +21,10 @@ horizontal spin axis, Cz = Wz up) and the package CM is at Wo (:func:`eptest_dra
 The capsule K starts with R_WK = I (its axis Kz vertical) and is placed so that Wo — the detector at release —
 sits at ``gravity.p_KB_K_m`` in K (the paper's worst location, 0.5 m below the equator and 0.1 m off axis).  The
 capsule stays at rest relative to W during the fall (the paper's case) unless ``simulation.capsule_motion``
-moves it (:mod:`eptest_drake.capsule_motion`): a constant acceleration (``simulation.capsule_accel_W_m_s2``)
+moves it (:mod:`eptest_drake.capsule.motion`): a constant acceleration (``simulation.capsule_accel_W_m_s2``)
 and a release velocity go through a CapsulePoseSource, a table or ballistic drift or a slow rotation through a
 TrajectorySource (:mod:`eptest_drake.systems.capsule_motion_source`); the lattice centres the detector will
-cross are then computed in one batch before the fall (:meth:`eptest_drake.capsule_field.CapsuleField.prefetch`).
+cross are then computed in one batch before the fall (:meth:`eptest_drake.capsule.field.CapsuleField.prefetch`).
 
 Gravity integrals of the bodies: A and B are their shapes ``detector.A.shape``/``detector.B.shape``
 (:func:`eptest_drake.shapes.body_from_config`) with the bodies' own mass and CM offset (``detector.A/B.mass_kg``,
@@ -49,11 +49,10 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from eptest_drake.capsule import capsule_lumps
-from eptest_drake.capsule_field import CapsuleField
-from eptest_drake.capsule_motion import capsule_motion
-from eptest_drake.checks_capsule import detector_path
+from eptest_drake.capsule.field import CapsuleField
+from eptest_drake.capsule.motion import capsule_motion, detector_path
 from eptest_drake.config import Config, ConfigError
-from eptest_drake.noise_model import instrument_config
+from eptest_drake.model.noise import accelerometer_omega0_sq, instrument_config
 from eptest_drake.shapes import body_from_config, sphere, stretched
 
 from .capacitive_sensor import CapacitiveSensor, readout_noise
@@ -62,7 +61,7 @@ from .capsule_motion_source import capsule_pose_trajectory
 from .detector_forces import DetectorForces, detector_forces_layout, spring_laws, tidal_bodies
 from .earth_gradient import EarthGravityGradient, second_moments_about_origin
 from .ep_violation import EpViolation, local_gravity
-from .instrument_noise import accelerometer_omega0_sq, add_thermal_force
+from .instrument_noise import add_thermal_force
 from .multipole_gravity import GravityBody
 from .plant import build_detector_plant, release_state
 from .release_equilibrium import equilibrate_proof_masses
@@ -85,7 +84,7 @@ def ellipsoid_integrals(mass_kg: float, p_BoBcm_B, inertia_principal, order: int
     principal moments (Ix, Iy, Iz) along B's axes: semi-axes a_i = √(5 S_ii / m), S = ½ tr(I) 1 − I.
 
     ``mass_kg`` m; ``p_BoBcm_B`` (3,) [m] the ellipsoid's centre from Bo; ``inertia_principal`` (3,) [kg m²];
-    ``order``: highest order of the integrals.  Returns an :class:`~eptest_drake.inertia.InertiaIntegrals`
+    ``order``: highest order of the integrals.  Returns an :class:`~eptest_drake.model.inertia.InertiaIntegrals`
     (J[p,q,r] [kg m^(p+q+r)]): the unit ball of density m/(a_x a_y a_z), stretched by the semi-axes, then
     translated to the CM.  :class:`~eptest_drake.config.ConfigError` if the moments violate the triangle
     inequality (no ellipsoid has them).
@@ -108,7 +107,7 @@ def ellipsoid_integrals(mass_kg: float, p_BoBcm_B, inertia_principal, order: int
 def gravity_bodies(cfg: Config, order: int) -> Dict[str, object]:
     """The gravity inertia integrals (to ``order``) of A, B and C about their plant body origins, in their body
     frames, as used in the Diagram (see the module docstring).  Returns ``{"A": J, "B": J, "C": J}``
-    (:class:`~eptest_drake.inertia.InertiaIntegrals`, J[p,q,r] = ∫x^p y^q z^r dm about Bo in B).
+    (:class:`~eptest_drake.model.inertia.InertiaIntegrals`, J[p,q,r] = ∫x^p y^q z^r dm about Bo in B).
 
     Source: the paper's "Gravitational Model" (the bodies enter the mutual potential through their inertia
     integrals); A and B from their shapes (:func:`eptest_drake.shapes.body_from_config`), C from

@@ -30,7 +30,7 @@ from pydrake.math import RigidTransform_
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce_
 from pydrake.systems.framework import LeafSystem_
 
-from eptest_drake.constants import EARTH_GM, EARTH_RADIUS
+from eptest_drake.model.constants import EARTH_GM, EARTH_RADIUS
 
 from .leaf_helpers import make_spatial_force, template_system
 
@@ -42,7 +42,7 @@ def tidal_tensor(altitude_m: float, up_W=(0.0, 0.0, 1.0)) -> np.ndarray:
     vertical ``up_W`` (3,) (normalised; default Wz).  Symmetric and traceless, eigenvalues (2, −1, −1) GM_E/r³.
 
     Source: closed form, the Hessian of the point-mass potential GM_E/|x − x_E| at Wo (textbook tidal tensor);
-    GM_E and R_E from :mod:`eptest_drake.constants` (IERS 2010).
+    GM_E and R_E from :mod:`eptest_drake.model.constants` (IERS 2010).
     Tested in: tests/test_systems_sources.py::test_tidal_tensor_properties (against the difference of exact
     point-mass fields)
     """

@@ -23,7 +23,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce_
 from pydrake.systems.framework import BasicVector_, LeafSystem_, NumericParameterIndex
 
-from eptest_drake.constants import EARTH_GM, EARTH_RADIUS
+from eptest_drake.model.constants import EARTH_GM, EARTH_RADIUS
 
 from .leaf_helpers import make_spatial_force, template_system
 

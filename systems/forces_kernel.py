@@ -13,7 +13,7 @@ Inputs (float64 arrays): ``x`` (nx,) the plant state; ``layout`` (int64: nq, nv,
 (1: springs present, 2: damped); ``ep`` (7,): m g, the unit "down" vector, A's CM in A; ``tidal`` (3 + 3 + 3 +
 3·3 + 3·9,): k, û, the three bodies' masses, first moments m c (3 × 3) and second moments S (3 × 9) — used
 when ``use_tidal``; ``pose`` (12,): R_WK (9, row-major) and p_WKo_W (3); the capsule tables of
-:meth:`~eptest_drake.capsule_wrench_fast.FastWrench.kernel_tables` when ``use_capsule``.  Writes the
+:meth:`~eptest_drake.capsule.wrench_fast.FastWrench.kernel_tables` when ``use_capsule``.  Writes the
 generalized forces (nv,) into ``out`` and returns True, or returns False (``out`` untouched) when a body is not
 within half a lattice step of the current expansion centre (the caller then takes the Python path, which moves
 the centre).

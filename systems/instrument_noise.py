@@ -1,7 +1,7 @@
 """The instrument's noise in the free-fall Diagram and its model spectrum (``docs/noise.md``).
 
 Brownian force noise: each proof mass P gets a generalized force (force on Po, torque about Po, in C) drawn
-once per fall on the output sample grid with the PSD of :func:`eptest_drake.noise_model.thermal_force_psd`,
+once per fall on the output sample grid with the PSD of :func:`eptest_drake.model.noise.thermal_force_psd`,
 held constant over each sample period (a zero-order hold; its sinc² roll-off is 1 − 3e-6 at f_s for 100 Hz
 samples), and applied as a joint force between P and C (the reaction on C is implied), through a Drake
 ``TrajectorySource`` added to the plant's generalized-force input.  Readout noise: the sensor's own
@@ -9,13 +9,9 @@ samples), and applied as a joint force between P and C (the reaction on C is imp
 generators seeded ``[seed, 0]``, ``[seed, 1]``; the Brownian force on A, B ``[seed, 2]``, ``[seed, 3]``
 (``seed`` = ``sensor.noise_seed``).
 
-Model of the differential channel (:func:`differential_noise_asd`), below the elastic modes: the reading
-y_A − y_B carries the readout noise of both channels, 2 w² (1 + f_c/f), and each proof mass's Brownian noise
-through its suspension's static compliance, r_Pᵀ K_P⁻¹ S_P(f) K_P⁻¹ r_P with r_P = (ĉ_y, p_PoE × ĉ_y) the
-reading of the electrode point E for a small motion (δp, δθ); the equivalent acceleration is ω0² times the
-reading (the sensor's accelerometer transfer function).
+The model spectrum of the differential channel is :func:`eptest_drake.model.noise.differential_noise_asd`.
 
-Source: the fluctuation-dissipation theorem (:mod:`eptest_drake.noise_model`), textbook sampled white noise
+Source: the fluctuation-dissipation theorem (:mod:`eptest_drake.model.noise`), textbook sampled white noise
 (variance = one-sided PSD × fs/2) and linear elastostatics (the reading per generalized force, K⁻¹).
 """
 
@@ -25,14 +21,9 @@ import numpy as np
 from pydrake.systems.primitives import Adder, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from eptest_drake.checks import suspension_stiffness
-from eptest_drake.constants import STANDARD_GRAVITY
-from eptest_drake.noise_model import PROOF_MASSES, differential_mode_hz, thermal_force_psd
+from eptest_drake.model.noise import PROOF_MASSES, differential_mode_hz, thermal_force_psd
 
-from .capacitive_sensor import electrode_point, static_compliance
-
-__all__ = ["thermal_force_samples", "add_thermal_force", "accelerometer_omega0_sq", "differential_noise_asd",
-           "THERMAL_STREAM"]
+__all__ = ["thermal_force_samples", "add_thermal_force", "THERMAL_STREAM"]
 
 #: The generator stream of P's Brownian force: ``[seed, THERMAL_STREAM + index of P]``.
 THERMAL_STREAM = 2
@@ -100,55 +91,3 @@ def add_thermal_force(builder, dp, cfg, n_samples: int, sample_rate_hz: float, s
     builder.Connect(forces_port, add.get_input_port(0))
     builder.Connect(source.get_output_port(0), add.get_input_port(1))
     return add.get_output_port(0)
-
-
-def _electrodes_and_compliance(cfg):
-    electrodes, comp = {}, {}
-    for P in PROOF_MASSES:
-        susp = getattr(cfg.detector, f"suspension_{P}")
-        electrodes[P] = electrode_point(susp.attachment_points_m, cfg.sensor.lever_arm_m)
-        rb = getattr(cfg.detector, P)
-        comp[P] = static_compliance(susp, rb.mass_kg, rb.p_BoBcm_B_m, electrodes[P])
-    return electrodes, comp
-
-
-def accelerometer_omega0_sq(cfg) -> tuple:
-    """(ω0² [1/s²], electrodes p_PoE_P {P: (3,)} [m], static compliances {P: s²}): ω0² is
-    ``sensor.accel_omega0_rad_s``² when set, else 2/(c_A + c_B), the inverse mean static compliance of the two
-    readings (:func:`~eptest_drake.systems.capacitive_sensor.static_compliance`)."""
-    electrodes, comp = _electrodes_and_compliance(cfg)
-    w0 = float(cfg.sensor.accel_omega0_rad_s)
-    return (w0 ** 2 if w0 > 0 else 2.0 / (comp["A"] + comp["B"])), electrodes, comp
-
-
-def differential_noise_asd(cfg, f_hz) -> dict:
-    """The model ASD of the differential channel at ``f_hz`` (m,) [Hz] > 0 (module docstring), for the
-    configuration a fall runs (pass :func:`eptest_drake.noise_model.instrument_config` of it).  Returns
-    ``{"f_hz", "readout_m", "thermal_A_m", "thermal_B_m", "total_m"}`` [m/√Hz] of the reading y_A − y_B, the
-    same parts ``*_m_s2`` [m/s²/√Hz] (× ω0²) and ``total_g`` [g/√Hz], and ``omega0_sq`` [1/s²].
-
-    Source: module docstring (readout PSD w² (1 + f_c/f) per channel; Brownian force through the static
-    compliance, valid below the elastic modes).
-    Tested in: tests/test_noise.py::test_model_asd_matches_a_long_simulated_record
-    """
-    f = np.atleast_1d(np.asarray(f_hz, float))
-    w0sq, electrodes, _ = accelerometer_omega0_sq(cfg)
-    s = cfg.sensor
-    w = float(s.white_noise_m_per_rthz)
-    out = {"f_hz": f, "omega0_sq": w0sq,
-           "readout_m": np.sqrt(2.0 * w * w * (1.0 + float(s.flicker_corner_hz) / f))}
-    total = out["readout_m"] ** 2
-    a = np.array([0.0, 1.0, 0.0])
-    for P in PROOF_MASSES:
-        K = suspension_stiffness(getattr(cfg.detector, f"suspension_{P}"))
-        r = np.concatenate([a, np.cross(electrodes[P], a)])
-        u = np.linalg.solve(K, r)                             # K symmetric: r K⁻¹ = (K⁻¹ r)ᵀ
-        S = thermal_force_psd(cfg, P, f)
-        out[f"thermal_{P}_m"] = np.sqrt(np.einsum("i,mij,j->m", u, S, u))
-        total = total + out[f"thermal_{P}_m"] ** 2
-    out["total_m"] = np.sqrt(total)
-    for k in ("readout", "thermal_A", "thermal_B", "total"):
-        out[f"{k}_m_s2"] = w0sq * out[f"{k}_m"]
-    out["total_g"] = out["total_m_s2"] / STANDARD_GRAVITY
-    return out
-

@@ -5,8 +5,8 @@ Frames and units (SI, Drake monogram notation): W the freely falling world frame
 its geometric centre, Kz its symmetry axis); B any detector body (origin Bo, the frame the plant's body frame
 uses).  Forces [N], torques [N m] about Bo.
 
-The numerics live in the core (:mod:`eptest_drake.capsule_field`: the field about lattice centres, its exact
-Taylor shift and the one wrench evaluator; :mod:`eptest_drake.moment_points`: the bodies' integrals as signed
+The numerics live in the core (:mod:`eptest_drake.capsule.field`: the field about lattice centres, its exact
+Taylor shift and the one wrench evaluator; :mod:`eptest_drake.model.moment_points`: the bodies' integrals as signed
 point masses, rotated exactly).  :class:`MultipoleGravity` forms each body's pose in K from the plant's body
 poses and the capsule pose, calls that evaluator (summed for the force output, order by order for the
 diagnostic output) and expresses the result in W or B.  Every step is numpy arithmetic, so the same code runs for
@@ -25,9 +25,9 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce_
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import LeafSystem_
 
-from eptest_drake.capsule_field import CapsuleField, WrenchEvaluator
-from eptest_drake.inertia import InertiaIntegrals
-from eptest_drake.moment_points import moment_point_set
+from eptest_drake.capsule.field import CapsuleField, WrenchEvaluator
+from eptest_drake.model.inertia import InertiaIntegrals
+from eptest_drake.model.moment_points import moment_point_set
 
 from .leaf_helpers import make_spatial_force, template_system
 
@@ -59,7 +59,7 @@ class GravityBody:
     """A plant body the capsule's gravity acts on.
 
     ``body_index``: the body's BodyIndex in the MultibodyPlant; ``name``: a label (diagnostics, messages);
-    ``J_B``: its :class:`~eptest_drake.inertia.InertiaIntegrals` about Bo, expressed in B, to at least the
+    ``J_B``: its :class:`~eptest_drake.model.inertia.InertiaIntegrals` about Bo, expressed in B, to at least the
     gravity order.  Its mass and CM (orders 0 and 1) must be the plant body's
     (:func:`eptest_drake.systems.capsule_gravity.check_gravity_bodies`).
     """
@@ -104,8 +104,8 @@ def MultipoleGravity_(T):
       about Bo and force, both expressed in B [N m, N] (monopole … max order).
 
     Construction: ``MultipoleGravity(field, bodies, max_order)`` with ``field`` a
-    :class:`~eptest_drake.capsule_field.CapsuleField` (order ≥ max_order + 1) and ``bodies`` a sequence of
-    :class:`GravityBody`.  Both outputs come from one :class:`~eptest_drake.capsule_field.WrenchEvaluator`
+    :class:`~eptest_drake.capsule.field.CapsuleField` (order ≥ max_order + 1) and ``bodies`` a sequence of
+    :class:`GravityBody`.  Both outputs come from one :class:`~eptest_drake.capsule.field.WrenchEvaluator`
     (the keyword ``evaluator`` passes an existing one: the scalar-converted copies share it and its caches).
 
     Frame changes around the evaluator (which works in K, with each body's pose X_KB):

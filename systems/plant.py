@@ -18,7 +18,7 @@ Bodies and frames (Drake monogram notation, SI units):
   torsional stiffness ``kθ/2`` [N m/rad] (paper: kθ is per proof mass, k per spring), along the axes of
   Drake's bushing frame, halfway between the two frames (P's axes, and C's, to first order in the motion).
   For a small motion (δp, δθ) of P relative to C the four elements add up to the 6×6 stiffness
-  :func:`eptest_drake.checks.suspension_stiffness` (see :func:`add_detector`).  Their damping is the
+  :func:`eptest_drake.model.suspension.suspension_stiffness` (see :func:`add_detector`).  Their damping is the
   configured per-spring ``spring_damping_N_s_per_m`` and half of ``torsion_damping_Nm_s_per_rad``.
 - ``springs="joint"`` builds the plant without the bushings: the free-fall Diagram applies the same law from
   the proof masses' joint coordinates (:mod:`eptest_drake.systems.suspension`), free of the world-pose rounding

@@ -1,7 +1,7 @@
 """The capsule's gravity wrench on the detector's bodies as one compiled call (numba): the contraction of
-:class:`~eptest_drake.capsule_wrench_fast.FastWrench` written as loops, for the fall Diagram's float force path.
+:class:`~eptest_drake.capsule.wrench_fast.FastWrench` written as loops, for the fall Diagram's float force path.
 
-Inputs are FastWrench's own tables (:meth:`~eptest_drake.capsule_wrench_fast.FastWrench.kernel_tables`), so the
+Inputs are FastWrench's own tables (:meth:`~eptest_drake.capsule.wrench_fast.FastWrench.kernel_tables`), so the
 numbers are the same contraction; the result is written into ``out`` (B, 6):
 
 - **Rotated integrals.**  Each body's integrals of order k ≤ n are the entries of its symmetric moment tensor
@@ -10,12 +10,12 @@ numbers are the same contraction; the result is written into ``out`` (B, 6):
   T'_|α| at one index tuple with the counts α.  (FastWrench forms the same rotation as R̃^⊗n₁ M̃ (R̃^⊗n₂)ᵀ on
   homogeneous coordinates; the two agree to rounding.)
 - **Shift and contraction.**  d = p_KB − c from the shared centre c, the shift degree K from the tail rule of
-  :meth:`~eptest_drake.capsule_wrench_fast.FastWrench.degree`, the monomials d^δ of the first rows of the centre's
+  :meth:`~eptest_drake.capsule.wrench_fast.FastWrench.degree`, the monomials d^δ of the first rows of the centre's
   weights, and ``(F, τ)_a = Σ_α J_K[α] Σ_δ H[α, δ, a] d^δ``.
 
 Shapes: ``R_KB`` (B, 3, 3), ``p_KB`` (B, 3) [m]; the result (B, 6): F_Bo_K [N] and τ_Bo_K [N m].
 
-Source: as :mod:`eptest_drake.capsule_wrench_fast` (textbook tensor algebra: a rotated body's moments are its
+Source: as :mod:`eptest_drake.capsule.wrench_fast` (textbook tensor algebra: a rotated body's moments are its
 rotated moment tensor; the exact Taylor shift of the field's weights).
 Tested in: tests/test_detector_forces.py::test_compiled_forces_match_the_float_path
 """

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from eptest_drake.constants import G
+from eptest_drake.model.constants import G
 
 README = Path(__file__).resolve().parent.parent / "README.md"
 

@@ -22,17 +22,12 @@ from eptest_drake.analysis.modes import modes_at_rest
 from eptest_drake.app.cli import main
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.config import ConfigError, config_text, dump_config, load_config
-from eptest_drake.gravity import capsule_field, proof_mass_gravity
-from eptest_drake.plausibility import (
-    MAX_DENSITY_KG_M3,
-    STABILITY_POLYNOMIALS,
-    case_ellipsoid_semi_axes,
-    check_body_density,
-    check_body_extent,
-    rest_elastic_frequencies,
-)
-from eptest_drake.resources import estimate, rotation_work
-from eptest_drake.schema import RigidBodyConfig
+from eptest_drake.engines.gravity import capsule_field, proof_mass_gravity
+from eptest_drake.model.integrator import STABILITY_POLYNOMIALS
+from eptest_drake.model.rest_modes import case_ellipsoid_semi_axes, rest_elastic_frequencies
+from eptest_drake.validation.plausibility import MAX_DENSITY_KG_M3, check_body_density, check_body_extent
+from eptest_drake.validation.resources import estimate, rotation_work
+from eptest_drake.schema.sections import RigidBodyConfig
 from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

@@ -17,7 +17,7 @@ from eptest_drake.analysis.budget import (
     pair_differential,
 )
 from eptest_drake.config import default_config
-from eptest_drake.constants import EARTH_GM, EARTH_RADIUS
+from eptest_drake.model.constants import EARTH_GM, EARTH_RADIUS
 
 BUDGET_PAGE = Path(__file__).resolve().parent.parent / "docs" / "budget.md"
 #: a table row ``| quantity | `field` | value … |``: the field of the budget's JSON and the number quoted for it

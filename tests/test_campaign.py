@@ -31,10 +31,10 @@ from eptest_drake.analysis.spectra import window
 from eptest_drake.app.bench import bench_campaign
 from eptest_drake.app.cli import main
 from eptest_drake.config import dump_config, load_config
-from eptest_drake.noise_model import instrument_config
-from eptest_drake.schema_noise import AttitudeKnowledgeConfig, DistributionConfig
+from eptest_drake.model.noise import instrument_config
+from eptest_drake.schema.noise import AttitudeKnowledgeConfig, DistributionConfig
 from eptest_drake.systems.capacitive_sensor import readout_noise
-from eptest_drake.systems.instrument_noise import differential_noise_asd
+from eptest_drake.model.noise import differential_noise_asd
 
 #: short falls whose draws leave the noise dominant (fixed CM offsets and phase; a rate error near the paper's)
 SHORT = ("simulation: {include_capsule_gravity: false}\n"

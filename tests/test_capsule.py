@@ -15,9 +15,9 @@ import pytest
 from scipy import integrate
 
 from eptest_drake import capsule as cap
-from eptest_drake import capsule_shell as cap_shell
+from eptest_drake.capsule import shell as cap_shell
 from eptest_drake.config import CapsuleConfig, ConfigError, PointMassConfig
-from eptest_drake.constants import G
+from eptest_drake.model.constants import G
 
 R, H, M = 0.75, 3.0, 500.0
 AREA = 2 * math.pi * R * H + 2 * math.pi * R ** 2

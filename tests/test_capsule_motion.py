@@ -8,9 +8,9 @@ import pytest
 from ambiance import Atmosphere
 from scipy.integrate import cumulative_trapezoid
 
-from eptest_drake.capsule_motion import capsule_motion
+from eptest_drake.capsule.motion import capsule_motion
 from eptest_drake.config import ConfigError, default_config, load_config
-from eptest_drake.constants import EARTH_GM, EARTH_RADIUS
+from eptest_drake.model.constants import EARTH_GM, EARTH_RADIUS
 
 
 def _cfg(duration=28.0, **motion):

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from eptest_drake.capsule import capsule_lumps, check_inside, lump_acceleration, ring_lumps, shell_lumps
-from eptest_drake.capsule_parts import cap_masses
+from eptest_drake.capsule.parts import cap_masses
 from eptest_drake.config import ConfigError, default_config, load_config
-from eptest_drake.constants import G
-from eptest_drake.schema import CapConfig, PointMassConfig, RingConfig
+from eptest_drake.model.constants import G
+from eptest_drake.schema.sections import CapConfig, PointMassConfig, RingConfig
 
 CAPS = default_config().gravity.capsule
 

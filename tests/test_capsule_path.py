@@ -6,14 +6,14 @@ import pytest
 
 from eptest_drake.analysis.capsule_path import max_release_speed, path_fit, path_term
 from eptest_drake.capsule import capsule_lumps
-from eptest_drake.capsule_field import CapsuleField
-from eptest_drake.capsule_motion import capsule_motion
+from eptest_drake.capsule.field import CapsuleField
+from eptest_drake.capsule.motion import capsule_motion
 from eptest_drake.config import default_config, load_config, pair_proof_masses
-from eptest_drake.constants import G
-from eptest_drake.gravity import capsule_field, differential_P1, proof_mass_gravity
-from eptest_drake.inertia import multi_indices
-from eptest_drake.interior_map import goal_accel_g, map_bodies, reachable
-from eptest_drake.multipole import potential_derivatives, wrench_tensor_method
+from eptest_drake.model.constants import G
+from eptest_drake.engines.gravity import capsule_field, differential_P1, proof_mass_gravity
+from eptest_drake.model.inertia import multi_indices
+from eptest_drake.capsule.interior_map import goal_accel_g, map_bodies, reachable
+from eptest_drake.model.multipole import potential_derivatives, wrench_tensor_method
 
 SMALL = "gravity: {capsule: {n_nodes: 2000}}\n"
 
@@ -175,7 +175,7 @@ def test_a_turning_capsule_is_a_turned_spin_axis():
     # The path in a capsule turning about Kz: its coefficients are re-expressed in W, where the spin axis stays
     # along Wx.  Independently: the unrotated coefficients with the spin axis turned back in K, R_KB0 = R_WKᵀ.
     from eptest_drake.analysis.capsule_path import path_p1
-    from eptest_drake.p1_field import p1_at, p1_weights
+    from eptest_drake.model.p1_field import p1_at, p1_weights
     from eptest_drake.shapes import body_from_config
 
     cfg = load_config(text=SMALL + "simulation: {capsule_motion: {angular_velocity_W_rad_s: [0.0, 0.0, 0.02]}}")

@@ -8,11 +8,11 @@ import pytest
 from scipy.optimize import minimize
 
 from eptest_drake.capsule import capsule_lumps
-from eptest_drake.compensation import compensate, solve_masses, unit_responses
+from eptest_drake.capsule.compensation import compensate, solve_masses, unit_responses
 from eptest_drake.config import default_config
-from eptest_drake.interior_map import map_bodies, pair_p1
-from eptest_drake.p1_field import p1_at
-from eptest_drake.schema import CompensationCandidateConfig as Cand
+from eptest_drake.capsule.interior_map import map_bodies, pair_p1
+from eptest_drake.model.p1_field import p1_at
+from eptest_drake.schema.sections import CompensationCandidateConfig as Cand
 
 
 def _cfg(cands, n_nodes=2000):

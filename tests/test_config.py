@@ -8,7 +8,7 @@ import pytest
 
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.config import ConfigError, default_config, dump_config, load_config
-from eptest_drake.package import package_mass_properties
+from eptest_drake.model.package import package_mass_properties
 from eptest_drake.shapes import body_from_config
 
 

@@ -26,7 +26,7 @@ from eptest_drake.analysis.design_space import design_space_map, inertia_for_rat
 from eptest_drake.analysis.linear_analysis import linear_analysis
 from eptest_drake.analysis.lines import combinations, precession_combinations
 from eptest_drake.app.cli import main
-from eptest_drake.checks import combination_line_count
+from eptest_drake.validation.common import combination_line_count
 from eptest_drake.config import load_config
 
 SMALL = "design: {maxiter: 3, popsize: 4, polish_evaluations: 0, map_points: [6, 7], map_nodes: [4, 4]}\n"

@@ -12,7 +12,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from scipy.spatial.transform import Rotation
 
 from eptest_drake.analysis.fall import run_fall
-from eptest_drake.capsule_wrench_fast import FastWrench, LeftCentre
+from eptest_drake.capsule.wrench_fast import FastWrench, LeftCentre
 from eptest_drake.config import default_config
 from eptest_drake.systems import forces_kernel
 from eptest_drake.systems.diagram import build_fall_diagram

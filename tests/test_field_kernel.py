@@ -1,5 +1,5 @@
-"""The batched coefficient kernel (eptest_drake.field_kernel) against the engine's point-by-point recurrence
-(eptest_drake.multipole) and against closed forms."""
+"""The batched coefficient kernel (eptest_drake.model.field_kernel) against the engine's point-by-point recurrence
+(eptest_drake.model.multipole) and against closed forms."""
 
 import dataclasses
 
@@ -8,11 +8,11 @@ import pytest
 
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.config import default_config
-from eptest_drake.constants import G
-from eptest_drake.field_kernel import coefficients_at, inv_r_polynomials, nearest_lump_distance
-from eptest_drake.inertia import multi_indices
-from eptest_drake.multipole import inv_r_taylor, potential_derivatives
-from eptest_drake.schema import PointMassConfig
+from eptest_drake.model.constants import G
+from eptest_drake.model.field_kernel import coefficients_at, inv_r_polynomials, nearest_lump_distance
+from eptest_drake.model.inertia import multi_indices
+from eptest_drake.model.multipole import inv_r_taylor, potential_derivatives
+from eptest_drake.schema.sections import PointMassConfig
 
 
 @pytest.fixture(scope="module")

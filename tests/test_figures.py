@@ -15,8 +15,8 @@ from eptest_drake.app.commands.gravity_figures import numerical_floor, rounding_
 from eptest_drake.app.commands.simulate_figures import goal_amplitude_m
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.config import load_config
-from eptest_drake.gravity import capsule_field, proof_mass_gravity
-from eptest_drake.harmonics import spin_angles
+from eptest_drake.engines.gravity import capsule_field, proof_mass_gravity
+from eptest_drake.model.harmonics import spin_angles
 from eptest_drake.shapes import body_from_config
 
 

@@ -7,9 +7,9 @@ import pytest
 
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.config import default_config, pair_proof_masses
-from eptest_drake.constants import STANDARD_GRAVITY, G
-from eptest_drake.gravity import capsule_field, differential_P1, imperfect, ordered_gravity, proof_mass_gravity
-from eptest_drake.multipole import potential_derivatives, rotations_about_x, wrench_brute_force, wrench_tensor_method
+from eptest_drake.model.constants import STANDARD_GRAVITY, G
+from eptest_drake.engines.gravity import capsule_field, differential_P1, imperfect, ordered_gravity, proof_mass_gravity
+from eptest_drake.model.multipole import potential_derivatives, rotations_about_x, wrench_brute_force, wrench_tensor_method
 from eptest_drake.shapes import body_from_config, quadrature_from_config, solid_cylinder, sphere
 
 PAIR = pair_proof_masses(default_config().detector)   # the differential pair, centred

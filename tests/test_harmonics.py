@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from eptest_drake.harmonics import harmonic_amplitudes, harmonic_coefficients, spin_angles
+from eptest_drake.model.harmonics import harmonic_amplitudes, harmonic_coefficients, spin_angles
 
 
 def test_amplitudes_of_a_known_series():

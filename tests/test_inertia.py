@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from eptest_drake.inertia import InertiaIntegrals, from_point_cloud, multi_indices
+from eptest_drake.model.inertia import InertiaIntegrals, from_point_cloud, multi_indices
 
 
 @pytest.fixture

@@ -8,12 +8,12 @@ import pytest
 
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.config import default_config, pair_proof_masses
-from eptest_drake.constants import STANDARD_GRAVITY
-from eptest_drake.gravity import capsule_field, differential_P1, proof_mass_gravity
-from eptest_drake.harmonics import harmonic_coefficients
-from eptest_drake.interior_map import interior_map, map_bodies, pair_p1, reachable, worst_location_checks
-from eptest_drake.multipole import rotations_about_x, wrench_brute_force
-from eptest_drake.p1_field import p1_at
+from eptest_drake.model.constants import STANDARD_GRAVITY
+from eptest_drake.engines.gravity import capsule_field, differential_P1, proof_mass_gravity
+from eptest_drake.model.harmonics import harmonic_coefficients
+from eptest_drake.capsule.interior_map import interior_map, map_bodies, pair_p1, reachable, worst_location_checks
+from eptest_drake.model.multipole import rotations_about_x, wrench_brute_force
+from eptest_drake.model.p1_field import p1_at
 from eptest_drake.shapes import quadrature_from_config
 
 PAIR = pair_proof_masses(default_config().detector)

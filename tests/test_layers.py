@@ -16,7 +16,7 @@ RANK = {"core": 0, "systems": 1, "analysis": 2, "app": 3}
 #: third-party packages the core may import at module top (numpy, scipy, PyYAML), and the one Drake schema type:
 #: the simulator settings are Drake's SimulatorConfig, declared by the configuration schema only.
 CORE_ALLOWED_THIRD_PARTY = {"numpy", "scipy", "yaml"}
-CORE_DRAKE_SCHEMA = ("eptest_drake/schema.py", "pydrake.systems.analysis")
+CORE_DRAKE_SCHEMA = ("eptest_drake/schema/sections.py", "pydrake.systems.analysis")
 
 
 def _modules():
@@ -73,26 +73,26 @@ def test_the_layer_rule_recognises_an_upward_import():
     """The checker itself: a systems module importing the app is caught; a downward import is not."""
     assert RANK[_layer_of_module("eptest_drake.app.cli")] > RANK[_layer_of_file(ROOT / "systems" / "plant.py")]
     assert _layer_of_module("eptest_drake.analysis.simulate") == "analysis"
-    assert _layer_of_module("eptest_drake.inertia") == "core"
+    assert _layer_of_module("eptest_drake.model.inertia") == "core"
     assert _layer_of_module("numpy") is None
     assert _layer_of_file(ROOT / "eptest_drake" / "app" / "commands" / "modes.py") == "app"
     # relative imports resolve to the installed names
     assert _package_of_file(ROOT / "systems" / "diagram.py") == ["eptest_drake", "systems"]
 
 
-@pytest.mark.parametrize("path", list(_modules()), ids=lambda p: str(p.relative_to(ROOT)))
-def test_no_module_imports_a_layer_above_its_own(path):
-    mine = RANK[_layer_of_file(path)]
-    up = [f"{path.relative_to(ROOT)}:{ln} imports {m}" for ln, m, _, _ in _imports(path)
-          if _layer_of_module(m) and RANK[_layer_of_module(m)] > mine]
+def test_no_module_imports_a_layer_above_its_own():
+    up = []
+    for path in _modules():
+        mine = RANK[_layer_of_file(path)]
+        up += [f"{path.relative_to(ROOT)}:{ln} imports {m}" for ln, m, _, _ in _imports(path)
+               if _layer_of_module(m) and RANK[_layer_of_module(m)] > mine]
     assert not up, "\n".join(up)
 
 
-@pytest.mark.parametrize("path", list(_modules()), ids=lambda p: str(p.relative_to(ROOT)))
-def test_imports_stand_at_module_top_unless_a_comment_says_why(path):
-    lines = path.read_text(encoding="utf-8").splitlines()
+def test_imports_stand_at_module_top_unless_a_comment_says_why():
     bad = []
-    for ln, m, is_top, node in _imports(path):
+    for path, ln, m, is_top in ((p, ln, m, top) for p in _modules() for ln, m, top, _ in _imports(p)):
+        lines = path.read_text(encoding="utf-8").splitlines()
         if is_top:
             continue
         k, comment = ln - 2, [lines[ln - 1]]           # the import line and the comment block right above it
@@ -104,12 +104,11 @@ def test_imports_stand_at_module_top_unless_a_comment_says_why(path):
     assert not bad, "\n".join(bad)
 
 
-@pytest.mark.parametrize("path", [p for p in _modules() if _layer_of_file(p) == "core"],
-                         ids=lambda p: str(p.relative_to(ROOT)))
-def test_the_core_needs_only_numpy_and_scipy_at_import(path):
+def test_the_core_needs_only_numpy_and_scipy_at_import():
     """Top-level imports of the core: the standard library, numpy, scipy, PyYAML and the core itself."""
     bad = []
-    for ln, m, is_top, _ in _imports(path):
+    for path, ln, m, is_top in ((p, ln, m, top) for p in _modules() if _layer_of_file(p) == "core"
+                                for ln, m, top, _ in _imports(p)):
         root = m.split(".")[0]
         if not is_top or root in ("eptest_drake", "__future__") or root in sys.stdlib_module_names:
             continue
@@ -118,6 +117,58 @@ def test_the_core_needs_only_numpy_and_scipy_at_import(path):
         if root not in CORE_ALLOWED_THIRD_PARTY:
             bad.append(f"{path.relative_to(ROOT)}:{ln} imports {m}")
     assert not bad, "\n".join(bad)
+
+
+#: The core's folders from the bottom floor up: a module imports only from its own folder's floor or below.
+CORE_FLOORS = (("progress", "schema"), ("model",), ("shapes",), ("capsule",), ("engines",), ("validation",),
+               ("config",))
+
+
+def _core_floor(name: str):
+    """Floor of a core module given by its dotted name (``eptest_drake.model.inertia`` → 1), None outside."""
+    parts = name.split(".")
+    if parts[0] != "eptest_drake" or len(parts) < 2 or _layer_of_module(name) != "core":
+        return None
+    for i, folder in enumerate(CORE_FLOORS):
+        if parts[1] in folder:
+            return i
+    return None
+
+
+def test_the_core_floor_rule_recognises_an_upward_import():
+    assert _core_floor("eptest_drake.validation.common") > _core_floor("eptest_drake.model.suspension")
+    assert _core_floor("eptest_drake.config") == len(CORE_FLOORS) - 1
+    assert _core_floor("eptest_drake.systems.plant") is None
+
+
+def test_every_core_module_sits_in_a_folder_of_the_floor_order():
+    """Each core module is in one of :data:`CORE_FLOORS`' folders (``app/`` aside): no file-name prefixes
+    standing in for folders at the core's top."""
+    stray = []
+    for p in (ROOT / "eptest_drake").rglob("*.py"):
+        parts = p.relative_to(ROOT).with_suffix("").parts
+        if "app" in parts or parts == ("eptest_drake", "__init__"):
+            continue
+        if _core_floor(".".join(parts)) is None:
+            stray.append(str(p.relative_to(ROOT)))
+    assert not stray, "\n".join(stray)
+
+
+def test_the_core_imports_only_its_own_floor_or_below():
+    """Inside the core, folder floors import downwards only (:data:`CORE_FLOORS`)."""
+    up = []
+    for path in _modules():
+        if _layer_of_file(path) != "core":
+            continue
+        mod = "eptest_drake." + ".".join(path.relative_to(ROOT).with_suffix("").parts[1:])
+        mine = _core_floor(mod.removesuffix(".__init__"))
+        if mine is None:
+            continue
+        for ln, m, _, _ in _imports(path):
+            f = _core_floor(m)
+            if f is not None and f > mine:
+                up.append(f"{path.relative_to(ROOT)}:{ln} imports {m}")
+    assert not up, "\n".join(up)
 
 
 def test_no_module_is_over_about_450_lines():

@@ -19,7 +19,7 @@ from eptest_drake.analysis.lines import (
     harmonics,
     precession_combinations,
 )
-from eptest_drake.checks import combination_line_count
+from eptest_drake.validation.common import combination_line_count
 from eptest_drake.config import ConfigError, load_config
 
 _TERM = re.compile(r"([+-]?)(\d*)(f_s|λ|f\[[^\]]*\]|[a-z])")

@@ -425,7 +425,7 @@ def test_intermediate_axis_package_gets_its_divergence_and_modes_with_a_warning(
     import dataclasses
 
     from eptest_drake.app.commands.modes import run
-    from eptest_drake.package import package_mass_properties
+    from eptest_drake.model.package import package_mass_properties
 
     cfg = default_config()
     mid = dataclasses.replace(cfg.detector, C=dataclasses.replace(cfg.detector.C, inertia_kg_m2=[1.2, 1.0, 1.46]))

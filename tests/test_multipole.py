@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from eptest_drake.constants import G
-from eptest_drake.inertia import from_point_cloud
-from eptest_drake.multipole import (
+from eptest_drake.model.constants import G
+from eptest_drake.model.inertia import from_point_cloud
+from eptest_drake.model.multipole import (
     check_convergence,
     inv_r_taylor,
     potential_derivatives,

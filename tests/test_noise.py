@@ -10,10 +10,11 @@ from scipy.signal import csd, welch
 
 from eptest_drake.analysis.fall import run_fall
 from eptest_drake.config import ConfigError, load_config
-from eptest_drake.noise_model import differential_mode_hz, instrument_config, thermal_force_psd
-from eptest_drake.plausibility import rest_modal_damping
+from eptest_drake.model.noise import differential_mode_hz, instrument_config, thermal_force_psd
+from eptest_drake.model.rest_modes import rest_modal_damping
 from eptest_drake.systems.diagram import build_fall_diagram
-from eptest_drake.systems.instrument_noise import differential_noise_asd, thermal_force_samples
+from eptest_drake.model.noise import differential_noise_asd
+from eptest_drake.systems.instrument_noise import thermal_force_samples
 
 
 def test_damping_gives_the_configured_q():

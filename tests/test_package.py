@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from eptest_drake.config import ConfigError, default_config, validate
-from eptest_drake.package import package_mass_properties
+from eptest_drake.model.package import package_mass_properties
 from eptest_drake.systems.plant import build_detector_plant, package_inertia
 
 

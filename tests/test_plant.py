@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-from eptest_drake.config import ConfigError, default_config, load_config, suspension_stiffness
+from eptest_drake.config import ConfigError, default_config, load_config
+from eptest_drake.model.suspension import suspension_stiffness
 from eptest_drake.systems import build_detector_plant, release_state, steady_spin_state
 from eptest_drake.systems.plant import package_inertia
 
@@ -85,7 +86,7 @@ def test_bushings_match_the_small_motion_stiffness_of_the_springs(dp, cfg):
     """A generic small motion (δp, δθ) of each proof mass relative to C (C at the identity in W): the wrench of
     its two bushings, summed about Po, is −K (δp, δθ) with K the suspension's 6×6 stiffness built by hand from
     the spring law (each spring's k at its attachment point, which moves by δp + δθ × r, plus kθ per proof mass),
-    :func:`eptest_drake.checks.suspension_stiffness`, to first order in the motion (RPY ≈ rotation vector)."""
+    :func:`eptest_drake.model.suspension.suspension_stiffness`, to first order in the motion (RPY ≈ rotation vector)."""
     plant = dp.plant
     d_p = np.array([2e-8, -1e-8, 3e-8])
     d_th = np.array([1e-8, -2e-8, 1.5e-8])

@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 
 from eptest_drake import shapes
 from eptest_drake.config import ProofMassConfig, default_config, pair_proof_masses
-from eptest_drake.inertia import from_point_cloud
+from eptest_drake.model.inertia import from_point_cloud
 
 MASS = 1.3
 SHAPES = {

@@ -7,8 +7,8 @@ import pytest
 
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.config import default_config, pair_proof_masses
-from eptest_drake.gravity import capsule_field, differential_P1, imperfect, proof_mass_gravity
-from eptest_drake.requirements import (
+from eptest_drake.engines.gravity import capsule_field, differential_P1, imperfect, proof_mass_gravity
+from eptest_drake.engines.requirements import (
     derive_requirements,
     imperfection_tolerance,
     moment_mismatch_tolerance,
@@ -17,7 +17,7 @@ from eptest_drake.requirements import (
     size_requirement,
 )
 from eptest_drake.shapes import bounding_radius
-from eptest_drake.similarity import measured_exponents, scaled, table1
+from eptest_drake.engines.similarity import measured_exponents, scaled, table1
 
 PAIR = pair_proof_masses(default_config().detector)   # the differential pair, centred
 

@@ -12,7 +12,8 @@ from pydrake.systems.framework import DiagramBuilder
 
 from eptest_drake.analysis.linearize import linearize_detector
 from eptest_drake.analysis.modes import modes_at_rest, modes_at_spin
-from eptest_drake.config import default_config, suspension_stiffness
+from eptest_drake.config import default_config
+from eptest_drake.model.suspension import suspension_stiffness
 from eptest_drake.systems.detector_forces import add_joint_springs
 from eptest_drake.systems.plant import build_detector_plant, release_state, steady_spin_state
 from eptest_drake.systems.suspension import spring_law_from_config, spring_potential, spring_wrench
@@ -191,7 +192,7 @@ def test_damping_dissipates_what_the_damping_law_says():
 def _damped_rest(scale):
     """(modal f, modal ζ, Drake's damped eigenvalues λ (12,), one per pair, ascending |λ|) of the damped
     detector with its damping scaled by ``scale``."""
-    from eptest_drake.plausibility import rest_modal_damping
+    from eptest_drake.model.rest_modes import rest_modal_damping
 
     det = _damped_detector()
     s = det.suspension_A

@@ -124,7 +124,7 @@ def test_whole_diagram_linearises_and_contains_the_gravity_gradients():
     from pydrake.systems.primitives import FirstOrderTaylorApproximation
 
     from eptest_drake.capsule import capsule_lumps
-    from eptest_drake.multipole import potential_derivatives, wrench_by_order
+    from eptest_drake.model.multipole import potential_derivatives, wrench_by_order
     from eptest_drake.systems.earth_gradient import tidal_tensor
 
     cfg = default_config()

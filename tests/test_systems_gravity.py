@@ -1,5 +1,5 @@
-"""MultipoleGravity and its core building blocks (eptest_drake.capsule_field, eptest_drake.moment_points) against
-the standalone gravity engine (eptest_drake.multipole); the gravity bodies' check against the plant; the one-call
+"""MultipoleGravity and its core building blocks (eptest_drake.capsule.field, eptest_drake.model.moment_points) against
+the standalone gravity engine (eptest_drake.model.multipole); the gravity bodies' check against the plant; the one-call
 helper add_capsule_gravity."""
 
 import numpy as np
@@ -8,10 +8,10 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
 
 from eptest_drake.capsule import capsule_lumps
-from eptest_drake.capsule_field import CapsuleField, WrenchEvaluator, shift_coefficients
+from eptest_drake.capsule.field import CapsuleField, WrenchEvaluator, shift_coefficients
 from eptest_drake.config import default_config
-from eptest_drake.moment_points import moment_point_set
-from eptest_drake.multipole import potential_derivatives, wrench_by_order, wrench_tensor_method
+from eptest_drake.model.moment_points import moment_point_set
+from eptest_drake.model.multipole import potential_derivatives, wrench_by_order, wrench_tensor_method
 from eptest_drake.systems import CapsulePoseSource, GravityBody, MultipoleGravity
 from eptest_drake.systems.multipole_gravity import pose_to_vector12, vector12_to_pose
 
@@ -42,7 +42,7 @@ def test_moment_point_set_reproduces_integrals(setup):
         assert ps.max_rel_error < 1e-13, name
         # independent check: rotate the points and compare with the exact tensor rotation of the integrals
         R = _random_rotation(7)
-        from eptest_drake.inertia import from_point_cloud
+        from eptest_drake.model.inertia import from_point_cloud
 
         Jp = from_point_cloud(ps.points_B @ R.T, ps.weights_kg, 4).J
         Jr = Jb.truncated(4).rotated(R).J

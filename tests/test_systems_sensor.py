@@ -4,16 +4,14 @@ import numpy as np
 import pytest
 
 from eptest_drake.config import default_config
-from eptest_drake.constants import EPSILON_0
+from eptest_drake.model.constants import EPSILON_0
 from eptest_drake.systems.capacitive_sensor import (
     CapacitiveSensor,
-    electrode_point,
-    pivot_point,
     readout_noise,
     rotation_minus_identity,
-    static_compliance,
-    suspension_stiffness,
 )
+from eptest_drake.model.sensor import electrode_point, pivot_point, static_compliance
+from eptest_drake.model.suspension import suspension_stiffness
 
 
 def _rpy_R(r, p, y):

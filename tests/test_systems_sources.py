@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from eptest_drake.config import default_config
-from eptest_drake.constants import EARTH_GM, EARTH_RADIUS
+from eptest_drake.model.constants import EARTH_GM, EARTH_RADIUS
 from eptest_drake.systems.diagram import build_fall_diagram
 from eptest_drake.systems.earth_gradient import EarthGravityGradient, second_moments_about_origin, tidal_tensor
 from eptest_drake.systems.ep_violation import EpViolation, EpViolation_, local_gravity

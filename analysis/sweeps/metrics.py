@@ -32,7 +32,7 @@ from scipy.signal import butter, sosfiltfilt
 from eptest_drake.analysis.simulate import FallRecord, configure_integrator, run_fall
 from eptest_drake.analysis.spectra import amplitude_spectrum, find_peaks, fit_lines
 from eptest_drake.config import Config
-from eptest_drake.package import package_mass_properties as package_inertia_from_config
+from eptest_drake.model.package import package_mass_properties as package_inertia_from_config
 from eptest_drake.systems.plant import build_detector_plant, release_state
 
 from .cases import DEG, effective_config

@@ -7,7 +7,7 @@ Prints the P1 (spin-frequency) acceleration along the sensitive axis y for each 
 
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.config import load_config
-from eptest_drake.gravity import capsule_field, proof_mass_gravity
+from eptest_drake.engines.gravity import capsule_field, proof_mass_gravity
 
 cfg = load_config(text="""
 gravity:

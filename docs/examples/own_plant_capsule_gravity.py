@@ -12,7 +12,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
-from eptest_drake.constants import G
+from eptest_drake.model.constants import G
 from eptest_drake.shapes import sphere
 from eptest_drake.systems import add_capsule_gravity
 

@@ -20,7 +20,7 @@ from pydrake.common import FindResourceOrThrow
 from pydrake.math import RigidTransform, RotationMatrix
 
 from eptest_drake.config import pair_proof_masses
-from eptest_drake.shape_config import body_parameters
+from eptest_drake.shapes.from_config import body_parameters
 from eptest_drake.systems.plant import build_detector_plant
 
 from .outputs import write_text

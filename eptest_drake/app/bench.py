@@ -1,6 +1,6 @@
 """Benchmarks (``eptest-drake bench …``): each prints ratios against baselines measured in the same run.
 
-``bench map``: the interior map's kernel (:func:`eptest_drake.p1_field.p1_at`) on 1e4 mapped points of the
+``bench map``: the interior map's kernel (:func:`eptest_drake.model.p1_field.p1_at`) on 1e4 mapped points of the
 default capsule (2e4 lumps, orders 0…4), against the point-by-point engine (one O(N) sum per point) timed on a
 subset and against brute-force quadrature (body nodes × lumps) on a smaller one, both scaled to the full count.
 
@@ -31,19 +31,19 @@ from eptest_drake.analysis.modes import modes_at_rest, modes_at_spin
 from eptest_drake.analysis.simulate import configure_integrator, fall_simulator_config, print_to_stderr, run_fall
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.config import Config, dump_config
-from eptest_drake.constants import STANDARD_GRAVITY
-from eptest_drake.gravity import capsule_field
-from eptest_drake.harmonics import spin_angles
-from eptest_drake.interior_map import map_bodies, pair_p1, reachable, slice_grids
-from eptest_drake.multipole import (
+from eptest_drake.model.constants import STANDARD_GRAVITY
+from eptest_drake.engines.gravity import capsule_field
+from eptest_drake.model.harmonics import spin_angles
+from eptest_drake.capsule.interior_map import map_bodies, pair_p1, reachable, slice_grids
+from eptest_drake.model.multipole import (
     potential_derivatives,
     rotations_about_x,
     wrench_brute_force,
     wrench_per_element,
     wrench_tensor_method,
 )
-from eptest_drake.p1_field import p1_at, p1_from_coefficients
-from eptest_drake.schema import pair_proof_masses
+from eptest_drake.model.p1_field import p1_at, p1_from_coefficients
+from eptest_drake.schema.sections import pair_proof_masses
 from eptest_drake.shapes import body_from_config, quadrature_from_config
 from eptest_drake.systems.diagram import build_fall_diagram
 from eptest_drake.systems.plant import build_detector_plant, steady_spin_state

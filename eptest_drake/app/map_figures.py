@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from eptest_drake.interior_map import goal_accel_g
+from eptest_drake.capsule.interior_map import goal_accel_g
 
 from .figures import new_figure, save
 

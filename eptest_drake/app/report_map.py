@@ -2,7 +2,7 @@
 term along the detector's path against the fixed location (engine and Diagram), the largest release speed
 relative to the capsule, and the compensation masses."""
 
-from eptest_drake.constants import STANDARD_GRAVITY
+from eptest_drake.model.constants import STANDARD_GRAVITY
 
 from .report_sections import figure
 

@@ -39,8 +39,8 @@ from eptest_drake.analysis.fall_analysis import precession_line_hz, record_lengt
 from eptest_drake.analysis.linear_analysis import linear_analysis
 from eptest_drake.analysis.sweeps.cases import effective_config
 from eptest_drake.config import Config, ConfigError, dump_config, intermediate_axis_message, validate
-from eptest_drake.noise_model import instrument_config
-from eptest_drake.systems.instrument_noise import differential_noise_asd
+from eptest_drake.model.noise import instrument_config
+from eptest_drake.model.noise import differential_noise_asd
 
 from .. import jsonio
 from ..outputs import OutputError, atomic_open

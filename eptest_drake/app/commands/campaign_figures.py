@@ -9,8 +9,8 @@ from typing import Optional
 import numpy as np
 from scipy.signal import welch
 
-from eptest_drake.constants import STANDARD_GRAVITY
-from eptest_drake.systems.instrument_noise import differential_noise_asd
+from eptest_drake.model.constants import STANDARD_GRAVITY
+from eptest_drake.model.noise import differential_noise_asd
 
 from ..figures import new_figure, save
 

@@ -22,8 +22,8 @@ import numpy as np
 
 from eptest_drake.capsule import capsule_lumps, convergence_table
 from eptest_drake.config import Config, pair_proof_masses
-from eptest_drake.constants import STANDARD_GRAVITY
-from eptest_drake.gravity import N_HARMONICS, capsule_field, differential_P1, imperfect, proof_mass_gravity
+from eptest_drake.model.constants import STANDARD_GRAVITY
+from eptest_drake.engines.gravity import N_HARMONICS, capsule_field, differential_P1, imperfect, proof_mass_gravity
 from eptest_drake.shapes import body_from_config
 
 from .. import jsonio
@@ -35,7 +35,7 @@ __all__ = ["run", "order_rows"]
 
 
 def order_rows(og) -> list[dict]:
-    """Per-order summary of an :class:`~eptest_drake.gravity.OrderedGravity` as JSON-able dicts.
+    """Per-order summary of an :class:`~eptest_drake.engines.gravity.OrderedGravity` as JSON-able dicts.
 
     ``force_amplitude_N`` / ``torque_amplitude_Nm``: max over the spin turn of the vector magnitude;
     ``P1_accel_g`` / ``P1_accel_m_s2``: P1 amplitude of the acceleration along the sensitive axis y [g], [m/s²];

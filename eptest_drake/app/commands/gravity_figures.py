@@ -12,9 +12,9 @@ import dataclasses
 import numpy as np
 from matplotlib.lines import Line2D
 
-from eptest_drake.constants import STANDARD_GRAVITY
-from eptest_drake.gravity import N_HARMONICS, capsule_field, ordered_gravity
-from eptest_drake.harmonics import harmonic_coefficients
+from eptest_drake.model.constants import STANDARD_GRAVITY
+from eptest_drake.engines.gravity import N_HARMONICS, capsule_field, ordered_gravity
+from eptest_drake.model.harmonics import harmonic_coefficients
 
 from ..figures import COLORS, new_figure, save
 
@@ -29,7 +29,7 @@ FLOOR_MARGIN = 2.0
 def rounding_twin(cfg_gravity, lumps, J_B, T_K):
     """The same ordered gravity computed with the capsule's lumps summed in another (fixed, seeded) order: it
     differs from the original by rounding only, so their difference measures the rounding of the capsule field.
-    Returns an :class:`~eptest_drake.gravity.OrderedGravity`."""
+    Returns an :class:`~eptest_drake.engines.gravity.OrderedGravity`."""
     perm = np.random.default_rng(0).permutation(lumps.mass_kg.size)
     shuffled = dataclasses.replace(lumps, p_KL_K=lumps.p_KL_K[perm], mass_kg=lumps.mass_kg[perm])
     T2 = capsule_field(cfg_gravity, shuffled, order=T_K.order)

@@ -20,7 +20,7 @@ from .. import jsonio
 from ..figures import COLORS, new_figure, save
 from ..outputs import atomic_open
 
-__all__ = ["run", "bench", "analyse"]
+__all__ = ["run"]
 
 TWO_PI = 2.0 * np.pi
 

@@ -12,9 +12,9 @@ from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
 
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.config import Config, pair_proof_masses
-from eptest_drake.gravity import capsule_field, imperfect
-from eptest_drake.requirements import derive_requirements, imperfection_amplitude
-from eptest_drake.similarity import acceleration_ratios, measured_exponents, table1
+from eptest_drake.engines.gravity import capsule_field, imperfect
+from eptest_drake.engines.requirements import derive_requirements, imperfection_amplitude
+from eptest_drake.engines.similarity import acceleration_ratios, measured_exponents, table1
 
 from .. import jsonio
 from ..figures import new_figure, save
