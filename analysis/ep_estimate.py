@@ -16,7 +16,7 @@ from scipy.optimize import least_squares
 from eptest_drake.systems.capacitive_sensor import readout_noise
 
 from .fall import FallRecord
-from .lines import F_S, LAMBDA, elastic_lines, harmonics, precession_combinations
+from .lines import F_S, LAMBDA, FallLines, fall_lines
 from .spectra import amplitude_spectrum, find_peaks, fit_lines, local_floor, window
 
 __all__ = ["ep_template", "EtaEstimate", "estimate_eta", "noise_sigma_mc", "local_noise_ratio"]
@@ -99,7 +99,7 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
                  elastic: Sequence = (), signal: Optional[np.ndarray] = None, win: str = "hann2",
                  comb_order: int = 4, poly: int = 2, extra_rel: float = 1e-6,
                  band_hz: Optional[float] = None, resolve: float = 1.0,
-                 pinned: Optional["EtaEstimate"] = None) -> EtaEstimate:
+                 pinned: Optional["EtaEstimate"] = None, lines: Optional[FallLines] = None) -> EtaEstimate:
     """Least-squares estimate of η from y_A − y_B in one fall, fitting the known lines with it.
 
     Model (weights: the window ``win``):  ``y(t) = η s(t) + Σ_k (a_k cos + b_k sin)(2π f_k t) + P(t)`` with
@@ -134,6 +134,8 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
     ``signal`` (n,) [m], ``response`` [s²], ``f_s``, ``lam_hz``, ``band_hz`` [Hz]; η and its σ are
     dimensionless.
 
+    ``lines``: the fall's :class:`~eptest_drake.analysis.lines.FallLines` (built here from ``f_s``, ``lam_hz``,
+    ``elastic`` and ``comb_order`` when None).
     ``pinned``: the estimate of another fall (the dynamics fall of the budget) whose fitted lines are used at
     their fitted frequencies, none refined: for a *difference* of two falls, which holds no λ line to place λ
     with (refined on it, λ moves until 4λ nears f_s and the fit degenerates).  Peaks of this record clear of
@@ -165,14 +167,15 @@ def estimate_eta(rec: FallRecord, response: Dict[str, complex], f_s: float, lam_
         return _pinned_fit(rec, y, s, tmpl, f_s, pinned, response, win=win, poly=poly, extra_rel=extra_rel,
                            band=band)
     # lines as (name, kind, n, m, f): frequency |n f_s + m λ| for λ and its combinations, f otherwise
+    fl = fall_lines(f_s, lam_hz, elastic, comb_order=comb_order) if lines is None else lines
     lines = [(LAMBDA, "lambda", 0, 1, lam_hz)]
-    for ln in precession_combinations(f_s, lam_hz, comb_order):
+    for ln in fl.precession:
         n_, m_ = ln.coefficient(F_S), ln.coefficient(LAMBDA)
         if ln.frequency_hz <= band and (n_, m_) != (0, 1):
             lines.append((ln.name, "comb", n_, m_, ln.frequency_hz))
-    two_fs = harmonics(f_s, 2)[1]
+    two_fs = fl.two_fs
     lines.append((two_fs.name, "fixed", 2, 0, two_fs.frequency_hz))
-    for ln in elastic_lines(elastic):
+    for ln in fl.elastic:
         lines.append((ln.name, "elastic", 0, 0, ln.frequency_hz))
     kept, unresolved = [], []
     for ln in lines:                       # drop unresolved lines: within `resolve` bins of f_s or of a kept line

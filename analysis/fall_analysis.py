@@ -13,10 +13,10 @@ from .accelerometer import template_response
 from .ep_estimate import estimate_eta
 from .fall_checks import DAMPING_WARN, integrator_damping
 from .linear_analysis import linear_analysis
-from .lines import Line, combination_lines, elastic_lines, elastic_sidebands, harmonics, precession_combinations
+from .lines import Line, fall_lines
 from .spectra import amplitude_spectrum
 
-__all__ = ["analyse_record", "identify_lines", "candidate_lines", "REPORT_REL", "min_record_length",
+__all__ = ["analyse_record", "identify_lines", "REPORT_REL", "min_record_length",
            "record_length_refusal", "precession_line_hz"]
 
 #: Lines reported: at least this fraction of the strongest fitted line (and 3 σ).
@@ -56,27 +56,9 @@ def record_length_refusal(cfg, T: float, lam_hz: float):
             f"f_s = {f_s:g} Hz (needs 2/(f_s − λ) = {need:.3g} s)")
 
 
-def candidate_lines(f_s: float, lam_hz: float, elastic, *, order: int = 3) -> List[Line]:
-    """Lines the linear analysis predicts in the spinning frame: harmonics k f_s (k ≤ 4), |n f_s + m λ|
-    (|n| + |m| ≤ ``order``, :func:`~eptest_drake.analysis.lines.combination_lines`), and each elastic mode f_i
-    (at spin, body frame) with ±λ, ±f_s.  ``elastic``: ``[(label, f_hz)]``; frequencies in Hz.  Returns
-    :class:`~eptest_drake.analysis.lines.Line` s.
-
-    Source: paper "Numerical cases" (the lines of Figures 11 and 12: precession, elastic modes, their
-    combinations with the spin).
-    Tested in: tests/test_lines.py::test_peaks_are_labelled_with_the_lowest_order_line_near_them
-    """
-
-    out = harmonics(f_s, 4) + combination_lines(f_s, lam_hz, order=order)
-    for mode in elastic_lines(elastic):
-        out.append(mode)
-        out += elastic_sidebands(mode, f_s, lam_hz)
-    return out
-
-
 def identify_lines(peaks, candidates: List[Line], T: float) -> List[dict]:
     """Label each peak ``{"frequency_hz"}`` with the predicted line nearest in frequency within
-    max(0.5/T, 2e-3 f) (the lowest order among those within it; ``candidates``: :func:`candidate_lines`;
+    max(0.5/T, 2e-3 f) (the lowest order among those within it; ``candidates``: a :class:`~eptest_drake.analysis.lines.FallLines`' ``candidates``;
     ``T``: the record length [s]).  Returns per peak ``{"label", "linear_frequency_hz", "rel_frequency_diff"}``
     (label ``"unidentified"`` when none is near).
 
@@ -125,12 +107,12 @@ def analyse_record(cfg, rec, *, modes=None, response=None, progress: Optional[Ca
     elastic = [(m.label, m.frequency_hz) for m in modes["spin"] if m.kind == "elastic"]
     if response is None:
         response = template_response(cfg, f_s, lam)
-    est = estimate_eta(rec, response, f_s, lam, elastic=elastic)
+    lines = fall_lines(f_s, lam, elastic)
+    est = estimate_eta(rec, response, f_s, lam, elastic=elastic, lines=lines)
     T = rec.t[-1] - rec.t[0]
     fs = (rec.t.size - 1) / T
     f, A = amplitude_spectrum(rec.measured[:, 2], fs, win="nuttall_c1")  # Figures 11/12 (lines: the fit's)
-    lin_f = _linear_frequencies(f_s, lam, elastic)
-    cands = candidate_lines(f_s, lam, elastic)
+    lin_f, cands = lines.linear, list(lines.candidates)
     big = max(a for _, _, a, _, _ in est.named_lines)
     refusal = record_length_refusal(cfg, T, lam)
     warnings = [refusal + ": lines not identified, the EP estimate means nothing"] if refusal else []
@@ -191,14 +173,3 @@ def record_integrator_damping(cfg, rec, elastic) -> list:
     T = float(rec.t[-1] - rec.t[0])
     out = integrator_damping(cfg, [f for _, f in elastic], duration_s=T, simulator_config=sc)
     return [{"mode": lab, **d} for (lab, _), d in zip(elastic, out)]
-
-
-def _linear_frequencies(f_s, lam, elastic) -> dict:
-    """Line name → frequency from the linear analysis (λ from the linearised detector, elastic modes at spin),
-    for the names :func:`~eptest_drake.analysis.ep_estimate.estimate_eta` gives its lines.
-
-    Tested in: tests/test_lines.py::test_linear_frequencies_name_every_fitted_line
-    """
-
-    lines = harmonics(f_s, 2)[1:] + precession_combinations(f_s, lam, 4) + elastic_lines(elastic)
-    return {ln.name: ln.frequency_hz for ln in lines}

@@ -33,7 +33,8 @@ import numpy as np
 from eptest_drake.config import MAX_COMBINATION_LINES, ConfigError
 
 __all__ = ["F_S", "LAMBDA", "Line", "format_terms", "combinations", "precession_combinations",
-           "combination_lines", "harmonics", "elastic_names", "elastic_lines", "elastic_sidebands"]
+           "combination_lines", "harmonics", "elastic_names", "elastic_lines", "elastic_sidebands", "FallLines",
+           "fall_lines"]
 
 #: Name of the spin line.
 F_S = "f_s"
@@ -193,3 +194,43 @@ def combination_lines(f_s: float, lam_hz: float, *, order: int = 4, around_hz: O
         terms = ((n, F_S), (m, LAMBDA)) if n else ((m, LAMBDA),)
         out.setdefault(round(f, 12), Line(terms, f, bracketed=v < 0))
     return sorted(out.values(), key=lambda ln: ln.frequency_hz)
+
+
+@dataclass(frozen=True)
+class FallLines:
+    """The lines of one fall's linear analysis, enumerated once and handed to the estimator and the peak labels.
+
+    ``precession``: :func:`precession_combinations` up to ``comb_order`` (λ first; the EP fit's nuisance lines);
+    ``two_fs``: the 2 f_s harmonic (Earth's gradient); ``elastic``: :func:`elastic_lines`; ``candidates``: the
+    peak-label candidates (harmonics k f_s, k ≤ 4; :func:`combination_lines` to ``label_order``; each elastic
+    mode with its :func:`elastic_sidebands`); ``linear``: line name → frequency [Hz] for the names the EP fit
+    gives its lines (2 f_s, the precession combinations, the elastic modes).
+    """
+
+    f_s: float
+    lam_hz: float
+    precession: tuple
+    two_fs: Line
+    elastic: tuple
+    candidates: tuple
+    linear: dict
+
+
+def fall_lines(f_s: float, lam_hz: float, elastic, *, comb_order: int = 4, label_order: int = 3) -> FallLines:
+    """:class:`FallLines` of a fall at spin ``f_s`` and precession ``lam_hz`` [Hz] with the elastic modes
+    ``elastic`` ``[(label, f_hz)]`` at spin.
+
+    Source: closed form (the lines of the paper's "Numerical cases", as in the module docstring).
+    Tested in: tests/test_lines.py::test_peaks_are_labelled_with_the_lowest_order_line_near_them,
+    tests/test_lines.py::test_linear_frequencies_name_every_fitted_line
+    """
+    prec = tuple(precession_combinations(f_s, lam_hz, comb_order))
+    two_fs = harmonics(f_s, 2)[1]
+    el = tuple(elastic_lines(elastic))
+    cands = harmonics(f_s, 4) + combination_lines(f_s, lam_hz, order=label_order)
+    for mode in el:
+        cands.append(mode)
+        cands += elastic_sidebands(mode, f_s, lam_hz)
+    linear = {ln.name: ln.frequency_hz for ln in (two_fs,) + prec + el}
+    return FallLines(float(f_s), float(lam_hz), prec, two_fs, el, tuple(cands), linear)
+

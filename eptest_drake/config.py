@@ -9,7 +9,6 @@ names, the gravity lattice, the sweep grids against the detector), raising :clas
 one-line message that names the offending field (e.g. ``"gravity.proof_mass.mass_kg: must be > 0, got -1"``).
 """
 
-import dataclasses
 import math
 from importlib import resources
 from pathlib import Path
@@ -55,7 +54,7 @@ from eptest_drake.schema.sections import (
 )
 from eptest_drake.shapes import body_from_config, body_parameters, bounding_radius
 
-__all__ = ["load_config", "dump_config", "validate", "validate_sweep_grid", "replace", "MAX_CAPSULE_NODES",
+__all__ = ["load_config", "dump_config", "validate", "validate_sweep_grid", "MAX_CAPSULE_NODES",
            "shipped_configs", "config_text", "intermediate_axis_message"]
 
 #: The largest capsule (radius or height) [m].
@@ -428,8 +427,3 @@ def intermediate_axis_message(cfg: Config):
     return (f"detector.C.inertia_kg_m2: the package spins about its intermediate principal axis "
             f"(I_x = {pkg.I_spin:.4g} kg m^2 between the transverse moments {pkg.I_transverse[0]:.4g} and "
             f"{pkg.I_transverse[1]:.4g}): unstable, no precession")
-
-
-def replace(obj, **changes):
-    """``dataclasses.replace`` re-exported for callers that tweak one field of a section."""
-    return dataclasses.replace(obj, **changes)

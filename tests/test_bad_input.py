@@ -16,7 +16,7 @@ import yaml
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.primitives import LinearSystem
 
-from eptest_drake.analysis import sweeps as S
+from eptest_drake.analysis import sweeps
 from eptest_drake.analysis.linearize import linearize_detector
 from eptest_drake.analysis.modes import modes_at_rest
 from eptest_drake.app.cli import main
@@ -116,9 +116,9 @@ def test_the_default_the_shipped_and_the_sweep_cases_pass_every_check():
     for name in ("default", "paper"):
         load_config(text=config_text(name))
     cfg = load_config()
-    for s in S.build_default_sweeps(cfg):
+    for s in sweeps.build_default_sweeps(cfg):
         for c in s.cases:                               # the sweep probes CM offsets beyond the body (not C)
-            S.effective_config(dump_config(cfg), c.overrides, c.seed)
+            sweeps.effective_config(dump_config(cfg), c.overrides, c.seed)
 
 
 @pytest.mark.parametrize("text", ["", "detector: {A: {p_BoBcm_B_m: [0.002, 0.001, -0.003]}, "
@@ -170,7 +170,7 @@ def test_cpu_estimate_of_a_sweep_case_is_within_a_few_times_the_measured():
     """The per-case CPU estimate of the sweep against the CPU time of one 3 s case in this process."""
     cfg = load_config(text="sweep: {duration_s: 3.0}")
     t0 = time.process_time()
-    S.run_case(dump_config(cfg), {"rate_error_deg_s": 0.3}, 1)
+    sweeps.run_case(dump_config(cfg), {"rate_error_deg_s": 0.3}, 1)
     cpu = time.process_time() - t0
     e = next(e for e in estimate(cfg) if e.part == "the sweep")
     per_case = e.cpu_s / int(re.match(r"(\d+) cases", e.what).group(1))

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from eptest_drake.analysis import sweeps as S
+from eptest_drake.analysis import sweeps
 from eptest_drake.analysis.attitude_knowledge import attitude_bias, estimated_attitude
 from eptest_drake.analysis.budget_terms import noise_sigma_amplitude
 from eptest_drake.analysis.campaign import (
@@ -142,7 +142,7 @@ def test_attitude_errors_bias_eta_as_closed_forms_say():
 
 def _run(cfg, workers=1, store=None, task=fall_task):
     base = campaign_base(cfg)
-    return S.run_cases(dump_config(base), fall_cases(base), workers=workers, progress=None, store=store,
+    return sweeps.run_cases(dump_config(base), fall_cases(base), workers=workers, progress=None, store=store,
                        task=task, result_keys=FALL_KEYS)
 
 
@@ -163,10 +163,10 @@ def test_short_campaign_recovers_eta_identically_on_1_and_2_workers_and_resumes(
     # resume: a store holding two of the five cases (a run stopped after two) runs only the other three
     base = campaign_base(cfg)
     cases = fall_cases(base)
-    S.run_cases(dump_config(base), cases[:2], workers=1, progress=None, store=tmp_path, task=fall_task,
+    sweeps.run_cases(dump_config(base), cases[:2], workers=1, progress=None, store=tmp_path, task=fall_task,
                 result_keys=FALL_KEYS)
     said = []
-    again = S.run_cases(dump_config(base), cases, workers=1, progress=said.append, store=tmp_path, task=fall_task,
+    again = sweeps.run_cases(dump_config(base), cases, workers=1, progress=said.append, store=tmp_path, task=fall_task,
                         result_keys=FALL_KEYS)
     assert [r["result"] for r in again] == [r["result"] for r in one]
     assert "campaign: 2/5 cases done (2 from the store), 3 to run".replace("campaign", "sweep") in said

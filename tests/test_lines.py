@@ -8,7 +8,8 @@ import re
 
 import pytest
 
-from eptest_drake.analysis.fall_analysis import _linear_frequencies, candidate_lines, identify_lines
+from eptest_drake.analysis.fall_analysis import identify_lines
+from eptest_drake.analysis.lines import fall_lines
 from eptest_drake.analysis.lines import (
     Line,
     combination_lines,
@@ -127,7 +128,7 @@ def test_peaks_are_labelled_with_the_lowest_order_line_near_them():
     none near: unidentified."""
     T = 28.0
     f_s, lam = 0.3, 0.1001                                    # 3λ = 0.3003: 1e-2 bins from f_s
-    cands = candidate_lines(f_s, lam, [("torsion", 3.0)])
+    cands = list(fall_lines(f_s, lam, [("torsion", 3.0)]).candidates)
     peaks = [{"frequency_hz": f} for f in (0.3003, 0.4002, 0.1998, 3.001, 2.9, 7.3)]
     got = [(p["label"], p["linear_frequency_hz"]) for p in identify_lines(peaks, cands, T)]
     assert got[0] == ("f_s", 0.3)                            # f_s (order 1) before 3λ (order 3), though farther
@@ -145,7 +146,7 @@ def test_linear_frequencies_name_every_fitted_line():
     """The EP fit's line names (λ combinations to order 4, 2 f_s, the elastic modes) map to |n f_s + m λ| and
     to the mode frequencies, by brute force over (n, m)."""
     f_s, lam = 0.3, 0.085
-    lin = _linear_frequencies(f_s, lam, [("torsion", 2.9995)])
+    lin = fall_lines(f_s, lam, [("torsion", 2.9995)]).linear
     brute = {}
     for m in range(1, 5):
         for n in range(-(4 - m), 4 - m + 1):

@@ -14,7 +14,7 @@ import json
 import numpy as np
 import pytest
 
-from eptest_drake.analysis import sweeps as S
+from eptest_drake.analysis import sweeps
 from eptest_drake.analysis.budget import error_budget, pair_differential
 from eptest_drake.analysis.fall_analysis import analyse_record
 from eptest_drake.analysis.linear_analysis import linear_analysis
@@ -84,7 +84,7 @@ def test_grids_linear_geometric_and_integer():
     assert [c.overrides for c in sw.cases][:2] == [{"release.spin_rate_hz": 0.2, e.path: 0.05},
                                                   {"release.spin_rate_hz": 0.2, e.path: pytest.approx(0.06)}]
     assert len(sw.cases) == 6 and sw.cases[3].overrides["release.spin_rate_hz"] == 0.3    # the last axis fastest
-    c = S.apply_overrides(cfg, sw.cases[5].overrides)
+    c = sweeps.apply_overrides(cfg, sw.cases[5].overrides)
     assert c.detector.suspension_A.attachment_points_m == [[-0.05, 0.0, 0.06], [0.05, 0.0, 0.07]]
     assert c.release.spin_rate_hz == 0.3 and cfg.detector.suspension_A.attachment_points_m[1][2] == 0.06
 
@@ -122,8 +122,8 @@ def test_scan_results_identical_with_one_and_two_workers():
     _, sw = scan_sweep(cfg, ["release.spin_rate_hz=0.25:0.35:3"])
     text = dump_config(scan_config(cfg))
     task = functools.partial(measure_task, measures=("modes",))
-    one = S.run_cases(text, sw.cases, workers=1, progress=None, task=task)
-    two = S.run_cases(text, sw.cases, workers=2, progress=None, task=task)
+    one = sweeps.run_cases(text, sw.cases, workers=1, progress=None, task=task)
+    two = sweeps.run_cases(text, sw.cases, workers=2, progress=None, task=task)
     assert [r["result"] for r in one] == [r["result"] for r in two]
     assert len({r["result"]["modes"]["lambda_hz"] for r in one}) == 3
 
@@ -133,7 +133,7 @@ def test_simulate_measure_is_the_simulate_analysis(tmp_path):
     base = scan_config(cfg)
     assert base.sweep.integrator == "" and base.sweep.duration_s == 0.0
     _, sw = scan_sweep(cfg, ["release.rate_error_rad_s[1]=0.02:0.02:1"])
-    (rec,) = S.run_cases(dump_config(base), sw.cases, workers=1, progress=None, store=tmp_path,
+    (rec,) = sweeps.run_cases(dump_config(base), sw.cases, workers=1, progress=None, store=tmp_path,
                          task=functools.partial(measure_task, measures=("modes", "simulate")))
     ref = copy.deepcopy(cfg)
     ref.release.rate_error_rad_s = [0.0, 0.02, 0.0]
@@ -149,10 +149,10 @@ def test_simulate_measure_is_the_simulate_analysis(tmp_path):
 def test_the_design_section_does_not_change_a_case_key():
     base = dump_config(load_config())
     other = dump_config(load_config(text="design: {maxiter: 5, spin_rate_hz_range: [0.1, 0.9]}"))
-    a, b = (S.effective_config(t, {"release.spin_rate_hz": 0.25}, seed=1) for t in (base, other))
-    assert a.design != b.design and S.config_hash(a) == S.config_hash(b)
-    c = S.effective_config(base, {"release.spin_rate_hz": 0.26}, seed=1)
-    assert S.config_hash(c) != S.config_hash(a)
+    a, b = (sweeps.effective_config(t, {"release.spin_rate_hz": 0.25}, seed=1) for t in (base, other))
+    assert a.design != b.design and sweeps.config_hash(a) == sweeps.config_hash(b)
+    c = sweeps.effective_config(base, {"release.spin_rate_hz": 0.26}, seed=1)
+    assert sweeps.config_hash(c) != sweeps.config_hash(a)
 
 
 def test_budget_measure_is_the_budget_analysis(tmp_path, capsys):

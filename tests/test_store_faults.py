@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from eptest_drake.analysis import sweeps as S
+from eptest_drake.analysis import sweeps
 from eptest_drake.config import dump_config, load_config
 
 TEXT = dump_config(load_config(text="sweep: {duration_s: 0.3}\n"))
@@ -22,7 +22,7 @@ TEXT = dump_config(load_config(text="sweep: {duration_s: 0.3}\n"))
 
 def _sealed(d):
     """The record ``d`` re-sealed with a matching checksum (so that only the other checks can catch it)."""
-    d["checksum"] = S.result_checksum(d["hash"], d["result"], d["wall_s"])
+    d["checksum"] = sweeps.result_checksum(d["hash"], d["result"], d["wall_s"])
     return d
 
 
@@ -52,13 +52,13 @@ FAULTS = {
 
 
 def test_every_damaged_record_is_recomputed_with_a_warning(tmp_path, capsys):
-    sw = S.grid_sweep("rate", {"rate_error_deg_s": [0.1 * (k + 1) for k in range(len(FAULTS))]}, seed=3)
-    ref = S.run_cases(TEXT, sw.cases, workers=1, store=tmp_path, progress=None)
+    sw = sweeps.grid_sweep("rate", {"rate_error_deg_s": [0.1 * (k + 1) for k in range(len(FAULTS))]}, seed=3)
+    ref = sweeps.run_cases(TEXT, sw.cases, workers=1, store=tmp_path, progress=None)
     for r, (damage, _) in zip(ref, FAULTS.values()):
         damage(tmp_path / f"{r['hash']}.json")
     capsys.readouterr()
     msgs = []
-    again = S.run_cases(TEXT, sw.cases, workers=1, store=tmp_path, progress=msgs.append)
+    again = sweeps.run_cases(TEXT, sw.cases, workers=1, store=tmp_path, progress=msgs.append)
     assert msgs[len(FAULTS)].startswith(f"sweep: 0/{len(FAULTS)} cases done (0 from the store)")
     for r, (name, (_, why)), m in zip(ref, FAULTS.items(), msgs):
         assert m.startswith(f"sweep: warning: stored case rate[{r['index']}]") and why in m, (name, m)
@@ -66,12 +66,12 @@ def test_every_damaged_record_is_recomputed_with_a_warning(tmp_path, capsys):
     assert not any("Traceback" in ln for ln in capsys.readouterr().err.splitlines())
     # every record is sound again; the directory was moved aside, not deleted
     for r in again:
-        assert S.check_record(tmp_path / f"{r['hash']}.json", r["hash"])[1] is None
+        assert sweeps.check_record(tmp_path / f"{r['hash']}.json", r["hash"])[1] is None
     (moved,) = tmp_path.glob("*.json.damaged-0")
     assert (moved / "x").read_text() == "keep"
     # with progress silenced the warning still reaches stderr, on one line
     FAULTS["a torn write"][0](tmp_path / f"{ref[0]['hash']}.json")
-    S.run_cases(TEXT, sw.cases, workers=1, store=tmp_path, progress=None)
+    sweeps.run_cases(TEXT, sw.cases, workers=1, store=tmp_path, progress=None)
     err = capsys.readouterr().err.splitlines()
     assert [ln for ln in err if "warning:" in ln] == [
         f"[sweep] warning: stored case rate[0] ({ref[0]['hash']}) is recomputed: not whole JSON (a torn write?)"]
@@ -80,15 +80,15 @@ def test_every_damaged_record_is_recomputed_with_a_warning(tmp_path, capsys):
 _TWO_RUNS = textwrap.dedent("""
     import sys, time
     from pathlib import Path
-    from eptest_drake.analysis import sweeps as S
+    from eptest_drake.analysis import sweeps
     if __name__ == "__main__":
         text, store, log = open(sys.argv[1]).read(), sys.argv[2], sys.argv[3]
         def task(payload):                         # pickled by value: logs every case it computes
             with open(log, "a") as f:
                 f.write(f"{payload['seed']}\\n")
-            return S.run_case_task(payload)
-        sw = S.grid_sweep("rate", {"rate_error_deg_s": [0.1, 0.3, 0.5, 0.7, 0.9, 1.1]}, seed=5)
-        recs = S.run_cases(text, sw.cases, workers=1, store=store, progress=None, task=task)
+            return sweeps.run_case_task(payload)
+        sw = sweeps.grid_sweep("rate", {"rate_error_deg_s": [0.1, 0.3, 0.5, 0.7, 0.9, 1.1]}, seed=5)
+        recs = sweeps.run_cases(text, sw.cases, workers=1, store=store, progress=None, task=task)
         print(repr([r["result"]["peak_m"] for r in recs]))
     """)
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from eptest_drake.analysis import sweeps as S
+from eptest_drake.analysis import sweeps
 from eptest_drake.app import jsonio
 from eptest_drake.app.bench import bench_sweep
 from eptest_drake.app.commands import sweep as SC
@@ -60,24 +60,24 @@ ZERO_CM = {f"cm_offset_{b}_{c}_m": 0.0 for b in "AB" for c in "xyz"}
 
 # ---------------------------------------------------------------------------------------------- bad input
 def test_negative_workers_is_a_one_line_error_naming_the_field():
-    with pytest.raises(S.SweepError) as e:
-        S.run_cases(base_text(), [], workers=-1)
+    with pytest.raises(sweeps.SweepError) as e:
+        sweeps.run_cases(base_text(), [], workers=-1)
     msg = str(e.value)
     assert msg.startswith("workers:") and "-1" in msg and "\n" not in msg
-    with pytest.raises(S.SweepError, match=r"^workers: must be >= 1, got 0$"):
+    with pytest.raises(sweeps.SweepError, match=r"^workers: must be >= 1, got 0$"):
         SC.run(load_config(text=SHORT), "/nonexistent-never-created", workers=0)
 
 
 def test_unknown_sweep_parameter_is_a_one_line_error_naming_it():
-    with pytest.raises(S.SweepError) as e:
-        S.grid_sweep("x", {"spin_wobble_deg": [1.0]}, seed=1)
+    with pytest.raises(sweeps.SweepError) as e:
+        sweeps.grid_sweep("x", {"spin_wobble_deg": [1.0]}, seed=1)
     assert "'spin_wobble_deg'" in str(e.value) and "\n" not in str(e.value)
-    with pytest.raises(S.SweepError, match=r"'detector\.Q\.mass_kg'.*detector\.Q does not exist"):
-        S.apply_overrides(load_config(), {"detector.Q.mass_kg": 2.0})
-    with pytest.raises(S.SweepError, match="'rate_error_deg_s'.*finite"):
-        S.grid_sweep("x", {"rate_error_deg_s": [float("nan")]}, seed=1)
-    with pytest.raises(S.SweepError, match="inertia_scale_Cx"):
-        S.apply_overrides(load_config(), {"inertia_scale_Cx": -1.0})
+    with pytest.raises(sweeps.SweepError, match=r"'detector\.Q\.mass_kg'.*detector\.Q does not exist"):
+        sweeps.apply_overrides(load_config(), {"detector.Q.mass_kg": 2.0})
+    with pytest.raises(sweeps.SweepError, match="'rate_error_deg_s'.*finite"):
+        sweeps.grid_sweep("x", {"rate_error_deg_s": [float("nan")]}, seed=1)
+    with pytest.raises(sweeps.SweepError, match="inertia_scale_Cx"):
+        sweeps.apply_overrides(load_config(), {"inertia_scale_Cx": -1.0})
 
 
 def test_cli_reports_bad_sweep_input_on_one_line(tmp_path, capsys):
@@ -98,7 +98,7 @@ def test_cli_reports_bad_sweep_input_on_one_line(tmp_path, capsys):
 
 # ---------------------------------------------------------------------------------------------- pieces
 def test_overrides_set_the_physical_quantities():
-    cfg = S.apply_overrides(load_config(), {"rate_error_deg_s": 2.0, "rate_error_direction_deg": 90.0,
+    cfg = sweeps.apply_overrides(load_config(), {"rate_error_deg_s": 2.0, "rate_error_direction_deg": 90.0,
                                             "cm_offset_B_y_m": 3e-6, "inertia_scale_Cx": 1.5,
                                             "budget.end_of_scale_m": 2e-7})
     w = cfg.release.rate_error_rad_s
@@ -113,9 +113,9 @@ def test_overrides_set_the_physical_quantities():
 def test_package_mass_properties_match_drake():
     from eptest_drake.systems.plant import build_detector_plant, package_inertia
 
-    cfg = S.apply_overrides(load_config(), {"cm_offset_A_y_m": 2e-3, "cm_offset_B_z_m": -1e-3,
+    cfg = sweeps.apply_overrides(load_config(), {"cm_offset_A_y_m": 2e-3, "cm_offset_B_z_m": -1e-3,
                                             "inertia_scale_Cx": 0.7})
-    mine = S.package_mass_properties(cfg)
+    mine = sweeps.package_mass_properties(cfg)
     drake = package_inertia(build_detector_plant(cfg.detector))
     np.testing.assert_allclose(mine["I_C"], drake.I_SScm_C, rtol=0, atol=1e-12)
     np.testing.assert_allclose(mine["p_CoScm_C_m"], drake.p_CoScm_C_m, rtol=0, atol=1e-15)
@@ -128,16 +128,16 @@ def test_lockin_recovers_a_line_beside_drift_and_nuisance_lines():
     line = 3e-12 * np.cos(2 * np.pi * fs * t - 0.7)
     rest = (5e-10 * np.sin(2 * np.pi * lam * t + 0.2) + 2e-11 * np.cos(2 * np.pi * 2 * lam * t)
             + 1e-10 + 4e-12 * t - 1e-13 * t ** 2)
-    fit = S.lockin_fit(t, line + rest, fs, nuisance_hz=(lam, 2 * lam))
+    fit = sweeps.lockin_fit(t, line + rest, fs, nuisance_hz=(lam, 2 * lam))
     assert fit["amplitude"] == pytest.approx(3e-12, rel=1e-6)
     assert fit["phase_rad"] == pytest.approx(-0.7, abs=1e-6)
     # without the nuisance lines the λ line leaks into the f_s estimate: the fit model matters
-    bare = S.lockin_fit(t, line + rest, fs)
+    bare = sweeps.lockin_fit(t, line + rest, fs)
     assert abs(bare["amplitude"] - 3e-12) > 100 * abs(fit["amplitude"] - 3e-12)
     # a nuisance line within modes.flag_within_bins of f_s cannot be separated and is dropped
-    assert S.lockin_fit(t, line, fs, nuisance_hz=(fs + 1.5 / 28,), exclude_bins=2.0)["nuisance_used_hz"] == []
+    assert sweeps.lockin_fit(t, line, fs, nuisance_hz=(fs + 1.5 / 28,), exclude_bins=2.0)["nuisance_used_hz"] == []
     # the detected lines include the strong λ line
-    assert min(abs(f - lam) for f in S.detected_lines(t, line + rest, 1.0)) < 0.2 / 28
+    assert min(abs(f - lam) for f in sweeps.detected_lines(t, line + rest, 1.0)) < 0.2 / 28
 
 
 def test_rigid_band_keeps_the_slow_line_and_removes_the_elastic_ones():
@@ -148,23 +148,23 @@ def test_rigid_band_keeps_the_slow_line_and_removes_the_elastic_ones():
         slow = 1e-12 * np.sin(2 * np.pi * 0.3 * t)
         f3 = np.cos(2 * np.pi * 3.0 * t) - np.cos(2 * np.pi * 3.5 * t)
         f42 = np.cos(2 * np.pi * 42.0 * t) - np.cos(2 * np.pi * 43.0 * t)
-        assert S.rigid_band_peak(t, slow + 2e-13 * f3 + 3e-12 * f42, 1.0) == pytest.approx(1e-12, rel=0.03)
-        assert S.rigid_band_peak(t, f42, 1.0) < 1e-3
+        assert sweeps.rigid_band_peak(t, slow + 2e-13 * f3 + 3e-12 * f42, 1.0) == pytest.approx(1e-12, rel=0.03)
+        assert sweeps.rigid_band_peak(t, f42, 1.0) < 1e-3
         # what is left of the 3 Hz lines is their switch-on at release (a documented floor)
-        assert S.rigid_band_peak(t, f3, 1.0) < 0.1
-    assert S.rigid_band_peak(t, slow, 60.0) == np.max(np.abs(slow))   # corner above Nyquist: no filtering
+        assert sweeps.rigid_band_peak(t, f3, 1.0) < 0.1
+    assert sweeps.rigid_band_peak(t, slow, 60.0) == np.max(np.abs(slow))   # corner above Nyquist: no filtering
     # released from a deflected equilibrium: the value at release is the past, so a constant stays constant
-    assert S.rigid_band_peak(t, np.full(t.size, 2e-10), 1.0) == pytest.approx(2e-10, rel=1e-12)
+    assert sweeps.rigid_band_peak(t, np.full(t.size, 2e-10), 1.0) == pytest.approx(2e-10, rel=1e-12)
 
 
 def test_tolerance_from_grid_on_a_known_power_law():
     grid = np.array([1.0, 3.0, 10.0, 30.0, 100.0, 300.0])
     peaks = 1e-9 * grid ** 1.5                     # 1e-6 at v = 100, 5.2e-6 at 300
-    tol = S.tolerance_from_grid(np.repeat(grid, 2), np.repeat(peaks, 2) * np.tile([1.0, 0.5], 6), 1.5e-6)
+    tol = sweeps.tolerance_from_grid(np.repeat(grid, 2), np.repeat(peaks, 2) * np.tile([1.0, 0.5], 6), 1.5e-6)
     assert tol["max_tolerable"] == 100.0 and tol["first_failing"] == 300.0 and tol["bounded"]
-    tol = S.tolerance_from_grid(grid, peaks, 2e-6)
+    tol = sweeps.tolerance_from_grid(grid, peaks, 2e-6)
     assert tol["interpolated"] == pytest.approx(100 * 2 ** (1 / 1.5), rel=1e-12)
-    tol = S.tolerance_from_grid(np.r_[0.0, grid[:4]], np.r_[5e-8, 5e-8 + peaks[:4]], 1e-6)
+    tol = sweeps.tolerance_from_grid(np.r_[0.0, grid[:4]], np.r_[5e-8, 5e-8 + peaks[:4]], 1e-6)
     assert not tol["bounded"] and tol["max_tolerable"] == 30.0
     assert tol["extrapolated"] == pytest.approx((0.95e-6 / 1e-9) ** (1 / 1.5), rel=1e-9)
 
@@ -173,7 +173,7 @@ def test_power_law_fit_is_the_least_squares_line_in_log_log():
     x = np.array([0.0, 0.5, 1.0, 2.0, 4.0, 8.0, -1.0])
     y = 3e-9 * np.abs(x) ** 1.7
     y[-1] = 1.0                                     # x <= 0 or y <= 0: left out
-    fit = S.power_law_fit(x, y)
+    fit = sweeps.power_law_fit(x, y)
     assert fit["n"] == 5
     assert fit["exponent"] == pytest.approx(1.7, rel=1e-12) and fit["coefficient"] == pytest.approx(3e-9, rel=1e-12)
     # with scatter: the closed-form OLS slope cov(ln x, ln y) / var(ln x) and intercept
@@ -182,10 +182,10 @@ def test_power_law_fit_is_the_least_squares_line_in_log_log():
     y = 2.0 * x ** 0.8 * np.exp(rng.normal(0, 0.1, x.size))
     lx, ly = np.log(x), np.log(y)
     p = np.sum((lx - lx.mean()) * (ly - ly.mean())) / np.sum((lx - lx.mean()) ** 2)
-    fit = S.power_law_fit(x, y)
+    fit = sweeps.power_law_fit(x, y)
     assert fit["exponent"] == pytest.approx(p, rel=1e-12)
     assert fit["coefficient"] == pytest.approx(math.exp(ly.mean() - p * lx.mean()), rel=1e-12)
-    assert math.isnan(S.power_law_fit([1.0], [1.0])["exponent"])
+    assert math.isnan(sweeps.power_law_fit([1.0], [1.0])["exponent"])
 
 
 def _rec(index, overrides, **result):
@@ -219,7 +219,7 @@ def test_summary_of_records_that_follow_known_laws():
                          amplitude_fs_m=3e-20, peak_m=1e-12, passed=True, **common)]
     mc_peaks = [1e-9, 2e-9, 3e-9, 4e-6]
     mc_recs = [_rec(i, {}, peak_m=p, amplitude_fs_m=0.0, passed=p <= eos, **common) for i, p in enumerate(mc_peaks)]
-    out = S.summarize(cfg, {"rate_error": rate_recs, "cm_offset": cm_recs, "inertia_ratio": inertia_recs,
+    out = sweeps.summarize(cfg, {"rate_error": rate_recs, "cm_offset": cm_recs, "inertia_ratio": inertia_recs,
                             "monte_carlo": mc_recs})
     r = out["rate_error"]
     assert not r["bounded"] and r["max_tolerable_deg_s"] == 3.0
@@ -265,7 +265,7 @@ def test_summary_of_any_grid_says_bounded_not_bounded_or_fails_everywhere(eos, r
                       peak_m=1e-8 * v, peak_rigid_band_m=1e-8 * v, **common) for i, v in enumerate(rates)]
     cm_recs = [_rec(0, {}, cm_offset_A_m=[m * u for u in d], peak_m=s_ * m, **common)
                for d, s_ in (([0.0, 1.0, 0.0], 1.9e-4), ([1.0, 0.0, 0.0], 7e-7)) for m in mags]
-    out = S.summarize(cfg, {"rate_error": rate_recs, "cm_offset": cm_recs, "inertia_ratio": [], "monte_carlo": []})
+    out = sweeps.summarize(cfg, {"rate_error": rate_recs, "cm_offset": cm_recs, "inertia_ratio": [], "monte_carlo": []})
     r, c = out["rate_error"], out["cm_offset"]
     assert r["verdict"] == rate_verdict and [p["verdict"] for p in c["directions"]] == cm_verdicts
     passing = [v for v in rates if 1e-8 * v <= eos]
@@ -280,13 +280,13 @@ def test_summary_of_any_grid_says_bounded_not_bounded_or_fails_everywhere(eos, r
 
 
 def test_case_seeds_and_monte_carlo_draws_are_deterministic_per_case():
-    a = S.monte_carlo_sweep("mc", 5, seed=7, rate_sigma_deg_s=0.1, cm_sigma_m=1e-5, inertia_halfwidth=0.1)
-    b = S.monte_carlo_sweep("mc", 3, seed=7, rate_sigma_deg_s=0.1, cm_sigma_m=1e-5, inertia_halfwidth=0.1)
-    c = S.monte_carlo_sweep("mc", 3, seed=8, rate_sigma_deg_s=0.1, cm_sigma_m=1e-5, inertia_halfwidth=0.1)
+    a = sweeps.monte_carlo_sweep("mc", 5, seed=7, rate_sigma_deg_s=0.1, cm_sigma_m=1e-5, inertia_halfwidth=0.1)
+    b = sweeps.monte_carlo_sweep("mc", 3, seed=7, rate_sigma_deg_s=0.1, cm_sigma_m=1e-5, inertia_halfwidth=0.1)
+    c = sweeps.monte_carlo_sweep("mc", 3, seed=8, rate_sigma_deg_s=0.1, cm_sigma_m=1e-5, inertia_halfwidth=0.1)
     assert [x.overrides for x in a.cases[:3]] == [x.overrides for x in b.cases]   # independent of n
     assert all(x.overrides != y.overrides for x, y in zip(b.cases, c.cases))
     assert len({x.seed for x in a.cases}) == 5
-    assert S.case_seed(7, "mc", 2) == a.cases[2].seed != S.case_seed(7, "other", 2)
+    assert sweeps.case_seed(7, "mc", 2) == a.cases[2].seed != sweeps.case_seed(7, "other", 2)
 
 
 # ---------------------------------------------------------------------------------------------- physics
@@ -299,7 +299,7 @@ def test_sensitive_axis_cm_offset_gives_the_centrifugal_deflection(release, fact
     cfg = load_config()
     d = 1e-4
     text = base_text(f"simulation: {{release_springs: {release}}}\n")
-    r = S.run_case(text, {**ZERO_CM, "cm_offset_A_y_m": d, "rate_error_deg_s": 0.0}, 1)
+    r = sweeps.run_case(text, {**ZERO_CM, "cm_offset_A_y_m": d, "rate_error_deg_s": 0.0}, 1)
     assert r["release_springs"] == release
     ws = 2 * math.pi * cfg.release.spin_rate_hz
     expect = factor * cfg.detector.A.mass_kg * ws ** 2 * d * electrode_compliance_y(cfg)
@@ -313,8 +313,8 @@ def test_precession_response_is_linear_in_rate_and_offset_as_the_rigid_body_pred
     displacement is δ ω_⊥ ω_nut / ω0² with ω0² = 1/(m c_Ey): linear in the rate error, not quadratic."""
     cfg = load_config()
     for d, rate in ((1e-4, 0.25), (1e-3, 0.25), (1e-4, 2.0)):
-        r = S.run_case(base_text(), {**ZERO_CM, "cm_offset_A_x_m": d, "rate_error_deg_s": rate}, 1)
-        pk = S.package_mass_properties(S.apply_overrides(cfg, {**ZERO_CM, "cm_offset_A_x_m": d}))
+        r = sweeps.run_case(base_text(), {**ZERO_CM, "cm_offset_A_x_m": d, "rate_error_deg_s": rate}, 1)
+        pk = sweeps.package_mass_properties(sweeps.apply_overrides(cfg, {**ZERO_CM, "cm_offset_A_x_m": d}))
         w_nut = pk["I_x"] / pk["I_t"] * 2 * math.pi * cfg.release.spin_rate_hz
         omega0_sq = 1.0 / (cfg.detector.A.mass_kg * electrode_compliance_y(cfg))
         assert r["omega0_sq"] == pytest.approx(omega0_sq, rel=1e-6)      # the sensor's ω0², same suspension
@@ -326,9 +326,9 @@ def test_project_runner_matches_the_bare_plant():
     own Drake simulation of the bare plant with the sensed point computed from the joint states (relaxed
     release: the state of systems.plant.release_state)."""
     text = base_text("simulation: {release_springs: relaxed}\n")
-    cfg = S.effective_config(text, {"rate_error_deg_s": 1.0, "cm_offset_A_y_m": 1e-5}, 1)
-    t, a = S.differential_displacement(cfg)
-    t2, b = S.plant_differential_displacement(cfg)
+    cfg = sweeps.effective_config(text, {"rate_error_deg_s": 1.0, "cm_offset_A_y_m": 1e-5}, 1)
+    t, a = sweeps.differential_displacement(cfg)
+    t2, b = sweeps.plant_differential_displacement(cfg)
     np.testing.assert_allclose(t, t2, rtol=0, atol=1e-9)
     assert np.abs(a).max() > 1e-10
     assert np.abs(a - b).max() < 1e-6 * np.abs(a).max()
@@ -337,8 +337,8 @@ def test_project_runner_matches_the_bare_plant():
 def test_identical_proof_masses_without_offsets_give_no_differential_signal():
     for release, floor in (("relaxed", 1e-6), ("equilibrium", 1e-3)):
         text = base_text(f"simulation: {{release_springs: {release}}}\n")
-        ref = S.run_case(text, {"rate_error_deg_s": 1.0}, 1)["peak_m"]
-        none = S.run_case(text, {**ZERO_CM, "rate_error_deg_s": 1.0}, 1)["peak_m"]
+        ref = sweeps.run_case(text, {"rate_error_deg_s": 1.0}, 1)["peak_m"]
+        none = sweeps.run_case(text, {**ZERO_CM, "rate_error_deg_s": 1.0}, 1)["peak_m"]
         # (the equilibrium release is found numerically: its residual is a ~1e-5 floor)
         assert ref > 1e-13 and none < floor * ref
 
@@ -352,30 +352,30 @@ def test_rate_error_boundary_agrees_with_bisection_on_single_simulations():
              "budget: {end_of_scale_m: 9.0e-11}\n")
     text = base_text(extra)
     grid = [0.25, 0.5, 1.0, 2.0]
-    sw = S.grid_sweep("rate", {"rate_error_deg_s": grid}, seed=3)
-    recs = S.run_cases(text, sw.cases, workers=2, progress=None)
+    sw = sweeps.grid_sweep("rate", {"rate_error_deg_s": grid}, seed=3)
+    recs = sweeps.run_cases(text, sw.cases, workers=2, progress=None)
     res = [r["result"] for r in recs]
-    tol = S.tolerance_from_grid(grid, [r["peak_m"] for r in res], res[0]["end_of_scale_m"])
+    tol = sweeps.tolerance_from_grid(grid, [r["peak_m"] for r in res], res[0]["end_of_scale_m"])
     assert tol["bounded"] and tol["max_tolerable"] in grid[:-1]      # the end-of-scale is crossed in the grid
-    bis = S.bisect_tolerance(text, "rate_error_deg_s", 0.0, 4.0, tol=0.02)
+    bis = sweeps.bisect_tolerance(text, "rate_error_deg_s", 0.0, 4.0, tol=0.02)
     assert tol["max_tolerable"] <= bis["last_pass"] < bis["first_fail"] <= tol["first_failing"]
     # the interpolated crossing is within the bisection's bracket to the grid's resolution
     assert abs(tol["interpolated"] - bis["first_fail"]) < tol["first_failing"] - tol["max_tolerable"]
     # measured scaling with the rate error (x offset): linear, as (ω_s + λ) ω_⊥ δ_x predicts
-    assert S.power_law_fit(grid, [r["peak_m"] for r in res])["exponent"] == pytest.approx(1.0, abs=0.15)
+    assert sweeps.power_law_fit(grid, [r["peak_m"] for r in res])["exponent"] == pytest.approx(1.0, abs=0.15)
 
 
 # ---------------------------------------------------------------------------------------------- engine
 def _small_sweeps():
-    return [S.grid_sweep("rate", {"rate_error_deg_s": [0.0, 0.3], "rate_error_direction_deg": [0.0, 90.0]},
+    return [sweeps.grid_sweep("rate", {"rate_error_deg_s": [0.0, 0.3], "rate_error_direction_deg": [0.0, 90.0]},
                          seed=11),
-            S.monte_carlo_sweep("mc", 3, seed=11, rate_sigma_deg_s=0.2, cm_sigma_m=1e-5, inertia_halfwidth=0.1)]
+            sweeps.monte_carlo_sweep("mc", 3, seed=11, rate_sigma_deg_s=0.2, cm_sigma_m=1e-5, inertia_halfwidth=0.1)]
 
 
 @pytest.fixture(scope="module")
 def one_worker_run(tmp_path_factory):
     store = tmp_path_factory.mktemp("store1")
-    out = S.run_sweeps(base_text(), _small_sweeps(), workers=1, store=store, progress=None)
+    out = sweeps.run_sweeps(base_text(), _small_sweeps(), workers=1, store=store, progress=None)
     return store, out
 
 
@@ -386,13 +386,13 @@ def _strip(out):
 
 def test_results_bit_identical_with_one_and_two_workers(one_worker_run):
     _, one = one_worker_run
-    two = S.run_sweeps(base_text(), _small_sweeps(), workers=2, progress=None)
+    two = sweeps.run_sweeps(base_text(), _small_sweeps(), workers=2, progress=None)
     assert _strip(one) == _strip(two)
     peaks = [r["result"]["peak_m"] for v in one.values() for r in v]
     assert len(set(peaks)) == len(peaks) == 6                      # distinct cases, not a trivial equality
     # and identical to the same case run in this process, outside Dask
     r = one["mc"][1]
-    assert S.run_case(base_text(), r["overrides"], r["seed"]) == r["result"]
+    assert sweeps.run_case(base_text(), r["overrides"], r["seed"]) == r["result"]
 
 
 def test_existing_cluster_by_scheduler_address(one_worker_run):
@@ -403,7 +403,7 @@ def test_existing_cluster_by_scheduler_address(one_worker_run):
     _, one = one_worker_run
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                       silence_logs=logging.ERROR) as cl:
-        there = S.run_sweeps(base_text(), _small_sweeps(), scheduler=cl.scheduler_address, progress=None)
+        there = sweeps.run_sweeps(base_text(), _small_sweeps(), scheduler=cl.scheduler_address, progress=None)
         assert len(cl.scheduler_info["workers"]) == 2                    # the cluster outlives the sweep
     assert _strip(there) == _strip(one)
 
@@ -419,47 +419,47 @@ def test_resume_runs_only_missing_cases_and_gives_the_same_results(one_worker_ru
     def task(payload):                     # pickled by value: a crash in one case only
         if payload["seed"] == doomed:
             raise RuntimeError("simulated crash")
-        return S.run_case_task(payload)
+        return sweeps.run_case_task(payload)
 
     with pytest.raises(RuntimeError, match=r"1 of 4 sweep cases failed.*simulated crash"):
-        S.run_cases(base_text(), cases[:4], workers=2, store=tmp_path, progress=msgs.append, task=task)
+        sweeps.run_cases(base_text(), cases[:4], workers=2, store=tmp_path, progress=msgs.append, task=task)
     assert len(list(tmp_path.glob("*.json"))) == 3
     msgs.clear()
-    out = S.run_sweeps(base_text(), sweeps, workers=2, store=tmp_path, progress=msgs.append)
+    out = sweeps.run_sweeps(base_text(), sweeps, workers=2, store=tmp_path, progress=msgs.append)
     assert msgs[0].startswith("sweep: 3/6 cases done (3 from the store), 3 to run")
     assert _strip(out) == _strip(ref)
     # a finished store is reused as it is: nothing runs, no cluster is started
     msgs.clear()
-    again = S.run_sweeps(base_text(), sweeps, workers=2, store=tmp_path, progress=msgs.append)
+    again = sweeps.run_sweeps(base_text(), sweeps, workers=2, store=tmp_path, progress=msgs.append)
     assert msgs == ["sweep: 6/6 cases done (6 from the store), 0 to run"] and _strip(again) == _strip(ref)
 
 
 def test_store_records_are_what_a_resume_returns(tmp_path):
-    sw = S.grid_sweep("rate", {"rate_error_deg_s": [0.2]}, seed=1)
-    (rec,) = S.run_cases(base_text(), sw.cases, workers=1, store=tmp_path, progress=None)
+    sw = sweeps.grid_sweep("rate", {"rate_error_deg_s": [0.2]}, seed=1)
+    (rec,) = sweeps.run_cases(base_text(), sw.cases, workers=1, store=tmp_path, progress=None)
     f = tmp_path / f"{rec['hash']}.json"
     d = json.loads(f.read_text())
     d["result"]["peak_m"] = -1.0                                   # a marker only the store can return
-    d["checksum"] = S.result_checksum(d["hash"], d["result"], d["wall_s"])   # a sound record, re-sealed
+    d["checksum"] = sweeps.result_checksum(d["hash"], d["result"], d["wall_s"])   # a sound record, re-sealed
     f.write_text(json.dumps(d))
-    (again,) = S.run_cases(base_text(), sw.cases, workers=1, store=tmp_path, progress=None)
+    (again,) = sweeps.run_cases(base_text(), sw.cases, workers=1, store=tmp_path, progress=None)
     assert again["result"]["peak_m"] == -1.0
     # a different effective configuration has a different key
-    other = S.grid_sweep("rate", {"rate_error_deg_s": [0.2]}, seed=1, base={"budget.end_of_scale_m": 1e-7})
-    h2 = S.config_hash(S.effective_config(base_text(), other.cases[0].overrides, other.cases[0].seed))
+    other = sweeps.grid_sweep("rate", {"rate_error_deg_s": [0.2]}, seed=1, base={"budget.end_of_scale_m": 1e-7})
+    h2 = sweeps.config_hash(sweeps.effective_config(base_text(), other.cases[0].overrides, other.cases[0].seed))
     assert h2 != rec["hash"]
     f.write_text("{ half written")                                 # a torn file is simply run again
-    (fresh,) = S.run_cases(base_text(), sw.cases, workers=1, store=tmp_path, progress=None)
+    (fresh,) = sweeps.run_cases(base_text(), sw.cases, workers=1, store=tmp_path, progress=None)
     assert fresh["result"] == rec["result"]
 
 
 _KILL_SCRIPT = """
 import sys
-from eptest_drake.analysis import sweeps as S
+from eptest_drake.analysis import sweeps
 if __name__ == "__main__":
     text = open(sys.argv[1]).read()
-    sw = S.grid_sweep("rate", {"rate_error_deg_s": [0.1, 0.4, 0.8, 1.2, 1.6, 2.0]}, seed=5)
-    S.run_cases(text, sw.cases, workers=1, store=sys.argv[2], progress=None)
+    sw = sweeps.grid_sweep("rate", {"rate_error_deg_s": [0.1, 0.4, 0.8, 1.2, 1.6, 2.0]}, seed=5)
+    sweeps.run_cases(text, sw.cases, workers=1, store=sys.argv[2], progress=None)
 """
 
 
@@ -480,11 +480,11 @@ def test_killed_sweep_subprocess_resumes_to_the_uninterrupted_result(tmp_path):
         p.wait()
     n_stored = len(list(store.glob("*.json")))
     assert 1 <= n_stored < 6
-    sw = S.grid_sweep("rate", {"rate_error_deg_s": [0.1, 0.4, 0.8, 1.2, 1.6, 2.0]}, seed=5)
+    sw = sweeps.grid_sweep("rate", {"rate_error_deg_s": [0.1, 0.4, 0.8, 1.2, 1.6, 2.0]}, seed=5)
     msgs = []
-    out = S.run_cases(text, sw.cases, workers=2, store=store, progress=msgs.append)
+    out = sweeps.run_cases(text, sw.cases, workers=2, store=store, progress=msgs.append)
     assert msgs[0].startswith(f"sweep: {n_stored}/6 cases done ({n_stored} from the store)")
-    ref = [S.run_case(text, c.overrides, c.seed) for c in sw.cases]
+    ref = [sweeps.run_case(text, c.overrides, c.seed) for c in sw.cases]
     assert [r["result"] for r in out] == ref
 
 
@@ -534,7 +534,7 @@ def test_bench_runs_the_same_cases_on_one_and_two_workers_and_its_clock_encloses
     assert len({r["peak_m"] for r in one}) == 4                                  # four different cases
     # each equal to the same case run in this process, outside Dask
     text = dump_config(cfg)
-    assert [S.run_case(text, ov, 0) for ov in b["case_overrides"]] == one
+    assert [sweeps.run_case(text, ov, 0) for ov in b["case_overrides"]] == one
     # the efficiency is t1 / (N tN) of the returned timings
     assert b["parallel_efficiency"] == pytest.approx(b["one_worker_s"] / (2 * b["n_workers_s"]), rel=1e-12)
     assert b["speedup"] == pytest.approx(b["one_worker_s"] / b["n_workers_s"], rel=1e-12)
@@ -552,8 +552,8 @@ def test_paper_case_full_fall_precession_line_and_commensurate_inertia_ratio():
     by orders of magnitude over the paper's ratio (0.717), where it is ~1 % of the EP goal."""
     text = base_text(short="")
     cfg = load_config()
-    sw = S.grid_sweep("inertia", {"inertia_scale_Cx": [0.59, 1.0]}, seed=2)
-    recs = S.run_cases(text, sw.cases, workers=2, progress=None)
+    sw = sweeps.grid_sweep("inertia", {"inertia_scale_Cx": [0.59, 1.0]}, seed=2)
+    recs = sweeps.run_cases(text, sw.cases, workers=2, progress=None)
     commensurate, paper = (r["result"] for r in recs)
     assert commensurate["duration_s"] == 28.0 and commensurate["package"]["ratio"] == pytest.approx(0.5, abs=1e-3)
     assert commensurate["amplitude_fs_m"] > 1e3 * paper["amplitude_fs_m"]
@@ -568,23 +568,23 @@ def test_store_key_ignores_the_case_seed_without_noise_and_keeps_it_with_noise()
     from eptest_drake.config import dump_config
 
     base = dump_config(load_config())
-    a = S.effective_config(base, {"rate_error_deg_s": 0.3}, seed=1)
-    b = S.effective_config(base, {"rate_error_deg_s": 0.3}, seed=999)
-    assert a.sensor.noise_seed != b.sensor.noise_seed and S.config_hash(a) == S.config_hash(b)
+    a = sweeps.effective_config(base, {"rate_error_deg_s": 0.3}, seed=1)
+    b = sweeps.effective_config(base, {"rate_error_deg_s": 0.3}, seed=999)
+    assert a.sensor.noise_seed != b.sensor.noise_seed and sweeps.config_hash(a) == sweeps.config_hash(b)
     noisy = dump_config(load_config(text="sensor: {white_noise_m_per_rthz: 1.0e-15}"))
-    assert S.config_hash(S.effective_config(noisy, {}, seed=1)) != S.config_hash(S.effective_config(noisy, {}, seed=2))
+    assert sweeps.config_hash(sweeps.effective_config(noisy, {}, seed=1)) != sweeps.config_hash(sweeps.effective_config(noisy, {}, seed=2))
 
 
 def test_code_fingerprint_covers_every_module_a_case_runs():
     """Every module of the package imported once a case has run in this process (the app layer aside) is in
     the fingerprint's file list, the sweeps subpackage's own modules included; names are unique."""
-    S.run_case(base_text(short="sweep: {duration_s: 0.2}\n"), {"rate_error_deg_s": 0.1}, 0)
-    files = S.fingerprint_files()
+    sweeps.run_case(base_text(short="sweep: {duration_s: 0.2}\n"), {"rate_error_deg_s": 0.1}, 0)
+    files = sweeps.fingerprint_files()
     covered = {f.resolve() for _, f in files}
     ran = {Path(m.__file__).resolve() for name, m in list(sys.modules.items())
            if name.startswith("eptest_drake") and not name.startswith("eptest_drake.app")
            and getattr(m, "__file__", None)}
-    assert {Path(S.__file__).resolve().parent / f"{n}.py" for n in ("cases", "engine", "metrics", "store")} <= ran
+    assert {Path(sweeps.__file__).resolve().parent / f"{n}.py" for n in ("cases", "engine", "metrics", "store")} <= ran
     assert ran <= covered, sorted(str(p) for p in ran - covered)
     assert len({f for _, f in files}) == len(files)
     assert not any("app" in Path(n).parts for n, _ in files)

@@ -24,7 +24,7 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from eptest_drake.analysis import sweeps as S
+from eptest_drake.analysis import sweeps
 from eptest_drake.analysis.campaign import FALL_KEYS, REFERENCE, campaign_base, fall_cases, fall_task
 from eptest_drake.analysis.linearize import linearize_detector
 from eptest_drake.analysis.modes import modes_at_rest, modes_at_spin
@@ -183,7 +183,7 @@ def bench_simulate(cfg, progress: Callable[[str], None] = print_to_stderr) -> di
             "integrator": rec.integrator}
 
 
-def bench_sweep(cfg: Config, progress: Optional[Callable[[str], None]] = S.stderr_progress, *,
+def bench_sweep(cfg: Config, progress: Optional[Callable[[str], None]] = sweeps.stderr_progress, *,
                 workers: Optional[int] = None, n_cases: Optional[int] = None, duration_s: float = 4.0) -> dict:
     """Parallel efficiency of the sweep engine on this machine: the same small sweep (``n_cases`` rate-error
     cases of ``duration_s`` falls, no store) on a 1-worker and on an N-worker local cluster (N = ``workers`` or
@@ -195,12 +195,12 @@ def bench_sweep(cfg: Config, progress: Optional[Callable[[str], None]] = S.stder
     ``parallel_efficiency``, the cases (``case_overrides``) with their results and worker wall times from
     both runs (``case_results``, ``case_wall_s``: {"one_worker": [...], "n_workers": [...]}) and
     ``identical_results`` (the two result lists are equal)."""
-    workers = S.check_workers(workers) or (os.cpu_count() or 1)
+    workers = sweeps.check_workers(workers) or (os.cpu_count() or 1)
     n_cases = n_cases or 4 * workers
     progress = progress or (lambda m: None)
     text = dump_config(cfg)
     base = {"sweep.duration_s": float(duration_s)}
-    sw = S.grid_sweep("bench", {"rate_error_deg_s": list(np.linspace(0.05, 0.5, n_cases))}, seed=cfg.sweep.seed,
+    sw = sweeps.grid_sweep("bench", {"rate_error_deg_s": list(np.linspace(0.05, 0.5, n_cases))}, seed=cfg.sweep.seed,
                       base=base)
     times, results, walls, load = _on_one_and_n_workers(text, sw.cases, workers, progress)
     t_one, t_n = times[1][1], times[workers][1]
@@ -224,10 +224,10 @@ def _on_one_and_n_workers(text: str, cases, workers: int, progress, **run_kw):
     for n in (1, workers):
         load[n] = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
         t0 = time.perf_counter()
-        with S.Cluster(n, None) as cl:
-            cl.client.run(S.warm_up)
+        with sweeps.Cluster(n, None) as cl:
+            cl.client.run(sweeps.warm_up)
             t1 = time.perf_counter()
-            recs = S.run_cases(text, cases, client=cl.client, progress=progress, label=f"bench {n} worker(s)",
+            recs = sweeps.run_cases(text, cases, client=cl.client, progress=progress, label=f"bench {n} worker(s)",
                                **run_kw)
             t2 = time.perf_counter()
         times[n] = (t1 - t0, t2 - t1)
@@ -236,7 +236,7 @@ def _on_one_and_n_workers(text: str, cases, workers: int, progress, **run_kw):
     return times, results, walls, load
 
 
-def bench_campaign(cfg: Config, progress: Optional[Callable[[str], None]] = S.stderr_progress, *,
+def bench_campaign(cfg: Config, progress: Optional[Callable[[str], None]] = sweeps.stderr_progress, *,
                    workers: Optional[int] = None, n_falls: Optional[int] = None, duration_s: float = 28.0) -> dict:
     """Throughput and parallel efficiency of a campaign with every source on (the instrument's noise, capsule
     gravity, Earth's gradient): the same ``n_falls`` falls of ``duration_s`` [s] (default 2 × workers; no
@@ -244,7 +244,7 @@ def bench_campaign(cfg: Config, progress: Optional[Callable[[str], None]] = S.st
     apart).  Returns ``falls_per_minute`` (on N workers) and ``falls_per_minute_one_worker``, the timings,
     ``speedup``, ``parallel_efficiency`` = t₁/(N t_N), ``identical_results``, each fall's wall time on its
     worker (``fall_wall_s``) and the load averages."""
-    workers = S.check_workers(workers) or (os.cpu_count() or 1)
+    workers = sweeps.check_workers(workers) or (os.cpu_count() or 1)
     n_falls = n_falls or 2 * workers
     progress = progress or (lambda m: None)
     c = copy.deepcopy(cfg)

@@ -23,7 +23,7 @@ import csv
 from pathlib import Path
 from typing import Callable, Optional
 
-from eptest_drake.analysis import sweeps as S
+from eptest_drake.analysis import sweeps
 from eptest_drake.analysis.campaign import (
     CAMPAIGN_VERSION,
     FALL_KEYS,
@@ -84,13 +84,13 @@ def _check_record(cfg: Config) -> dict:
 
 
 def run(cfg: Config, out_dir, *, noise: bool = True, workers: Optional[int] = None, scheduler: Optional[str] = None,
-        progress: Optional[Callable[[str], None]] = S.stderr_progress, write: bool = True) -> dict:
+        progress: Optional[Callable[[str], None]] = sweeps.stderr_progress, write: bool = True) -> dict:
     """Run the campaign of ``cfg`` (``campaign.falls``, ``campaign.eta``; the instrument's noise when
     ``noise``), write the tables and figures to ``out_dir`` (unless ``write`` is false) and return
     ``{"falls": [{"index", "seed", "hash", "eta_estimate", "eta_uncertainty", ..., "draws"}], "reference",
     "combined", "systematic", "statistical", "eta_95", "eta_95_vs_n", "falls_needed_for_goal", "goal_eta",
     "noise": {...}, "n_falls", "store", "files"}``."""
-    S.check_workers(workers)
+    sweeps.check_workers(workers)
     _check_record(cfg)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -100,7 +100,7 @@ def run(cfg: Config, out_dir, *, noise: bool = True, workers: Optional[int] = No
     store = store_root / CAMPAIGN_VERSION
     base = campaign_base(cfg, noise=noise)
     cases = fall_cases(base)
-    recs = S.run_cases(dump_config(base), cases, workers=workers, scheduler=scheduler, store=store,
+    recs = sweeps.run_cases(dump_config(base), cases, workers=workers, scheduler=scheduler, store=store,
                        progress=progress, label="campaign", task=fall_task, result_keys=FALL_KEYS)
     falls = []
     for r in recs:

@@ -26,7 +26,7 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from eptest_drake.analysis import sweeps as S
+from eptest_drake.analysis import sweeps
 from eptest_drake.analysis.sweeps.measures import HEADLINE, MEASURE_VERSION, check_measures, measure_task
 from eptest_drake.analysis.sweeps.params import scan_sweep
 from eptest_drake.config import Config, dump_config
@@ -120,20 +120,20 @@ def _figure(cfg: Config, axes_: Sequence, cases: list, measures: Sequence[str], 
 
 def run(cfg: Config, out_dir, params: Sequence[str], *, log: bool = False, measures: str = "modes",
         workers: Optional[int] = None, scheduler: Optional[str] = None,
-        progress: Optional[Callable[[str], None]] = S.stderr_progress) -> dict:
+        progress: Optional[Callable[[str], None]] = sweeps.stderr_progress) -> dict:
     """Build the scan (:func:`~eptest_drake.analysis.sweeps.params.scan_sweep`, every case validated first), run
     it with :func:`~eptest_drake.analysis.sweeps.run_cases` and the task of the named ``measures``, write the
     figure and tables, and return ``{"params", "measures", "n_cases", "store", "cases": [{"index",
     "overrides", "hash", "result", "wall_s"}], "files"}``."""
     meas = check_measures(measures)
-    S.check_workers(workers)
+    sweeps.check_workers(workers)
     axes_, sweep = scan_sweep(cfg, params, log=log)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     root = Path(cfg.sweep.store_dir) if cfg.sweep.store_dir else out / "sweep_store"
     store = root / f"{MEASURE_VERSION}_{'-'.join(meas)}"
     text = dump_config(scan_config(cfg))
-    recs = S.run_cases(text, sweep.cases, workers=workers, scheduler=scheduler, store=store, progress=progress,
+    recs = sweeps.run_cases(text, sweep.cases, workers=workers, scheduler=scheduler, store=store, progress=progress,
                        label="scan", task=functools.partial(measure_task, measures=meas), result_keys=meas)
     cases = [{"index": r["index"], "overrides": r["overrides"], "hash": r["hash"], "result": r["result"],
               "wall_s": r["wall_s"]} for r in recs]

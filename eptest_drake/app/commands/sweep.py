@@ -22,7 +22,7 @@ import csv
 from pathlib import Path
 from typing import Callable, Optional
 
-from eptest_drake.analysis import sweeps as S
+from eptest_drake.analysis import sweeps
 from eptest_drake.analysis.sweeps import PAPER_RATE_TOLERANCE_DEG_S, build_default_sweeps, summarize
 from eptest_drake.config import Config, dump_config, validate_sweep_grid
 
@@ -55,12 +55,12 @@ def _write_csv(path: Path, summary: dict) -> None:
 
 
 def run(cfg: Config, out_dir, workers: Optional[int] = None, scheduler: Optional[str] = None,
-        progress: Optional[Callable[[str], None]] = S.stderr_progress) -> dict:
+        progress: Optional[Callable[[str], None]] = sweeps.stderr_progress) -> dict:
     """Run the default sweeps (:func:`build_default_sweeps`) on a local cluster of ``workers`` processes
     (default: cores) or on ``scheduler``; write the figures, ``sweeps.json`` and ``sweeps.csv`` to ``out_dir``
     and return the JSON dict (keys ``rate_error``, ``cm_offset``, ``inertia_ratio``, ``monte_carlo``, …)."""
 
-    S.check_workers(workers)
+    sweeps.check_workers(workers)
     validate_sweep_grid(cfg)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -69,7 +69,7 @@ def run(cfg: Config, out_dir, workers: Optional[int] = None, scheduler: Optional
         raise OutputError(f"--out: {store} is a symbolic link; set sweep.store_dir to keep the store elsewhere")
     sweeps = build_default_sweeps(cfg)
     text = dump_config(cfg)
-    results = S.run_sweeps(text, sweeps, workers=workers, scheduler=scheduler, store=store, progress=progress)
+    results = sweeps.run_sweeps(text, sweeps, workers=workers, scheduler=scheduler, store=store, progress=progress)
     summary = summarize(cfg, results)
     summary["rigid_band_hz"] = cfg.sweep.rigid_band_hz
     summary["store"] = str(store)
