@@ -9,7 +9,6 @@ import re
 from functools import cache
 from pathlib import Path
 
-
 ROOT = Path(__file__).resolve().parent.parent
 REF = re.compile(r"tests/(test_\w+)\.py::(test_\w+)")
 
