@@ -147,7 +147,7 @@ def validate_sweep_grid(cfg: Config) -> None:
 def validate(cfg: Config, *, sweep_case: bool = False) -> None:
     """Check the whole configuration; raise :class:`ConfigError` naming the first bad field.
 
-    In order: every number finite and every integer within 64 bits (:func:`~.checks.check_numbers`); the sizes
+    In order: every number finite and every integer within 64 bits (:func:`~eptest_drake.validation.common.check_numbers`); the sizes
     the resource estimate reads; the pre-flight estimate of memory and CPU time against ``limits``
     (:func:`~.resources.check_resources`); every field; the cross-field conditions; physical plausibility
     (:func:`_validate_plausibility`).  ``sweep_case``: the configuration of one sweep case, whose CM offset may
