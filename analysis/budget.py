@@ -10,8 +10,12 @@ along W's vertical, so η_equiv = a / g_local), with its uncertainty σ and a st
 3. ``dynamics``: the EP estimate of a fall with η = 0 and no gravity sources (release errors and CM offsets
    only) — what the rigid-body and elastic lines leave in the f_s fit;
 4. ``earth_gradient``: the EP fit of the response to Earth's tidal field (difference of falls, frequencies
-   pinned), beside its closed-form bound 3 (GM/r³)|Δp_AB| sin θ (θ: the nutation half-angle);
-5. ``noise``: σ_η of the EP fit for readout noise of ASD s [m/√Hz] on each electrode channel, by Monte Carlo of
+   pinned), its part independent of the spin phase (the 2 f_s line's and the nutation's leakage), beside its
+   closed-form bound 3 (GM/r³)|Δp_AB| sin θ (θ: the nutation half-angle);
+5. ``earth_gradient_tilt``: its first harmonic in the spin phase: Earth's gradient on the axial CM separation Δx
+   once the release rate error tilts the spin axis by θ_v, closed form −3kΔx sin θ_v/g
+   (:mod:`eptest_drake.model.earth_tilt`); zero at a release whose rate error is horizontal (the default);
+6. ``noise``: σ_η of the EP fit for readout noise of ASD s [m/√Hz] on each electrode channel, by Monte Carlo of
    the sensor's own noise through the estimator on the η = 0 fall, beside the single-line bound.
 
 The simulated terms' σ combine the fit's σ (the noise at f_s, :func:`~eptest_drake.analysis.ep_estimate.
@@ -24,9 +28,15 @@ The capsule's term belongs to the detector's path when the capsule moves relativ
 holds both beside their fixed-location values (one more fall with the capsule at rest) and the largest release
 speed relative to the capsule for which the path's term fits in what the goal leaves after the other terms.
 
-Totals: the signed sum of the systematic terms (the capsule counted once, the larger of its two terms), its σ
-(the terms' σ and the noise in quadrature) and its 95 % upper bound |total| + 1.96 σ, on which the goal
-``budget.eta_goal`` (paper: 5e-15) is met or not; also the worst-case linear sum of the magnitudes and the RSS.
+Over the releases (:mod:`.budget_releases`): the three falls run at three spin phases, which gives each simulated
+term's first harmonic in the phase; with the terms' structure that gives every term at each of
+``budget.release_draws`` draws of the campaign's release distribution, its 95 % quantile, its maximum and its
+spread (a term's σ is never below that spread).
+
+Totals: the signed sum of the systematic terms at the nominal release (the capsule counted once, the larger of
+its two terms), its σ (the terms' fit and numerical σ and the noise in quadrature); the 95 % quantile over the
+releases of the systematic sum, and the upper bound that decides the goal ``budget.eta_goal`` (paper: 5e-15):
+that quantile + 1.96 σ; also the worst-case linear sum of the magnitudes and the RSS at the nominal release.
 Terms from simulations use linear superposition: each source is a small perturbation, so its response is the
 difference of two falls that are otherwise identical, and fitting that difference keeps the large dynamics lines
 (and the fit's own floor on them) out of the term.
@@ -50,6 +60,7 @@ from .budget_terms import (  # noqa: F401  (re-exported: the budget's closed for
     noise_sigma_amplitude,
     pair_differential,
 )
+from .budget_releases import PHASE_OFFSETS_DEG, over_releases
 from .capsule_path import max_release_speed, path_term
 from .ep_estimate import estimate_eta, noise_sigma_mc
 from .fall import run_fall
@@ -60,11 +71,19 @@ __all__ = ["leakage_factor", "noise_sigma_amplitude", "earth_gradient_estimate",
            "pair_differential", "TERM_KEYS", "totals"]
 
 
-def totals(terms: list, goal: float) -> dict:
+def _phased(cfg, offset_deg: float):
+    """``cfg`` with the spin phase moved by ``offset_deg`` [deg]."""
+    return dataclasses.replace(cfg, release=dataclasses.replace(
+        cfg.release, spin_phase_deg=float(cfg.release.spin_phase_deg) + float(offset_deg)))
+
+
+def totals(terms: list, goal: float, rel: dict = None) -> dict:
     """The budget's totals from its ``terms`` (:func:`~eptest_drake.analysis.budget_terms.make_term` records,
     keyed as :data:`TERM_KEYS`): ``total_eta`` (signed sum of the capsule term of larger magnitude, dynamics and
-    Earth's gradient), ``total_sigma_eta`` (their σ and the noise σ in quadrature), ``total_upper_95_eta``
-    (|total| + 1.96 σ), ``ok`` (that bound below ``goal``), the worst-case ``total_linear_eta`` (Σ |η̂| + σ_noise)
+    Earth's gradient's two parts), ``total_sigma_eta`` (their σ and the noise σ in quadrature), ``total_upper_95_eta``
+    (|total| + 1.96 σ; with ``rel``, :func:`~.budget_releases.over_releases`, the 95 % quantile of the systematic
+    sum over the releases + 1.96 σ, beside ``total_95_over_releases_eta``, ``nominal_total_upper_95_eta`` and the
+    ``binding_term``), ``ok`` (that bound below ``goal``), the worst-case ``total_linear_eta`` (Σ |η̂| + σ_noise)
     and ``total_rss_eta``, and ``capsule_term_counted``.
 
     Source: textbook (independent errors in quadrature; the two-sided 95 % quantile of a Gaussian).
@@ -72,19 +91,33 @@ def totals(terms: list, goal: float) -> dict:
     """
     t = {x["key"]: x for x in terms}
     caps = max((t["capsule_engine"], t["capsule_diagram"]), key=lambda x: abs(x["eta_equiv"]))
-    syst = [caps, t["dynamics"], t["earth_gradient"]]
+    syst = [caps, t["dynamics"], t["earth_gradient"]] + ([t["earth_gradient_tilt"]] if "earth_gradient_tilt" in t
+                                                         else [])
     noise = t["noise"]["sigma_eta"]
     total = float(sum(x["eta_equiv"] for x in syst))
-    sigma = float(np.sqrt(sum(x["sigma_eta"] ** 2 for x in syst) + noise ** 2))
+    sig_key = "sigma_eta_fit_and_numerical" if rel is not None else "sigma_eta"
+    sigma = float(np.sqrt(sum(x[sig_key] ** 2 for x in syst) + noise ** 2))
     upper = abs(total) + Z95 * sigma
+    out = {}
+    if rel is not None:          # the systematic sum at every drawn release: its 95 % quantile decides
+        per = np.sum([rel["values"][x["key"]] for x in syst], axis=0)
+        q95 = float(np.quantile(np.abs(per), 0.95))
+        out = {"nominal_total_eta": total, "nominal_total_upper_95_eta": upper,
+               "total_95_over_releases_eta": q95, "total_max_over_releases_eta": float(np.abs(per).max()),
+               "binding_term": max(syst, key=lambda x: x["eta_95_over_releases"])["key"]}
+        upper = q95 + Z95 * sigma
     return {"total_eta": total, "total_sigma_eta": sigma, "total_upper_95_eta": upper, "goal_eta": float(goal),
-            "ok": bool(upper < goal), "capsule_term_counted": caps["key"],
+            "ok": bool(upper < goal), "capsule_term_counted": caps["key"], **out,
             "total_linear_eta": float(sum(abs(x["eta_equiv"]) for x in syst) + noise),
             "total_rss_eta": float(np.sqrt(sum(x["eta_equiv"] ** 2 for x in syst) + noise ** 2))}
 
 
-def _falls(cfg, step_s, progress):
-    """The three η = 0 falls (no gravity sources; + Earth's gradient; + capsule gravity) at ``step_s``."""
+def _falls(cfg, step_s, progress, phase_offset_deg=0.0):
+    """The three η = 0 falls (no gravity sources; + Earth's gradient; + capsule gravity) at ``step_s``, the spin
+    phase moved by ``phase_offset_deg``."""
+    if phase_offset_deg:
+        cfg = dataclasses.replace(cfg, release=dataclasses.replace(
+            cfg.release, spin_phase_deg=float(cfg.release.spin_phase_deg) + float(phase_offset_deg)))
     sim = cfg.simulation
     out = {}
     for key, label, capsule, earth in (("dynamics", "dynamics only", False, False),
@@ -92,7 +125,8 @@ def _falls(cfg, step_s, progress):
                                        ("capsule", "capsule gravity", True, False)):
         c = dataclasses.replace(cfg, simulation=dataclasses.replace(
             sim, eta=0.0, include_capsule_gravity=capsule, include_earth_gradient=earth))
-        progress(f"budget: fall with {label} (step {1e3 * step_s:g} ms)")
+        at = f", phase +{phase_offset_deg:g} deg" if phase_offset_deg else ""
+        progress(f"budget: fall with {label} (step {1e3 * step_s:g} ms{at})")
         out[key] = run_fall(c, progress=None, step_s=step_s)
     return out
 
@@ -148,6 +182,9 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
     h = float(sim.simulator.max_step_size)
     E = _estimates(cfg, _falls(cfg, h, progress), modes, response)
     Eh = _estimates(cfg, _falls(cfg, 0.5 * h, progress), modes, response)
+    # the same three falls at two more spin phases: each term's first harmonic in the phase (budget_releases)
+    E_ph = [E] + [_estimates(_phased(cfg, off), _falls(cfg, h, progress, off), modes, response)
+                  for off in PHASE_OFFSETS_DEG[1:]]
     e0, ana0 = E["dynamics"], E["analysis"]
     path = gravity_result.get("path") or path_term(cfg)
     moving = not path["at_rest"]
@@ -200,16 +237,23 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
                  "dynamics fall's line frequencies"),
         sim_term("dynamics", "dynamics: release errors and CM offsets (EP fit of a fall with η = 0)", e0,
                  Eh["dynamics"], "fall with no gravity sources, η = 0"),
-        sim_term("earth_gradient", "Earth's gravity gradient (EP fit of its response)", E["earth"], Eh["earth"],
-                 "fall with Earth's gradient minus fall without, fitted with the dynamics fall's line frequencies"),
+        sim_term("earth_gradient", "Earth's gravity gradient, phase-independent part (EP fit of its response)",
+                 E["earth"], Eh["earth"], "fall with Earth's gradient minus fall without, fitted with the dynamics "
+                 "fall's line frequencies; its mean over three spin phases (the 2 f_s line's and the nutation's "
+                 "leakage)"),
+        make_term("earth_gradient_tilt", "Earth's gradient on the axial CM separation, release tilt of the spin axis",
+                  0.0, gl, "the first harmonic in the spin phase of the Earth term (three falls), at the nominal "
+                  "release; closed form -3 k dx sin(theta_v)/g in earth_gradient_tilt_closed_form"),
         make_term("noise", "sensor noise (1 σ)", sigma_noise_eta, gl,
                   f"white readout noise {s:g} m/√Hz per channel, window hann2, T = {T:g} s", sigma=sigma_noise_eta),
     ]
-    tot = totals(terms, cfg.budget.eta_goal)
-    # the largest tolerable noise: |total| + 1.96 √(σ_syst² + σ_n²) = goal; the fit adapts its nuisance lines to
-    # what it sees, so σ_η is not linear in the ASD: a few fixed-point steps s ← s · σ_target / σ_η(s)
+    rel = over_releases(cfg, terms, E_ph, gl)
+    tot = totals(terms, cfg.budget.eta_goal, rel)
+    # the largest tolerable noise: q95 + 1.96 √(σ_syst² + σ_n²) = goal (q95: the systematic total's 95 % over the
+    # releases); the fit adapts its nuisance lines to what it sees, so σ_η is not linear in the ASD: a few
+    # fixed-point steps s ← s · σ_target / σ_η(s)
     sig_syst = float(np.sqrt(max(tot["total_sigma_eta"] ** 2 - sigma_noise_eta ** 2, 0.0)))
-    room = (cfg.budget.eta_goal - abs(tot["total_eta"])) / Z95
+    room = (cfg.budget.eta_goal - tot["total_95_over_releases_eta"]) / Z95
     s_max, sig_at_max = s_ref, mc_ref
     if room > sig_syst:
         target = float(np.sqrt(room ** 2 - sig_syst ** 2))
@@ -221,10 +265,12 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
         s_max = 0.0
 
     # the capsule's term along the path against the fixed location, and the release speed the goal leaves room
-    # for: the goal less the 95 % upper bound of the other terms
+    # for: the goal less the 95 % upper bound of the other terms (over the releases)
     t = {x["key"]: x for x in terms}
-    others = (abs(t["dynamics"]["eta_equiv"] + t["earth_gradient"]["eta_equiv"]) + Z95 * float(np.sqrt(
-        t["dynamics"]["sigma_eta"] ** 2 + t["earth_gradient"]["sigma_eta"] ** 2 + sigma_noise_eta ** 2)))
+    oth = ("dynamics", "earth_gradient", "earth_gradient_tilt")
+    per = np.sum([rel["values"][k] for k in oth], axis=0)
+    others = float(np.quantile(np.abs(per), 0.95)) + Z95 * float(np.sqrt(
+        sum(t[k]["sigma_eta_fit_and_numerical"] ** 2 for k in oth) + sigma_noise_eta ** 2))
     goal = cfg.budget.eta_goal
     ec = E["capsule"]
     capsule_path = {
@@ -250,7 +296,8 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
                      "bins_from_fs": df * T, "leakage_factor": L,
                      "leaked_eta_equiv": p["amplitude_m"] * L / resp_y / gl})
     return {
-        "terms": terms, **tot, "verdict": ("met" if tot["ok"] else "NOT met"),
+        "terms": terms, **tot, "verdict": ("met" if tot["ok"] else "NOT met"), "releases": rel["summary"],
+        "earth_gradient_tilt_closed_form": rel["tilt_closed_form"],
         "warnings": sideband_warning + list(ana0["warnings"]), "integrator_damping": ana0["integrator_damping"],
         "leakage": leak, "leakage_window": win, "record_length_s": T,
         "step_s": {"coarse": h, "fine": 0.5 * h},

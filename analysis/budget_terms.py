@@ -21,7 +21,7 @@ __all__ = ["leakage_factor", "noise_sigma_amplitude", "earth_gradient_estimate",
            "make_term", "TERM_KEYS", "Z95"]
 
 #: The budget's terms, in their JSON order (``terms[i].key``).
-TERM_KEYS = ("capsule_engine", "capsule_diagram", "dynamics", "earth_gradient", "noise")
+TERM_KEYS = ("capsule_engine", "capsule_diagram", "dynamics", "earth_gradient", "earth_gradient_tilt", "noise")
 #: A Gaussian's two-sided 95 % quantile: the upper bound of |x| is |x̂| + Z95 σ.
 Z95 = 1.959963984540054
 

@@ -57,6 +57,8 @@ from eptest_drake.shapes import body_from_config, body_parameters, bounding_radi
 __all__ = ["load_config", "dump_config", "validate", "validate_sweep_grid", "MAX_CAPSULE_NODES",
            "shipped_configs", "config_text", "intermediate_axis_message"]
 
+#: The most release draws the budget evaluates its terms on (no falls per draw; about 50 µs each).
+MAX_RELEASE_DRAWS = 1_000_000
 #: The largest capsule (radius or height) [m].
 MAX_CAPSULE_SIZE_M = 1000.0
 #: Resource bound on the capsule discretisation (2e4 lumps, the default, converge to 1e-15).
@@ -262,6 +264,11 @@ def _validate(cfg: Config, sweep_case: bool) -> None:
     positive("budget.end_of_scale_m", cfg.budget.end_of_scale_m)
     if cfg.budget.leakage_window not in SPECTRAL_WINDOWS:
         raise ConfigError(f"budget.leakage_window: unknown window {cfg.budget.leakage_window!r}")
+    positive("budget.tilt_allocation_eta", cfg.budget.tilt_allocation_eta)
+    n = cfg.budget.release_draws
+    if isinstance(n, bool) or not isinstance(n, int) or not 20 <= n <= MAX_RELEASE_DRAWS:
+        raise ConfigError(f"budget.release_draws: must be an integer in [20, {MAX_RELEASE_DRAWS}] (the 95 % quantile "
+                          f"over the releases needs draws; each costs a few microseconds), got {n!r}")
     _validate_sweep(cfg)
     validate_plausibility(cfg, case_axes, sweep_case)
     f_modes = rest_elastic_frequencies(d)

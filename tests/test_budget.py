@@ -127,23 +127,44 @@ def test_budget_short_fall_is_consistent():
     b = error_budget(cfg, {"differential_P1_accel_g": 1e-16})
     t = b["terms"]
     assert [x["key"] for x in t] == list(TERM_KEYS)
+    k = {x["key"]: x for x in t}
     assert t[0]["eta_equiv"] == pytest.approx(1e-16 * 9.80665 / b["g_local_m_s2"], rel=1e-12)
-    for x in t[1:4]:
-        assert x["sigma_eta"] == pytest.approx(np.hypot(x["fit_sigma_eta"], x["numerical_error_eta"]), rel=1e-12)
+    for x in (k["capsule_diagram"], k["dynamics"], k["earth_gradient"], k["earth_gradient_tilt"]):
+        assert x["sigma_eta_fit_and_numerical"] == pytest.approx(np.hypot(x["fit_sigma_eta"],
+                                                                          x["numerical_error_eta"]), rel=1e-12)
         assert x["numerical_error_eta"] >= 0 and x["fit_sigma_eta"] > 0
     for x in t:
         assert x["upper_95_eta"] == pytest.approx(abs(x["eta_equiv"]) + 1.959964 * x["sigma_eta"], rel=1e-6)
         assert x["resolved"] == (abs(x["eta_equiv"]) >= 3 * x["sigma_eta"])
-    # totals, recomputed: the capsule term of larger magnitude, signed sum, σ in quadrature with the noise
+        # a term's σ is never below its spread over the releases
+        assert x["sigma_eta"] >= x["spread_over_releases"] and x["n_releases"] == cfg.budget.release_draws
+    # the Earth term's two parts add up to the nominal release's Earth fall (the phase-0 harmonic value)
+    h = k["earth_gradient_tilt"]["harmonic_eta"]
+    assert k["earth_gradient"]["eta_equiv"] + k["earth_gradient_tilt"]["eta_equiv"] == pytest.approx(
+        k["earth_gradient"]["harmonic_eta"]["a0"] + h["a1_cos"], rel=1e-12)
+    # totals, recomputed: the capsule term of larger magnitude, signed sum, σ in quadrature with the noise; the
+    # 95 % over the releases from the terms' harmonics on the same draws
+    from eptest_drake.analysis.budget_releases import release_draws, term_over_releases
+
     caps = max(t[0], t[1], key=lambda x: abs(x["eta_equiv"]))
-    syst = [caps, t[2], t[3]]
+    syst = [caps, k["dynamics"], k["earth_gradient"], k["earth_gradient_tilt"]]
     total = sum(x["eta_equiv"] for x in syst)
-    sigma = np.sqrt(sum(x["sigma_eta"] ** 2 for x in syst) + t[4]["sigma_eta"] ** 2)
+    sigma = np.sqrt(sum(x["sigma_eta_fit_and_numerical"] ** 2 for x in syst) + k["noise"]["sigma_eta"] ** 2)
     assert b["total_eta"] == pytest.approx(total, rel=1e-12)
     assert b["total_sigma_eta"] == pytest.approx(sigma, rel=1e-12)
-    assert b["total_upper_95_eta"] == pytest.approx(abs(total) + 1.959964 * sigma, rel=1e-6)
+    d = release_draws(cfg, cfg.budget.release_draws)
+    per = sum(term_over_releases(cfg, (x["harmonic_eta"]["a0"], x["harmonic_eta"]["a1_cos"],
+                                       x["harmonic_eta"]["b1_sin"]), d) for x in syst[1:3])
+    per = per + (caps["eta_equiv"] if caps["key"] == "capsule_engine" else term_over_releases(
+        cfg, tuple(caps["harmonic_eta"][q] for q in ("a0", "a1_cos", "b1_sin")), d))
+    per = per + term_over_releases(cfg, (0.0, h["a1_cos"], h["b1_sin"]), d, tilt=True)
+    assert b["total_95_over_releases_eta"] == pytest.approx(float(np.quantile(np.abs(per), 0.95)), rel=1e-9)
+    assert b["total_upper_95_eta"] == pytest.approx(b["total_95_over_releases_eta"] + 1.959964 * sigma, rel=1e-6)
     assert b["ok"] == (b["total_upper_95_eta"] < b["goal_eta"]) and b["verdict"] == ("met" if b["ok"] else "NOT met")
-    assert b["total_linear_eta"] == pytest.approx(sum(abs(x["eta_equiv"]) for x in syst) + t[4]["sigma_eta"])
+    assert b["total_linear_eta"] == pytest.approx(sum(abs(x["eta_equiv"]) for x in syst) + k["noise"]["sigma_eta"])
+    # the default release's rate error is horizontal: no tilt there, and the budget says so
+    assert b["earth_gradient_tilt_closed_form"]["theta_v_rad"] == pytest.approx(0.0, abs=1e-12)
+    assert "horizontal" in b["earth_gradient_tilt_closed_form"]["note"]
     # the noise term: at least the single-line least-squares bound (a Monte Carlo of the sensor's own two-channel
     # noise through a plain sinusoid fit)
     from eptest_drake.analysis.spectra import window
@@ -161,9 +182,9 @@ def test_budget_short_fall_is_consistent():
         amps.append(np.linalg.lstsq(X * np.sqrt(w)[:, None], d * np.sqrt(w), rcond=None)[0][0])
     single = np.std(amps) / b["response_y_m_per_m_s2"] / b["g_local_m_s2"]
     assert b["noise_eta_per_asd_single_line"] * 1e-15 == pytest.approx(single, rel=0.12)
-    assert t[4]["sigma_eta"] >= 0.9 * single
+    assert k["noise"]["sigma_eta"] >= 0.9 * single
     if b["max_sensor_noise_m_per_rthz"] == 0.0:     # a 10 s record: the systematic terms alone exceed the goal
-        assert abs(b["total_eta"]) + 1.959964 * np.sqrt(b["total_sigma_eta"] ** 2 - t[4]["sigma_eta"] ** 2) \
+        assert abs(b["total_eta"]) + 1.959964 * np.sqrt(b["total_sigma_eta"] ** 2 - k["noise"]["sigma_eta"] ** 2) \
             > b["goal_eta"]
     # 10 s < 2/λ: the f_s ± λ sidebands sit 0.85 bins from f_s, and the budget says so (the Earth term then
     # exceeds its closed-form bound: checked on the 28 s fall)

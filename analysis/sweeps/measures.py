@@ -86,13 +86,16 @@ def _budget(cfg: Config, la: dict) -> dict:
         b = error_budget(cfg, pair_differential(cfg), modes=la)
     except ConfigError as e:                 # a record too short to tell λ from f_s: this case has no budget
         return {"refused": str(e)}
-    t = b["terms"]
+    t = {x["key"]: x for x in b["terms"]}
     return {"total_eta": b["total_eta"], "total_sigma_eta": b["total_sigma_eta"],
             "total_upper_95_eta": b["total_upper_95_eta"],
+            "total_95_over_releases_eta": b["total_95_over_releases_eta"],
             "total_linear_eta": b["total_linear_eta"], "total_rss_eta": b["total_rss_eta"], "ok": b["ok"],
-            "goal_eta": b["goal_eta"], "capsule_eta": t[0]["eta_equiv"], "capsule_diagram_eta": t[1]["eta_equiv"],
-            "dynamics_eta": t[2]["eta_equiv"], "earth_gradient_eta": t[3]["eta_equiv"],
-            "noise_eta": t[4]["eta_equiv"], "max_sensor_noise_m_per_rthz": b["max_sensor_noise_m_per_rthz"]}
+            "goal_eta": b["goal_eta"], "capsule_eta": t["capsule_engine"]["eta_equiv"],
+            "capsule_diagram_eta": t["capsule_diagram"]["eta_equiv"], "dynamics_eta": t["dynamics"]["eta_equiv"],
+            "earth_gradient_eta": t["earth_gradient"]["eta_equiv"],
+            "earth_gradient_tilt_95_eta": t["earth_gradient_tilt"]["eta_95_over_releases"],
+            "noise_eta": t["noise"]["eta_equiv"], "max_sensor_noise_m_per_rthz": b["max_sensor_noise_m_per_rthz"]}
 
 
 def measure_case(cfg: Config, measures: Sequence[str]) -> dict:

@@ -342,10 +342,16 @@ class ModesConfig:
 @dataclass
 class BudgetConfig:
     """Error budget: the goal [η] (paper: 5e-15), the detector end-of-scale [m], and the window of the plain
-    lock-in used for the line-leakage table (one of analysis.spectra.WINDOWS)."""
+    lock-in used for the line-leakage table (one of analysis.spectra.WINDOWS); ``release_draws``: how many draws
+    of the ``campaign`` section's release distributions each term is evaluated on (no falls per draw: the terms'
+    structure in the phase, the rate error and the CM separation, docs/budget.md); ``tilt_allocation_eta``: the
+    share of the goal allocated to the release-tilt term of Earth's gradient (the joint requirement on the axial CM
+    separation times the spin axis' tilt)."""
     eta_goal: float = 5e-15
     end_of_scale_m: float = 1e-6
     leakage_window: str = "hann"
+    release_draws: int = 1000
+    tilt_allocation_eta: float = 2.5e-15
 
 
 @dataclass
