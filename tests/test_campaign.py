@@ -66,20 +66,57 @@ def test_a_falls_draws_depend_only_on_the_seed_and_its_index():
 
 
 def test_combination_closed_forms():
-    """Two equal σ: the mean and σ/√2; consistent estimates keep the statistical σ, scattered ones are scaled by
-    the Birge ratio; falls needed against a direct search of η_95(N) ≤ goal; no N when the bias alone fails."""
+    """Two equal σ scattered by 2: τ² = Q − 1 = 1 and the mean's σ 1 (DerSimonian–Laird by hand); consistent
+    estimates (Q < N − 1) keep the fixed-effect mean and σ; falls needed against a direct search of
+    η_95(N) ≤ goal, with the normal's and Student's quantile; no N when the bias alone fails; the falls-needed
+    range brackets the value and inverts the χ² interval's ends."""
+    from scipy import stats
+
+    from eptest_drake.analysis.campaign_stats import falls_needed_range, quantile_95
+
     c = combine([1.0, 3.0], [1.0, 1.0])
     assert c["eta_estimate"] == 2.0 and c["eta_uncertainty_statistical"] == pytest.approx(1 / math.sqrt(2))
-    assert c["chi2"] == pytest.approx(2.0) and c["eta_uncertainty"] == pytest.approx(1.0)
+    assert c["chi2"] == pytest.approx(2.0) and c["tau_eta"] == pytest.approx(1.0)
+    assert c["eta_uncertainty"] == pytest.approx(1.0)
     c = combine([1.0, 1.1, 0.9], [1.0, 2.0, 2.0])
-    assert c["eta_estimate"] == pytest.approx((1.0 + 1.1 / 4 + 0.9 / 4) / 1.5)
+    assert c["eta_estimate"] == pytest.approx((1.0 + 1.1 / 4 + 0.9 / 4) / 1.5) and c["tau_eta"] == 0.0
     assert c["eta_uncertainty"] == c["eta_uncertainty_statistical"] == pytest.approx(1 / math.sqrt(1.5))
-    for goal, s1, b in ((5e-15, 7e-15, 1e-15), (5e-15, 1e-15, 0.0), (1.0, 3.0, 0.2)):
-        n = falls_needed(goal, s1, b, 10 ** 6)
-        direct = next(k for k in range(1, 10 ** 6) if eta_95(k, s1, b) <= goal)
-        assert n == direct
+    assert quantile_95(None) == pytest.approx(1.959963984540054, rel=1e-12)
+    assert quantile_95(7) == pytest.approx(2.364624, rel=1e-6)
+    for q in (Z95, quantile_95(7)):
+        for goal, s1, b in ((5e-15, 7e-15, 1e-15), (5e-15, 1e-15, 0.0), (1.0, 3.0, 0.2)):
+            n = falls_needed(goal, s1, b, 10 ** 6, q)
+            assert n == next(k for k in range(1, 10 ** 6) if eta_95(k, s1, b, q) <= goal)
     assert falls_needed(5e-15, 1e-15, 6e-15, 10 ** 6) is None
     assert eta_95(4, 2.0, -0.5) == pytest.approx(0.5 + Z95)
+    lo, hi = falls_needed_range(5e-15, 4.2e-15, 2.3e-16, 10 ** 6, 7)
+    assert lo <= falls_needed(5e-15, 4.2e-15, 2.3e-16, 10 ** 6) <= hi
+    s_hi = 4.2e-15 * math.sqrt(7 / stats.chi2.ppf(0.025, 7))
+    assert hi == next(k for k in range(1, 10 ** 6) if eta_95(k, s_hi, 2.3e-16) <= 5e-15)
+
+
+def test_random_effects_against_a_monte_carlo_of_heterogeneous_falls():
+    """8 falls with σ_i from 0.5 to 4 and a between-fall scatter τ = 2 (the drawn releases): the random-effects
+    mean ± t(7) σ covers the true value in about 95 % of 3000 simulated campaigns (DerSimonian–Laird is known to
+    under-cover a little with few falls: within 0.90 … 0.99), and its σ tracks the scatter of the means within
+    15 %; a multiplicative Birge scaling of the fixed-effect σ does not cover as well."""
+    from eptest_drake.analysis.campaign_stats import quantile_95
+
+    rng = np.random.default_rng(7)
+    s = np.array([0.5, 0.5, 1.0, 1.0, 2.0, 2.0, 4.0, 4.0])
+    tau, q = 2.0, quantile_95(7)
+    cover, cover_birge, means, sig = 0, 0, [], []
+    for _ in range(3000):
+        eta = rng.normal(0.0, np.sqrt(s ** 2 + tau ** 2))
+        c = combine(eta, s)
+        cover += abs(c["eta_estimate"]) <= q * c["eta_uncertainty"]
+        birge = c["eta_uncertainty_statistical"] * max(1.0, c["birge_ratio"])
+        cover_birge += abs(c["eta_estimate_fixed_effect"]) <= q * birge
+        means.append(c["eta_estimate"])
+        sig.append(c["eta_uncertainty"])
+    assert 0.90 <= cover / 3000 <= 0.99
+    assert cover_birge < cover
+    assert np.sqrt(np.mean(np.square(sig))) == pytest.approx(np.std(means), rel=0.15)
 
 
 @pytest.fixture(scope="module")

@@ -33,6 +33,7 @@ from . import bench, figures, golden, jsonio, report
 from .commands import budget, campaign, design, gravity, modes, scan, similarity, simulate, sweep
 from .outputs import ReplaceTogether, outputs_of, probe_writable, write_text
 from .progress import Progress
+from .result_lines import result_line
 
 __all__ = ["main"]
 
@@ -346,6 +347,8 @@ def main(argv=None) -> int:
         if isinstance(result, dict):
             result = {**result, "provenance": jsonio.provenance(effective)}
         print(jsonio.dumps(result))
+    elif (line := result_line(args.command, result)) is not None:
+        print(line)
     if args.command == "golden" and isinstance(result, dict) and not result.get("ok", True):
         return 1
     return 0

@@ -215,6 +215,11 @@ def sweeps_section(page: Page, sw: dict) -> None:
         figure(page, "sweeps", stem, caption)
 
 
+def _range(r) -> str:
+    """``[low, high]`` of falls as text (None: not reachable within campaign.max_falls)."""
+    return " to ".join("unreachable" if v is None else str(v) for v in r)
+
+
 def campaign_section(page: Page, cp: dict) -> None:
     """The report's campaign section: the instrument's noise at f_s, the campaign's combined estimate, its
     systematic and statistical parts, η_95 and the falls the goal needs, and the three figures."""
@@ -227,13 +232,13 @@ def campaign_section(page: Page, cp: dict) -> None:
            f"{fmt(nz['thermal_A_m_s2_per_rthz_at_fs'], 3)} and of B {fmt(nz['thermal_B_m_s2_per_rthz_at_fs'], 3)}).  "
            f"{cp['n_falls']} full falls, each with its own release draws and noise, η injected = "
            f"{fmt(cp['eta_injected'])}: combined η̂ = {fmt(c['eta_estimate'], 3)} ± {fmt(c['eta_uncertainty'], 3)} "
-           f"(Birge ratio {fmt(c['birge_ratio'], 3)}); systematic part common to all falls (the noise-free "
+           f"(random effects: between-fall σ τ = {fmt(c['tau_eta'], 3)}); systematic part common to all falls (the noise-free "
            f"reference fall at the distributions' centres, with the attitude-knowledge errors) "
            f"{fmt(sy['eta_bias'], 3)}, of which attitude {fmt(sy['attitude_bias_eta'], 3)}; statistical part per "
            f"fall {fmt(st['per_fall_sigma_eta'], 3)}.  The campaign reaches η = {fmt(cp['eta_95'], 3)} at 95 % "
-           f"confidence; the goal {fmt(cp['goal_eta'])} needs "
-           + (f"{need} falls." if need else "more falls than campaign.max_falls, or cannot be reached past the "
-              "systematic part."))
+           f"confidence ({cp['eta_95_method']}); the goal {fmt(cp['goal_eta'])} needs "
+           + (f"{need} falls (95 % range {_range(cp['falls_needed_range'])})." if need else
+              "more falls than campaign.max_falls, or cannot be reached past the systematic part."))
     for stem, caption in (("fig_campaign_eta", "Each fall's EP estimate with its 1σ error, the combined estimate "
                            "and the common bias."),
                           ("fig_campaign_sensitivity", "The η a campaign reaches at 95 % against its number of "

@@ -22,6 +22,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from eptest_drake.analysis.campaign import model_sigma
 from eptest_drake.analysis.fall_analysis import analyse_record
 from eptest_drake.analysis.simulate import ep_template, noise_sigma_mc, print_to_stderr, run_fall
 from eptest_drake.config import ConfigError, intermediate_axis_message
@@ -84,12 +85,18 @@ def run(cfg, out_dir, progress: Callable[[str], None] = print_to_stderr, modes: 
                                      cfg.sensor.white_noise_m_per_rthz, elastic=ana["elastic"],
                                      corner_hz=cfg.sensor.flicker_corner_hz, seed=cfg.sensor.noise_seed + 1)
         sigma = float(np.hypot(sigma, sigma_noise))
+    # with the instrument's noise on, the estimator's σ from the residual runs low or high fall to fall: its
+    # covariance at the noise model's level (the campaign's σ) is reported beside it
+    sigma_model = model_sigma(cfg, est, rec) if cfg.noise.active else None
     result = {
         "peaks": ana["peaks"],
         "signal_line": ana["signal"],
         "eta_estimate": est.eta,
         "eta_uncertainty": sigma,
         "eta_uncertainty_noise_mc": sigma_noise,
+        "sigma_model": sigma_model,
+        "sigma_model_null_reason": None if sigma_model is not None else "noise.active is false",
+        "eta_uncertainty_estimator": est.sigma,
         "eta_injected": rec.eta,
         "eta_error": est.eta - rec.eta,
         "eta_uncertainty_formal": est.sigma_formal,
