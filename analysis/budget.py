@@ -60,7 +60,7 @@ from .budget_terms import (  # noqa: F401  (re-exported: the budget's closed for
     noise_sigma_amplitude,
     pair_differential,
 )
-from .budget_releases import PHASE_OFFSETS_DEG, over_releases
+from .budget_releases import PHASE_OFFSETS_DEG, over_releases, tilt_requirement
 from .capsule_path import max_release_speed, path_term
 from .ep_estimate import estimate_eta, noise_sigma_mc
 from .fall import run_fall
@@ -297,7 +297,7 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
                      "leaked_eta_equiv": p["amplitude_m"] * L / resp_y / gl})
     return {
         "terms": terms, **tot, "verdict": ("met" if tot["ok"] else "NOT met"), "releases": rel["summary"],
-        "earth_gradient_tilt_closed_form": rel["tilt_closed_form"],
+        "earth_gradient_tilt_closed_form": rel["tilt_closed_form"], "tilt_requirement": tilt_requirement(cfg),
         "warnings": sideband_warning + list(ana0["warnings"]), "integrator_damping": ana0["integrator_damping"],
         "leakage": leak, "leakage_window": win, "record_length_s": T,
         "step_s": {"coarse": h, "fine": 0.5 * h},

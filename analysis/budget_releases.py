@@ -30,13 +30,16 @@ import math
 
 import numpy as np
 
-from eptest_drake.model.constants import STANDARD_GRAVITY
-from eptest_drake.model.earth_tilt import axial_separation, earth_tilt_eta, release_rate_error_C, spin_axis_tilt
+from eptest_drake.model.constants import EARTH_GM, EARTH_RADIUS, STANDARD_GRAVITY
+from eptest_drake.model.earth_tilt import (axial_separation, earth_tilt_eta, release_rate_error_C, spin_axis_tilt,
+                                         tidal_k)
+from eptest_drake.model.package import package_mass_properties
 
 from .budget_terms import Z95
 
 __all__ = ["PHASE_OFFSETS_DEG", "harmonic_fit", "release_draws", "term_over_releases", "nominal_direction_deg",
-           "over_releases", "tilt_closed_form_over_releases", "distribution_summary", "SIMULATED"]
+           "over_releases", "tilt_closed_form_over_releases", "distribution_summary", "SIMULATED",
+           "tilt_requirement"]
 
 #: The phases (relative to the configured one) of the three falls per term [deg].
 PHASE_OFFSETS_DEG = (0.0, 120.0, 240.0)
@@ -173,3 +176,32 @@ def _set(term: dict, eta: float, gl: float, like: dict = None) -> None:
     s = term["sigma_eta"]
     term.update({"eta_equiv": float(eta), "accel_m_s2": float(eta) * gl, "accel_g": float(eta) * gl / STANDARD_GRAVITY,
                  "resolved": bool(abs(eta) >= 3.0 * s) if s > 0 else True, "upper_95_eta": abs(eta) + Z95 * s})
+
+
+def tilt_requirement(cfg) -> dict:
+    """The joint requirement of the release-tilt term for its allocation A = ``budget.tilt_allocation_eta``:
+    3 k Δx sin θ_v / g ≤ A, i.e. ``max_dx_sin_theta_m`` = A g/(3k) on the product, or with sin θ_v ≈ I_t ω_⊥,v /
+    (I_x ω_s) ``max_dx_times_vertical_rate_m_rad_s`` = A g I_x ω_s/(3 k I_t) on Δx × the vertical rate error;
+    beside it the one-at-a-time limits: ``max_axial_separation_m`` at the nominal rate error's magnitude, all of
+    it vertical, and ``max_vertical_rate_error_rad_s`` at the nominal Δx (null when that Δx is zero).  I_x, I_t:
+    the package's Cx moment and mean transverse moment about its CM [kg m²]; k = GM/r³, g = GM/r².
+
+    Source: closed form (:mod:`eptest_drake.model.earth_tilt`).
+    Tested in: tests/test_release_tilt.py::test_tilt_requirement_inverts_the_closed_form
+    """
+    A = float(cfg.budget.tilt_allocation_eta)
+    h = float(cfg.simulation.altitude_m)
+    k, g = tidal_k(h), EARTH_GM / (EARTH_RADIUS + h) ** 2
+    pk = package_mass_properties(cfg.detector)
+    ws = 2.0 * math.pi * float(cfg.release.spin_rate_hz)
+    prod = A * g / (3.0 * k)
+    w0 = float(np.hypot(*cfg.release.rate_error_rad_s[1:]))
+    sin0 = math.sin(math.atan(pk.I_t * w0 / (pk.I_x * ws)))
+    dx0 = abs(float(axial_separation(cfg)))
+    s = prod / dx0 if dx0 > 0 else None
+    return {"allocation_eta": A, "max_dx_sin_theta_m": prod,
+            "max_dx_times_vertical_rate_m_rad_s": prod * pk.I_x * ws / pk.I_t,
+            "max_axial_separation_m": prod / sin0 if sin0 > 0 else None,
+            "max_vertical_rate_error_rad_s": (math.tan(math.asin(s)) * pk.I_x * ws / pk.I_t
+                                              if s is not None and s < 1 else None),
+            "nominal_axial_separation_m": dx0, "nominal_rate_error_rad_s": w0}

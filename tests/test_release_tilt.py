@@ -140,3 +140,22 @@ def test_release_surrogate_against_a_full_fall_at_another_release():
         sur = float(a0 + term_over_releases(cfg, (0.0, a1, b1), d, tilt=True)[0])
         full = _tilt_fall(c)
         assert abs(sur - full) <= 0.05 * abs(full) + 2e-17, (phase, psi, sur, full)
+
+
+def test_tilt_requirement_inverts_the_closed_form():
+    """At the joint limit the closed form gives the allocation: Δx = max_axial_separation_m with the nominal
+    rate error vertical, and the nominal Δx with the vertical rate error at its one-at-a-time limit."""
+    from eptest_drake.analysis.budget_releases import tilt_requirement
+
+    cfg = default_config()
+    r = tilt_requirement(cfg)
+    A = cfg.budget.tilt_allocation_eta
+    w0 = r["nominal_rate_error_rad_s"]
+    at_dx = float(earth_tilt_eta(cfg, rate_error_C=[0.0, 0.0, w0], phase_deg=0.0,
+                                 p_A_C=[r["max_axial_separation_m"], 0.0, 0.0], p_B_C=[0.0, 0.0, 0.0]))
+    assert abs(at_dx) == pytest.approx(A, rel=2e-3)         # Δx is measured along L, tilted by θ_v from Cx
+    at_w = float(earth_tilt_eta(cfg, rate_error_C=[0.0, 0.0, r["max_vertical_rate_error_rad_s"]], phase_deg=0.0))
+    assert abs(at_w) == pytest.approx(A, rel=2e-3)
+    assert r["max_dx_sin_theta_m"] == pytest.approx(r["max_axial_separation_m"] * math.sin(math.atan(
+        package_mass_properties(cfg.detector).I_t * w0 / (package_mass_properties(cfg.detector).I_x * 2 * math.pi
+                                                           * cfg.release.spin_rate_hz))), rel=1e-12)
