@@ -138,7 +138,7 @@ _COMMAND_HELP = {
     "simulate": ("free fall of the full Diagram, its spectrum and the EP estimate (Figures 10-12)",
                  "fig10_dy_time.png, fig11_spectrum.png, fig12_zoom.png, fall.npz, fall.csv, peaks.json"),
     "budget": ("error budget at the signal frequency, each term in g and as eta",
-               "budget.json, budget.csv, fig_budget.png"),
+               "budget.json, budget.csv, fig_budget.png, fig_tilt_requirement.png"),
     "sweep": ("release-tolerance sweeps on Dask (grid and Monte Carlo), resumable; with --param a scan of any "
               "numeric config fields measured by the named analyses (its files: scan.*)",
               "sweeps.json, sweeps.csv, sweep_rate_error.png, sweep_cm_offset.png, sweep_inertia_ratio.png, "

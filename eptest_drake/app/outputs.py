@@ -104,7 +104,7 @@ OUTPUTS = {
     "modes": ("fig9_modes.png", "modes.json", "modes.csv", "lines.csv"),
     "simulate": ("fig10_dy_time.png", "fig11_spectrum.png", "fig12_zoom.png", "fall.npz", "fall.csv",
                  "peaks.json"),
-    "budget": ("budget.json", "budget.csv", "fig_budget.png"),
+    "budget": ("budget.json", "budget.csv", "fig_budget.png", "fig_tilt_requirement.png"),
     "sweep": ("sweeps.json", "sweeps.csv", "sweep_rate_error.png", "sweep_cm_offset.png", "sweep_inertia_ratio.png",
               "sweep_monte_carlo.png", "scan.png", "scan.json", "scan.csv"),
     "campaign": ("campaign.json", "campaign.csv", "fig_campaign_eta.png", "fig_campaign_sensitivity.png",

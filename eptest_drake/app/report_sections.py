@@ -177,11 +177,20 @@ def simulation_section(page: Page, sim: dict, animation: str) -> None:
 
 def budget_section(page: Page, b: dict) -> None:
     page.h(1, "Error budget at the signal frequency")
-    page.table(["term", "accel [g]", "equivalent η", "σ (η)", "95 % upper bound", "source"],
-               [[t["term"], fmt(t["accel_g"]), fmt(t["eta_equiv"]), fmt(t["sigma_eta"]), fmt(t["upper_95_eta"]),
-                 t["source"]] for t in b["terms"]])
-    page.p(f"Total (signed sum of the systematic terms, the capsule counted once): {fmt(b['total_eta'])} ± "
-           f"{fmt(b['total_sigma_eta'])} (noise included), 95 % upper bound {fmt(b['total_upper_95_eta'])}; goal "
+    page.table(["term", "equivalent η, nominal release", "σ (η)", "95 % over the releases", "max over the releases",
+                "source"],
+               [[t["term"], fmt(t["eta_equiv"]), fmt(t["sigma_eta"]), fmt(t.get("eta_95_over_releases")),
+                 fmt(t.get("eta_max_over_releases")), t["source"]] for t in b["terms"]])
+    tc = b.get("earth_gradient_tilt_closed_form", {})
+    if tc:
+        page.p(f"Over {b['releases']['n_releases']} releases of the campaign's distributions (each term's dependence "
+               f"on the spin phase from {b['releases']['n_falls']} falls at three phases): the systematic sum reaches "
+               f"{fmt(b['total_95_over_releases_eta'])} at 95 % (binding term: {b['binding_term']}).  Release tilt: "
+               f"{tc['note']}; closed form {tc['formula']}, its 95 % over the same releases "
+               f"{fmt(tc['eta_95_over_releases'])}.")
+    page.p(f"Total at the nominal release (signed sum of the systematic terms, the capsule counted once): "
+           f"{fmt(b['total_eta'])} ± {fmt(b['total_sigma_eta'])} (noise included); upper bound over the releases "
+           f"{fmt(b['total_upper_95_eta'])}; goal "
            f"{fmt(b['goal_eta'])}: {'met ' + PASS if b['ok'] else 'NOT met ' + FAIL}. Worst case (linear sum of "
            f"the magnitudes): {fmt(b['total_linear_eta'])}. Largest white readout noise that fits in what the goal "
            f"leaves: {fmt(b['max_sensor_noise_m_per_rthz'])} m/√Hz. Closed-form upper bound of the "
@@ -195,6 +204,9 @@ def budget_section(page: Page, b: dict) -> None:
                  fmt(r["leakage_factor"]), fmt(r["leaked_eta_equiv"])] for r in b["leakage"]])
     figure(page, "budget", "fig_budget", "Error budget: each term as the total counts it (the capsule once), as an "
            "equivalent η with its 1 σ error bar and 95 % upper bound, against the goal")
+    figure(page, "budget", "fig_tilt_requirement", "The release-tilt term (Earth's gradient on the axial CM "
+           "separation once the rate error tilts the spin axis): its joint requirement on the separation and the "
+           "vertical rate error, against the one-at-a-time limits")
 
 
 def sweeps_section(page: Page, sw: dict) -> None:

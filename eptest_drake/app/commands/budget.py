@@ -1,6 +1,7 @@
 """``eptest-drake budget``: the error budget at the signal frequency (``budget.json``, ``budget.csv``,
 ``fig_budget.png`` (or ``.svg``/``.pdf``): each term as it is counted, an equivalent η with its 1 σ error bar and
-its 95 % upper bound, against the goal; and the line-leakage table)."""
+its 95 % upper bound, against the goal; ``fig_tilt_requirement.png``: the release-tilt term's joint requirement;
+and the line-leakage table)."""
 
 import csv
 import sys
@@ -9,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from eptest_drake.analysis.budget import error_budget, pair_differential
+from eptest_drake.model.earth_tilt import earth_tilt_eta
 
 from .. import jsonio
 from ..figures import COLORS, new_figure, save
@@ -65,6 +67,41 @@ def _figure(b: dict, out_dir: Path) -> str:
     return save(fig, out_dir, "fig_budget")
 
 
+def _tilt_figure(cfg, b: dict, out_dir: Path) -> str:
+    """The release-tilt term's joint requirement as a map: |η_tilt| (closed form) over the axial CM separation Δx
+    and the vertical rate error at release, its allocation's contour (the joint limit on Δx × ω_⊥,v), the two
+    one-at-a-time limits, and the nominal release."""
+    r = b["tilt_requirement"]
+    dx0 = max(r["nominal_axial_separation_m"], 1e-7)
+    w0 = max(r["nominal_rate_error_rad_s"], 1e-4)
+    dx = np.geomspace(dx0 / 30, dx0 * 30, 120)
+    wv = np.geomspace(w0 / 30, w0 * 30, 120)
+    DX, WV = np.meshgrid(dx, wv)
+    err = np.stack([np.zeros_like(WV), np.zeros_like(WV), WV], axis=-1)        # along Cz: vertical at phase 0
+    pA = np.stack([DX, np.zeros_like(DX), np.zeros_like(DX)], axis=-1)
+    eta = np.abs(earth_tilt_eta(cfg, rate_error_C=err, phase_deg=0.0, p_A_C=pA, p_B_C=np.zeros_like(pA)))
+    fig, axes = new_figure(1, 1, figsize=(7, 5))
+    ax = axes[0][0]
+    cs = ax.pcolormesh(DX * 1e6, WV, np.log10(eta), shading="auto", cmap="viridis")
+    fig.colorbar(cs, ax=ax, label=r"$\log_{10}|\eta_{\rm tilt}|$")
+    ax.contour(DX * 1e6, WV, eta, levels=[r["allocation_eta"]], colors="w", linewidths=2)
+    ax.plot([], [], "w-", lw=2, label=rf"joint limit: $|\eta_{{\rm tilt}}|$ = {r['allocation_eta']:g}")
+    if r["max_axial_separation_m"]:
+        ax.axvline(r["max_axial_separation_m"] * 1e6, color=COLORS["goal"], ls="--",
+                   label=rf"one at a time: $\Delta x$ at the nominal $|\omega_\perp|$ = {w0:g} rad/s, all vertical")
+    if r["max_vertical_rate_error_rad_s"]:
+        ax.axhline(r["max_vertical_rate_error_rad_s"], color=COLORS["total"], ls=":",
+                   label=rf"one at a time: $\omega_{{\perp,v}}$ at the nominal $\Delta x$ = {dx0 * 1e6:g} µm")
+    ax.plot([dx0 * 1e6], [w0], "r*", ms=12, label="nominal magnitudes")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(r"axial CM separation $\Delta x$ of A and B [µm]")
+    ax.set_ylabel(r"vertical rate error at release $\omega_{\perp,v}$ [rad/s]")
+    ax.set_title("Release tilt x Earth's gradient: the joint requirement")
+    ax.legend(fontsize=7, loc="lower left")
+    return save(fig, out_dir, "fig_tilt_requirement")
+
+
 def run(cfg, out_dir, progress=lambda m: None, gravity_result=None, modes=None) -> dict:
     """Compute the budget (three η = 0 falls at two steps), write its files, return the JSON-able dict."""
     out_dir = Path(out_dir)
@@ -80,6 +117,7 @@ def run(cfg, out_dir, progress=lambda m: None, gravity_result=None, modes=None) 
             w.writerow([t["key"], t["term"], t["accel_m_s2"], t["accel_g"], t["eta_equiv"], t["sigma_eta"],
                         t["resolved"], t["upper_95_eta"], t["source"]])
     _figure(b, out_dir)
+    _tilt_figure(cfg, b, out_dir)
     for w in b["warnings"]:                          # on stderr even with -q: they qualify the result
         print(f"warning: {w}", file=sys.stderr, flush=True)
     progress(f"budget: total {b['total_eta']:.3g} ± {b['total_sigma_eta']:.2g} (95 % upper bound "
