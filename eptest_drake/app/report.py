@@ -33,9 +33,10 @@ from .commands.simulate import run as run_simulate
 from .commands.sweep import run as run_sweep
 from .golden import headline_from_results
 from .outputs import write_text
-from .page import Page
+from .page import FAIL, PASS, Page
 from .report_map import map_section
 from .report_sections import (
+    fmt,
     budget_section,
     campaign_section,
     design_section,
@@ -47,6 +48,7 @@ from .report_sections import (
     simulation_section,
     sweeps_section,
 )
+from .verdict import verdict, verdict_section
 
 __all__ = ["run", "compute", "write", "Page", "STEPS", "DOCS_DIR"]
 
@@ -143,6 +145,8 @@ def write(cfg: Config, out_dir, results: dict, timing: dict, animation: str, wal
            "an Einstein Elevator: detector dynamics and gravity perturbations\".")
     page.p(f"Made by eptest-drake {prov['versions'].get('eptest-drake')} (commit {prov['git_commit'] or '—'}) "
            f"with Drake {prov['versions'].get('drake')} on {prov['date_utc']}; see Provenance.")
+    v = verdict(results)
+    verdict_section(page, v, fmt, PASS, FAIL)
     page.h(1, "The paper's numbers against ours")
     marks = paper_table(page, results)
     gravity_section(page, results["gravity"])
@@ -165,7 +169,7 @@ def write(cfg: Config, out_dir, results: dict, timing: dict, animation: str, wal
     write_text(out_dir / "config.yaml", text)
     summary = {"report_html": str(out_dir / "report.html"), "report_md": str(out_dir / "report.md"),
                "wall_time_s": wall_time_s, "step_wall_time_s": timing, "animation": animation,
-               "headline": headline_from_results(results), "paper_comparison": marks,
+               "verdict": v, "headline": headline_from_results(results), "paper_comparison": marks,
                "passed": sum(m["mark"].startswith("✓") for m in marks),
                "failed": sum(m["mark"].startswith("✗") for m in marks)}
     jsonio.write(out_dir / "report.json", summary, text)
