@@ -25,6 +25,7 @@ from eptest_drake.model.noise import differential_noise_asd
 
 from .attitude_knowledge import attitude_bias
 from .fall import run_fall
+from .gradient_template import gradient_template
 from .fall_analysis import analyse_record
 from .linear_analysis import linear_analysis
 from .sweeps.cases import Case, effective_config
@@ -33,11 +34,11 @@ __all__ = ["draw", "fall_draws", "fall_cases", "campaign_base", "fall_task", "CA
            "REFERENCE"]
 
 #: Version of what :func:`fall_task` computes (part of the store directory's name).
-CAMPAIGN_VERSION = "campaign-1"
+CAMPAIGN_VERSION = "campaign-2"
 #: The keys of a fall's result (what a stored record must hold to be reused).
 FALL_KEYS = ("eta_estimate", "eta_uncertainty", "eta_uncertainty_estimator", "sigma_model", "eta_injected",
              "eta_quadrature", "sigma_noise", "peak_dy_m", "duration_s", "valid", "eta_estimate_attitude",
-             "attitude_bias_eta")
+             "attitude_bias_eta", "eta_estimate_without_template", "template_eta", "template_sigma_eta")
 #: The name of the noise-free reference fall's case.
 REFERENCE = "campaign_reference"
 
@@ -156,14 +157,18 @@ def fall_task(payload: dict) -> dict:
     (``eta_uncertainty``: :func:`model_sigma` with noise, else the estimator's own σ; both are reported), the
     injected η, the quadrature junk and the noise part of σ, the peak |y_A − y_B| [m], the record length
     [s], whether the record resolves the lines (``valid``) and the estimate with the template of the estimated
-    attitude (:func:`~.attitude_knowledge.attitude_bias`)."""
+    attitude (:func:`~.attitude_knowledge.attitude_bias`); ``eta_estimate`` is the estimate less the release-tilt
+    gradient template (:func:`~.gradient_template.gradient_template`, ``estimator.gradient_template``), beside
+    ``eta_estimate_without_template`` and the template's value and predicted residual."""
     t0 = time.perf_counter()
     cfg = effective_config(payload["config_yaml"], payload["overrides"], payload["seed"])
     rec = run_fall(cfg, progress=None, record_states=False)
     res = analyse_record(cfg, rec, modes=linear_analysis(cfg))
     est = res["estimate"]
     s_model = model_sigma(cfg, est, rec)
-    out = {"eta_estimate": float(est.eta), "eta_uncertainty": s_model if s_model > 0 else float(est.sigma),
+    tmpl = gradient_template(cfg, rec, payload["seed"])
+    out = {"eta_estimate": float(est.eta) - tmpl["template_eta"], "eta_estimate_without_template": float(est.eta),
+           **tmpl, "eta_uncertainty": s_model if s_model > 0 else float(est.sigma),
            "eta_uncertainty_estimator": float(est.sigma), "sigma_model": s_model, "eta_injected": float(rec.eta),
            "eta_quadrature": float(est.eta_quadrature), "sigma_noise": float(est.sigma_noise),
            "peak_dy_m": float(np.abs(rec.dy).max()), "duration_s": float(rec.t[-1]),

@@ -128,10 +128,13 @@ def summarize_campaign(falls: Sequence[dict], reference: dict, *, goal: float, m
     method = (f"|b| + t(0.975, {dof}) sigma_1/sqrt(N), sigma_1 from the falls' scatter (random effects)" if dof
               else "|b| + z(0.975) sigma_1/sqrt(N), sigma_1 the falls' own (no scatter beyond it)")
     grid = n_grid(max_falls)
+    res_rms = float(np.sqrt(np.mean([float(f.get("template_sigma_eta", 0.0)) ** 2 for f in falls])))
     err = comb["eta_estimate"] - inj
     return {"combined": comb,
             "systematic": {"eta_bias": b, "eta_uncertainty": s_ref, "fall_bias_eta": b_fall,
                            "attitude_bias_eta": b_att,
+                           # what the gradient template leaves in each fall: a systematic with its bound
+                           "template_residual_rms_eta": res_rms, "template_residual_95_eta": Z95 * res_rms,
                            "source": "the noise-free fall at the distributions' centres: eta_hat - eta_injected, "
                                      "plus its estimate's move when the template is built from the estimated attitude"},
             "attitude": {"reference_bias_eta": b_att, "mean_bias_eta": float(np.mean(att)),

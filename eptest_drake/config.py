@@ -265,6 +265,13 @@ def _validate(cfg: Config, sweep_case: bool) -> None:
     if cfg.budget.leakage_window not in SPECTRAL_WINDOWS:
         raise ConfigError(f"budget.leakage_window: unknown window {cfg.budget.leakage_window!r}")
     positive("budget.tilt_allocation_eta", cfg.budget.tilt_allocation_eta)
+    nonnegative("estimator.cm_separation_knowledge_m", cfg.estimator.cm_separation_knowledge_m)
+    if cfg.estimator.cm_separation_knowledge_m > 1e-3:
+        raise ConfigError("estimator.cm_separation_knowledge_m: a knowledge of the CM separation worse than a "
+                          f"millimetre is no knowledge, got {cfg.estimator.cm_separation_knowledge_m:g} m")
+    if not 0.0 <= cfg.estimator.template_model_error_rel <= 1.0:
+        raise ConfigError("estimator.template_model_error_rel: must be a relative error in [0, 1], got "
+                          f"{cfg.estimator.template_model_error_rel!r}")
     n = cfg.budget.release_draws
     if isinstance(n, bool) or not isinstance(n, int) or not 20 <= n <= MAX_RELEASE_DRAWS:
         raise ConfigError(f"budget.release_draws: must be an integer in [20, {MAX_RELEASE_DRAWS}] (the 95 % quantile "

@@ -159,3 +159,41 @@ def test_tilt_requirement_inverts_the_closed_form():
     assert r["max_dx_sin_theta_m"] == pytest.approx(r["max_axial_separation_m"] * math.sin(math.atan(
         package_mass_properties(cfg.detector).I_t * w0 / (package_mass_properties(cfg.detector).I_x * 2 * math.pi
                                                            * cfg.release.spin_rate_hz))), rel=1e-12)
+
+
+def _campaign_falls(indices):
+    """Noise-free campaign falls ``indices`` of the default (release draws as configured) and the reference."""
+    from eptest_drake.analysis.campaign import REFERENCE, campaign_base, fall_cases, fall_task
+    from eptest_drake.config import dump_config
+
+    base = campaign_base(default_config(), noise=False)
+    cases = fall_cases(base)
+    text = dump_config(base)
+    falls = [c for c in cases if c.sweep != REFERENCE]
+    pick = [falls[i] for i in indices] + [c for c in cases if c.sweep == REFERENCE]
+    return [fall_task({"config_yaml": text, "overrides": c.overrides, "seed": c.seed})["result"] for c in pick]
+
+
+def test_gradient_template_removes_the_tilt_from_two_releases():
+    """Two noise-free campaign falls (drawn releases, tilted spin axes): without the template η̂ carries the
+    release-tilt term (the falls differ by it); with it, each η̂ minus the reference's is within 2× the
+    template's predicted residual plus 5e-17 (the other terms' release dependence)."""
+    *falls, ref = _campaign_falls([2, 4])       # the closed form's two largest of the first eight draws
+    for f in falls:
+        assert abs(f["template_eta"]) > 3e-16                       # the draws tilt the spin axis
+        with_t = f["eta_estimate"] - ref["eta_estimate"]
+        without = f["eta_estimate_without_template"] - ref["eta_estimate_without_template"]
+        assert abs(with_t) <= 2.0 * f["template_sigma_eta"] + 5e-17, (with_t, f["template_sigma_eta"])
+        assert abs(without) > 3.0 * abs(with_t)
+
+
+@pytest.mark.slow
+def test_gradient_template_brings_the_campaign_scatter_to_its_predicted_residual():
+    """The 8 default noise-free releases: η̂'s scatter without the template (≈ 3e-15) falls with it to within 2×
+    the RMS residual the knowledge uncertainties predict (plus 5e-17 for the other terms)."""
+    *falls, ref = _campaign_falls(range(8))
+    without = np.std([f["eta_estimate_without_template"] for f in falls])
+    with_t = np.std([f["eta_estimate"] for f in falls])
+    pred = np.sqrt(np.mean([f["template_sigma_eta"] ** 2 for f in falls]))
+    assert without > 1e-15
+    assert with_t <= 2.0 * pred + 5e-17, (with_t, pred, without)

@@ -438,6 +438,20 @@ class DesignConfig:
 
 
 @dataclass
+class EstimatorConfig:
+    """What the EP estimate of a campaign fall models beyond the signal (``docs/noise.md``).
+
+    ``gradient_template``: subtract the release-tilt term of Earth's gradient predicted from what is known — the
+    spin axis' tilt θ_v from the fall's estimated attitude (``campaign.attitude``) and the axial CM separation Δx
+    known to ``cm_separation_knowledge_m`` [m] (1σ, a construction measurement) — from each fall's η̂;
+    ``template_model_error_rel``: the closed form's own relative error against the Diagram (measured 1.8 % at a
+    90° release, docs/budget.md), carried in the predicted residual."""
+    gradient_template: bool = True
+    cm_separation_knowledge_m: float = 1e-8
+    template_model_error_rel: float = 0.025
+
+
+@dataclass
 class Config:
     """The whole configuration; every command reads the section it needs."""
     gravity: GravityConfig = field(default_factory=GravityConfig)
@@ -452,6 +466,7 @@ class Config:
     design: DesignConfig = field(default_factory=DesignConfig)
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     campaign: CampaignConfig = field(default_factory=CampaignConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
 
 
 def default_config() -> Config:
