@@ -39,7 +39,7 @@ from .budget_terms import Z95
 
 __all__ = ["PHASE_OFFSETS_DEG", "harmonic_fit", "release_draws", "term_over_releases", "nominal_direction_deg",
            "over_releases", "tilt_closed_form_over_releases", "distribution_summary", "SIMULATED",
-           "tilt_requirement"]
+           "tilt_requirement", "template_residual"]
 
 #: The phases (relative to the configured one) of the three falls per term [deg].
 PHASE_OFFSETS_DEG = (0.0, 120.0, 240.0)
@@ -132,7 +132,11 @@ def over_releases(cfg, terms: list, E_ph: list, gl: float) -> dict:
         if key == "earth_gradient":
             a0, a1, b1 = coeffs
             values[key] = term_over_releases(cfg, (a0, 0.0, 0.0), draws)
-            values["earth_gradient_tilt"] = term_over_releases(cfg, (0.0, a1, b1), draws, tilt=True)
+            raw = term_over_releases(cfg, (0.0, a1, b1), draws, tilt=True)
+            values["earth_gradient_tilt"] = raw
+            if cfg.estimator.gradient_template:      # the estimator subtracts it: only its residual is carried
+                values["earth_gradient_tilt"] = Z95 * template_residual(cfg, raw, draws)
+                t["earth_gradient_tilt"]["without_template"] = distribution_summary(raw)
             _set(t[key], a0, gl)
             _set(t["earth_gradient_tilt"], a1, gl, like=t[key])
             t["earth_gradient_tilt"]["harmonic_eta"] = {"a1_cos": a1, "b1_sin": b1}
@@ -151,6 +155,9 @@ def over_releases(cfg, terms: list, E_ph: list, gl: float) -> dict:
         x["release_model"] = ("first harmonic in the spin phase and the rate-error direction, linear in the rate "
                               "error" + (" and in the axial CM separation" if key == "earth_gradient_tilt" else "")
                               if x["n_falls"] else "not release-dependent in this model")
+    if cfg.estimator.gradient_template:
+        t["earth_gradient_tilt"]["release_model"] += ("; over the releases: the 95 % bound of what the estimator's "
+                                                      "gradient template leaves (estimator.gradient_template)")
     cf = tilt_closed_form_over_releases(cfg, draws)
     w_C = np.asarray(cfg.release.rate_error_rad_s, float)
     phi = math.radians(float(cfg.release.spin_phase_deg))
@@ -205,3 +212,21 @@ def tilt_requirement(cfg) -> dict:
             "max_vertical_rate_error_rad_s": (math.tan(math.asin(s)) * pk.I_x * ws / pk.I_t
                                               if s is not None and s < 1 else None),
             "nominal_axial_separation_m": dx0, "nominal_rate_error_rad_s": w0}
+
+
+def template_residual(cfg, eta_tilt: np.ndarray, draws: dict) -> np.ndarray:
+    """σ_res (n,) of the gradient template at each draw (:mod:`~eptest_drake.analysis.gradient_template`):
+    (ε η)² + (3k/g)² [(sin θ_v σ_Δx)² + (Δx cos θ_v σ_θ)²] with θ_v and Δx of the draw, ε, σ_Δx from the
+    ``estimator`` section and σ_θ from ``campaign.attitude`` (tilt, and the phase error's share θ_v δφ).
+
+    Tested in: tests/test_release_tilt.py::test_gradient_template_removes_the_tilt_from_two_releases
+    """
+    est, att = cfg.estimator, cfg.campaign.attitude
+    h = float(cfg.simulation.altitude_m)
+    c = 3.0 * tidal_k(h) / (EARTH_GM / (EARTH_RADIUS + h) ** 2)
+    theta = spin_axis_tilt(cfg, draws["rate_error_C"], draws["phase_deg"])
+    dx = axial_separation(cfg, draws["p_A_C"], draws["p_B_C"], draws["rate_error_C"])
+    s_theta = np.hypot(math.radians(att.tilt_deg), np.abs(theta) * math.radians(att.spin_phase_error_deg))
+    return np.sqrt((est.template_model_error_rel * eta_tilt) ** 2 + c ** 2 * (
+        (np.sin(theta) * est.cm_separation_knowledge_m) ** 2 + (dx * np.cos(theta) * s_theta) ** 2))
+

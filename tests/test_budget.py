@@ -144,7 +144,7 @@ def test_budget_short_fall_is_consistent():
         k["earth_gradient"]["harmonic_eta"]["a0"] + h["a1_cos"], rel=1e-12)
     # totals, recomputed: the capsule term of larger magnitude, signed sum, σ in quadrature with the noise; the
     # 95 % over the releases from the terms' harmonics on the same draws
-    from eptest_drake.analysis.budget_releases import release_draws, term_over_releases
+    from eptest_drake.analysis.budget_releases import release_draws, template_residual, term_over_releases
 
     caps = max(t[0], t[1], key=lambda x: abs(x["eta_equiv"]))
     syst = [caps, k["dynamics"], k["earth_gradient"], k["earth_gradient_tilt"]]
@@ -157,8 +157,11 @@ def test_budget_short_fall_is_consistent():
                                        x["harmonic_eta"]["b1_sin"]), d) for x in syst[1:3])
     per = per + (caps["eta_equiv"] if caps["key"] == "capsule_engine" else term_over_releases(
         cfg, tuple(caps["harmonic_eta"][q] for q in ("a0", "a1_cos", "b1_sin")), d))
-    per = per + term_over_releases(cfg, (0.0, h["a1_cos"], h["b1_sin"]), d, tilt=True)
-    assert b["total_95_over_releases_eta"] == pytest.approx(float(np.quantile(np.abs(per), 0.95)), rel=1e-9)
+    raw = term_over_releases(cfg, (0.0, h["a1_cos"], h["b1_sin"]), d, tilt=True)
+    per = per + (1.959964 * template_residual(cfg, raw, d) if cfg.estimator.gradient_template else raw)
+    assert k["earth_gradient_tilt"]["without_template"]["eta_95_over_releases"] == pytest.approx(
+        float(np.quantile(np.abs(raw), 0.95)), rel=1e-9)
+    assert b["total_95_over_releases_eta"] == pytest.approx(float(np.quantile(np.abs(per), 0.95)), rel=1e-6)
     assert b["total_upper_95_eta"] == pytest.approx(b["total_95_over_releases_eta"] + 1.959964 * sigma, rel=1e-6)
     assert b["ok"] == (b["total_upper_95_eta"] < b["goal_eta"]) and b["verdict"] == ("met" if b["ok"] else "NOT met")
     assert b["total_linear_eta"] == pytest.approx(sum(abs(x["eta_equiv"]) for x in syst) + k["noise"]["sigma_eta"])

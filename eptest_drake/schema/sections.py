@@ -371,7 +371,9 @@ class SweepConfig:
     ``store_dir``: where finished cases are kept for resuming ("" : ``<out>/sweep_store``).
     Each case's simulation settings: ``integrator`` with fixed steps of ``step_s`` (a converged choice for the
     42 Hz release transient, see docs/sweeps.md; "" keeps ``simulation.simulator``); ``include_capsule_gravity``/``include_earth_gradient`` replace the ``simulation`` flags
-    (off by default: they change y_A − y_B by ~1e-5 of its peak and cost 3-6x the run time).
+    (capsule gravity off by default: it changes y_A − y_B by ~1e-5 of its peak and costs 3-6x the run time;
+    Earth's gradient on: it costs little, and a release tolerance that tilts the spin axis acts through it, the
+    release-tilt term).
     """
     seed: int = 20240501
     duration_s: float = 0.0
@@ -391,7 +393,7 @@ class SweepConfig:
     integrator: str = "runge_kutta5"
     step_s: float = 0.001
     include_capsule_gravity: bool = False
-    include_earth_gradient: bool = False
+    include_earth_gradient: bool = True
 
 
 @dataclass
