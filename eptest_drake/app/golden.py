@@ -107,7 +107,7 @@ def _simulate_numbers(res):
         rows[:0] = [
             dict(name="simulated precession line frequency", unit="Hz", ours=lam[0]["frequency_hz"],
                  drift_rel=1e-7, paper=None, paper_check=None, paper_tol=None,
-                 source="eptest-drake simulate (28 s fall), line λ"),
+                 source=f"eptest-drake simulate ({sim['duration_s']:.3g} s fall), line λ"),
             dict(name="simulated precession line amplitude in y_A - y_B", unit="m", ours=lam[0]["amplitude_m"],
                  drift_rel=1e-4, paper=None, paper_check=None, paper_tol=None,
                  source="eptest-drake simulate; x_CMA = 1e-6 m, omega_y = 1e-2 rad/s"),
@@ -155,7 +155,9 @@ def _campaign_numbers(res):
     cp = res.get("campaign")
     if cp is None:
         return []
-    src = "eptest-drake campaign on the embedded default (8 falls of 28 s, the instrument's noise; docs/noise.md)"
+    dur = cp["falls"][0]["duration_s"] if cp.get("falls") else 0.0
+    src = (f"eptest-drake campaign ({cp['n_falls']} falls of {dur:.3g} s, the instrument's noise "
+           f"{'on' if cp.get('noise_on', True) else 'off'}; docs/noise.md)")
     stat_drift = CAMPAIGN_STAT_DRIFT
     return [
         dict(name="instrument noise of the differential channel at f_s (model)", unit="g/rtHz",
