@@ -120,7 +120,7 @@ def test_the_core_needs_only_numpy_and_scipy_at_import():
 
 
 #: The core's folders from the bottom floor up: a module imports only from its own folder's floor or below.
-CORE_FLOORS = (("progress", "schema"), ("model",), ("shapes",), ("capsule",), ("engines",), ("validation",),
+CORE_FLOORS = (("progress", "schema", "atomic"), ("model",), ("shapes",), ("capsule",), ("engines",), ("validation",),
                ("config",))
 
 

@@ -2,12 +2,12 @@
 written through a temporary file and a rename, never through a symbolic link; a run's outputs and its
 config.yaml replaced together (a failed, interrupted or killed run leaves the previous ones as they were)."""
 
-import fcntl
 import os
 import subprocess
 import sys
 
 import pytest
+from filelock import FileLock
 
 from eptest_drake.app import bench, cli, outputs
 from eptest_drake.app.cli import main
@@ -182,8 +182,7 @@ def test_a_killed_run_is_undone_by_the_next(capsys, tmp_path, fake_modes):
 def test_a_second_run_in_the_same_out_is_refused(capsys, tmp_path, fake_modes):
     out = tmp_path / "out"
     out.mkdir()
-    with open(out / ".eptest-lock", "a+") as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
+    with FileLock(str(out / ".eptest-lock")):
         rc, err = _run(capsys, ["modes", "--out", str(out)])
     assert rc == 2 and err == [f"error: --out: another eptest-drake run is writing in {out}"]
     assert fake_modes["calls"] == 0

@@ -17,18 +17,19 @@ per-case lock that keeps two runs on one store from computing the same case twic
 from __future__ import annotations
 
 import dataclasses
-import fcntl
 import functools
 import hashlib
 import importlib.util
 import json
 import math
 import os
-import tempfile
 from importlib import metadata
 from pathlib import Path
 from typing import List, Optional, Tuple
 
+from filelock import FileLock, Timeout
+
+from eptest_drake.atomic import atomic_open, lock_file_path
 from eptest_drake.config import CampaignConfig, Config, DesignConfig, LimitsConfig, SweepConfig, dump_config
 
 from .metrics import METRIC_VERSION, RESULT_KEYS, RUNNER_NAME
@@ -184,42 +185,37 @@ def read_record(path: Path, h: str) -> Optional[dict]:
 
 
 def write_record(path: Path, rec: dict) -> None:
-    """Write ``rec`` as JSON at ``path`` atomically (a uniquely named temporary file beside it, then
-    :func:`os.replace`), with its format, checksum and library versions added."""
+    """Write ``rec`` as JSON at ``path`` through the package's one atomic writer
+    (:func:`eptest_drake.atomic.atomic_open`: a new temporary file beside it, synced, then renamed; never written
+    through a link), with its format, checksum and library versions added."""
     path = Path(path)
     rec = dict(rec, format=RECORD_FORMAT, versions=library_versions(),
                checksum=result_checksum(rec["hash"], rec["result"], rec.get("wall_s")))
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(json.dumps(rec, sort_keys=True, indent=1))
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_open(path, "w", encoding="utf-8") as f:
+        f.write(json.dumps(rec, sort_keys=True, indent=1))
 
 
 class CaseLock:
-    """An exclusive lock on one case of a store (``<store>/.locks/<hash>.lock``, ``fcntl.flock``): the run
-    holding it computes the case; the lock dies with its process (a killed run leaves no stale lock).  Lock
-    files are never deleted (deleting one could let two runs hold "the" lock at once)."""
+    """An exclusive lock on one case of a store (``<store>/.locks/<hash>.lock``, a ``filelock`` lock on
+    ``flock``): the run holding it computes the case; the lock dies with its process (a killed run leaves no
+    stale lock).  Lock files are never deleted (deleting one could let two runs hold "the" lock at once); a
+    symbolic link standing at a lock's name, or at ``.locks``, is removed, never followed
+    (:func:`eptest_drake.atomic.lock_file_path`)."""
 
     def __init__(self, store: Path, h: str):
         d = Path(store) / ".locks"
+        if d.is_symlink():
+            d.unlink()
         d.mkdir(exist_ok=True)
-        self._f = open(d / f"{h}.lock", "a+")
+        self._lock = FileLock(str(lock_file_path(d / f"{h}.lock")))
 
     def acquire(self, blocking: bool) -> bool:
         try:
-            fcntl.flock(self._f, fcntl.LOCK_EX | (0 if blocking else fcntl.LOCK_NB))
-        except BlockingIOError:
+            self._lock.acquire(blocking=blocking)
+        except Timeout:
             return False
         return True
 
     def release(self) -> None:
-        try:
-            fcntl.flock(self._f, fcntl.LOCK_UN)
-        finally:
-            self._f.close()
+        if self._lock.is_locked:
+            self._lock.release()

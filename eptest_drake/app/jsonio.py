@@ -9,7 +9,6 @@ import datetime
 import hashlib
 import json
 import math
-import os
 import subprocess
 from importlib import metadata
 from pathlib import Path
@@ -17,6 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from eptest_drake.config import dump_config
+
+from .outputs import write_text
 
 __all__ = ["strict", "dumps", "provenance", "versions", "write"]
 
@@ -91,11 +92,10 @@ def provenance(config_yaml: str) -> dict:
 
 def write(path, obj: dict, config) -> Path:
     """Write the mapping ``obj`` to ``path`` as strict JSON with ``"provenance"`` (:func:`provenance` of
-    ``config``: a :class:`~eptest_drake.config.Config` or the effective configuration's YAML text), through a
-    temporary file and a rename, so a reader never sees half a file; returns the path."""
+    ``config``: a :class:`~eptest_drake.config.Config` or the effective configuration's YAML text) through the
+    package's one atomic writer (:func:`eptest_drake.app.outputs.write_text`: a new temporary file, synced and
+    renamed, never written through a link), so a reader never sees half a file; returns the path."""
     text = config if isinstance(config, str) else dump_config(config)
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(dumps({**obj, "provenance": provenance(text)}) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    write_text(path, dumps({**obj, "provenance": provenance(text)}) + "\n")
     return path

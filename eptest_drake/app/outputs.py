@@ -9,33 +9,23 @@ A failure to write is a one-line :class:`OutputError` naming ``--out`` (exit sta
 from __future__ import annotations
 
 import contextlib
-import errno
-import fcntl
 import os
 import shutil
 import tempfile
 from pathlib import Path
 
 import numpy as np
+from filelock import FileLock, Timeout
 
+from eptest_drake import atomic
 from eptest_drake.config import ConfigError
 
-__all__ = ["OutputError", "atomic_open", "write_text", "save_png", "save_npz", "probe_writable", "OUTPUTS",
-           "outputs_of", "ReplaceTogether"]
+__all__ = ["OutputError", "atomic_open", "write_text", "write_bytes", "save_png", "save_npz", "probe_writable",
+           "OUTPUTS", "outputs_of", "ReplaceTogether", "lock_out"]
 
 
 class OutputError(ConfigError):
     """An output that cannot be written where it should; the message names ``--out`` (or ``--write``)."""
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-#: permissions of a new output file (what ``open`` would give it; mkstemp's own are 0600)
-_FILE_MODE = 0o666 & ~_umask()
 
 
 def _fail(path, e: OSError, option: str = "--out"):
@@ -44,32 +34,26 @@ def _fail(path, e: OSError, option: str = "--out"):
 
 @contextlib.contextmanager
 def atomic_open(path, mode: str = "w", option: str = "--out", **kw):
-    """Open a temporary file beside ``path`` for writing; on a clean exit it is flushed, synced and renamed onto
-    ``path`` (replacing a symbolic link there, not its target); on an error it is removed."""
-    path = Path(path)
+    """:func:`eptest_drake.atomic.atomic_open` (a new temporary file beside ``path``, synced and renamed onto it,
+    a link at ``path`` replaced and never followed), with a failed write as a one-line :class:`OutputError`
+    naming ``option``."""
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        os.fchmod(fd, _FILE_MODE)
-    except OSError as e:
-        _fail(path, e, option)
-    try:
-        with os.fdopen(fd, mode, **kw) as f:
+        with atomic.atomic_open(path, mode, **kw) as f:
             yield f
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
     except OSError as e:
-        Path(tmp).unlink(missing_ok=True)
         _fail(path, e, option)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def write_text(path, text: str, encoding: str = "utf-8", option: str = "--out") -> None:
     """Write ``text`` at ``path`` atomically (:func:`atomic_open`)."""
     with atomic_open(path, "w", option=option, encoding=encoding) as f:
         f.write(text)
+
+
+def write_bytes(path, data: bytes, option: str = "--out") -> None:
+    """Write ``data`` at ``path`` atomically (:func:`atomic_open`)."""
+    with atomic_open(path, "wb", option=option) as f:
+        f.write(data)
 
 
 def save_png(fig, path, **kw) -> None:
@@ -82,6 +66,21 @@ def save_npz(path, **arrays) -> None:
     """``numpy.savez_compressed``, atomically."""
     with atomic_open(path, "wb") as f:
         np.savez_compressed(f, **arrays)
+
+
+def lock_out(out: Path) -> FileLock:
+    """The exclusive lock of one run per ``--out`` (``out/.eptest-lock``, a ``filelock`` lock: released by the
+    kernel when its process dies); a link standing at the lock's name is removed, never followed
+    (:func:`eptest_drake.atomic.lock_file_path`).  Another run holding it is a one-line :class:`OutputError`."""
+    path = Path(out) / ".eptest-lock"
+    try:
+        lock = FileLock(str(atomic.lock_file_path(path)))
+        lock.acquire(blocking=False)
+    except Timeout:
+        raise OutputError(f"--out: another eptest-drake run is writing in {out}") from None
+    except OSError as e:
+        raise OutputError(f"--out: cannot lock {out} ({e.strerror or e})") from None
+    return lock
 
 
 def probe_writable(directory: Path, option: str = "--out") -> None:
@@ -127,11 +126,19 @@ def _with_formats(names) -> tuple:
     return tuple(out)
 
 
+#: The documentation of a source checkout, which the report copies into ``docs/`` (absent from an installed wheel).
+DOCS_DIR = Path(__file__).resolve().parents[2] / "docs"
+
+
+def _report_docs() -> tuple:
+    return tuple(f"docs/{f.name}" for f in sorted(DOCS_DIR.glob("*.md"))) if DOCS_DIR.is_dir() else ()
+
+
 def outputs_of(command: str) -> tuple:
     """Every file ``command`` writes in ``--out`` (relative paths; the sweep store is not an output)."""
     if command == "report":
-        return REPORT_FILES + tuple(f"{sub}/{f}" for sub, cmd in REPORT_STEPS.items()
-                                    for f in _with_formats(OUTPUTS[cmd]))
+        return REPORT_FILES + _report_docs() + tuple(f"{sub}/{f}" for sub, cmd in REPORT_STEPS.items()
+                                                     for f in _with_formats(OUTPUTS[cmd]))
     return _with_formats(OUTPUTS.get(command, ()))
 
 
@@ -174,14 +181,7 @@ class ReplaceTogether:
 
     # ------------------------------------------------------------------ entry
     def __enter__(self):
-        self._lock = open(self.out / ".eptest-lock", "a+")
-        try:
-            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as e:
-            self._lock.close()
-            if e.errno in (errno.EAGAIN, errno.EACCES):
-                raise OutputError(f"--out: another eptest-drake run is writing in {self.out}") from None
-            raise OutputError(f"--out: cannot lock {self.out} ({e.strerror})") from None
+        self._lock = lock_out(self.out)
         try:
             for old in self.out.glob(".eptest-previous-*"):
                 pid = old.name.rsplit("-", 1)[-1]
@@ -252,8 +252,7 @@ class ReplaceTogether:
     def _unlock(self) -> None:
         if self._lock is not None:
             with contextlib.suppress(OSError):
-                fcntl.flock(self._lock, fcntl.LOCK_UN)
-            self._lock.close()
+                self._lock.release()
             self._lock = None
 
     def __exit__(self, exc_type, exc, tb):

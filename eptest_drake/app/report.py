@@ -11,7 +11,6 @@ wall times); ``animation.html``, a static Meshcat recording of the fall (self-co
 rebuilt from results already computed.
 """
 
-import shutil
 import time
 from pathlib import Path
 
@@ -32,7 +31,7 @@ from .commands.similarity import run as run_similarity
 from .commands.simulate import run as run_simulate
 from .commands.sweep import run as run_sweep
 from .golden import headline_from_results
-from .outputs import write_text
+from .outputs import write_bytes, write_text
 from .page import Page
 from .report_map import map_section
 from .report_sections import (
@@ -109,7 +108,7 @@ def _copy_docs(out_dir: Path) -> list:
     dest.mkdir(exist_ok=True)
     out = []
     for f in sorted(DOCS_DIR.glob("*.md")):
-        shutil.copyfile(f, dest / f.name)
+        write_bytes(dest / f.name, f.read_bytes())        # the one atomic writer, never through a link
         first = next((ln.lstrip("# ").strip() for ln in f.read_text(encoding="utf-8").splitlines()
                       if ln.startswith("#")), f.stem)
         out.append((f.name, first))

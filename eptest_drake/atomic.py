@@ -1,0 +1,120 @@
+"""The one way every output of the package is written: a temporary file made with ``mkstemp`` in the
+destination's own directory (``O_CREAT | O_EXCL | O_NOFOLLOW``: a new inode, never an existing file or the
+target of a link), written, flushed and ``fsync``-ed, then renamed over the destination with
+:func:`os.replace` (which replaces a symbolic link standing at the destination, never its target) and the
+directory synced.  A reader never sees half a file, and nothing is ever written through a link.
+
+The app's figures, CSV, NPZ, YAML and JSON files (``eptest_drake.app.outputs``, ``eptest_drake.app.jsonio``) and
+the sweep store's records (``eptest_drake.analysis.sweeps.store``) all go through :func:`atomic_open`.
+:func:`lock_file_path` prepares a lock file the same way (a link standing at its name is removed, never
+followed), for the ``filelock`` locks of ``--out`` and of the store's cases.
+
+Standard library only: the bottom floor of the core, importable by every layer.
+
+Source: POSIX rename(2) atomicity and open(2) ``O_EXCL`` semantics (the usual write-then-rename pattern).
+Tested in: tests/test_output_paths.py::test_every_output_is_written_past_a_planted_link
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import stat
+import tempfile
+from pathlib import Path
+
+__all__ = ["FILE_MODE", "atomic_open", "write_text", "write_bytes", "lock_file_path"]
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+#: permissions of a new output file (what ``open`` would give it under the process's umask; mkstemp's own are 0600)
+FILE_MODE = 0o666 & ~_umask()
+
+
+def _fsync_dir(directory: Path) -> None:
+    """Sync the directory entry of a rename (where the file system allows opening a directory)."""
+    try:
+        fd = os.open(directory, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def atomic_open(path, mode: str = "w", *, file_mode: int | None = None, **kw):
+    """Open a new temporary file beside ``path`` for writing (``mode``: ``"w"`` or ``"wb"``; ``kw`` for
+    :func:`open`); on a clean exit it is flushed, synced and renamed onto ``path``, on any error or interrupt it
+    is removed and the error propagates (an :class:`OSError` for a failed write).  ``file_mode``: the new file's
+    permissions (default :data:`FILE_MODE`)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        os.fchmod(fd, FILE_MODE if file_mode is None else file_mode)
+        f = os.fdopen(fd, mode, **kw)
+    except BaseException:
+        os.close(fd)
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    try:
+        with f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    _fsync_dir(path.parent)
+
+
+def write_text(path, text: str, encoding: str = "utf-8", **kw) -> Path:
+    """Write ``text`` at ``path`` through :func:`atomic_open`; returns the path."""
+    with atomic_open(path, "w", encoding=encoding, **kw) as f:
+        f.write(text)
+    return Path(path)
+
+
+def write_bytes(path, data: bytes, **kw) -> Path:
+    """Write ``data`` at ``path`` through :func:`atomic_open`; returns the path."""
+    with atomic_open(path, "wb", **kw) as f:
+        f.write(data)
+    return Path(path)
+
+
+def lock_file_path(path) -> Path:
+    """``path`` made ready for a lock file: a symbolic link (or any other non-regular entry but a directory)
+    standing at that name is removed, never followed, and a regular file is created there if none is
+    (``O_CREAT | O_EXCL | O_NOFOLLOW``, mode 0644 under the umask), so a lock never creates, truncates or
+    locks a file outside its directory.  A directory there raises :class:`IsADirectoryError`."""
+    path = Path(path)
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        st = None
+    if st is not None and stat.S_ISDIR(st.st_mode):
+        raise IsADirectoryError(21, "a directory stands where a lock file is wanted", str(path))
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(path)
+        st = None
+    if st is None:
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o644)
+        except FileExistsError:     # another process made it meanwhile: a regular file unless it is a link
+            if os.path.islink(path):
+                raise OSError(40, "a symbolic link appeared where the lock file is made", str(path)) from None
+        else:
+            os.close(fd)
+    return path
