@@ -23,7 +23,8 @@ import stat
 import tempfile
 from pathlib import Path
 
-__all__ = ["FILE_MODE", "atomic_open", "write_text", "write_bytes", "lock_file_path"]
+__all__ = ["FILE_MODE", "atomic_open", "write_text", "write_bytes", "lock_file_path", "private_temp_dir",
+           "writable_dir"]
 
 
 def _umask() -> int:
@@ -118,3 +119,35 @@ def lock_file_path(path) -> Path:
         else:
             os.close(fd)
     return path
+
+
+def writable_dir(path) -> bool:
+    """Whether ``path`` is (or can be made) a directory this process can create files in (tested by creating
+    one: the one test every file system answers truthfully)."""
+    try:
+        os.makedirs(path, exist_ok=True)
+        tempfile.TemporaryFile(dir=path).close()
+    except OSError:
+        return False
+    return True
+
+
+def private_temp_dir(tag: str):
+    """``$TMPDIR/eptest-drake-<tag>-<uid>`` for a cache that has nowhere else to go: created with mode 0700 if
+    absent, and used only if it is a real directory (not a link) owned by this user, closed to others and
+    writable; else None.  (A cache another account could write is never read: numba's holds compiled code.)"""
+    uid = os.getuid() if hasattr(os, "getuid") else 0
+    d = os.path.join(tempfile.gettempdir(), f"eptest-drake-{tag}-{uid}")
+    try:
+        os.mkdir(d, 0o700)
+    except FileExistsError:
+        pass
+    except OSError:
+        return None
+    try:
+        st = os.lstat(d)
+    except OSError:
+        return None
+    if not stat.S_ISDIR(st.st_mode) or st.st_uid != uid or st.st_mode & 0o077 or not writable_dir(d):
+        return None
+    return d

@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from .wrench_kernel import AVAILABLE, numba, tensor_contraction
+from .wrench_kernel import AVAILABLE, compile_kernel, tensor_contraction
 
 __all__ = ["AVAILABLE", "generalized_forces"]
 
@@ -243,5 +243,5 @@ def _generalized_forces(x, layout, springs, ep, eta, use_tidal, tidal, use_capsu
     return True
 
 
-_spring = numba.njit(cache=True, nogil=True)(_spring)
-generalized_forces = numba.njit(cache=True, nogil=True)(_generalized_forces)
+_spring = compile_kernel(_spring, nogil=True)
+generalized_forces = compile_kernel(_generalized_forces, nogil=True)

@@ -17,7 +17,14 @@ Shapes: ``R_KB`` (B, 3, 3), ``p_KB`` (B, 3) [m]; the result (B, 6): F_Bo_K [N] a
 
 Source: as :mod:`eptest_drake.capsule.wrench_fast` (textbook tensor algebra: a rotated body's moments are its
 rotated moment tensor; the exact Taylor shift of the field's weights).
+The compiled code is cached on disk where numba can keep a cache (:func:`compile_kernel`): beside the module
+(``systems/__pycache__``), else numba's user-wide cache (``$XDG_CACHE_HOME/numba`` or ``~/.cache/numba``), else
+a private directory of this user's own in the temporary directory (``$TMPDIR/eptest-drake-numba-<uid>``, mode
+0700), else not at all: a read-only install or a user with no writable home compiles the kernels in memory and
+never fails to import.
+
 Tested in: tests/test_detector_forces.py::test_compiled_forces_match_the_float_path
+Tested in: tests/test_packaging.py::test_an_unprivileged_user_runs_a_read_only_install
 """
 
 from __future__ import annotations
@@ -25,9 +32,43 @@ from __future__ import annotations
 import math
 
 import numba
+import numba.core.config
 import numpy as np
 
-__all__ = ["AVAILABLE", "numba", "tensor_contraction"]
+from eptest_drake.atomic import private_temp_dir
+
+__all__ = ["AVAILABLE", "numba", "tensor_contraction", "compile_kernel", "KERNEL_CACHE"]
+
+#: where each compiled kernel keeps its cache: function name → "numba's own" (beside the module or the user-wide
+#: cache), a private temporary directory, or "none"
+KERNEL_CACHE: dict = {}
+
+
+def compile_kernel(fn, **options):
+    """``numba.njit(cache=True, **options)(fn)`` with a cache where one can be kept (see the module docstring),
+    else ``numba.njit(cache=False, ...)``: never numba's "cannot cache function …: no locator available" at
+    import.  The choice is recorded in :data:`KERNEL_CACHE`."""
+    try:
+        out = numba.njit(cache=True, **options)(fn)
+        KERNEL_CACHE[fn.__name__] = "numba's own"
+        return out
+    except RuntimeError as e:
+        if "locator" not in str(e):
+            raise
+    d = private_temp_dir("numba")
+    if d is not None:
+        old = numba.core.config.CACHE_DIR
+        numba.core.config.CACHE_DIR = d       # read when the dispatcher picks its cache locator, here
+        try:
+            out = numba.njit(cache=True, **options)(fn)
+            KERNEL_CACHE[fn.__name__] = d
+            return out
+        except RuntimeError:
+            pass
+        finally:
+            numba.core.config.CACHE_DIR = old
+    KERNEL_CACHE[fn.__name__] = "none"
+    return numba.njit(cache=False, **options)(fn)
 
 #: whether the compiled kernels are in use (numba is a dependency; the Python path is the reference they are
 #: tested against and the fallback where they do not apply)
@@ -109,4 +150,4 @@ def _tensor_contraction(R_KB, p_KB, centre, T0, tensor_start, order_of_moment, r
     return out
 
 
-tensor_contraction = numba.njit(cache=True, nogil=True)(_tensor_contraction)
+tensor_contraction = compile_kernel(_tensor_contraction, nogil=True)
