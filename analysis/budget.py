@@ -59,6 +59,9 @@ from .linear_analysis import linear_analysis as analyse
 __all__ = ["leakage_factor", "noise_sigma_amplitude", "earth_gradient_estimate", "error_budget", "g_local",
            "pair_differential", "TERM_KEYS", "totals"]
 
+#: the end of the budget's one-line refusal of a record too short to tell λ from f_s
+BUDGET_REFUSAL = ": the budget would mean nothing"
+
 
 def totals(terms: list, goal: float) -> dict:
     """The budget's totals from its ``terms`` (:func:`~eptest_drake.analysis.budget_terms.make_term` records,
@@ -136,7 +139,7 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
     lam = precession_line_hz(cfg, modes)
     refusal = record_length_refusal(cfg, T, lam)
     if refusal:
-        raise ConfigError(refusal + ": the budget would mean nothing")
+        raise ConfigError(refusal + BUDGET_REFUSAL)
     response = template_response(cfg, f_s, lam)
     elastic = [(m.label, m.frequency_hz) for m in modes["spin"] if m.kind == "elastic"]
     # the nutation puts sidebands at f_s ± λ on every f_s signal: closer than 2 bins, the fit cannot hold them

@@ -11,10 +11,12 @@ one-line message that names the offending field (e.g. ``"gravity.proof_mass.mass
 
 import dataclasses
 import math
+import os
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from eptest_drake.capsule import capsule_lumps, check_inside
 from eptest_drake.validation.common import *  # noqa: F401,F403  (the section checks are part of this module's API)
@@ -41,6 +43,7 @@ from eptest_drake.validation.plausibility import (
     check_case_body,
     check_cm_inside_ellipsoid,
     validate_plausibility,
+    validate_sweep_against_detector,
 )
 from eptest_drake.validation.resources import check_resources
 from eptest_drake.schema.sections import *  # noqa: F401,F403  (the schema is part of this module's API)
@@ -56,12 +59,105 @@ from eptest_drake.schema.sections import (
 from eptest_drake.shapes import body_from_config, body_parameters, bounding_radius
 
 __all__ = ["load_config", "dump_config", "validate", "validate_sweep_grid", "replace", "MAX_CAPSULE_NODES",
-           "shipped_configs", "config_text", "intermediate_axis_message"]
+           "shipped_configs", "config_text", "intermediate_axis_message", "max_config_bytes", "MAX_CONFIG_VALUES",
+           "MAX_GRID_VALUES", "check_config_size"]
 
 #: The largest capsule (radius or height) [m].
 MAX_CAPSULE_SIZE_M = 1000.0
 #: Resource bound on the capsule discretisation (2e4 lumps, the default, converge to 1e-15).
 MAX_CAPSULE_NODES = 2_000_000
+
+
+#: The default cap on a configuration's size [MB] (``EPTEST_DRAKE_MAX_CONFIG_MB`` sets another): a configuration
+#: is a few kB; reading stops one byte past the cap (``--config /dev/zero`` is refused at once).
+DEFAULT_MAX_CONFIG_MB = 4.0
+#: The most keys and values (YAML scalars, aliases expanded) a configuration may hold, counted by libyaml's event
+#: parser before the (pure-Python, about 0.3 ms a value) loaders run: the whole default has about 530.
+MAX_CONFIG_VALUES = 20_000
+#: The most values one sweep grid may hold (each value is one full fall or more, times the other grids).
+MAX_GRID_VALUES = 1_000
+
+
+def max_config_bytes() -> int:
+    """The cap on a configuration's size in bytes: ``EPTEST_DRAKE_MAX_CONFIG_MB`` (a positive number of
+    megabytes) or :data:`DEFAULT_MAX_CONFIG_MB`."""
+    v = os.environ.get("EPTEST_DRAKE_MAX_CONFIG_MB", "")
+    try:
+        mb = float(v) if v.strip() else DEFAULT_MAX_CONFIG_MB
+    except ValueError:
+        mb = DEFAULT_MAX_CONFIG_MB
+    if not (math.isfinite(mb) and mb > 0):
+        mb = DEFAULT_MAX_CONFIG_MB
+    return int(mb * 1e6)
+
+
+def _read_capped(path, option: str) -> bytes:
+    """At most :func:`max_config_bytes` of the file at ``path``; a larger one is a one-line refusal."""
+    cap = max_config_bytes()
+    try:
+        with open(path, "rb") as f:
+            data = f.read(cap + 1)
+    except OSError as e:
+        raise ConfigError(f"{option}: {path}: {e.strerror or e}") from None
+    if len(data) > cap:
+        raise ConfigError(f"{option}: {path} is larger than {cap / 1e6:g} MB, the cap on a configuration "
+                          f"(EPTEST_DRAKE_MAX_CONFIG_MB sets another; a configuration is a few kB)")
+    return data
+
+
+def check_config_size(text: str, where: str = "config") -> None:
+    """Refuse, before any YAML loader runs, a configuration over :func:`max_config_bytes` or holding more than
+    :data:`MAX_CONFIG_VALUES` keys and values (scalars, every alias counted as what it stands for), naming
+    the list being filled when the count ran over.  libyaml's event parser does the count (a few ms per 10⁴
+    values), stopping at the cap."""
+    cap = max_config_bytes()
+    if len(text) > cap:
+        raise ConfigError(f"{where}: {len(text)} characters is larger than {cap / 1e6:g} MB, the cap on a "
+                          f"configuration (EPTEST_DRAKE_MAX_CONFIG_MB sets another)")
+    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+    anchors = {}
+    stack = []          # per open collection: [is_mapping, key_expected, key, values_inside, anchor]
+    total = 0
+
+    def path():
+        keys = []
+        for frame in stack:
+            if frame[0] and frame[2] is not None:
+                keys.append(str(frame[2]))
+        return ".".join(keys) or where
+
+    def add(n, key=None):
+        nonlocal total
+        total += n
+        for frame in stack:
+            frame[3] += n
+        if stack and stack[-1][0]:
+            frame = stack[-1]
+            if frame[1]:
+                frame[2] = key
+            frame[1] = not frame[1]
+        if total > MAX_CONFIG_VALUES:
+            raise ConfigError(f"{path()}: the configuration holds more than {MAX_CONFIG_VALUES} keys and values "
+                              f"(the cap on a configuration; the whole default has about 530)")
+
+    try:
+        for ev in yaml.parse(text, Loader=loader):
+            if isinstance(ev, yaml.ScalarEvent):
+                if ev.anchor:
+                    anchors[ev.anchor] = 1
+                add(1, ev.value)
+            elif isinstance(ev, yaml.AliasEvent):
+                add(anchors.get(ev.anchor, 1))
+            elif isinstance(ev, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+                if stack and stack[-1][0]:
+                    stack[-1][1] = not stack[-1][1]       # a collection is a value (keys are scalars here)
+                stack.append([isinstance(ev, yaml.MappingStartEvent), True, None, 0, ev.anchor])
+            elif isinstance(ev, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+                frame = stack.pop()
+                if frame[4]:
+                    anchors[frame[4]] = max(frame[3], 1)
+    except yaml.YAMLError as e:
+        raise ConfigError(f"config: not valid YAML ({' '.join(str(e).split())})") from None
 
 
 def shipped_configs() -> dict:
@@ -77,6 +173,8 @@ def shipped_configs() -> dict:
 def config_text(name_or_path) -> str:
     """The YAML text of ``--config``: an existing file, else a shipped configuration's name (:func:`shipped_configs`).
     Raises :class:`ConfigError` naming ``--config`` otherwise (or when the file cannot be read as text)."""
+    if not str(name_or_path).strip():
+        raise ConfigError("--config: must name a file or a shipped configuration, got an empty string")
     p = Path(str(name_or_path))
     shipped = shipped_configs()
     if not p.exists() and str(name_or_path) in shipped:
@@ -86,10 +184,7 @@ def config_text(name_or_path) -> str:
                           f"(shipped: {', '.join(shipped)})")
     if p.is_dir():
         raise ConfigError(f"--config: {p} is a directory, not a YAML file")
-    try:
-        data = p.read_bytes()
-    except OSError as e:
-        raise ConfigError(f"--config: {p}: {e.strerror}") from None
+    data = _read_capped(p, "--config")
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError:
@@ -108,12 +203,12 @@ def load_config(path=None, text: str | None = None) -> Config:
 
     if path is not None:
         try:
-            with open(path, encoding="utf-8") as f:
-                text = f.read()
-        except OSError as e:
-            raise ConfigError(f"config file {path}: {e.strerror}") from None
+            text = _read_capped(path, "config file").decode("utf-8")
+        except UnicodeDecodeError:
+            raise ConfigError(f"config file {path}: not UTF-8 text (a binary file?)") from None
     cfg = default_config()
     if text is not None and text.strip():
+        check_config_size(text)
         check_keys(text)
         try:
             cfg = yaml_load_typed(schema=Config, data=text, defaults=cfg)
@@ -133,8 +228,11 @@ def dump_config(cfg: Config) -> str:
 
 
 def validate_sweep_grid(cfg: Config) -> None:
-    """The sweep's inertia grid against the detector it scales (checked by the commands that sweep, so that a
-    detector edit is not refused for a sweep default it never runs)."""
+    """The sweep section's grids against the detector, the release and the sampling they run on: the inertia
+    grid against C's moments, the CM offsets against C, the rate errors against the modes, the case's samples
+    and step, the rigid band (:func:`~eptest_drake.validation.plausibility.validate_sweep_against_detector`).
+    Checked by the commands that run the sweeps (``sweep``, ``report``) before any work, not at load: an edit of
+    the detector is not refused by a command that never runs the default grid (``config`` warns)."""
     Ic = cfg.detector.C.inertia_kg_m2
     for v in cfg.sweep.inertia_scale_Cx:
         if v * Ic[0] > (Ic[1] + Ic[2]) * (1 + 1e-12):
@@ -143,6 +241,9 @@ def validate_sweep_grid(cfg: Config) -> None:
         if v * Ic[0] < MIN_INERTIA_RATIO * max(Ic):
             raise ConfigError(f"sweep.inertia_scale_Cx: {v} makes C's I_x = {v * Ic[0]:g} below {MIN_INERTIA_RATIO:g} "
                               f"of its largest moment (a case thinner than a wire)")
+    with np.errstate(all="ignore"):
+        validate_sweep_against_detector(cfg, check_case_body(cfg.detector.C, cfg.gravity.capsule.radius_m,
+                                                             cfg.gravity.capsule.height_m))
 
 
 def validate(cfg: Config, *, sweep_case: bool = False) -> None:
@@ -291,6 +392,15 @@ def _validate_sizes(cfg: Config) -> None:
     if sim.gravity_extra_orders < 0:
         raise ConfigError(f"simulation.gravity_extra_orders: must be >= 0, got {sim.gravity_extra_orders}")
     sw = cfg.sweep
+    for name in ("rate_error_deg_s", "rate_error_direction_deg", "cm_offset_m", "cm_offset_directions",
+                 "inertia_scale_Cx"):
+        n = len(getattr(sw, name))
+        if n > MAX_GRID_VALUES:     # before the grids' checks, the resource estimate and any case is built
+            raise ConfigError(f"sweep.{name}: {n} values; a sweep grid holds at most {MAX_GRID_VALUES} (each value "
+                              f"is a full fall, times the other grid)")
+    if len(cfg.design.record_lengths_s) > MAX_GRID_VALUES:
+        raise ConfigError(f"design.record_lengths_s: {len(cfg.design.record_lengths_s)} values; at most "
+                          f"{MAX_GRID_VALUES}")
     nonnegative("sweep.duration_s", sw.duration_s)
     if sw.mc_cases < 0:
         raise ConfigError(f"sweep.mc_cases: must be >= 0, got {sw.mc_cases}")
@@ -329,7 +439,6 @@ def _validate_sweep(cfg: Config) -> None:
     if sw.integrator and sw.integrator not in INTEGRATION_SCHEMES:
         raise ConfigError(f"sweep.integrator: must be one of {', '.join(INTEGRATION_SCHEMES)} (or \"\" for "
                           f"simulation.simulator), got {sw.integrator!r}")
-    validate_sweep_grid(cfg)
     validate_design(cfg.design)
 
 

@@ -148,8 +148,8 @@ def classify(ms, workdir: str) -> dict:
     for m in ms:
         rc, err, written = run_mutation(m, workdir)
         how = names(err[0], m) if len(err) == 1 and err[0].startswith("error: ") else ""
-        if rc == 0 and not err and not written:
-            counts["accepted"] += 1
+        if rc == 0 and all(ln.startswith("warning: ") for ln in err) and not written:
+            counts["accepted"] += 1          # (a warning: a sweep grid only sweep and report refuse)
         elif rc == 2 and how and not written:
             counts[f"refused_{how}"] += 1
         else:

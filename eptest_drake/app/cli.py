@@ -29,7 +29,7 @@ import yaml
 from eptest_drake.analysis.sweeps import SchedulerError, check_scheduler
 from eptest_drake.config import ConfigError, config_text, dump_config, load_config, shipped_configs, validate
 
-from . import bench, figures, golden, jsonio, report
+from . import bench, figures, golden, jsonio, preflight, report
 from .commands import budget, campaign, design, gravity, modes, scan, similarity, simulate, sweep
 from .outputs import ReplaceTogether, outputs_of, probe_writable, write_text
 from .progress import Progress
@@ -42,6 +42,8 @@ _progress = Progress()
 
 
 def _cmd_config(cfg, out, args):
+    for w in preflight.config_warnings(cfg):          # on stderr even with -q: they qualify the configuration
+        print(f"warning: {w}", file=sys.stderr, flush=True)
     text = dump_config(cfg)
     if not args.json:
         sys.stdout.write(text)
@@ -91,7 +93,7 @@ def _cmd_report(cfg, out, args):
 
 
 def _cmd_golden(cfg, out, args):
-    if args.write:
+    if args.write is not None:
         rows = golden.write_golden(args.write, cfg)
         _progress(f"wrote {len(rows)} headline numbers to {args.write}")
         return rows
@@ -270,6 +272,7 @@ def _apply_options(cfg, args):
     if getattr(args, "scheduler", None) is not None:
         check_scheduler(args.scheduler)       # parses and answers: refused before any work
     validate(cfg)
+    preflight.check(args.command, cfg, scan=bool(getattr(args, "param", None)))
     return cfg
 
 
@@ -316,12 +319,12 @@ def main(argv=None) -> int:
                              "the embedded default (the paper's numerical case)")
                 print(f"{name}: {first}")
             return 0
-        text = config_text(args.config) if args.config else ""
+        text = config_text(args.config) if args.config is not None else ""
         cfg = _apply_options(load_config(text=text), args)
         out = Path(args.out)
         if args.command in _WRITES:
             out = _check_out(args.out)
-        if getattr(args, "write", None):
+        if getattr(args, "write", None) is not None:
             golden.check_writable(args.write)
         effective = dump_config(cfg)
         if args.command in _WRITES:      # the run's outputs and its config.yaml replace the previous ones together

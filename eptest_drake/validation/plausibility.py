@@ -19,7 +19,7 @@ from eptest_drake.model.rest_modes import case_ellipsoid_semi_axes, rest_elastic
 from eptest_drake.validation.resources import runner_step
 from eptest_drake.schema.sections import Config, ConfigError, DetectorConfig, RigidBodyConfig
 
-__all__ = ["check_body_density", "check_body_extent",
+__all__ = ["validate_sweep_against_detector", "check_body_density", "check_body_extent",
            "MIN_INERTIA_RATIO", "validate_plausibility", "MIN_SAMPLES", "MIN_GAP_M", "MAX_ACCEL_OMEGA0_RAD_S",
            "MAX_ALTITUDE_M", "MIN_LATTICE_M", "check_cm_inside_ellipsoid", "check_case_body",
            "MAX_DENSITY_KG_M3",
@@ -158,19 +158,9 @@ MIN_LATTICE_M = 1e-6             # finer, the O(N_lumps) centre sums dominate th
 
 def validate_plausibility(cfg: Config, case_axes, sweep_case: bool) -> None:
     """The configuration-level plausibility checks (see the module docstring), after every field is valid:
-    the sweep's CM offsets inside the case C, |η| < 1, the spin and every release rate well below the lowest
+    |η| < 1, the spin and every release rate well below the lowest
     elastic mode, the sampling and steps, the sensor's sizes and noise, altitude, drag, lattice, rigid band."""
-    d, sw, sim, sen = cfg.detector, cfg.sweep, cfg.simulation, cfg.sensor
-    case = "the case C's equivalent uniform ellipsoid"
-    if not sweep_case:
-        top = max(sw.cm_offset_m, default=0.0)
-        for u in sw.cm_offset_directions:
-            check_cm_inside_ellipsoid("sweep.cm_offset_m", top * np.asarray(u, float) / math.hypot(*u), case_axes,
-                                      f"{case} (largest offset {top:g} m along {list(u)})")
-        if 6 * sw.mc_cm_offset_sigma_m >= case_axes.min():
-            raise ConfigError(f"sweep.mc_cm_offset_sigma_m: {sw.mc_cm_offset_sigma_m:g} m puts Monte Carlo CM offsets "
-                              f"outside the case C (6 sigma must be below its smallest semi-axis, "
-                              f"{case_axes.min():.4g} m)")
+    d, sim, sen = cfg.detector, cfg.simulation, cfg.sensor
     if not abs(sim.eta) < 1:
         raise ConfigError(f"simulation.eta: the EP violation is a fraction of g, |eta| < 1, got {sim.eta}")
     f, where = rest_elastic_modes(d)
@@ -180,19 +170,14 @@ def validate_plausibility(cfg: Config, case_axes, sweep_case: bool) -> None:
     w_max = 2 * math.pi * MAX_SPIN_FRACTION * float(np.min(f))
     w = np.asarray(cfg.release.rate_error_rad_s, float) + np.array([2 * math.pi * f_s, 0.0, 0.0])
     deg = math.pi / 180
-    for field, rate in (("release.rate_error_rad_s", float(np.linalg.norm(w))),
-                        ("sweep.rate_error_deg_s", math.hypot(2 * math.pi * f_s, max(sw.rate_error_deg_s, default=0)
-                                                              * deg)),
-                        ("sweep.mc_rate_error_sigma_deg_s", math.hypot(2 * math.pi * f_s,
-                                                                       6 * sw.mc_rate_error_sigma_deg_s * deg))):
+    for field, rate in (("release.rate_error_rad_s", float(np.linalg.norm(w))),):
         if rate > w_max:
             raise ConfigError(f"{field}: the angular velocity at release ({rate:.4g} rad/s with the spin) is not well "
                               f"below the lowest elastic mode ({float(np.min(f)):.4g} Hz); at most {w_max:.4g} rad/s")
     if not sim.sample_rate_hz > 4 * f_s:
         raise ConfigError(f"simulation.sample_rate_hz: must exceed 4 x release.spin_rate_hz = {4 * f_s:g} Hz (the "
                           f"2 f_s line below the Nyquist frequency), got {sim.sample_rate_hz:g}")
-    T_sw = sw.duration_s if sw.duration_s > 0 else sim.duration_s
-    for name, T in (("simulation.duration_s", sim.duration_s), ("sweep.duration_s", T_sw)):
+    for name, T in (("simulation.duration_s", sim.duration_s),):
         if T * sim.sample_rate_hz < MIN_SAMPLES:
             raise ConfigError(f"{name}: {T:g} s at simulation.sample_rate_hz = {sim.sample_rate_hz:g} Hz records "
                               f"fewer than {MIN_SAMPLES} samples")
@@ -200,9 +185,6 @@ def validate_plausibility(cfg: Config, case_axes, sweep_case: bool) -> None:
     if not sc.use_error_control:
         check_step_resolves_modes("simulation.simulator.max_step_size", sc.integration_scheme,
                                   runner_step(sc.max_step_size, sim.sample_rate_hz), f, sim.duration_s, where)
-    if sw.integrator:
-        check_step_resolves_modes("sweep.step_s", sw.integrator, runner_step(sw.step_s, sim.sample_rate_hz), f, T_sw,
-                                  where)
     if sc.target_realtime_rate > 0 and sim.duration_s / sc.target_realtime_rate > 3600 * cfg.limits.max_cpu_hours:
         raise ConfigError(f"simulation.simulator.target_realtime_rate: a {sim.duration_s:g} s fall paced at "
                           f"{sc.target_realtime_rate:g} x real time lasts {sim.duration_s / sc.target_realtime_rate:.3g} s,"
@@ -231,6 +213,42 @@ def validate_plausibility(cfg: Config, case_axes, sweep_case: bool) -> None:
     if sim.gravity_lattice_m < MIN_LATTICE_M:
         raise ConfigError(f"simulation.gravity_lattice_m: at least {MIN_LATTICE_M:g} m (finer, the capsule field is "
                           f"recomputed at every step), got {sim.gravity_lattice_m:g}")
+
+
+def validate_sweep_against_detector(cfg: Config, case_axes) -> None:
+    """The sweep section's grids against the detector, the release and the sampling they run on (checked by
+    the commands that run the sweeps, ``sweep`` and ``report``; ``config`` reports a failure as a warning): the
+    grid's and 6 σ of the Monte Carlo's CM offsets inside the case C, the largest swept and 6 σ of the drawn
+    rate errors well below the lowest elastic mode, enough samples per case, the case's fixed step resolving
+    the modes, the rigid-body band between 2 f_s and the lowest elastic mode."""
+    d, sw, sim = cfg.detector, cfg.sweep, cfg.simulation
+    case = "the case C's equivalent uniform ellipsoid"
+    top = max(sw.cm_offset_m, default=0.0)
+    for u in sw.cm_offset_directions:
+        check_cm_inside_ellipsoid("sweep.cm_offset_m", top * np.asarray(u, float) / math.hypot(*u), case_axes,
+                                  f"{case} (largest offset {top:g} m along {list(u)})")
+    if 6 * sw.mc_cm_offset_sigma_m >= case_axes.min():
+        raise ConfigError(f"sweep.mc_cm_offset_sigma_m: {sw.mc_cm_offset_sigma_m:g} m puts Monte Carlo CM offsets "
+                          f"outside the case C (6 sigma must be below its smallest semi-axis, "
+                          f"{case_axes.min():.4g} m)")
+    f, where = rest_elastic_modes(d)
+    f_s = cfg.release.spin_rate_hz
+    w_max = 2 * math.pi * MAX_SPIN_FRACTION * float(np.min(f))
+    deg = math.pi / 180
+    for field, rate in (("sweep.rate_error_deg_s", math.hypot(2 * math.pi * f_s, max(sw.rate_error_deg_s, default=0)
+                                                              * deg)),
+                        ("sweep.mc_rate_error_sigma_deg_s", math.hypot(2 * math.pi * f_s,
+                                                                       6 * sw.mc_rate_error_sigma_deg_s * deg))):
+        if rate > w_max:
+            raise ConfigError(f"{field}: the angular velocity at release ({rate:.4g} rad/s with the spin) is not well "
+                              f"below the lowest elastic mode ({float(np.min(f)):.4g} Hz); at most {w_max:.4g} rad/s")
+    T_sw = sw.duration_s if sw.duration_s > 0 else sim.duration_s
+    if T_sw * sim.sample_rate_hz < MIN_SAMPLES:
+        raise ConfigError(f"sweep.duration_s: {T_sw:g} s at simulation.sample_rate_hz = {sim.sample_rate_hz:g} Hz "
+                          f"records fewer than {MIN_SAMPLES} samples")
+    if sw.integrator:
+        check_step_resolves_modes("sweep.step_s", sw.integrator, runner_step(sw.step_s, sim.sample_rate_hz), f, T_sw,
+                                  where)
     if not 2 * f_s < sw.rigid_band_hz < float(np.min(f)):
         raise ConfigError(f"sweep.rigid_band_hz: the rigid-body band's corner must lie above 2 f_s "
                           f"({2 * f_s:g} Hz, the lines it holds) and below the lowest elastic mode "

@@ -46,7 +46,7 @@ from .. import jsonio
 from ..outputs import OutputError, atomic_open
 from .campaign_figures import campaign_figures
 
-__all__ = ["run", "with_options", "FILES"]
+__all__ = ["run", "with_options", "check_record", "FILES"]
 
 FILES = ["campaign.json", "campaign.csv", "fig_campaign_eta.png", "fig_campaign_sensitivity.png",
          "fig_noise_asd.png"]
@@ -68,13 +68,13 @@ def with_options(cfg: Config, falls: Optional[int] = None, eta: Optional[float] 
     return out
 
 
-def _check_record(cfg: Config) -> dict:
-    """The linear analysis the estimates use, after refusing (one line, before any fall) a package with no
-    precession line or a fall too short to tell λ from f_s."""
+def check_record(cfg: Config, la: Optional[dict] = None) -> dict:
+    """The linear analysis the estimates use (``la`` if given), after refusing (one line, before any fall) a
+    package with no precession line or a fall too short to tell λ from f_s."""
     msg = intermediate_axis_message(cfg)
     if msg:
         raise ConfigError(f"{msg}: a campaign's EP estimates need a precession line")
-    la = linear_analysis(cfg)
+    la = linear_analysis(cfg) if la is None else la
     T = cfg.campaign.duration_s if cfg.campaign.duration_s > 0 else cfg.simulation.duration_s
     why = record_length_refusal(cfg, T, precession_line_hz(cfg, la))
     if why:
@@ -91,7 +91,7 @@ def run(cfg: Config, out_dir, *, noise: bool = True, workers: Optional[int] = No
     "combined", "systematic", "statistical", "eta_95", "eta_95_vs_n", "falls_needed_for_goal", "goal_eta",
     "noise": {...}, "n_falls", "store", "files"}``."""
     S.check_workers(workers)
-    _check_record(cfg)
+    check_record(cfg)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     store_root = Path(cfg.campaign.store_dir) if cfg.campaign.store_dir else out / "campaign_store"
