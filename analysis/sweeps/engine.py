@@ -15,17 +15,24 @@ import contextlib
 import json
 import logging
 import os
+import shutil
 import signal
 import socket
+import struct
 import sys
+import tempfile
 import threading
 import time
+import warnings
 from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence
 
+import dask
+import msgpack
 import numpy as np
 from distributed import Client, LocalCluster, as_completed
 from distributed.comm import parse_address
+from distributed.comm.inproc import global_manager as _inproc
 
 from eptest_drake.progress import advance
 
@@ -71,10 +78,79 @@ class SchedulerError(SweepError):
     """The scheduler address cannot be used (malformed, or nothing answers there); names ``scheduler``."""
 
 
+#: How long a scheduler has to send Dask's handshake once it accepted the connection [s].
+HANDSHAKE_TIMEOUT_S = 10.0
+#: The largest handshake message believed [bytes] (a real one is about a hundred).
+_MAX_HANDSHAKE_BYTES = 1 << 16
+
+
+class _NotDask(Exception):
+    """The peer sent bytes that are not Dask's handshake."""
+
+
+class _Silent(Exception):
+    """The peer accepted the connection and sent nothing in time."""
+
+
+class _Closed(Exception):
+    """The peer closed the connection before a whole handshake."""
+
+
+def _recv_exact(sock, n: int, deadline: float) -> bytes:
+    buf = bytearray()
+    while len(buf) < n:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            raise _Silent()
+        sock.settimeout(left)
+        try:
+            chunk = sock.recv(min(n - len(buf), 65536))
+        except socket.timeout:
+            raise _Silent() from None
+        except OSError:
+            raise _Closed() from None
+        if not chunk:
+            raise _Closed()
+        buf += chunk
+    return bytes(buf)
+
+
+def probe_dask_handshake(host: str, port: int, timeout_s: float = HANDSHAKE_TIMEOUT_S,
+                         connect_timeout_s: float = 3.0) -> dict:
+    """Connect to ``host:port`` and read the handshake a Dask server sends first on every connection (one
+    frames message: its length, the frame count and lengths, a msgpack mapping with ``compression`` and
+    ``python``), every size bounded (:data:`_MAX_HANDSHAKE_BYTES`) and the whole read within ``timeout_s``, so
+    a silent listener, junk bytes or an HTTP server are told apart from a scheduler without allocating what
+    they announce.  Returns the handshake; raises :class:`_Silent` (nothing in time), :class:`_Closed` (closed
+    first), :class:`_NotDask` (other bytes) or :class:`OSError` (nothing accepts the connection)."""
+    deadline = time.monotonic() + timeout_s
+    with socket.create_connection((host, port), timeout=connect_timeout_s) as sock:
+        (total,) = struct.unpack("Q", _recv_exact(sock, 8, deadline))
+        if not 16 <= total <= _MAX_HANDSHAKE_BYTES:
+            raise _NotDask(f"it announced a {total}-byte message")
+        body = _recv_exact(sock, total, deadline)
+    (n_frames,) = struct.unpack_from("Q", body)
+    if not 1 <= n_frames <= 16 or 8 * (1 + n_frames) > total:
+        raise _NotDask(f"it announced {n_frames} frames")
+    lengths = struct.unpack_from(f"{n_frames}Q", body, 8)
+    start = 8 * (1 + n_frames)
+    if lengths[0] > total - start:
+        raise _NotDask("its first frame is longer than its message")
+    try:
+        msg = msgpack.unpackb(body[start:start + lengths[0]], raw=False, strict_map_key=False)
+    except Exception as e:                          # noqa: BLE001 - any decoding failure: not Dask
+        raise _NotDask(f"its first frame is not msgpack ({type(e).__name__})") from None
+    if not isinstance(msg, dict) or "compression" not in msg:
+        raise _NotDask("its first message is not a Dask handshake")
+    return msg
+
+
 def check_scheduler(address: str, timeout_s: float = 3.0) -> str:
-    """The scheduler ``address`` must parse (``tcp://host:port``, ``tls://…``, ``inproc://…``) and, for TCP and
-    TLS, something must accept a connection there within ``timeout_s``; else a one-line
-    :class:`SchedulerError` naming ``scheduler`` (checked before any work)."""
+    """The scheduler ``address`` must parse (``tcp://host:port``, ``tls://…``, ``inproc://…``); for TCP a Dask
+    server must send its handshake there (:func:`probe_dask_handshake`: connect within ``timeout_s``, the
+    handshake within :data:`HANDSHAKE_TIMEOUT_S`), for TLS something must accept a connection, and an
+    ``inproc://`` address must name a listener of this process; else a one-line :class:`SchedulerError` naming
+    ``scheduler`` (checked before any work, in at most about 15 s)."""
     if not isinstance(address, str) or not address.strip():
         raise SchedulerError(f"scheduler: must be an address string such as tcp://host:8786, got {address!r}")
     try:
@@ -82,16 +158,43 @@ def check_scheduler(address: str, timeout_s: float = 3.0) -> str:
     except (ValueError, TypeError) as e:
         raise SchedulerError(f"scheduler: {address!r} is not an address such as tcp://host:8786 "
                              f"({' '.join(str(e).split())})") from None
-    if proto in ("tcp", "tls"):
-        host, _, port = loc.rpartition(":")
-        if not port.isdigit() or not host:
-            raise SchedulerError(f"scheduler: {address!r} is not an address such as tcp://host:8786 (no host:port)")
+    if proto == "inproc":
         try:
-            with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
+            listener = _inproc.get_listener_for(loc)
+        except (ValueError, TypeError):
+            listener = None
+        if listener is None:
+            raise SchedulerError(f"scheduler: nothing listens at {address!r} in this process (an inproc:// "
+                                 f"address names a scheduler started in the same Python process)")
+        return address
+    if proto not in ("tcp", "tls"):
+        raise SchedulerError(f"scheduler: {address!r}: the protocol {proto}:// is not supported here (tcp:// or "
+                             f"tls://)")
+    host, _, port = loc.rpartition(":")
+    if not port.isdigit() or not host or not 0 < int(port) < 65536:
+        raise SchedulerError(f"scheduler: {address!r} is not an address such as tcp://host:8786 (no host:port)")
+    host = host.strip("[]")
+    if proto == "tls":
+        try:
+            with socket.create_connection((host, int(port)), timeout=timeout_s):
                 pass
         except OSError as e:
             raise SchedulerError(f"scheduler: nothing answers at {address!r} "
                                  f"({e.strerror or type(e).__name__})") from None
+        return address
+    try:
+        probe_dask_handshake(host, int(port), connect_timeout_s=timeout_s)
+    except _Silent:
+        raise SchedulerError(f"scheduler: {address!r} accepts connections but sent no Dask handshake within "
+                             f"{HANDSHAKE_TIMEOUT_S:g} s (not a Dask scheduler)") from None
+    except _NotDask as e:
+        raise SchedulerError(f"scheduler: {address!r} is not a Dask scheduler: {e}") from None
+    except _Closed:
+        raise SchedulerError(f"scheduler: {address!r} closed the connection before any Dask handshake (not a "
+                             f"Dask scheduler)") from None
+    except OSError as e:
+        raise SchedulerError(f"scheduler: nothing answers at {address!r} "
+                             f"({e.strerror or type(e).__name__})") from None
     return address
 
 
@@ -118,33 +221,88 @@ def _sigint_ignored():
         signal.signal(signal.SIGINT, old)
 
 
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _scratch_dir(store: Optional[Path]) -> Path:
+    """Dask's local directory for a local cluster: ``<store>/.dask-scratch-<pid>`` (inside ``--out`` for the
+    commands' default stores; a killed run's is removed here), else a private ``eptest-drake-dask-*``
+    directory of the temporary directory (mode 0700); removed when the cluster closes."""
+    if store is None:
+        return Path(tempfile.mkdtemp(prefix="eptest-drake-dask-"))
+    for old in Path(store).glob(".dask-scratch-*"):
+        pid = old.name.rsplit("-", 1)[-1]
+        if pid.isdigit() and not _pid_alive(int(pid)) and old.is_dir() and not old.is_symlink():
+            shutil.rmtree(old, ignore_errors=True)
+    d = Path(store) / f".dask-scratch-{os.getpid()}"
+    if d.is_symlink():
+        d.unlink()
+    d.mkdir(mode=0o700, exist_ok=True)
+    return d
+
+
+#: multiprocessing's resource tracker (a process of its own, started with this interpreter's -W options) warns
+#: of "leaked semaphore objects" when a run is killed before its workers exit; it removes them all the same
+_QUIET_TRACKER = "ignore::UserWarning:multiprocessing.resource_tracker"
+
+
 class Cluster:
     """A Dask client on a local cluster (``workers`` processes, one thread each) or on ``scheduler``; a context
-    manager that closes what it started, quietly (Dask's shutdown logging is silenced)."""
+    manager that closes what it started, quietly (Dask's shutdown logging is silenced, and stays so).
 
-    def __init__(self, workers: Optional[int], scheduler: Optional[str]):
+    The local cluster listens on 127.0.0.1 only (scheduler, workers, nannies and the dashboard); its scratch
+    space (Dask's ``local_directory``) is ``local_directory`` (default :func:`_scratch_dir` of no store: a
+    private temporary directory), removed when the cluster closes."""
+
+    def __init__(self, workers: Optional[int], scheduler: Optional[str], local_directory: Optional[Path] = None):
         self.cluster = None
+        self.scratch = None
         if scheduler:
             check_scheduler(scheduler)
             try:
-                self.client = Client(scheduler, timeout="20s")
+                with dask.config.set({"distributed.comm.timeouts.connect": "20s"}):
+                    self.client = Client(scheduler, timeout="20s")
             except (OSError, TimeoutError, ValueError) as e:
                 raise SchedulerError(f"scheduler: cannot connect to {scheduler!r} "
                                      f"({' '.join(str(e).split())})") from None
         else:
             n = workers or os.cpu_count() or 1
-            with _sigint_ignored():
-                self.cluster = LocalCluster(n_workers=n, processes=True, threads_per_worker=1,
-                                            silence_logs=logging.ERROR, dashboard_address=":0")
-            self.client = Client(self.cluster)
+            self.scratch = Path(local_directory) if local_directory is not None else _scratch_dir(None)
+            self.scratch.mkdir(mode=0o700, parents=True, exist_ok=True)
+            if _QUIET_TRACKER not in sys.warnoptions:
+                sys.warnoptions.append(_QUIET_TRACKER)
+            warnings.filterwarnings("ignore", category=UserWarning, module="multiprocessing.resource_tracker")
+            try:
+                with _sigint_ignored(), dask.config.set({"temporary-directory": str(self.scratch)}):
+                    self.cluster = LocalCluster(n_workers=n, processes=True, threads_per_worker=1,
+                                                silence_logs=logging.ERROR, host="127.0.0.1",
+                                                dashboard_address="127.0.0.1:0",
+                                                local_directory=str(self.scratch))
+                self.client = Client(self.cluster)
+            except BaseException:
+                if self.cluster is not None:
+                    with _quiet_dask(restore=False):
+                        self.cluster.close()
+                shutil.rmtree(self.scratch, ignore_errors=True)
+                raise
 
     def close(self):
-        with _quiet_dask():
+        # the loggers stay at CRITICAL: a worker's last heartbeat, handled after the close returned, is not news
+        with _quiet_dask(restore=self.cluster is None):
             try:
                 self.client.close()
             finally:
                 if self.cluster is not None:
                     self.cluster.close()
+                if self.scratch is not None:
+                    shutil.rmtree(self.scratch, ignore_errors=True)
 
     def __enter__(self):
         return self
@@ -154,9 +312,9 @@ class Cluster:
 
 
 @contextlib.contextmanager
-def _quiet_dask():
+def _quiet_dask(restore: bool = True):
     """Dask's loggers at CRITICAL while a cluster shuts down (an interrupted sweep's cancelled tasks and closed
-    comms are not news)."""
+    comms are not news), and after it unless ``restore``."""
     loggers = [logging.getLogger(n) for n in ("distributed", "tornado", "asyncio")]
     levels = [lg.level for lg in loggers]
     for lg in loggers:
@@ -164,8 +322,9 @@ def _quiet_dask():
     try:
         yield
     finally:
-        for lg, lv in zip(loggers, levels):
-            lg.setLevel(lv)
+        if restore:
+            for lg, lv in zip(loggers, levels):
+                lg.setLevel(lv)
 
 
 def _records(config_yaml: str, cases: Sequence[Case]) -> List[dict]:
@@ -274,7 +433,7 @@ def _compute(config_yaml, recs, todo, store, task, workers, scheduler, state, er
 
     def client():
         if state["client"] is None:
-            state["owner"] = Cluster(workers, scheduler)
+            state["owner"] = Cluster(workers, scheduler, None if scheduler or store is None else _scratch_dir(store))
             state["client"] = state["owner"].client
             progress(f"{label}: Dask dashboard at {state['client'].dashboard_link}")
         return state["client"]

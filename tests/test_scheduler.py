@@ -1,0 +1,148 @@
+"""A foreign ``--scheduler`` is refused in one line within 30 s (a silent listener, junk bytes, an HTTP server,
+an ``inproc://`` address of no listener), never a hang or a traceback; the local cluster listens on 127.0.0.1
+only and keeps its scratch space inside the store (so inside ``--out``), removed when it closes.
+
+Every fake server listens on 127.0.0.1 only, serves a bounded number of connections and stops by itself."""
+
+import http.server
+import os
+import socket
+import threading
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+
+from eptest_drake.analysis import sweeps as S
+from eptest_drake.analysis.sweeps.engine import Cluster, _scratch_dir
+from eptest_drake.app.cli import main
+
+#: connections a fake server serves before it stops (the CLI makes one probe; a bounded margin)
+MAX_CONNECTIONS = 8
+#: how long a fake server lives at most [s]
+LIFETIME_S = 60.0
+
+
+class _FakeServer:
+    """A TCP server on 127.0.0.1 (an ephemeral port) that answers each connection with ``behaviour`` ("silent":
+    accept and say nothing until the client leaves; "junk": send bytes that announce an absurd message), at
+    most :data:`MAX_CONNECTIONS` connections and :data:`LIFETIME_S` seconds."""
+
+    def __init__(self, behaviour: str):
+        self.behaviour = behaviour
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.listen(4)
+        self.sock.settimeout(0.5)
+        self.port = self.sock.getsockname()[1]
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._serve, daemon=True)
+        self.thread.start()
+
+    def _serve(self):
+        t_end = time.monotonic() + LIFETIME_S
+        served = 0
+        conns = []
+        while not self.stop.is_set() and served < MAX_CONNECTIONS and time.monotonic() < t_end:
+            try:
+                c, _ = self.sock.accept()
+            except OSError:
+                continue
+            served += 1
+            conns.append(c)
+            if self.behaviour == "junk":
+                try:
+                    c.sendall(b"\xff" * 7 + b"\x7f" + os.urandom(64))
+                except OSError:
+                    pass
+        for c in conns:
+            c.close()
+        self.sock.close()
+
+    def close(self):
+        self.stop.set()
+        self.thread.join(timeout=5)
+
+
+class _Http400(http.server.BaseHTTPRequestHandler):
+    def do_GET(self):                       # noqa: N802 - the handler API
+        self.send_error(400)
+
+    def log_message(self, *a):
+        pass
+
+
+@pytest.fixture
+def fake_scheduler(request):
+    """(address, stop) of a fake server of the kind ``request.param``: silent, junk or http (answers 400)."""
+    kind = request.param
+    if kind == "http":
+        srv = http.server.HTTPServer(("127.0.0.1", 0), _Http400)
+        srv.timeout = 0.5
+        t_end = time.monotonic() + LIFETIME_S
+
+        def serve():
+            n = 0
+            while n < MAX_CONNECTIONS and time.monotonic() < t_end and not getattr(srv, "_stop", False):
+                srv.handle_request()
+                n += 1
+            srv.server_close()
+
+        th = threading.Thread(target=serve, daemon=True)
+        th.start()
+        yield f"tcp://127.0.0.1:{srv.server_address[1]}"
+        srv._stop = True
+        th.join(timeout=5)
+    else:
+        srv = _FakeServer(kind)
+        yield f"tcp://127.0.0.1:{srv.port}"
+        srv.close()
+
+
+@pytest.mark.parametrize("fake_scheduler", ["silent", "junk", "http"], indirect=True)
+def test_a_foreign_scheduler_is_refused_in_one_line_within_30_s(fake_scheduler, tmp_path, capsys):
+    """``sweep --scheduler tcp://127.0.0.1:PORT`` at a server that is not Dask: exit 2, one ``error:
+    --scheduler: …`` line, within 30 s (the silent one: the 10 s handshake limit), nothing written in --out."""
+    t0 = time.monotonic()
+    rc = main(["sweep", "--scheduler", fake_scheduler, "--out", str(tmp_path / "out"), "-q"])
+    wall = time.monotonic() - t0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and err[0].startswith("error: --scheduler: "), err
+    assert wall < 30.0, wall
+    assert not (tmp_path / "out").exists()
+    print(f"refused in {wall:.2f} s: {err[0]}")
+
+
+def test_an_inproc_address_of_no_listener_is_refused_at_once():
+    t0 = time.monotonic()
+    with pytest.raises(S.SchedulerError, match="^scheduler: nothing listens at 'inproc://nowhere' in this process"):
+        S.check_scheduler("inproc://nowhere")
+    assert time.monotonic() - t0 < 1.0
+
+
+def _listening(pids):
+    out = []
+    for c in psutil.net_connections(kind="inet"):
+        if c.status == psutil.CONN_LISTEN and c.pid in pids:
+            out.append(c.laddr.ip)
+    return out
+
+
+def test_the_local_cluster_listens_on_loopback_only_and_scratches_inside_the_store(tmp_path):
+    """Every listening socket of the driver and its worker processes (scheduler, nanny, worker, dashboard) is
+    on 127.0.0.1; Dask's scratch space is ``<store>/.dask-scratch-<pid>`` and is gone after the close; a killed
+    run's scratch directory is removed by the next one."""
+    store = tmp_path / "store"
+    store.mkdir()
+    (store / ".dask-scratch-999999999").mkdir()            # a killed run's (no such process)
+    scratch = _scratch_dir(store)
+    assert scratch == store / f".dask-scratch-{os.getpid()}" and not (store / ".dask-scratch-999999999").exists()
+    with Cluster(1, None, scratch) as c:
+        me = psutil.Process()
+        pids = {me.pid} | {p.pid for p in me.children(recursive=True)}
+        ips = _listening(pids)
+        assert ips and set(ips) == {"127.0.0.1"}, ips
+        assert c.client.dashboard_link.startswith("http://127.0.0.1:")
+        assert any(p.name == "dask-scratch-space" for p in scratch.iterdir())
+    assert not scratch.exists()
