@@ -1,5 +1,8 @@
 """Shared test helpers."""
 
+import fcntl
+import shutil
+
 import pytest
 
 
@@ -40,12 +43,26 @@ campaign: {falls: 2}
 
 
 @pytest.fixture(scope="session")
-def reduced_report(tmp_path_factory):
-    """The output directory of ``eptest-drake report`` on :data:`REDUCED_REPORT` (built once per session)."""
+def reduced_report(tmp_path_factory, request):
+    """The output directory of ``eptest-drake report`` on :data:`REDUCED_REPORT`, built once per run: under
+    pytest-xdist the first worker that needs it builds it under a file lock in the run's shared temporary
+    directory, and the others read it there."""
     from eptest_drake.app.cli import main
 
-    out = tmp_path_factory.mktemp("report")
-    cfg = out / "reduced.yaml"
-    cfg.write_text(REDUCED_REPORT)
-    assert main(["-q", "--config", str(cfg), "--out", str(out), "report", "--workers", "1"]) == 0
-    return out
+    def build(out):
+        cfg = out / "reduced.yaml"
+        cfg.write_text(REDUCED_REPORT)
+        assert main(["-q", "--config", str(cfg), "--out", str(out), "report", "--workers", "1"]) == 0
+        (out / ".built").write_text("ok")
+        return out
+
+    if not hasattr(request.config, "workerinput"):            # one process: a directory of this session
+        return build(tmp_path_factory.mktemp("report"))
+    shared = tmp_path_factory.getbasetemp().parent / "reduced_report"
+    with open(tmp_path_factory.getbasetemp().parent / "reduced_report.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if (shared / ".built").is_file():
+            return shared
+        shutil.rmtree(shared, ignore_errors=True)             # a build that failed half-way
+        shared.mkdir()
+        return build(shared)

@@ -31,11 +31,34 @@ from eptest_drake.schema.sections import RigidBodyConfig
 from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bad_input_cases import classify, mutations, sentence  # noqa: E402
+from bad_input_cases import classify, field_count, mutations, sentence  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
+def _one_per_field(ms, seed: int = 11):
+    """A seeded choice of one mutation for each field (its kind drawn among the field's mutations)."""
+    rng = np.random.default_rng(seed)
+    by_field = {}
+    for m in ms:
+        by_field.setdefault(m.base_field, []).append(m)
+    return [v[rng.integers(len(v))] for _, v in sorted(by_field.items())]
+
+
+def test_every_field_has_a_mutation_refused_in_one_line_or_accepted(tmp_path):
+    """One generated mutation of every field of the default configuration (a seeded kind per field) through
+    ``eptest-drake config`` in this process: exit 2 with one line naming the field (or the body it belongs to)
+    or a clean exit 0; no traceback, nothing written in the working directory.  The full sweep of every kind of
+    every field, with the counts docs/robustness.md states, is the slow test below."""
+    ms = mutations()
+    picked = _one_per_field(ms)
+    assert {m.base_field for m in picked} == {m.base_field for m in ms} and len(picked) == field_count(ms)
+    res = classify(picked, str(tmp_path))
+    assert not res["broken"], "\n".join(map(str, res["broken"][:20]))
+    assert res["counts"]["refused_field"] + res["counts"]["refused_body"] >= len(picked) // 2, res["counts"]
+
+
+@pytest.mark.slow
 def test_every_generated_mutation_is_refused_in_one_line_or_accepted(tmp_path):
     """Every field of the default configuration mutated in turn (non-finite, negative, zero, huge, tiny, wrong
     type; seeded magnitudes), through ``eptest-drake config``: exit 2 with one line naming the field (or the body
@@ -48,27 +71,38 @@ def test_every_generated_mutation_is_refused_in_one_line_or_accepted(tmp_path):
     assert sentence(ms, res["counts"]) in doc, sentence(ms, res["counts"])
 
 
-def test_refused_mutations_write_nothing_even_for_a_writing_command(tmp_path, capsys):
-    """A seeded sample of the refused mutations through ``gravity --out DIR``: refused before DIR is created."""
-    rng = np.random.default_rng(7)
-    ms = mutations()
-    picked = [ms[i] for i in rng.choice(len(ms), 300, replace=False)]
+def _write_nothing(tmp_path, capsys, picked) -> int:
+    """Run each refused mutation of ``picked`` through ``gravity --out DIR``; each must be refused in one line
+    before DIR is created.  Returns how many were refused."""
     n = 0
     for m in picked:
         f = tmp_path / "m.yaml"
         f.write_text(yaml.safe_dump(m.tree))
-        load_ok = True
         try:
             load_config(text=f.read_text())
+            continue                                   # accepted at load: not a refusal
         except ConfigError:
-            load_ok = False
-        if load_ok:
-            continue
+            pass
         rc = main(["gravity", "--config", str(f), "--out", str(tmp_path / "out")])
         err = [ln for ln in capsys.readouterr().err.splitlines() if not ln.startswith("[eptest-drake]")]
         assert rc == 2 and len(err) == 1 and not (tmp_path / "out").exists(), (m.field, m.kind, err)
         n += 1
-    assert n >= 200
+    return n
+
+
+def test_refused_mutations_write_nothing_even_for_a_writing_command(tmp_path, capsys):
+    """A seeded sample of the mutations through ``gravity --out DIR``: every refused one is refused before DIR
+    is created (the 300-mutation sample is the slow test below)."""
+    ms = mutations()
+    picked = [ms[i] for i in np.random.default_rng(7).choice(len(ms), 40, replace=False)]
+    assert _write_nothing(tmp_path, capsys, picked) >= 25
+
+
+@pytest.mark.slow
+def test_refused_mutations_write_nothing_on_a_large_sample(tmp_path, capsys):
+    ms = mutations()
+    picked = [ms[i] for i in np.random.default_rng(7).choice(len(ms), 300, replace=False)]
+    assert _write_nothing(tmp_path, capsys, picked) >= 200
 
 
 #: The inputs of the robustness review, each with the field its refusal must start with.

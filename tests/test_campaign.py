@@ -27,7 +27,7 @@ from eptest_drake.analysis.ep_estimate import ep_template, estimate_eta
 from eptest_drake.analysis.fall import run_fall
 from eptest_drake.analysis.fall_analysis import analyse_record
 from eptest_drake.analysis.linear_analysis import linear_analysis
-from eptest_drake.analysis.spectra import window
+from eptest_drake.analysis.spectra import fit_lines, window
 from eptest_drake.app.bench import bench_campaign
 from eptest_drake.app.cli import main
 from eptest_drake.config import dump_config, load_config
@@ -93,24 +93,55 @@ def short_fall():
     return cfg, quiet, rec0, analyse_record(quiet, rec0, modes=la), la
 
 
-def test_one_fall_sigma_against_the_analytic_value(short_fall):
-    """The fall's model σ (the estimator's covariance at the configured ASD) against (1) the scatter of η̂ over 60
-    readout-noise realisations of that ASD added to the noise-free record and fitted by the same estimator
-    (the Monte Carlo's own error 1/√118 = 9 %; within 25 %), and (2) the lone-line closed form for the ASD, the
-    record and the window (the estimator's nuisance lines next to f_s move it; measured 0.81; within 25 %)."""
-    cfg, quiet, rec0, res, la = short_fall
+def _white_per_channel(cfg) -> float:
+    """The per-channel white readout level whose difference has the configured differential PSD at f_s."""
     S_y = float(differential_noise_asd(instrument_config(cfg), [0.3])["total_m"][0]) ** 2
-    w = math.sqrt(S_y / 2.0)                                     # per channel, white, the same PSD at f_s
+    return math.sqrt(S_y / 2.0)
+
+
+def test_one_fall_sigma_against_the_analytic_value(short_fall):
+    """The fall's model σ (the estimator's covariance at the configured ASD) against (1) the scatter of η̂ over
+    400 readout-noise realisations of that ASD through the estimator's final model (its lines frozen at the
+    frequencies it fitted, where the estimate is linear in the signal: the frozen model gives the estimate's own
+    η on the noise-free record, and the noise's η adds to it; the Monte Carlo's own error 1/√798 = 3.5 %; within
+    12 %), and (2) the lone-line closed form for the ASD, the record and the window (the estimator's nuisance
+    lines next to f_s move it; measured 0.81; within 25 %).  The full estimator on 60 noisy records (its λ
+    refit and peak search included) is the slow test below."""
+    cfg, quiet, rec0, res, la = short_fall
+    est0 = res["estimate"]
+    Hy, Hz, lines_H = res["response"]["y"].real, res["response"]["z"].real, res["response"].get("lines")
+    tmpl = [ep_template(rec0, Hy, Hz, lines=lines_H), ep_template(rec0, Hy, Hz, down_W=(0.0, 1.0, 0.0), lines=lines_H)]
+    freqs = [ln[1] for ln in est0.named_lines]
+
+    def frozen_eta(y):
+        return float(fit_lines(rec0.t, y, freqs, templates=tmpl, poly=2, win="hann2").templates[0])
+
+    assert frozen_eta(rec0.measured[:, 2]) == pytest.approx(est0.eta, rel=1e-9, abs=1e-9 * abs(est0.sigma))
+    w = _white_per_channel(cfg)
+    etas = []
+    for k in range(400):
+        N = readout_noise(rec0.t.size, 100.0, w, 0.0, 500 + k)
+        etas.append(frozen_eta(N[:, 0] - N[:, 1]))
+    sm = model_sigma(cfg, est0, rec0)
+    assert np.std(etas, ddof=1) == pytest.approx(sm, rel=0.12)
+    S_y = 2.0 * w * w
+    lone = noise_sigma_amplitude(math.sqrt(S_y), 100.0, rec0.t[-1], "hann2") / (abs(res["response"]["y"]) * rec0.g_local)
+    assert sm == pytest.approx(lone, rel=0.25)
+
+
+@pytest.mark.slow
+def test_one_fall_sigma_against_the_full_estimator_on_noisy_records(short_fall):
+    """The fall's model σ against the scatter of the full estimator's η̂ over 60 readout-noise realisations
+    added to the noise-free record (the Monte Carlo's own error 1/√118 = 9 %; within 25 %)."""
+    cfg, quiet, rec0, res, la = short_fall
+    w = _white_per_channel(cfg)
     est0 = res["estimate"]
     etas = []
     for k in range(60):
         N = readout_noise(rec0.t.size, 100.0, w, 0.0, 500 + k)
         etas.append(estimate_eta(rec0, res["response"], 0.3, res["lam_linear_hz"], elastic=res["elastic"],
                                  signal=rec0.gap[:, 2] + N[:, 0] - N[:, 1]).eta)
-    sm = model_sigma(cfg, est0, rec0)
-    assert np.std(etas, ddof=1) == pytest.approx(sm, rel=0.25)
-    lone = noise_sigma_amplitude(math.sqrt(S_y), 100.0, rec0.t[-1], "hann2") / (abs(res["response"]["y"]) * rec0.g_local)
-    assert sm == pytest.approx(lone, rel=0.25)
+    assert np.std(etas, ddof=1) == pytest.approx(model_sigma(cfg, est0, rec0), rel=0.25)
 
 
 def test_attitude_errors_bias_eta_as_closed_forms_say():

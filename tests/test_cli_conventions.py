@@ -9,7 +9,7 @@ import pytest
 
 from eptest_drake.app import cli, golden, jsonio
 from eptest_drake.app.cli import main
-from eptest_drake.config import load_config
+from eptest_drake.config import config_text, load_config
 
 
 def _run(capsys, argv):
@@ -63,7 +63,7 @@ def test_shipped_configs_are_listed_and_loaded_by_name(capsys):
     rc, out, _ = _run(capsys, ["config", "--list"])
     names = [ln.split(":")[0] for ln in out.splitlines()]
     assert rc == 0 and names[:1] == ["default"] and "paper" in names
-    paper = load_config(text=cli.config_text("paper"))
+    paper = load_config(text=config_text("paper"))
     assert paper.simulation.release_springs == "relaxed"
     assert paper.simulation.simulator.integration_scheme == "runge_kutta5"
 

@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from eptest_drake.app import bench, cli, outputs
+from eptest_drake.app import bench, cli, golden, outputs
 from eptest_drake.app.cli import main
 
 ROOT_USER = hasattr(os, "geteuid") and os.geteuid() == 0
@@ -65,7 +65,7 @@ def test_bad_out_is_refused_before_any_work(capsys, tmp_path, fake_modes, case):
 
 @pytest.mark.parametrize("case", ["a directory", "a missing directory", "/proc"])
 def test_bad_golden_write_is_refused_before_any_work(capsys, tmp_path, monkeypatch, case):
-    monkeypatch.setattr(cli.golden, "headline_numbers", lambda cfg=None: pytest.fail("computed"))
+    monkeypatch.setattr(golden, "headline_numbers", lambda cfg=None: pytest.fail("computed"))
     arg, what = {"a directory": (str(tmp_path), "is a directory"),
                  "a missing directory": (str(tmp_path / "no" / "g.json"), "does not exist"),
                  "/proc": ("/proc/g.json", "not writable")}[case]

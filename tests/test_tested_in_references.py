@@ -9,8 +9,6 @@ import re
 from functools import cache
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parent.parent
 REF = re.compile(r"tests/(test_\w+)\.py::(test_\w+)")
 
@@ -43,12 +41,14 @@ def test_the_checker_catches_a_reference_to_a_test_that_does_not_exist():
 
 def test_the_core_names_its_tests():
     """The gravity core cites the tests of its formulas (so the check below is not vacuous)."""
-    core = [p for p in (ROOT / "eptest_drake").glob("*.py")]
+    core = [p for p in (ROOT / "eptest_drake").rglob("*.py") if "app" not in p.relative_to(ROOT).parts]
     n = sum(len(REF.findall(p.read_text(encoding="utf-8"))) for p in core)
     assert n >= 100, n
 
 
-@pytest.mark.parametrize("path", list(_sources()), ids=lambda p: str(p.relative_to(ROOT)))
-def test_every_named_test_exists(path):
-    missing = _missing(path.read_text(encoding="utf-8"))
-    assert not missing, f"{path.relative_to(ROOT)} names tests that do not exist: {', '.join(missing)}"
+def test_every_named_test_exists():
+    """One test over every module and page: each names only tests that exist (the failure lists them all)."""
+    bad = [f"{path.relative_to(ROOT)} names tests that do not exist: {', '.join(missing)}"
+           for path in _sources() if (missing := _missing(path.read_text(encoding="utf-8")))]
+    assert len(list(_sources())) > 100
+    assert not bad, "\n".join(bad)

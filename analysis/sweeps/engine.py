@@ -70,6 +70,9 @@ def warm_up() -> bool:
 class SchedulerError(SweepError):
     """The scheduler address cannot be used (malformed, or nothing answers there); names ``scheduler``."""
 
+    #: the message names the command-line option ``--scheduler``, not a configuration field
+    names_option = True
+
 
 def check_scheduler(address: str, timeout_s: float = 3.0) -> str:
     """The scheduler ``address`` must parse (``tcp://host:port``, ``tls://…``, ``inproc://…``) and, for TCP and

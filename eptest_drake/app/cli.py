@@ -19,6 +19,7 @@ or option and exit status 2; a failed check (``golden``) exits 1; Ctrl-C exits 1
 
 import argparse
 import dataclasses
+import importlib
 import math
 import os
 import sys
@@ -26,23 +27,27 @@ from pathlib import Path
 
 import yaml
 
-from eptest_drake.analysis.sweeps import SchedulerError, check_scheduler
-from eptest_drake.config import ConfigError, config_text, dump_config, load_config, shipped_configs, validate
-
-from . import bench, figures, golden, jsonio, report
-from .commands import budget, campaign, design, gravity, modes, scan, similarity, simulate, sweep
-from .outputs import ReplaceTogether, outputs_of, probe_writable, write_text
-from .progress import Progress
+from .formats import FORMATS
+from .versions import versions
 
 __all__ = ["main"]
 
 
-#: the progress sink of the running command (one bar per task on a terminal, plain lines otherwise; -q: none)
-_progress = Progress()
+#: the progress sink of the running command (one bar per task on a terminal, plain lines otherwise; -q: none);
+#: set by :func:`main`
+_progress = None
+
+
+def _load(name: str):
+    """The module ``name`` (absolute, or relative to this package), imported when the parsed command needs it."""
+    # Deferred: the CLI parses its arguments before it imports anything heavy, then only what the chosen
+    # command needs (its module, the configuration machinery, the writers): --version and --help start at
+    # once, and `config` does not pay for Drake's systems, Dask, matplotlib or numba.
+    return importlib.import_module(name, __package__)
 
 
 def _cmd_config(cfg, out, args):
-    text = dump_config(cfg)
+    text = _load("eptest_drake.config").dump_config(cfg)
     if not args.json:
         sys.stdout.write(text)
         return None
@@ -50,47 +55,48 @@ def _cmd_config(cfg, out, args):
 
 
 def _cmd_gravity(cfg, out, args):
-    return gravity.run(cfg, out, progress=_progress)
+    return _load(".commands.gravity").run(cfg, out, progress=_progress)
 
 
 def _cmd_similarity(cfg, out, args):
-    return similarity.run(cfg, out, progress=_progress)
+    return _load(".commands.similarity").run(cfg, out, progress=_progress)
 
 
 def _cmd_modes(cfg, out, args):
-    return modes.run(cfg, out)
+    return _load(".commands.modes").run(cfg, out)
 
 
 def _cmd_simulate(cfg, out, args):
-    return simulate.run(cfg, out, progress=_progress)
+    return _load(".commands.simulate").run(cfg, out, progress=_progress)
 
 
 def _cmd_budget(cfg, out, args):
-    return budget.run(cfg, out, progress=_progress)
+    return _load(".commands.budget").run(cfg, out, progress=_progress)
 
 
 def _cmd_sweep(cfg, out, args):
     if args.param:
-        return scan.run(cfg, out, args.param, log=args.log, measures=args.measure or "modes", workers=args.workers,
+        return _load(".commands.scan").run(cfg, out, args.param, log=args.log, measures=args.measure or "modes", workers=args.workers,
                         scheduler=args.scheduler, progress=_progress)
-    return sweep.run(cfg, out, workers=args.workers, scheduler=args.scheduler, progress=_progress)
+    return _load(".commands.sweep").run(cfg, out, workers=args.workers, scheduler=args.scheduler, progress=_progress)
 
 
 def _cmd_campaign(cfg, out, args):
-    return campaign.run(cfg, out, noise=not args.no_noise, workers=args.workers, scheduler=args.scheduler,
+    return _load(".commands.campaign").run(cfg, out, noise=not args.no_noise, workers=args.workers, scheduler=args.scheduler,
                         progress=_progress)
 
 
 def _cmd_design(cfg, out, args):
-    return design.run(cfg, out, confirm=not args.no_confirm, progress=_progress)
+    return _load(".commands.design").run(cfg, out, confirm=not args.no_confirm, progress=_progress)
 
 
 def _cmd_report(cfg, out, args):
-    return report.run(cfg, out, workers=args.workers, scheduler=args.scheduler, progress=_progress,
+    return _load(".report").run(cfg, out, workers=args.workers, scheduler=args.scheduler, progress=_progress,
                       noise=not args.no_noise)
 
 
 def _cmd_golden(cfg, out, args):
+    golden = _load(".golden")
     if args.write:
         rows = golden.write_golden(args.write, cfg)
         _progress(f"wrote {len(rows)} headline numbers to {args.write}")
@@ -102,6 +108,7 @@ def _cmd_golden(cfg, out, args):
 
 
 def _cmd_bench(cfg, out, args):
+    bench = _load(".bench")
     if args.what == "gravity":
         return bench.bench_gravity(cfg, progress=_progress)
     if args.what == "modes":
@@ -171,7 +178,7 @@ def _common(sub: bool) -> argparse.ArgumentParser:
     c.add_argument("--json", action="store_true", default=d(False), help="print the result as JSON on stdout")
     c.add_argument("-q", "--quiet", action="store_true", default=d(False),
                    help="no progress on stderr (otherwise a bar with an ETA on a terminal, plain lines in a log)")
-    c.add_argument("--format", choices=figures.FORMATS, default=d("png"),
+    c.add_argument("--format", choices=FORMATS, default=d("png"),
                    help="figure format (default png; pdf also writes a png beside each figure)")
     return c
 
@@ -188,7 +195,7 @@ class _Version(argparse.Action):
 
 
 def _versions_line() -> str:
-    v = jsonio.versions()
+    v = versions()                           # the installed distributions' metadata: nothing imported
     return (f"eptest-drake {v['eptest-drake']} (Drake {v['drake']}, numpy {v['numpy']}, scipy {v['scipy']}, "
             f"matplotlib {v['matplotlib']}, dask {v['dask']})")
 
@@ -250,6 +257,7 @@ _WRITES = ("gravity", "similarity", "modes", "simulate", "budget", "sweep", "rep
 
 def _apply_options(cfg, args):
     """Command-line options that override configuration fields (validated again afterwards)."""
+    ConfigError = _load("eptest_drake.config").ConfigError
     for opt in ("duration", "eta"):
         v = getattr(args, opt, None)
         if v is not None and not math.isfinite(v):
@@ -259,7 +267,7 @@ def _apply_options(cfg, args):
     if args.command == "campaign":                    # --falls and --eta are the campaign's
         if args.falls is not None and args.falls < 1:
             raise ConfigError(f"--falls: must be >= 1, got {args.falls}")
-        cfg = campaign.with_options(cfg, args.falls, args.eta)
+        cfg = _load(".commands.campaign").with_options(cfg, args.falls, args.eta)
     elif getattr(args, "eta", None) is not None:
         cfg = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, eta=args.eta))
     for opt in ("measure", "log"):
@@ -268,13 +276,14 @@ def _apply_options(cfg, args):
     if getattr(args, "workers", None) is not None and args.workers < 1:
         raise ConfigError(f"--workers: must be >= 1, got {args.workers}")
     if getattr(args, "scheduler", None) is not None:
-        check_scheduler(args.scheduler)       # parses and answers: refused before any work
-    validate(cfg)
+        _load("eptest_drake.analysis.sweeps").check_scheduler(args.scheduler)   # refused before any work
+    _load("eptest_drake.config").validate(cfg)
     return cfg
 
 
 def _check_out(out_arg: str) -> Path:
     """``--out`` must name a directory that is (or can be) created and written to; checked before any work."""
+    ConfigError = _load("eptest_drake.config").ConfigError
     if not out_arg or not out_arg.strip():
         raise ConfigError("--out: must name a directory, got an empty path")
     out = Path(out_arg)
@@ -286,13 +295,13 @@ def _check_out(out_arg: str) -> Path:
         raise ConfigError(f"--out: cannot create {out} ({e.strerror})") from None
     if not os.access(out, os.W_OK | os.X_OK):
         raise ConfigError(f"--out: {out} is not writable")
-    probe_writable(out)
+    _load(".outputs").probe_writable(out)
     return out
 
 
 def _write_config(out: Path, text: str) -> None:
     """Write ``config.yaml`` in ``out`` through a temporary file and a rename, never through a symlink."""
-    write_text(out / "config.yaml", text)
+    _load(".outputs").write_text(out / "config.yaml", text)
 
 
 def _interrupted(e: KeyboardInterrupt) -> str:
@@ -305,44 +314,44 @@ def _interrupted(e: KeyboardInterrupt) -> str:
 def main(argv=None) -> int:
     """Run the CLI; returns the exit status (0 ok, 1 a failed check, 2 bad input, 130 interrupted)."""
     args = _parser().parse_args(argv)
+    config, outputs_mod, formats = _load("eptest_drake.config"), _load(".outputs"), _load(".formats")
     global _progress
-    _progress = Progress(quiet=args.quiet)
-    previous_format = figures.figure_format()
-    figures.set_format(args.format)        # for this command only (main may be called again in-process)
+    _progress = _load(".progress").Progress(quiet=args.quiet)
+    previous_format = formats.figure_format()
+    formats.set_format(args.format)        # for this command only (main may be called again in-process)
     try:
         if args.command == "config" and args.list:
-            for name, text in shipped_configs().items():
+            for name, text in config.shipped_configs().items():
                 first = next((ln.lstrip("# ").strip() for ln in text.splitlines() if ln.startswith("#")),
                              "the embedded default (the paper's numerical case)")
                 print(f"{name}: {first}")
             return 0
-        text = config_text(args.config) if args.config else ""
-        cfg = _apply_options(load_config(text=text), args)
+        text = config.config_text(args.config) if args.config else ""
+        cfg = _apply_options(config.load_config(text=text), args)
         out = Path(args.out)
         if args.command in _WRITES:
             out = _check_out(args.out)
         if getattr(args, "write", None):
-            golden.check_writable(args.write)
-        effective = dump_config(cfg)
+            _load(".golden").check_writable(args.write)
+        effective = config.dump_config(cfg)
         if args.command in _WRITES:      # the run's outputs and its config.yaml replace the previous ones together
-            with ReplaceTogether(out, outputs_of(args.command)) as outputs:
+            with outputs_mod.ReplaceTogether(out, outputs_mod.outputs_of(args.command)) as outputs:
                 result = _COMMANDS[args.command](cfg, out, args)
                 outputs.commit(effective)
         else:
             result = _COMMANDS[args.command](cfg, out, args)
-    except SchedulerError as e:      # "scheduler: ..." from the engine: the option that gave it
-        print(f"error: --{' '.join(str(e).split())}", file=sys.stderr)
-        return 2
-    except ConfigError as e:         # bad input only: an internal error stays a traceback
-        print(f"error: {' '.join(str(e).split())}", file=sys.stderr)
+    except config.ConfigError as e:  # bad input only: an internal error stays a traceback
+        option = "--" if getattr(e, "names_option", False) else ""   # "scheduler: ..." is the option's
+        print(f"error: {option}{' '.join(str(e).split())}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as e:
         print(_interrupted(e), file=sys.stderr)
         return 130
     finally:
         _progress.close()
-        figures.set_format(previous_format)
+        formats.set_format(previous_format)
     if args.json and result is not None:
+        jsonio = _load(".jsonio")
         if isinstance(result, dict):
             result = {**result, "provenance": jsonio.provenance(effective)}
         print(jsonio.dumps(result))

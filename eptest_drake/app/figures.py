@@ -15,6 +15,7 @@ import numpy as np
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from .formats import FORMATS, figure_format, figure_name, set_format  # noqa: E402
 from .outputs import atomic_open  # noqa: E402
 
 __all__ = ["DPI", "FORMATS", "COLORS", "STYLE", "new_figure", "save", "set_format", "figure_format",
@@ -22,8 +23,6 @@ __all__ = ["DPI", "FORMATS", "COLORS", "STYLE", "new_figure", "save", "set_forma
 
 #: The resolution of every raster figure [dots per inch].
 DPI = 150
-#: The output formats ``--format`` accepts.
-FORMATS = ("png", "svg", "pdf")
 #: One colour per quantity, the same in every figure.
 COLORS = {"x": "tab:blue", "y": "tab:orange", "z": "tab:green", "perfect": "tab:blue", "imperfect": "tab:orange",
           "goal": "tab:red", "f_s": "tab:red", "floor": "0.45", "total": "black", "lines": "0.75",
@@ -34,25 +33,7 @@ STYLE = {"mathtext.fontset": "dejavusans", "font.size": 9.0, "axes.titlesize": 1
          "grid.alpha": 0.3, "grid.linewidth": 0.5, "lines.linewidth": 1.0, "figure.dpi": DPI, "savefig.dpi": DPI,
          "axes.formatter.use_mathtext": True, "legend.framealpha": 0.85}
 
-_FORMAT = ["png"]
 matplotlib.rcParams.update(STYLE)      # the app is the one user of matplotlib in its process
-
-
-def set_format(fmt: str) -> None:
-    """Choose the format :func:`save` writes (one of :data:`FORMATS`)."""
-    if fmt not in FORMATS:
-        raise ValueError(f"format: one of {', '.join(FORMATS)}, got {fmt!r}")
-    _FORMAT[0] = fmt
-
-
-def figure_format() -> str:
-    """The format :func:`save` writes now."""
-    return _FORMAT[0]
-
-
-def figure_name(stem: str, fmt: str | None = None) -> str:
-    """The file name :func:`save` gives the figure ``stem`` (``fmt`` default: the current format)."""
-    return f"{stem}.{fmt or _FORMAT[0]}"
 
 
 def new_figure(nrows=1, ncols=1, figsize=(8, 5), squeeze=False, **kw):
@@ -63,7 +44,7 @@ def new_figure(nrows=1, ncols=1, figsize=(8, 5), squeeze=False, **kw):
 def save(fig, out_dir, stem: str) -> str:
     """Write ``out_dir/<stem>.<format>`` (plus a PNG beside a PDF), close the figure, return the file name."""
     out_dir = Path(out_dir)
-    fmt = _FORMAT[0]
+    fmt = figure_format()
     for f in (fmt, "png") if fmt == "pdf" else (fmt,):       # each through a temporary file and a rename
         with atomic_open(out_dir / figure_name(stem, f), "wb") as fh:
             fig.savefig(fh, format=f, dpi=DPI)

@@ -11,12 +11,13 @@ import json
 import math
 import os
 import subprocess
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 
 from eptest_drake.config import dump_config
+
+from .versions import versions
 
 __all__ = ["strict", "dumps", "provenance", "versions", "write"]
 
@@ -59,17 +60,6 @@ def strict(obj):
 def dumps(obj, indent: int = 2) -> str:
     """Strict JSON text of ``obj`` (see :func:`strict`)."""
     return json.dumps(strict(obj), indent=indent, allow_nan=False, ensure_ascii=False)
-
-
-def versions() -> dict:
-    """Versions of the package and of the libraries the numbers depend on."""
-    out = {}
-    for dist in ("eptest-drake", "drake", "numpy", "scipy", "matplotlib", "dask"):
-        try:
-            out[dist] = metadata.version(dist)
-        except metadata.PackageNotFoundError:
-            out[dist] = None
-    return out
 
 
 def _git_commit() -> str | None:

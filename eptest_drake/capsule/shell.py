@@ -21,6 +21,7 @@ hollow cylinder covered with flat caps, 500 kg) is modelled as "a discrete ensem
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -72,6 +73,14 @@ def gauss_legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
     Source: textbook (Abramowitz & Stegun 25.4.29 for the weights; Legendre's three-term recurrence).
     Tested in: tests/test_capsule.py::test_gauss_legendre_rule_exact_and_accurate_at_large_n.
     """
+    x, w = _gauss_legendre_rule(int(n))
+    return x.copy(), w.copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _gauss_legendre_rule(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`gauss_legendre`'s rule, computed once per ``n`` (every validation of a configuration lays out the
+    capsule's shell again with the same few counts)."""
     x, _ = np.polynomial.legendre.leggauss(n)
 
     def legendre_and_derivative(x):
@@ -85,6 +94,8 @@ def gauss_legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
         x = x - pn / dpn
     _, dpn = legendre_and_derivative(x)
     w = 2.0 / ((1.0 - x * x) * dpn * dpn)
+    x.setflags(write=False)
+    w.setflags(write=False)
     return x, w
 
 
