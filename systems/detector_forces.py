@@ -33,13 +33,17 @@ from __future__ import annotations
 from typing import Optional, Sequence
 
 import numpy as np
+from pydrake.autodiffutils import AutoDiffXd
+from pydrake.common.eigen_geometry import Quaternion_
+from pydrake.math import RotationMatrix_
 from pydrake.systems.framework import BasicVector_, LeafSystem_, NumericParameterIndex
+from scipy.spatial.transform import Rotation
 
 from eptest_drake.capsule.field import WrenchEvaluator
 
 from .capacitive_sensor import rotation_minus_identity
-from .detector_forces_float import FloatForces
 from .earth_gradient import second_moments_about_origin, tidal_tensor
+from .forces_kernel import CompiledForces
 from .leaf_helpers import template_system
 from .multipole_gravity import vector12_to_pose
 from .suspension import spring_law_from_config, spring_wrench
@@ -113,13 +117,13 @@ def detector_forces_layout(dp) -> dict:
 
 
 def _quat_to_R(q):
-    """R (3, 3) of a quaternion (w, x, y, z), normalised first (object arrays too)."""
-    w, x, y, z = q
-    n2 = w * w + x * x + y * y + z * z
-    s = 2.0 / n2
-    return np.array([[1.0 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)],
-                     [s * (x * y + w * z), 1.0 - s * (x * x + z * z), s * (y * z - w * x)],
-                     [s * (x * z - w * y), s * (y * z + w * x), 1.0 - s * (x * x + y * y)]])
+    """R (3, 3) of a quaternion (w, x, y, z), normalised first: scipy's for floats, Drake's RotationMatrix for
+    AutoDiffXd (object arrays; the normalisation is differentiated)."""
+    if np.asarray(q).dtype != object:
+        return Rotation.from_quat(np.asarray(q, float), scalar_first=True).as_matrix()
+    q = np.asarray(q)
+    u = q / np.sqrt(q @ q)
+    return RotationMatrix_[AutoDiffXd](Quaternion_[AutoDiffXd](*u)).matrix()
 
 
 @template_system("DetectorForces_")
@@ -189,7 +193,7 @@ def DetectorForces_(T):
                 tickets.add(self.input_port_ticket(self._capsule_pose_port.get_index()))
             self._forces_port = self.DeclareVectorOutputPort("generalized_forces", nv, self.CalcGeneralizedForces,
                                                              prerequisites_of_calc=tickets)
-            self._fast = FloatForces(self) if T is float else None
+            self._compiled = CompiledForces(self) if T is float else None
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._layout, other._springs, other._evaluator, other._tidal, other._ep,
@@ -219,10 +223,8 @@ def DetectorForces_(T):
             return self._ep[3]
 
         # ---- calculation
-        def body_wrenches_W(self, x, X_WK=None, eta=0.0):
-            """Poses and external wrenches of (C, A, B) in W from the plant state ``x``: ``(R_WB (3, 3, 3),
-            p_WBo (3, 3), tau (3, 3), f (3, 3))`` [m, N m about Bo, N] (capsule gravity with ``X_WK = (R_WK,
-            p_WKo_W)``, Earth's tidal field, the EP force with ``eta``; the springs excluded)."""
+        def body_poses_W(self, x):
+            """Poses of (C, A, B) in W from the plant state ``x``: ``(R_WB (3, 3, 3), p_WBo (3, 3))`` [m]."""
             qC = self._qC
             R_WC = _quat_to_R(x[qC:qC + 4])
             p_WC = x[qC + 4:qC + 7]
@@ -232,8 +234,13 @@ def DetectorForces_(T):
                 R_CP = rotation_minus_identity(kind, x[q0:q0 + nr]) + np.eye(3)
                 Rs.append(R_WC @ R_CP)
                 ps.append(p_WC + R_WC @ x[q0 + nr:q0 + nr + 3])
-            R = np.array(Rs)
-            p = np.array(ps)
+            return np.array(Rs), np.array(ps)
+
+        def body_wrenches_W(self, x, X_WK=None, eta=0.0):
+            """Poses and external wrenches of (C, A, B) in W from the plant state ``x``: ``(R_WB (3, 3, 3),
+            p_WBo (3, 3), tau (3, 3), f (3, 3))`` [m, N m about Bo, N] (capsule gravity with ``X_WK = (R_WK,
+            p_WKo_W)``, Earth's tidal field, the EP force with ``eta``; the springs excluded)."""
+            R, p = self.body_poses_W(x)
             tau = np.zeros((R.shape[0], 3), dtype=R.dtype)
             f = np.zeros((R.shape[0], 3), dtype=R.dtype)
             if self._evaluator is not None:
@@ -288,15 +295,12 @@ def DetectorForces_(T):
 
         def CalcGeneralizedForces(self, context, output):
             x = self._state_port.Eval(context)
-            if T is float:
-                fast = self._fast
-                pose = fast.capsule_pose(self.capsule_pose_vector(context)) if self._evaluator is not None else None
-                eta = self.eta(context)
-                out = fast.compiled_forces(x, pose, eta)
-                output.SetFromVector(out if out is not None else fast.generalized_forces(x.tolist(), pose, eta))
-            else:
-                X_WK = vector12_to_pose(self.capsule_pose_vector(context)) if self._evaluator is not None else None
-                output.SetFromVector(self.generalized_forces(x, X_WK, self.eta(context)))
+            pose = self.capsule_pose_vector(context) if self._evaluator is not None else None
+            eta = self.eta(context)
+            if T is float and self._compiled.forces(x, pose, eta, output.get_mutable_value()):
+                return                                  # the compiled kernel wrote the forces in place
+            X_WK = None if pose is None else vector12_to_pose(pose)
+            output.SetFromVector(self.generalized_forces(x, X_WK, eta))
 
     return Impl
 

@@ -1,25 +1,35 @@
-"""The fall Diagram's float force path as one compiled call (numba): the formulas of
-:class:`~eptest_drake.systems.detector_forces_float.FloatForces` (springs from the joint coordinates, capsule
+"""The fall Diagram's float force path as one compiled call (numba): the formulas of the generic path of
+:class:`~eptest_drake.systems.detector_forces.DetectorForces` (springs from the joint coordinates, capsule
 gravity, Earth's tidal field, the EP force, summed into generalized forces) written as loops over floats, so a
-derivative costs one Python call into compiled code instead of a few hundred Python operations.
+derivative costs one Python call into compiled code instead of a few hundred numpy operations.  The generic path
+(object arrays, the one AutoDiffXd uses) is the reference this one is tested against, and the fallback where it
+does not apply.
 
-The formulas are those of :mod:`eptest_drake.systems.detector_forces_float` line by line (same operations in the
-same order for the springs, the poses, the tidal field and the EP force, so those parts give the same bits); the
-capsule gravity is :func:`eptest_drake.systems.wrench_kernel.contract` (the moment tensors rotated by mode
-products instead of Kronecker powers: equal to rounding).
+The springs are :func:`eptest_drake.systems.suspension.spring_wrench`'s law (:func:`_spring`: the same operations
+in the same order); the capsule gravity is :func:`eptest_drake.systems.wrench_kernel.contract` on the tables of
+:class:`~eptest_drake.capsule.field.WrenchEvaluator` (:meth:`~eptest_drake.capsule.field.WrenchEvaluator.moment_tensors`,
+:meth:`~eptest_drake.capsule.field.WrenchEvaluator.centre_tables`); C's rotation from its quaternion is written
+out here, once, for the kernel.
 
-Inputs (float64 arrays): ``x`` (nx,) the plant state; ``layout`` (int64: nq, nv, qC, vC, qA, vA, qB, vB);
-``springs`` (2, 19): per proof mass A, B the attachment points (6), k (3), c (3), kt (3), ct (3) and a flag
-(1: springs present, 2: damped); ``ep`` (7,): m g, the unit "down" vector, A's CM in A; ``tidal`` (3 + 3 + 3 +
-3·3 + 3·9,): k, û, the three bodies' masses, first moments m c (3 × 3) and second moments S (3 × 9) — used
-when ``use_tidal``; ``pose`` (12,): R_WK (9, row-major) and p_WKo_W (3); the capsule tables of
-:meth:`~eptest_drake.capsule.wrench_fast.FastWrench.kernel_tables` when ``use_capsule``.  Writes the
-generalized forces (nv,) into ``out`` and returns True, or returns False (``out`` untouched) when a body is not
-within half a lattice step of the current expansion centre (the caller then takes the Python path, which moves
-the centre).
+The kernel's arguments are packed into a few arrays, filled once per fall by :class:`CompiledForces` (frames and
+units as :mod:`eptest_drake.systems.detector_forces`):
 
-Source: as :mod:`eptest_drake.systems.detector_forces_float`.
-Tested in: tests/test_detector_forces.py::test_compiled_forces_match_the_float_path
+- ``ints`` (int64, :data:`N_INTS`): nq, nv, C's (q, v) starts, A's, B's; the flags use_tidal, use_capsule,
+  R_WK = I; the offsets of the capsule tables in ``itab`` and the number of shift rows;
+- ``params`` (float64, :data:`N_PARAMS`): per proof mass A, B (19 each) the attachment points (6), k (3),
+  c (3), kt (3), ct (3) and a flag (1: springs present, 2: damped); the EP force's m g, unit "down" vector and
+  A's CM in A (7); the tidal field's k, û, the three bodies' masses, first moments m c (3 × 3) and second moments
+  S (3 × 9) (43); η (1); the capsule pose R_WK (9, row-major) and p_WKo_W (3); the expansion centre (3), half a
+  lattice step, the radius of convergence r there and log of the kept tail (4);
+- ``T0`` (3, Σ 3^k), ``Hr`` (nm, n_δ·6), ``itab`` (int64): the evaluator's moment tensors (in the order C, A,
+  B), the centre's weights and the integer tables (starts, order, rep, exponents, rows by degree).
+
+The kernel writes the generalized forces (nv,) into ``out`` and returns True, or returns False (``out``
+untouched) when a body is not within half a lattice step of the current expansion centre (the caller then moves
+the centre, or takes the generic path).
+
+Source: as :mod:`eptest_drake.systems.detector_forces`.
+Tested in: tests/test_detector_forces.py::test_compiled_forces_match_the_generic_path
 """
 
 from __future__ import annotations
@@ -28,9 +38,16 @@ import math
 
 import numpy as np
 
+from .multipole_gravity import vector12_to_pose
 from .wrench_kernel import AVAILABLE, numba, tensor_contraction
 
-__all__ = ["AVAILABLE", "generalized_forces"]
+__all__ = ["AVAILABLE", "CompiledForces", "N_INTS", "N_PARAMS"]
+
+#: sizes of the packed kernel arguments (module docstring)
+N_INTS, N_PARAMS = 17, 107
+_EP, _TIDAL, _ETA, _POSE, _GEO = 38, 45, 88, 89, 101
+#: the shift terms kept: relative size below 1e-20 of the kept ones (as the evaluator's tables are built for)
+_LOG_TAIL = math.log(1e-20)
 
 
 def _spring(law, q, v):
@@ -114,9 +131,10 @@ def _spring(law, q, v):
     return tau, f, D
 
 
-def _generalized_forces(x, layout, springs, ep, eta, use_tidal, tidal, use_capsule, ident, pose, centre, half,
-                        T0, starts, ordm, rep, Hr, exps, upto, r_conv, log_tail, out):
-    nq, nv, qC, vC = layout[0], layout[1], layout[2], layout[3]
+def _generalized_forces(x, ints, params, T0, Hr, itab, out):
+    nq, nv, qC, vC = ints[0], ints[1], ints[2], ints[3]
+    use_tidal, use_capsule, ident = ints[8] != 0, ints[9] != 0, ints[10] != 0
+    pose = params[_POSE:_POSE + 12]
     w, qx, qy, qz = x[qC], x[qC + 1], x[qC + 2], x[qC + 3]
     s = 2.0 / (w * w + qx * qx + qy * qy + qz * qz)
     R = np.empty((3, 3, 3))                      # R_WB of C, A, B
@@ -130,8 +148,8 @@ def _generalized_forces(x, layout, springs, ep, eta, use_tidal, tidal, use_capsu
     ST = np.zeros((2, 3))
     SF = np.zeros((2, 3))
     for j in range(2):
-        q0, v0 = layout[4 + 2 * j], layout[5 + 2 * j]
-        tau, f, D = _spring(springs[j], x[q0:q0 + 6], x[nq + v0:nq + v0 + 6])
+        q0, v0 = ints[4 + 2 * j], ints[5 + 2 * j]
+        tau, f, D = _spring(params[19 * j:19 * j + 19], x[q0:q0 + 6], x[nq + v0:nq + v0 + 6])
         for i in range(3):
             ST[j, i] = tau[i]
             SF[j, i] = f[i]
@@ -145,6 +163,8 @@ def _generalized_forces(x, layout, springs, ep, eta, use_tidal, tidal, use_capsu
         P[j + 1, 2] = c2 + a[2, 0] * p0 + a[2, 1] * p1 + a[2, 2] * p2
     FT = np.zeros((3, 6))
     if use_capsule:
+        centre = params[_GEO:_GEO + 3]
+        half = params[_GEO + 3]
         RK = np.empty((3, 3, 3))
         PK = np.empty((3, 3))
         for b in range(3):
@@ -159,8 +179,10 @@ def _generalized_forces(x, layout, springs, ep, eta, use_tidal, tidal, use_capsu
                 for k in range(3):
                     RK[b, i, k] = R[b, i, k] if ident else (pose[i] * R[b, 0, k] + pose[3 + i] * R[b, 1, k]
                                                             + pose[6 + i] * R[b, 2, k])
+        o1, o2, o3, o4, nd = ints[11], ints[12], ints[13], ints[14], ints[15]
         W = np.zeros((3, 6))
-        tensor_contraction(RK, PK, centre, T0, starts, ordm, rep, Hr, exps, upto, r_conv, log_tail, W)
+        tensor_contraction(RK, PK, centre, T0, itab[0:o1], itab[o1:o2], itab[o2:o3], Hr,
+                           itab[o3:o4].reshape((nd, 3)), itab[o4:ints[16]], params[_GEO + 4], params[_GEO + 5], W)
         for b in range(3):
             for i in range(6):
                 if ident:
@@ -170,6 +192,7 @@ def _generalized_forces(x, layout, springs, ep, eta, use_tidal, tidal, use_capsu
                     r = i % 3
                     FT[b, i] = pose[3 * r] * W[b, o] + pose[3 * r + 1] * W[b, o + 1] + pose[3 * r + 2] * W[b, o + 2]
     if use_tidal:
+        tidal = params[_TIDAL:_TIDAL + 43]
         k = tidal[0]
         u0, u1, u2 = tidal[1], tidal[2], tidal[3]
         for b in range(3):
@@ -198,7 +221,9 @@ def _generalized_forces(x, layout, springs, ep, eta, use_tidal, tidal, use_capsu
             FT[b, 3] += e1 * g2 - e2 * g1 + l1 * u2 - l2 * u1
             FT[b, 4] += e2 * g0 - e0 * g2 + l2 * u0 - l0 * u2
             FT[b, 5] += e0 * g1 - e1 * g0 + l0 * u1 - l1 * u0
+    eta = params[_ETA]
     if eta != 0.0:                                      # the EP force on A, at its CM
+        ep = params[_EP:_EP + 7]
         mg = ep[0]
         F0, F1, F2 = eta * mg * ep[1], eta * mg * ep[2], eta * mg * ep[3]
         r = R[1]
@@ -224,7 +249,7 @@ def _generalized_forces(x, layout, springs, ep, eta, use_tidal, tidal, use_capsu
     out[vC + 4] = FT[0, 1] + fa1 + fb1
     out[vC + 5] = FT[0, 2] + fa2 + fb2
     for j in range(2):
-        v0 = layout[5 + 2 * j]
+        v0 = ints[5 + 2 * j]
         h0, h1, h2, g0, g1, g2 = FT[j + 1, 3], FT[j + 1, 4], FT[j + 1, 5], FT[j + 1, 0], FT[j + 1, 1], FT[j + 1, 2]
         t0 = a[0, 0] * h0 + a[1, 0] * h1 + a[2, 0] * h2
         t1 = a[0, 1] * h0 + a[1, 1] * h1 + a[2, 1] * h2
@@ -232,7 +257,7 @@ def _generalized_forces(x, layout, springs, ep, eta, use_tidal, tidal, use_capsu
         e0 = a[0, 0] * g0 + a[1, 0] * g1 + a[2, 0] * g2
         e1 = a[0, 1] * g0 + a[1, 1] * g1 + a[2, 1] * g2
         e2 = a[0, 2] * g0 + a[1, 2] * g1 + a[2, 2] * g2
-        if springs[j, 18] != 0.0:
+        if params[19 * j + 18] != 0.0:
             t0 += ST[j, 0]
             t1 += ST[j, 1]
             t2 += ST[j, 2]
@@ -245,3 +270,148 @@ def _generalized_forces(x, layout, springs, ep, eta, use_tidal, tidal, use_capsu
 
 _spring = numba.njit(cache=True, nogil=True)(_spring)
 generalized_forces = numba.njit(cache=True, nogil=True)(_generalized_forces)
+
+
+class CompiledForces:
+    """The host of the compiled kernel for one :class:`~eptest_drake.systems.detector_forces.DetectorForces`
+    (float): its packed arguments (module docstring), filled once; the capsule pose and η written into them when
+    they change; the expansion centre's tables taken from the system's
+    :class:`~eptest_drake.capsule.field.WrenchEvaluator` when the bodies move to another centre.
+
+    ``ok`` is False when the kernel does not cover the system (no numba; proof-mass joints other than
+    roll-pitch-yaw; a tidal tensor not of the form k (3 û ûᵀ − 1)): :meth:`forces` then returns False and the
+    generic path runs.  While the capsule keeps one pose, Earth's tidal field is fixed in K too and, when the
+    gravity bodies are the tidal bodies (:meth:`_same_tidal_bodies`), it is added to the capsule's potential
+    (one contraction gives both wrenches); once the pose changes, or the bodies straddle two centres, it is
+    applied separately for good."""
+
+    def __init__(self, system):
+        self.system = system
+        self.ints = np.zeros(N_INTS, dtype=np.int64)
+        self.params = np.zeros(N_PARAMS)
+        P = system._P
+        self.ok = AVAILABLE and [p[0] for p in P] == ["A", "B"] and all(p[3] == "rpy" for p in P)
+        if not self.ok:
+            return
+        (_, qA, vA, _), (_, qB, vB, _) = P
+        self.ints[:8] = (system._nq, system._nv, system._qC, system._vC, qA, vA, qB, vB)
+        for j, name in enumerate(("A", "B")):
+            law = None if system._springs is None else system._springs[name]
+            if law is not None:
+                self.set_spring(j, law)
+        m, c, _, g, down = system._ep
+        self.params[_EP:_EP + 7] = [m * g, *down, *c]
+        td = system._tidal
+        self.tidal = td is not None
+        if td is not None:
+            # Γ = k (3 û ûᵀ − 1): k from the trace-free part's largest eigenvalue (2k), û its eigenvector
+            w, V = np.linalg.eigh(td.Gamma)
+            k, u = 0.5 * float(w[-1]), V[:, -1]
+            if not (k > 0 and np.allclose(k * (3.0 * np.outer(u, u) - np.eye(3)), td.Gamma, rtol=0, atol=1e-15 * k)):
+                self.ok = False
+                return
+            self.params[_TIDAL:_TIDAL + 43] = [k, *u, *td.m, *np.ravel(td.mc), *np.ravel(td.S)]
+        self.ev = system._evaluator
+        self.T0, self.Hr, self.itab = np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(1, dtype=np.int64)
+        self.can_merge = False
+        if self.ev is not None:
+            # the kernel's bodies are C, A, B; the evaluator's rows are the layout's gravity bodies
+            self.order = [system._gravity_rows.index(i) for i in range(3)]
+            T0, starts, order, rep, exps, upto = self.ev.moment_tensors()
+            self.T0 = np.ascontiguousarray(T0[self.order])
+            self.itab = np.concatenate([starts, order, rep, exps.reshape(-1), upto]).astype(np.int64)
+            o = np.cumsum([starts.size, order.size, rep.size, exps.size, upto.size])
+            self.ints[9] = 1
+            self.ints[11:17] = (o[0], o[1], o[2], o[3], exps.shape[0], o[4])
+            self.params[_GEO + 5] = _LOG_TAIL
+            self.can_merge = self.tidal and self._same_tidal_bodies(td)
+        self.ints[8] = int(self.tidal)
+        self.tidal_merged = False
+        self._quadratic = None
+        self._centre = None
+        self._pose_key = self._pose_v = None
+        self._R_WK, self._p_WK = np.eye(3), np.zeros(3)
+        self.num_centre_moves = 0
+
+    def set_spring(self, j: int, law) -> None:
+        """Write proof mass ``j``'s (0: A, 1: B) :class:`~eptest_drake.systems.suspension.SpringLaw` into the
+        kernel's parameters."""
+        self.params[19 * j:19 * j + 19] = (list(law.points[0]) + list(law.points[1]) + list(law.k) + list(law.c)
+                                           + list(law.kt) + list(law.ct) + [2.0 if law.damped else 1.0])
+
+    def _same_tidal_bodies(self, td) -> bool:
+        """Whether the capsule gravity's bodies (their integrals, C, A, B) have the tidal bodies' masses, first
+        moments and second-moment anisotropy (the part a uniform gradient acts on: dev S = S − tr S/3) to 1e-12:
+        only then is the tidal field on the gravity bodies the tidal field on the plant's bodies."""
+        ev = self.ev
+        J = ev.rotated_integrals(np.broadcast_to(np.eye(3), (3, 3, 3)).copy())[self.order]
+        pos, e = ev.tb.pos, np.eye(3, dtype=int)
+        S_max = float(np.abs(td.S).max())
+        for b in range(3):
+            S = np.array([[J[b, pos[tuple(e[i] + e[j])]] for j in range(3)] for i in range(3)])
+            d1, d2 = S - np.trace(S) / 3 * np.eye(3), td.S[b] - np.trace(td.S[b]) / 3 * np.eye(3)
+            mc = np.array([J[b, pos[tuple(e[i])]] for i in range(3)])
+            if (abs(J[b, 0] - td.m[b]) > 1e-12 * td.m[b] or np.abs(mc - td.mc[b]).max() > 1e-12 * td.m[b]
+                    or np.abs(d1 - d2).max() > 1e-12 * S_max):
+                return False
+        return True
+
+    def set_pose(self, v) -> None:
+        """The capsule pose X_WK (12-vector ``v``), kept while it repeats; the tidal field merged into the capsule's
+        potential at the first pose (when it can be) and separate for good once the pose changes."""
+        if v is self._pose_v:
+            return
+        self._pose_v = v
+        key = v.tolist()
+        if key == self._pose_key:
+            return
+        R, p = vector12_to_pose(np.array(key))
+        self._R_WK, self._p_WK = R, p
+        self.params[_POSE:_POSE + 12] = np.concatenate([R.reshape(-1), p])
+        self.ints[10] = int(np.array_equal(R, np.eye(3)))
+        if self.can_merge:
+            if self._pose_key is None:
+                self._merge((R.T @ self.system._tidal.Gamma @ R, -(R.T @ p)))
+            elif self.tidal_merged:
+                self._merge(None)
+        self._pose_key = key
+
+    def _merge(self, quadratic) -> None:
+        self._quadratic = quadratic
+        self.tidal_merged = quadratic is not None
+        self.ints[8] = int(self.tidal and not self.tidal_merged)
+        self._centre = None                                   # the centre's tables carry the quadratic part
+
+    def _move_centre(self, x) -> bool:
+        """Take the expansion centre of C's origin in K; False (and the tidal field separate for good) when the
+        bodies are not all within its half cell: that call takes the generic path."""
+        R, p = self.system.body_poses_W(np.asarray(x))
+        p_K = (p - self._p_WK) @ self._R_WK
+        f = self.ev.field
+        idx = f.centre_index(p_K[0])
+        c = f.centre(idx)
+        half = 0.5 * f.lattice_m * (1.0 - 1e-9)
+        if not np.all(np.abs(p_K - c) < half):
+            if self.tidal_merged:
+                self._merge(None)
+            return False
+        centre, half, self.Hr, r = self.ev.centre_tables(idx, self._quadratic)
+        self.params[_GEO:_GEO + 5] = [*centre, half, r]
+        self._centre = idx
+        self.num_centre_moves += 1
+        return True
+
+    def forces(self, x, pose_vector, eta: float, out) -> bool:
+        """Write the generalized forces (nv,) at the plant state ``x`` (float array), the capsule pose (12-vector,
+        or None without capsule gravity) and η into ``out``; False when the generic path must run instead."""
+        if not self.ok:
+            return False
+        self.params[_ETA] = eta
+        if self.ev is not None:
+            self.set_pose(pose_vector)
+            if self._centre is None and not self._move_centre(x):
+                return False
+        if generalized_forces(x, self.ints, self.params, self.T0, self.Hr, self.itab, out):
+            return True
+        return self.ev is not None and self._move_centre(x) and generalized_forces(
+            x, self.ints, self.params, self.T0, self.Hr, self.itab, out)

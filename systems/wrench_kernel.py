@@ -1,23 +1,27 @@
 """The capsule's gravity wrench on the detector's bodies as one compiled call (numba): the contraction of
-:class:`~eptest_drake.capsule.wrench_fast.FastWrench` written as loops, for the fall Diagram's float force path.
+:class:`~eptest_drake.capsule.field.WrenchEvaluator` written as loops, for the fall Diagram's float force path.
 
-Inputs are FastWrench's own tables (:meth:`~eptest_drake.capsule.wrench_fast.FastWrench.kernel_tables`), so the
-numbers are the same contraction; the result is written into ``out`` (B, 6):
+Inputs are the evaluator's own tables (:meth:`~eptest_drake.capsule.field.WrenchEvaluator.moment_tensors`, built
+from its integrals at R = I, and :meth:`~eptest_drake.capsule.field.WrenchEvaluator.centre_tables`, its weights
+H about one expansion centre), so the numbers are the same contraction; the result is written into ``out``
+(B, 6):
 
 - **Rotated integrals.**  Each body's integrals of order k ≤ n are the entries of its symmetric moment tensor
   T_k = ∫ x^⊗k dm (3^k entries, flat, row-major); in K they are T'_k = R_KB^⊗k T_k, formed as k mode products
   (T' = R applied along each index in turn, 3 multiply-adds per entry per index), and J_K[α] is the entry of
-  T'_|α| at one index tuple with the counts α.  (FastWrench forms the same rotation as R̃^⊗n₁ M̃ (R̃^⊗n₂)ᵀ on
-  homogeneous coordinates; the two agree to rounding.)
-- **Shift and contraction.**  d = p_KB − c from the shared centre c, the shift degree K from the tail rule of
-  :meth:`~eptest_drake.capsule.wrench_fast.FastWrench.degree`, the monomials d^δ of the first rows of the centre's
-  weights, and ``(F, τ)_a = Σ_α J_K[α] Σ_δ H[α, δ, a] d^δ``.
+  T'_|α| at one index tuple with the counts α.  (The evaluator forms the same rotation through its moment
+  points; the two agree to rounding.)
+- **Shift and contraction.**  d = p_KB − c from the shared centre c; the shift degree K: the degree-k terms in
+  d are of relative size ≲ (3 |d|_∞ / r)^k with r the distance from the centre to the nearest lump (the radius
+  of convergence of the field's Taylor series there), so the terms above K, with (3 |d|_∞ / r)^(K+1) below the
+  kept tail (1e-20), are dropped (the detector's bodies stay within ~1e-6 m of the release point: K = 3); the
+  monomials d^δ of the first rows of the centre's weights, and ``(F, τ)_a = Σ_α J_K[α] Σ_δ H[α, δ, a] d^δ``.
 
 Shapes: ``R_KB`` (B, 3, 3), ``p_KB`` (B, 3) [m]; the result (B, 6): F_Bo_K [N] and τ_Bo_K [N m].
 
-Source: as :mod:`eptest_drake.capsule.wrench_fast` (textbook tensor algebra: a rotated body's moments are its
-rotated moment tensor; the exact Taylor shift of the field's weights).
-Tested in: tests/test_detector_forces.py::test_compiled_forces_match_the_float_path
+Source: as :class:`~eptest_drake.capsule.field.WrenchEvaluator` (textbook tensor algebra: a rotated body's
+moments are its rotated moment tensor; the exact Taylor shift of the field's weights).
+Tested in: tests/test_detector_forces.py::test_compiled_forces_match_the_generic_path
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """The lean force path: DetectorForces (every force the fall Diagram adds, as generalized forces from the plant
-state) against the separate systems mapped through Drake's own Jacobians, its float path against its generic
-path, the fast capsule-gravity contraction against the evaluator, and a fall of the lean Diagram against the
-reference Diagram (Drake's bushings and one system per source)."""
+state) against the separate systems mapped through Drake's own Jacobians, its compiled float path against its
+generic path, the compiled capsule-gravity contraction on the evaluator's tables against the evaluator, and a
+fall of the lean Diagram against the reference Diagram (Drake's bushings and one system per source)."""
 
 import dataclasses
 
@@ -12,12 +12,12 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from scipy.spatial.transform import Rotation
 
 from eptest_drake.analysis.fall import run_fall
-from eptest_drake.capsule.wrench_fast import FastWrench, LeftCentre
 from eptest_drake.config import default_config
 from eptest_drake.systems import forces_kernel
+from eptest_drake.systems.wrench_kernel import tensor_contraction
 from eptest_drake.systems.diagram import build_fall_diagram
 from eptest_drake.systems.earth_gradient import tidal_tensor
-from eptest_drake.systems.multipole_gravity import pose_to_vector12
+from eptest_drake.systems.multipole_gravity import pose_to_vector12, vector12_to_pose
 from eptest_drake.systems.suspension import SpringLaw
 
 
@@ -82,66 +82,49 @@ def test_generalized_forces_match_the_separate_systems_through_drake(diagrams):
     np.testing.assert_allclose(lean_forces(lean) - sources_only, springs, rtol=0, atol=1e-11 * np.abs(springs).max())
 
 
-def test_float_path_matches_the_generic_path(diagrams):
-    """The scalar float path (FloatForces) and the generic object-array path (the one AutoDiffXd uses) of
-    DetectorForces agree at random states, with the tidal field merged into the capsule field or applied
-    separately."""
-    cfg, lean, _ = diagrams
-    sys = lean.forces
-    rng = np.random.default_rng(8)
-    fast = sys._fast
-    for merged in (True, False):
-        x = _perturbed_state(lean, rng)
-        pose = fast.capsule_pose(sys._fixed_pose)
-        if not merged:
-            fast.fast.set_quadratic()
-            fast.tidal_merged = False
-        a = np.asarray(fast.generalized_forces(x.tolist(), pose, 2e-9))
-        b = np.asarray(sys.generalized_forces(x, pose[:2], 2e-9))
-        np.testing.assert_allclose(a, b, rtol=0, atol=1e-13 * np.abs(b).max())
-    # put the merged state back for the other tests
-    fast._pose_key = fast._pose_v = None
-    fast.capsule_pose(sys._fixed_pose)
-    assert fast.tidal_merged
+def _contract(ev, tables, R, p):
+    """The compiled contraction (systems.wrench_kernel) of the evaluator's tables at one centre: (B, 6)."""
+    T0, starts, order, rep, exps, upto = ev.moment_tensors()
+    centre, _, Hr, r = tables
+    out = np.zeros((R.shape[0], 6))
+    tensor_contraction(np.ascontiguousarray(R), np.ascontiguousarray(p), centre, T0, starts, order, rep, Hr, exps,
+                       upto, r, np.log(1e-20), out)
+    return out
 
 
-def test_fast_wrench_matches_the_evaluator(diagrams):
-    """FastWrench (tensor rotation of the integrals, shift polynomial to the degree that matters) against the
-    evaluator's moment-point contraction: same wrench to rounding from 1e-7 m to half a lattice step off the
-    centre; a quadratic potential added to the field gives exactly EarthGravityGradient's tidal wrench; a body
-    off the centre goes to the general path (or raises with a quadratic potential)."""
+def test_a_quadratic_potential_gives_the_tidal_wrench(diagrams):
+    """The compiled contraction on the evaluator's own tables (moment tensors rotated by mode products, the shift
+    polynomial to the degree that matters) against the evaluator's moment-point contraction: the same wrench to
+    rounding from 1e-7 m to half a lattice step off the centre; a quadratic potential added to the centre's
+    tables gives exactly EarthGravityGradient's tidal wrench."""
     cfg, lean, _ = diagrams
     ev = lean.gravity.evaluator
-    fw = FastWrench(ev)
     p0 = np.asarray(cfg.gravity.p_KB_K_m, float)
+    idx = ev.field.centre_index(p0)
+    plain = ev.centre_tables(idx)
     rng = np.random.default_rng(3)
     for d in (1e-7, 1e-5, 1e-3, 4e-3):
         R = Rotation.random(3, random_state=rng).as_matrix()
         p = p0 + rng.uniform(-d, d, (3, 3))
-        F1, t1 = fw.wrenches(R, p)
+        assert np.all(np.abs(p - plain[0]) < plain[1])
+        W = _contract(ev, plain, R, p)
         F2, t2 = ev.wrenches(R, p)
-        np.testing.assert_allclose(F1, F2, rtol=0, atol=1e-14 * np.abs(F2).max())
-        np.testing.assert_allclose(t1, t2, rtol=0, atol=1e-13 * 0.05 * np.abs(F2).max())
-    assert fw.num_general_calls == 0
-    F, _ = fw.wrenches(R, p0 + np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.02, 0.0, 0.0]]))
-    assert fw.num_general_calls == 1
+        np.testing.assert_allclose(W[:, :3], F2, rtol=0, atol=1e-14 * np.abs(F2).max())
+        np.testing.assert_allclose(W[:, 3:], t2, rtol=0, atol=1e-13 * 0.05 * np.abs(F2).max())
     # the tidal field as a quadratic potential about Wo (at p0 in K): its wrench is the closed form's
     G = tidal_tensor(cfg.simulation.altitude_m)
-    fq = FastWrench(ev)
-    fq.set_quadratic(G, p0)
+    quad = ev.centre_tables(idx, (G, p0))
     R = Rotation.random(3, random_state=rng).as_matrix()
     p = p0 + rng.uniform(-1e-5, 1e-5, (3, 3))
-    (Fq, tq), (F0, t0) = fq.wrenches(R, p), fw.wrenches(R, p)
+    Wq, W0 = _contract(ev, quad, R, p), _contract(ev, plain, R, p)
     sys = build_fall_diagram(cfg, force_path="reference").earth
     for i, name in enumerate(("A", "B", "C")):
         k = {"A": 0, "B": 1, "C": 2}[name]
         tau_e, f_e = sys.wrench_W(R[i], p[i] - p0, k)
-        np.testing.assert_allclose(Fq[i] - F0[i], f_e, rtol=0, atol=1e-13 * np.abs(f_e).max())
+        np.testing.assert_allclose(Wq[i, :3] - W0[i, :3], f_e, rtol=0, atol=1e-13 * np.abs(f_e).max())
         # the torque: the gravity bodies' second moments are the plant's to 1e-12 of the largest (C's)
-        np.testing.assert_allclose(tq[i] - t0[i], tau_e, rtol=0, atol=1e-12 * np.abs(G).max() * 0.5)
-    assert lean.forces._fast.can_merge and lean.forces._fast.tidal_merged
-    with pytest.raises(LeftCentre):
-        fq.wrenches(R, p0 + np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.02, 0.0, 0.0]]))
+        np.testing.assert_allclose(Wq[i, 3:] - W0[i, 3:], tau_e, rtol=0, atol=1e-12 * np.abs(G).max() * 0.5)
+    assert lean.forces._compiled.can_merge
 
 
 def test_lean_and_reference_diagrams_fall_alike():
@@ -157,49 +140,48 @@ def test_lean_and_reference_diagrams_fall_alike():
     assert a.integrator["num_derivative_evaluations"] == b.integrator["num_derivative_evaluations"]
 
 
-def test_compiled_forces_match_the_float_path(diagrams):
+def test_compiled_forces_match_the_generic_path(diagrams):
     """The compiled kernel (systems.forces_kernel: springs, poses, tidal field, EP force in loops; the capsule's
-    moment tensors rotated by mode products) against the generic object-array path of DetectorForces, an
-    independent formulation, at random states: the tidal field merged or separate, the capsule at rest (R_WK = I)
-    or turned, with suspension damping on A; to 1e-13 of the largest force.  A body beyond the current centre's
-    half cell sends the call back to the Python path (None)."""
+    moment tensors rotated by mode products) against the generic object-array path of DetectorForces (the one
+    AutoDiffXd uses), an independent formulation, at random states: the tidal field merged or separate, the
+    capsule at rest (R_WK = I) or turned, with suspension damping on A; to 1e-13 of the largest force.  Bodies
+    moved to another lattice cell move the expansion centre (the evaluator's tables there) and still match;
+    bodies that straddle two cells send the call to the generic path (False)."""
     if not forces_kernel.AVAILABLE:
-        pytest.skip("numba is not installed: the Python path runs")
-    _, lean, _ = diagrams
+        pytest.skip("numba is not installed: the generic path runs")
+    cfg, _, _ = diagrams
+    lean = build_fall_diagram(cfg)                        # its own system: this test changes its springs
     sys = lean.forces
-    fast = sys._fast
     rng = np.random.default_rng(11)
     v_fixed = np.asarray(sys._fixed_pose, float)
     R0, p0 = v_fixed.reshape(3, 4)[:, :3], v_fixed.reshape(3, 4)[:, 3]
     turned = pose_to_vector12(RigidTransform(RotationMatrix(Rotation.from_rotvec([0.3, -0.2, 0.5]).as_matrix() @ R0),
                                              p0 + 1e-4))
-    saved_law, saved_row = fast.P[0], fast._springs[0].copy()
-    law = saved_law[2]
+    law = sys._springs["A"]
     damped = SpringLaw(points=law.points, k=law.k, c=(3.0, 5.0, 7.0), kt=law.kt, ct=(0.1, 0.15, 0.2))
-    fast.P[0] = (saved_law[0], saved_law[1], damped)
-    sys._springs["A"] = damped                             # the generic path's law too
-    fast._springs[0, 9:12], fast._springs[0, 15:18], fast._springs[0, 18] = (3.0, 5.0, 7.0), (0.1, 0.15, 0.2), 2.0
-    try:
-        for vec, merged in ((v_fixed, True), (v_fixed, False), (turned, False)):
-            fast._pose_key = fast._pose_v = None
-            fast.fast.set_quadratic()
-            fast.tidal_merged = False
-            if not merged:
-                fast._pose_key = [0.0] * 12                 # a pose seen before: the tidal field stays separate
-            pose = fast.capsule_pose(vec)
-            assert fast.tidal_merged == merged
-            x = _perturbed_state(lean, rng)
-            fast.generalized_forces(x.tolist(), pose, 2e-9)        # sets the expansion centre
-            a = fast.compiled_forces(x, pose, 2e-9)
-            b = np.asarray(sys.generalized_forces(x, pose[:2], 2e-9))
-            np.testing.assert_allclose(a, b, rtol=0, atol=1e-13 * np.abs(b).max())
-        x[fast.qC + 4] += 0.01                             # every body 1 cm away: beyond half a lattice step
-        assert fast.compiled_forces(x, pose, 0.0) is None
-    finally:
-        fast.P[0], fast._springs[0] = saved_law, saved_row
-        sys._springs["A"] = law
-        fast._pose_key = fast._pose_v = None
-        fast.fast.set_quadratic()
-        fast.tidal_merged = False
-        fast.capsule_pose(sys._fixed_pose)
-    assert fast.tidal_merged
+    sys._springs["A"] = damped                             # the generic path's law
+    out = np.zeros(sys._nv)
+
+    def compare(comp, x, vec):
+        assert comp.forces(x, vec, 2e-9, out)
+        b = np.asarray(sys.generalized_forces(x, vector12_to_pose(vec), 2e-9))
+        np.testing.assert_allclose(out, b, rtol=0, atol=1e-13 * np.abs(b).max())
+
+    for vec, merged in ((v_fixed, True), (v_fixed, False), (turned, False)):
+        comp = forces_kernel.CompiledForces(sys)
+        comp.set_spring(0, damped)
+        if not merged:
+            comp.set_pose(np.zeros(12))                   # a pose seen before: the tidal field stays separate
+        comp.set_pose(vec)
+        assert comp.tidal_merged == merged
+        compare(comp, _perturbed_state(lean, rng), vec)
+    x = _perturbed_state(lean, rng)
+    compare(comp, x, turned)
+    moves = comp.num_centre_moves
+    lattice = sys._evaluator.field.lattice_m
+    x[sys._qC + 4] += lattice                              # every body one lattice step away: another centre
+    compare(comp, x, turned)
+    assert comp.num_centre_moves == moves + 1
+    x = _perturbed_state(lean, rng)
+    x[lean.relative_blocks()[0].q_start + 3] += lattice         # A a step from C: two cells
+    assert not comp.forces(x, turned, 0.0, out)

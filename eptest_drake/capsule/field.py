@@ -40,6 +40,7 @@ Tested in: tests/test_systems_gravity.py::test_wrench_evaluator_matches_wrench_b
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import Dict, Sequence, Tuple
 
@@ -280,6 +281,74 @@ class WrenchEvaluator:
         EG[j, m, a] = coef * C[g[:, 0], g[:, 1], g[:, 2]]
         EW = (EG.reshape(nd, -1) @ self.L.T).reshape(nd, tb.nm, 3)
         return np.concatenate([EG, EW], axis=2).reshape(nd, tb.nm * 6)
+
+    # ---- the tables of a compiled float contraction (eptest_drake.systems.wrench_kernel.tensor_contraction)
+    def moment_tensors(self):
+        """The bodies' moment tensors for a compiled contraction, built once: ``(T0, starts, order, rep, exps,
+        upto)`` with T0 (B, Σ_k 3^k) the tensors T_k = ∫ x^⊗k dm of orders 0..n of each body in its own frame
+        (flat, row-major, one order after the other; from :meth:`rotated_integrals` at R = I, so the same
+        numbers as this evaluator's contraction), ``starts`` (n + 2,) where each order begins, ``order`` and
+        ``rep`` (nm,) the order of each moment α and the flat index of one index tuple of α within its order,
+        ``exps`` (n_δ, 3) the shift exponents δ by degree and ``upto`` (N,) the number of rows of degree ≤ k.
+
+        Source: textbook tensor algebra (a rotated body's moments are its moment tensor rotated index by index).
+        Tested in: tests/test_detector_forces.py::test_compiled_forces_match_the_generic_path
+        """
+        if getattr(self, "_moment_tensors", None) is None:
+            n, tb = self.n, self.tb
+            B = self.num_bodies
+            J0 = self.rotated_integrals(np.broadcast_to(np.eye(3), (B, 3, 3)).copy())
+            starts = np.concatenate([[0], np.cumsum([3 ** k for k in range(n + 1)])]).astype(np.int64)
+            T0 = np.zeros((B, int(starts[-1])))
+            for k in range(n + 1):
+                for j, t in enumerate(itertools.product(range(3), repeat=k)):
+                    T0[:, starts[k] + j] = J0[:, tb.pos[(t.count(0), t.count(1), t.count(2))]]
+            rep = np.zeros(tb.nm, dtype=np.int64)
+            order = np.zeros(tb.nm, dtype=np.int64)
+            for m, al in enumerate(tb.alphas):
+                t = (0,) * al[0] + (1,) * al[1] + (2,) * al[2]
+                order[m] = len(t)
+                rep[m] = sum(d * 3 ** (len(t) - 1 - i) for i, d in enumerate(t))
+            deg = self.deltas.sum(axis=1)
+            upto = np.array([int(np.sum(deg <= k)) for k in range(self.N)], dtype=np.int64)
+            self._moment_tensors = (T0, starts, order, rep, np.ascontiguousarray(self.deltas, dtype=np.int64), upto)
+        return self._moment_tensors
+
+    def centre_tables(self, index, quadratic=None):
+        """The centre ``index``'s tables for a compiled contraction: ``(centre (3,) [m], half cell [m], Hr (nm,
+        n_δ·6), r [m])``: the lattice point, half a lattice step (less 1e-9 of it: a body within it of the
+        centre is this centre's), the weights :meth:`H` by shift row (Y = J_K Hr, wrench = Σ_r d^δ_r Y[r]) and
+        the distance to the nearest lump (the radius of convergence there).  ``quadratic``: ``(Γ_K (3, 3)
+        [1/s²], x0_K (3,) [m])`` of a potential ½ (x − x0)ᵀ Γ (x − x0) added to the capsule's (a uniform-gradient
+        field fixed in K, whose wrench the contraction gives exactly), or None.
+
+        Source: as :class:`WrenchEvaluator` (the quadratic potential's Taylor coefficients: textbook).
+        Tested in: tests/test_detector_forces.py::test_a_quadratic_potential_gives_the_tidal_wrench
+        """
+        f = self.field
+        c = f.centre(index)
+        H = self.H(index)
+        if quadratic is not None:
+            H = H + self.H_from_coefficients(self._quadratic_coefficients(c, *quadratic))
+        nm = self.tb.nm
+        Hr = np.ascontiguousarray(H.reshape(-1, nm, 6).transpose(1, 0, 2).reshape(nm, -1))
+        r = float(np.sqrt(np.min(np.sum((f.p_KL_K - np.asarray(c)) ** 2, axis=1))))
+        return np.array(c, dtype=float), 0.5 * f.lattice_m * (1.0 - 1e-9), Hr, r
+
+    def _quadratic_coefficients(self, c, Gamma_K, x0_K) -> np.ndarray:
+        """Taylor coefficients (N+1,)^3 about ``c`` of U = ½ (x − x0)ᵀ Γ (x − x0) (C[γ] = ∂^γ U/γ!)."""
+        G, x0 = np.asarray(Gamma_K, float).reshape(3, 3), np.asarray(x0_K, float).reshape(3)
+        C = np.zeros((self.N + 1,) * 3)
+        e = np.asarray(c, float) - x0
+        Ge = G @ e
+        C[0, 0, 0] = 0.5 * e @ Ge
+        eye = np.eye(3, dtype=int)
+        for i in range(3):
+            C[tuple(eye[i])] = Ge[i]
+            C[tuple(2 * eye[i])] = 0.5 * G[i, i]
+            for j in range(i + 1, 3):
+                C[tuple(eye[i] + eye[j])] = G[i, j]
+        return C
 
     def rotated_integrals(self, R_KB) -> np.ndarray:
         """J_K[α] (B, nm) for orientations R_KB (B, 3, 3), exact orders 0 and 1 (the bodies' own mass and first
