@@ -132,3 +132,38 @@ def test_a_binary_config_is_refused_in_one_line(capsys, tmp_path):
     f.write_bytes(bytes(range(256)))
     rc, _, err = _run(capsys, ["config", "--config", str(f)])
     assert rc == 2 and len(err) == 1 and err[0].startswith("error: --config:") and "UTF-8" in err[0]
+
+
+def test_version_and_help_import_no_command():
+    """The CLI imports a command's module only after parsing: ``--version`` (in a fresh interpreter) loads
+    neither Drake, Dask, matplotlib, numba nor any command module, and ``config`` no Drake system, Dask or
+    matplotlib."""
+    import subprocess
+    import sys
+
+    probe = ("import sys\nfrom eptest_drake.app.cli import main\ntry:\n    main({argv})\nexcept SystemExit:\n    pass\n"
+             "heavy = ('pydrake', 'dask', 'distributed', 'matplotlib', 'numba', 'eptest_drake.app.commands', "
+             "'eptest_drake.systems', 'eptest_drake.analysis')\n"
+             "print(sorted({{m.split('.')[0] if not m.startswith('eptest_drake') else '.'.join(m.split('.')[:3]) "
+             "for m in sys.modules if m.startswith(heavy)}}))\n")
+    for argv, allowed in ((["--version"], set()), (["config"], {"pydrake"})):
+        r = subprocess.run([sys.executable, "-c", probe.format(argv=argv)], capture_output=True, text=True, timeout=300)
+        loaded = set(eval(r.stdout.strip().splitlines()[-1]))
+        assert loaded <= allowed, (argv, loaded)
+
+
+def test_bench_startup_measures_child_cpu_time():
+    """``bench startup``'s measure is the children's CPU time: a child that burns 0.3 s of CPU is measured at
+    ≥ 0.3 s; a failing child is an error; the ratios are the measured times' quotients."""
+    import sys
+
+    from eptest_drake.app.bench_startup import bench_startup, child_cpu_s
+
+    burn = "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.3:\n    pass\n"
+    cpu, wall = child_cpu_s([sys.executable, "-c", burn])
+    assert cpu >= 0.3 and wall >= 0.3
+    with pytest.raises(RuntimeError):
+        child_cpu_s([sys.executable, "-c", "raise SystemExit(3)"])
+    b = bench_startup(repeats=1)
+    assert b["version_ratio"] == b["version_cpu_s"] / b["numpy_cpu_s"]
+    assert b["config_ratio"] == b["config_cpu_s"] / b["numpy_cpu_s"] and b["targets"]["config_ratio"] == 6.0

@@ -8,7 +8,7 @@ commensurability), ``simulate`` (Figures 10-12, the EP estimate), ``campaign`` (
 campaign reaches at 95 % and the falls the goal needs), ``sweep`` (release tolerances on Dask; with
 ``--param PATH=START:STOP:N`` a scan of any numeric config field), ``design`` (the spin rate and package
 inertia that maximise the commensurability margin), ``report`` (the main job: everything, one HTML/Markdown
-page), ``golden`` (headline numbers vs the golden file), ``bench gravity|modes|simulate|sweep|map|campaign``
+page), ``golden`` (headline numbers vs the golden file), ``bench gravity|modes|simulate|sweep|map|campaign|startup``
 (timings with ratios against baselines measured in the same run).
 Every command writes the effective configuration (``config.yaml``) beside its outputs in ``--out``
 (default ``out/``) and with ``--json`` prints its result as JSON on stdout; progress goes to stderr (one bar
@@ -108,6 +108,8 @@ def _cmd_golden(cfg, out, args):
 
 
 def _cmd_bench(cfg, out, args):
+    if args.what == "startup":
+        return _load(".bench_startup").bench_startup(cfg, progress=_progress)
     bench = _load(".bench")
     if args.what == "gravity":
         return bench.bench_gravity(cfg, progress=_progress)
@@ -240,7 +242,8 @@ def _parser() -> argparse.ArgumentParser:
                        ("simulate", "the full Diagram's fall against the bare plant's"),
                        ("sweep", "the same small sweep on 1 worker and on N"),
                        ("map", "the interior map's kernel on 1e4 points vs the per-point engine and brute force"),
-                       ("campaign", "falls per minute with every source on, 1 worker and N")):
+                       ("campaign", "falls per minute with every source on, 1 worker and N"),
+                       ("startup", "CPU time of --version and of config against python -c 'import numpy'")):
         bsub.add_parser(what, help=text, description=f"bench {what}: {text}; ratios against a baseline measured "
                         "in the same run.", epilog="Writes nothing; prints its timings (JSON with --json).",
                         parents=[common])
