@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from typing import Callable, Dict, Optional
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 
 from eptest_drake.config import FIXED_STEP_ONLY_SCHEMES, ConfigError
@@ -150,7 +151,11 @@ def run_fall(cfg, *, fd=None, duration_s: Optional[float] = None, eta: Optional[
     X = np.zeros((n, nx))
     grav = None
     if record_gravity and "gravity_per_order" in ports:
-        grav = np.zeros((n, ports["gravity_per_order"].size()))
+        # the per-order diagnostics are computed after the fall, batched over the samples, from the bodies'
+        # poses in K recorded at each sample (the same inputs as the port's, one evaluation for the record)
+        gctx = fd.gravity.GetMyContextFromRoot(ctx)
+        B = len(fd.gravity.bodies)
+        R_KB, p_KB = np.zeros((n, B, 3, 3)), np.zeros((n, B, 3))
     t0 = time.perf_counter()
     next_report = 0.1
     for i in range(n):
@@ -168,8 +173,8 @@ def run_fall(cfg, *, fd=None, duration_s: Optional[float] = None, eta: Optional[
         br[i] = ports["bridge"].Eval(ctx)
         acc_out[i] = ports["differential_acceleration"].Eval(ctx)[0]
         X[i] = ports["plant_state"].Eval(ctx)
-        if grav is not None:
-            grav[i] = ports["gravity_per_order"].Eval(ctx)
+        if record_gravity and "gravity_per_order" in ports:
+            _, R_KB[i], p_KB[i] = fd.gravity.body_states(gctx)
         if progress and i:
             line = None
             if t[i] >= next_report * T - 1e-12:
@@ -177,6 +182,8 @@ def run_fall(cfg, *, fd=None, duration_s: Optional[float] = None, eta: Optional[
                         f"wall {time.perf_counter() - t0:.1f} s")
                 next_report += 0.1
             advance(progress, "fall", T if i == n - 1 else float(t[i]), T, "s simulated", line)
+    if record_gravity and "gravity_per_order" in ports:
+        grav = fd.gravity.per_order(R_KB, p_KB)
     wall = time.perf_counter() - t0
     R_WC = attitudes_from_states(fd, X)
     info = {"name": name, "step_s": h, "fixed_step": fixed, "accuracy": None if fixed else acc,
@@ -189,23 +196,9 @@ def run_fall(cfg, *, fd=None, duration_s: Optional[float] = None, eta: Optional[
 
 def attitudes_from_states(fd, X) -> np.ndarray:
     """R_WC (n, 3, 3) from C's quaternion q_WC = (w, x, y, z) in the sampled plant states X (n, nx), normalised
-    first: the rotation matrix of a unit quaternion, R = (w² − |v|²) I + 2 v vᵀ + 2 w [v]× written out.
+    first (scipy's :class:`~scipy.spatial.transform.Rotation`, scalar first).
 
-    Source: textbook closed form (rotation matrix of a unit quaternion).
     Tested in: tests/test_simulate.py::test_attitudes_match_drakes_rotation_matrix
     """
     b = [b for b in fd.detector.joint_blocks() if b.detector == 0 and b.body == "C"][0]
-    q = X[:, b.q_start:b.q_start + 4]
-    q = q / np.linalg.norm(q, axis=1, keepdims=True)
-    w, x, y, z = q.T
-    R = np.empty((X.shape[0], 3, 3))
-    R[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    R[:, 0, 1] = 2 * (x * y - w * z)
-    R[:, 0, 2] = 2 * (x * z + w * y)
-    R[:, 1, 0] = 2 * (x * y + w * z)
-    R[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    R[:, 1, 2] = 2 * (y * z - w * x)
-    R[:, 2, 0] = 2 * (x * z - w * y)
-    R[:, 2, 1] = 2 * (y * z + w * x)
-    R[:, 2, 2] = 1 - 2 * (x * x + y * y)
-    return R
+    return Rotation.from_quat(X[:, b.q_start:b.q_start + 4], scalar_first=True).as_matrix().reshape(-1, 3, 3)

@@ -186,7 +186,7 @@ def MultipoleGravity_(T):
             return [b.name for b in self._bodies]
 
         # ---- calculations
-        def _body_states(self, context):
+        def body_states(self, context):
             """(R_WK (3, 3), R_KB (B, 3, 3), p_KBo_K (B, 3) [m]) of the bodies in the context (the rows of
             ``(p_WBo − p_WKo) @ R_WK`` are R_WKᵀ (p_WBo − p_WKo))."""
             poses = self._body_poses_port.Eval(context)
@@ -197,17 +197,28 @@ def MultipoleGravity_(T):
             return R_WK, R_KB, p_KB
 
         def CalcSpatialForces(self, context, output):
-            R_WK, R_KB, p_KB = self._body_states(context)
+            R_WK, R_KB, p_KB = self.body_states(context)
             F, tau = self._evaluator.wrenches(R_KB, p_KB)
             F_W, tau_W = F @ R_WK.T, tau @ R_WK.T
             output.set_value([make_spatial_force(T, b.body_index, self._zero, tau_W[i], F_W[i])
                               for i, b in enumerate(self._bodies)])
 
+        def per_order(self, R_KB, p_KB):
+            """The ``per_order`` output for the bodies at ``R_KB`` (..., B, 3, 3) and ``p_KB`` (..., B, 3) [m]
+            in K: (..., B (n+1) 6), per body and order the torque about Bo and the force, both in the body frame
+            [N m, N].  Leading axes batch several samples into one evaluation (the per-order diagnostics of a
+            whole fall, computed after it from the states recorded at its samples)."""
+            R_KB, p_KB = np.asarray(R_KB), np.asarray(p_KB)
+            lead, B = R_KB.shape[:-3], R_KB.shape[-3]
+            R = R_KB.reshape(-1, 3, 3)
+            rows = None if not lead else np.tile(np.arange(B), R.shape[0] // B)
+            F, tau = self._evaluator.wrenches(R, p_KB.reshape(-1, 3), per_order=True, rows=rows)   # in K
+            F_B, tau_B = F @ R, tau @ R                                                 # each row: R_KB^T v
+            return np.concatenate([tau_B, F_B], axis=2).reshape(*lead, B * (self._n + 1) * 6)
+
         def CalcPerOrder(self, context, output):
-            _, R_KB, p_KB = self._body_states(context)
-            F, tau = self._evaluator.wrenches(R_KB, p_KB, per_order=True)        # (B, n+1, 3) in K
-            F_B, tau_B = F @ R_KB, tau @ R_KB                                     # each row: R_KB^T v
-            output.SetFromVector(np.concatenate([tau_B, F_B], axis=2).reshape(-1))
+            _, R_KB, p_KB = self.body_states(context)
+            output.SetFromVector(self.per_order(R_KB, p_KB))
 
     return Impl
 

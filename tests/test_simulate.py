@@ -112,6 +112,24 @@ def test_attitudes_match_drakes_rotation_matrix():
         assert np.abs(Ri - Rd).max() < 1e-14
 
 
+def test_per_order_gravity_after_the_fall_matches_the_port_at_each_sample():
+    """The per-order gravity diagnostics of a fall, computed after it in one batch from the bodies' poses
+    recorded at each sample, against the Diagram's ``gravity_per_order`` port evaluated at that sample's state
+    and time: within 1e-13 of the largest entry (the same inputs; only the batching of the products differs)."""
+    cfg = default_config()
+    fd = build_fall_diagram(cfg)
+    rec = run_fall(cfg, fd=fd, duration_s=1.0, progress=None, springs="relaxed", record_gravity=True)
+    assert rec.gravity.shape == (rec.t.size, fd.outputs["gravity_per_order"].size())
+    ctx = fd.release_context(springs="relaxed")
+    pc = fd.plant.GetMyMutableContextFromRoot(ctx)
+    for i in (0, 37, rec.t.size - 1):
+        ctx.SetTime(rec.t[i])
+        fd.plant.SetPositionsAndVelocities(pc, rec.x[i])
+        port = np.asarray(fd.outputs["gravity_per_order"].Eval(ctx))
+        np.testing.assert_allclose(rec.gravity[i], port, rtol=0, atol=1e-13 * np.abs(port).max())
+    assert np.abs(rec.gravity[-1] - rec.gravity[0]).max() > 1e-6 * np.abs(rec.gravity[0]).max()   # it moved
+
+
 def test_step_convergence_shrinks_at_the_schemes_order():
     """The default RK3 in its asymptotic range: halving the step divides the change of y_A − y_B by 2³ (the
     paper's relaxed release rings the 42-50 Hz modes, ωh ≤ 0.3 at 1 ms and below; measured 7.9)."""

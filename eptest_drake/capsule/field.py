@@ -350,39 +350,44 @@ class WrenchEvaluator:
                 C[tuple(eye[i] + eye[j])] = G[i, j]
         return C
 
-    def rotated_integrals(self, R_KB) -> np.ndarray:
+    def rotated_integrals(self, R_KB, rows=None) -> np.ndarray:
         """J_K[α] (B, nm) for orientations R_KB (B, 3, 3), exact orders 0 and 1 (the bodies' own mass and first
         moments; see :class:`~eptest_drake.model.moment_points.MomentPointSet`).  Object arrays in, object arrays out.
+        ``rows``: which body each orientation is (R,) (default: the bodies in order, R = B): several samples of
+        the same bodies in one call.
 
         Source: moment matching (:mod:`eptest_drake.model.moment_points`).
         Tested in: tests/test_systems_gravity.py::test_moment_point_set_reproduces_integrals
         """
         n = self.n
-        x = self.rho @ np.swapaxes(R_KB, 1, 2)                              # (B, P, 3) = R_KB ρ_j
+        rho, w, m, J1 = ((self.rho, self.w, self.m, self.J1) if rows is None else
+                         (self.rho[rows], self.w[rows], self.m[rows], self.J1[rows]))
+        x = rho @ np.swapaxes(R_KB, 1, 2)                                   # (B, P, 3) = R_KB ρ_j
         Bn, P = x.shape[0], x.shape[1]
         n1 = n + 1
         pw = np.empty((Bn, P, 3, n1), dtype=x.dtype)
         pw[..., 0] = 1.0
         pw[..., 1:] = np.cumprod(np.broadcast_to(x[..., None], (Bn, P, 3, n)), axis=-1)
         # J_K[i, j, k] = Σ_p w_p x^i y^j z^k as a batched (outer product, matmul), then gather |α| ≤ n
-        Q = (self.w[:, :, None, None] * pw[:, :, 0, :, None] * pw[:, :, 1, None, :]).reshape(Bn, P, n1 * n1)
+        Q = (w[:, :, None, None] * pw[:, :, 0, :, None] * pw[:, :, 1, None, :]).reshape(Bn, P, n1 * n1)
         JK = (np.swapaxes(Q, 1, 2) @ pw[:, :, 2, :]).reshape(Bn, -1)[:, self.flat_alpha]
-        JK[:, 0] = self.m
+        JK[:, 0] = m
         if n >= 1:
-            JK[:, 1:4] = (R_KB @ self.J1[:, :, None])[:, :, 0]
+            JK[:, 1:4] = (R_KB @ J1[:, :, None])[:, :, 0]
         return JK
 
-    def wrenches(self, R_KB, p_KB, *, per_order: bool = False):
+    def wrenches(self, R_KB, p_KB, *, per_order: bool = False, rows=None):
         """Gravity wrench on every body, in K.
 
         ``R_KB`` (B, 3, 3) and ``p_KB`` (B, 3) [m]: the bodies' orientations and origins in K (float arrays, or
         object arrays of AutoDiffXd).  Returns ``(F_Bo_K, τ_Bo_K)`` [N], [N m about Bo]: each (B, 3) summed over
-        orders 0 … n, or with ``per_order`` each (B, n + 1, 3), the part of order k in row k.
+        orders 0 … n, or with ``per_order`` each (B, n + 1, 3), the part of order k in row k.  ``rows``: which body
+        each row is (see :meth:`rotated_integrals`; several samples of the bodies in one call).
         """
         f, tb = self.field, self.tb
         R_KB, p_KB = np.asarray(R_KB), np.asarray(p_KB)
         q = np.rint((_values(p_KB) - f.anchor_K) / f.lattice_m).astype(int)       # lattice indices (values)
-        JK = self.rotated_integrals(R_KB)
+        JK = self.rotated_integrals(R_KB, rows)
         N = self.N
         dl = self.deltas
         dtype = np.result_type(JK, p_KB)
