@@ -41,7 +41,7 @@ import numpy as np
 from .multipole_gravity import vector12_to_pose
 from .wrench_kernel import AVAILABLE, numba, tensor_contraction
 
-__all__ = ["AVAILABLE", "CompiledForces", "N_INTS", "N_PARAMS"]
+__all__ = ["AVAILABLE", "CompiledForces", "N_INTS", "N_PARAMS", "warm_up"]
 
 #: sizes of the packed kernel arguments (module docstring)
 N_INTS, N_PARAMS = 17, 107
@@ -415,3 +415,16 @@ class CompiledForces:
             return True
         return self.ev is not None and self._move_centre(x) and generalized_forces(
             x, self.ints, self.params, self.T0, self.Hr, self.itab, out)
+
+
+def warm_up() -> bool:
+    """Compile the kernels (or load them from numba's cache) with one call on placeholder arguments of the
+    types the fall uses: a process that will run falls (a Dask worker at its start) pays that once, before its
+    first case.  Returns True."""
+    x = np.zeros(20)
+    x[0] = 1.0                                        # a unit quaternion for C; no springs, capsule or tidal field
+    ints = np.zeros(N_INTS, dtype=np.int64)
+    ints[1] = 12
+    generalized_forces(x, ints, np.zeros(N_PARAMS), np.zeros((3, 1)), np.zeros((1, 6)), np.zeros(1, dtype=np.int64),
+                       np.zeros(12))
+    return True

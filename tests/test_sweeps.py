@@ -588,3 +588,17 @@ def test_code_fingerprint_covers_every_module_a_case_runs():
     assert ran <= covered, sorted(str(p) for p in ran - covered)
     assert len({f for _, f in files}) == len(files)
     assert not any("app" in Path(n).parts for n, _ in files)
+
+
+def _compiled_kernel_signatures() -> int:
+    from eptest_drake.systems import forces_kernel
+
+    return len(forces_kernel.generalized_forces.signatures)
+
+
+def test_a_cluster_worker_compiles_the_kernels_before_any_case():
+    """A worker of the engine's cluster has the force kernel compiled (or loaded from the cache) as soon as the
+    cluster is up, before it ran any case."""
+    with S.Cluster(1, None) as c:
+        counts = c.client.run(_compiled_kernel_signatures)
+    assert counts and all(n >= 1 for n in counts.values()), counts

@@ -24,10 +24,11 @@ from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
-from distributed import Client, LocalCluster, as_completed
+from distributed import Client, LocalCluster, WorkerPlugin, as_completed
 from distributed.comm import parse_address
 
 from eptest_drake.progress import advance
+from eptest_drake.systems import forces_kernel
 
 from .cases import Case, Sweep, SweepError, effective_config
 from .metrics import RESULT_KEYS, run_case
@@ -65,6 +66,17 @@ def warm_up() -> bool:
     """A no-op task (run on every worker with ``client.run``): the worker has imported this package, and
     pydrake with it, before anything is timed."""
     return True
+
+
+class CompiledKernels(WorkerPlugin):
+    """A Dask worker plugin: each worker compiles the fall's force kernels (or loads them from numba's cache)
+    when it starts, or when the plugin is registered with a running worker, before its first case
+    (:func:`eptest_drake.systems.forces_kernel.warm_up`)."""
+
+    name = "eptest-drake-compiled-kernels"
+
+    def setup(self, worker):
+        forces_kernel.warm_up()
 
 
 class SchedulerError(SweepError):
@@ -123,7 +135,8 @@ def _sigint_ignored():
 
 class Cluster:
     """A Dask client on a local cluster (``workers`` processes, one thread each) or on ``scheduler``; a context
-    manager that closes what it started, quietly (Dask's shutdown logging is silenced)."""
+    manager that closes what it started, quietly (Dask's shutdown logging is silenced).  Its workers compile the
+    force kernels at start (:class:`CompiledKernels`)."""
 
     def __init__(self, workers: Optional[int], scheduler: Optional[str]):
         self.cluster = None
@@ -140,6 +153,7 @@ class Cluster:
                 self.cluster = LocalCluster(n_workers=n, processes=True, threads_per_worker=1,
                                             silence_logs=logging.ERROR, dashboard_address=":0")
             self.client = Client(self.cluster)
+        self.client.register_plugin(CompiledKernels())     # every worker compiles the kernels before its first case
 
     def close(self):
         with _quiet_dask():
