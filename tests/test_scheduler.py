@@ -116,7 +116,7 @@ def test_a_foreign_scheduler_is_refused_in_one_line_within_30_s(fake_scheduler, 
 
 def test_an_inproc_address_of_no_listener_is_refused_at_once():
     t0 = time.monotonic()
-    with pytest.raises(S.SchedulerError, match="^scheduler: nothing listens at 'inproc://nowhere' in this process"):
+    with pytest.raises(sweeps.SchedulerError, match="^scheduler: nothing listens at 'inproc://nowhere' in this process"):
         sweeps.check_scheduler("inproc://nowhere")
     assert time.monotonic() - t0 < 1.0
 

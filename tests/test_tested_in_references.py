@@ -47,6 +47,8 @@ def test_the_core_names_its_tests():
 
 
 def test_every_named_test_exists():
+    """One test over every module and page: each names only tests that exist (the failure lists them all)."""
     bad = [f"{path.relative_to(ROOT)} names tests that do not exist: {', '.join(missing)}"
            for path in _sources() if (missing := _missing(path.read_text(encoding="utf-8")))]
+    assert len(list(_sources())) > 100
     assert not bad, "\n".join(bad)

@@ -30,11 +30,12 @@ from typing import Callable, Dict, List, Optional, Sequence
 import dask
 import msgpack
 import numpy as np
-from distributed import Client, LocalCluster, as_completed
+from distributed import Client, LocalCluster, WorkerPlugin, as_completed
 from distributed.comm import parse_address
 from distributed.comm.inproc import global_manager as _inproc
 
 from eptest_drake.progress import advance
+from eptest_drake.systems import forces_kernel
 
 from .cases import Case, Sweep, SweepError, effective_config
 from .metrics import RESULT_KEYS, run_case
@@ -74,8 +75,22 @@ def warm_up() -> bool:
     return True
 
 
+class CompiledKernels(WorkerPlugin):
+    """A Dask worker plugin: each worker compiles the fall's force kernels (or loads them from numba's cache)
+    when it starts, or when the plugin is registered with a running worker, before its first case
+    (:func:`eptest_drake.systems.forces_kernel.warm_up`)."""
+
+    name = "eptest-drake-compiled-kernels"
+
+    def setup(self, worker):
+        forces_kernel.warm_up()
+
+
 class SchedulerError(SweepError):
     """The scheduler address cannot be used (malformed, or nothing answers there); names ``scheduler``."""
+
+    #: the message names the command-line option ``--scheduler``, not a configuration field
+    names_option = True
 
 
 #: How long a scheduler has to send Dask's handshake once it accepted the connection [s].
@@ -255,7 +270,8 @@ _QUIET_TRACKER = "ignore::UserWarning:multiprocessing.resource_tracker"
 
 class Cluster:
     """A Dask client on a local cluster (``workers`` processes, one thread each) or on ``scheduler``; a context
-    manager that closes what it started, quietly (Dask's shutdown logging is silenced, and stays so).
+    manager that closes what it started, quietly (Dask's shutdown logging is silenced, and stays so).  Its
+    workers compile the force kernels at start (:class:`CompiledKernels`).
 
     The local cluster listens on 127.0.0.1 only (scheduler, workers, nannies and the dashboard); its scratch
     space (Dask's ``local_directory``) is ``local_directory`` (default :func:`_scratch_dir` of no store: a
@@ -292,6 +308,7 @@ class Cluster:
                         self.cluster.close()
                 shutil.rmtree(self.scratch, ignore_errors=True)
                 raise
+        self.client.register_plugin(CompiledKernels())     # every worker compiles the kernels before its first case
 
     def close(self):
         # the loggers stay at CRITICAL: a worker's last heartbeat, handled after the close returned, is not news
