@@ -8,7 +8,7 @@ and keeps the arrays the figures need.
 
 Compensation samples (``gravity.compensation.objective``): ``"path"``, the path's samples (a single point for a
 detector at rest in the capsule); ``"allowed_volume"``, a grid of step 4 × ``gravity.map.spacing_m`` over the
-allowed volume where the map trusts the series.
+accessible volume (the detector's envelope inside the allowed volume) where the map trusts the series.
 
 Source: the modules above.  Tested in: tests/test_capsule_design.py::test_design_reports_map_path_and_compensation.
 """
@@ -39,7 +39,7 @@ __all__ = ["capsule_design", "map_summary", "volume_samples"]
 
 
 def volume_samples(cfg, lumps, r_max, factor: int = 4) -> np.ndarray:
-    """(P, 3) grid points [m] of step ``factor`` × the map spacing inside the allowed volume where the map
+    """(P, 3) grid points [m] of step ``factor`` × the map spacing inside the accessible volume where the map
     trusts the series."""
     c, h = cfg.gravity.capsule, factor * cfg.gravity.map.spacing_m
     s = h * np.arange(-int(c.radius_m / h), int(c.radius_m / h) + 1)

@@ -11,9 +11,13 @@ quadrature template g cos φ, :func:`eptest_drake.analysis.spectra.fit_lines`) a
 term: its magnitude over both templates, in g.  For a detector at rest in the capsule this is |C₁(0)|, the
 gravity command's ``differential_P1_accel_g`` (tested).
 
-The largest release speed along a direction u: the path with ``release_velocity_K_m_s`` = s u must stay in the
-allowed volume where the map trusts the series (:func:`eptest_drake.capsule.interior_map.reachable`), and its term must
-not exceed the limit; s is found by bisection (the geometric bound first, then the goal within it).
+The largest release speed along a direction u is a requirement on the release: the path with
+``release_velocity_K_m_s`` = s u must keep the detector's envelope in the accessible volume
+(:mod:`eptest_drake.capsule.accessible`), and its term must not exceed its allocation (the goal, or in the budget
+what the goal leaves after the other terms); s is found by bisection (the geometric bound first, then the
+allocation within it), and ``limited_by`` says which binds first.  Where the path takes the bodies beyond the
+series' trusted ratio the term is evaluated with the order raised or by brute force
+(:mod:`eptest_drake.capsule.series_order`), so the model's trust limit is never reported as a speed.
 
 Source: the gravity engine along a path (this module); the EP fit of :mod:`eptest_drake.analysis.simulate`.
 Tested in: tests/test_capsule_path.py::test_path_term_at_rest_is_the_fixed_location_term,
@@ -30,6 +34,7 @@ import numpy as np
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.capsule.motion import capsule_motion, path_times
 from eptest_drake.capsule.interior_map import goal_accel_g, in_allowed_volume, map_bodies, pair_p1, reachable
+from eptest_drake.capsule.series_order import WallSeries
 from eptest_drake.model.p1_field import p1_at
 
 from .spectra import fit_lines
@@ -56,7 +61,19 @@ def path_p1(cfg, lumps=None, bodies=None, rate_hz: float = 10.0) -> dict:
     p = motion.p_KB(t)
     R = motion.R_WK(t) if motion.rotates else None
     c = p1_at(lumps.p_KL_K, lumps.mass_kg, p, {k: v[0] for k, v in bodies.items()}, cfg.gravity.max_order, R_WK=R)
-    return {"t": t, "p_KB": p, "C1": pair_p1(c), "per_order": c["A"] - c["B"], "at_rest": motion.at_rest}
+    C1 = pair_p1(c)
+    # samples where the fixed-order series is not trusted but the bodies fit: the order raised (or brute force)
+    r_pair = max(bodies[k][1] for k in ("A", "B"))
+    trusted, _ = reachable(cfg, p, r_pair, lumps, cfg.gravity.map.max_series_ratio)
+    fits, _ = reachable(cfg, p, r_pair, lumps, 1.0)
+    wall = np.flatnonzero(fits & ~trusted)
+    if wall.size:
+        ws = WallSeries(cfg, lumps)
+        for i in wall:
+            v = ws.evaluate(p[i], None if R is None else R[i])["C1"]
+            C1[i] = np.nan if v is None else v
+    return {"t": t, "p_KB": p, "C1": C1, "per_order": c["A"] - c["B"], "at_rest": motion.at_rest,
+            "n_wall_samples": int(wall.size)}
 
 
 def path_fit(cfg, t, C1, sample_rate_hz: float | None = None) -> dict:
@@ -87,9 +104,7 @@ def path_term(cfg, lumps=None, bodies=None) -> dict:
     amp = np.abs(pp["C1"])
     j = int(np.argmax(amp))
     fit = path_fit(cfg, pp["t"], pp["C1"])
-    r_max = max(v[1] for v in bodies.values())
-    ok, _ = reachable(cfg, pp["p_KB"], r_max, lumps, cfg.gravity.map.max_series_ratio)
-    ok &= in_allowed_volume(cfg, pp["p_KB"])
+    ok = in_allowed_volume(cfg, pp["p_KB"])
     return {"at_rest": bool(pp["at_rest"]), "profile": cfg.simulation.capsule_motion.profile,
             "duration_s": float(cfg.simulation.duration_s), "n_samples": int(pp["t"].size),
             "start_m": [float(v) for v in pp["p_KB"][0]], "end_m": [float(v) for v in pp["p_KB"][-1]],
@@ -101,13 +116,11 @@ def path_term(cfg, lumps=None, bodies=None) -> dict:
             "t_s": pp["t"].tolist(), "p_KB_m": pp["p_KB"].tolist(), "accel_g": amp.tolist()}
 
 
-def _inside(cfg, lumps, r_max, v_K, rate_hz=2.0):
+def _inside(cfg, v_K, rate_hz=2.0):
+    """The path released at ``v_K`` keeps the detector's envelope in the allowed volume the whole fall."""
     c = _with_release(cfg, v_K)
-    m = capsule_motion(c)
-    t = path_times(cfg.simulation.duration_s, rate_hz)
-    p = m.p_KB(t)
-    ok, _ = reachable(c, p, r_max, lumps, cfg.gravity.map.max_series_ratio)
-    return bool(np.all(ok & in_allowed_volume(c, p)))
+    p = capsule_motion(c).p_KB(path_times(cfg.simulation.duration_s, rate_hz))
+    return bool(np.all(in_allowed_volume(c, p)))
 
 
 def _bisect(pred, lo, hi, rel=1e-3):
@@ -118,16 +131,22 @@ def _bisect(pred, lo, hi, rel=1e-3):
     return lo
 
 
+#: ``max_release_speed``'s ``limited_by``: the path's term reaches its allocation; the detector's envelope reaches
+#: the accessible volume's boundary first; the term exceeds the allocation even with no release velocity.
+LIMITS = ("allocation", "accessible-volume boundary", "at rest")
+
+
 def max_release_speed(cfg, limit_g: float | None = None, lumps=None, bodies=None, directions=DIRECTIONS_K) -> dict:
     """The largest release speed relative to the capsule [m/s] along each direction of K (module docstring):
     ``{"limit_g", "directions": [{"direction_K", "speed_m_s", "limited_by", "path_accel_g"}],
-    "min_speed_m_s", "worst_direction_K"}``; ``limited_by`` is ``"allowed volume"`` (the path leaves the volume
-    the map trusts) or ``"goal"`` (the path's term reaches ``limit_g``, default the η goal as an acceleration),
-    or ``"at rest"`` when the term exceeds the limit even without a release velocity."""
+    "min_speed_m_s", "worst_direction_K", "limited_by"}``; ``limited_by`` (:data:`LIMITS`) is ``"allocation"``
+    (the path's f_s term reaches ``limit_g``, its allocation; default the η goal as an acceleration),
+    ``"accessible-volume boundary"`` (the detector's envelope reaches the allowed volume's boundary first) or
+    ``"at rest"`` (the term exceeds the allocation even without a release velocity).  The series' trust is not
+    a limit: near the walls the path's term is evaluated with the order raised or by brute force."""
     lumps = capsule_lumps(cfg.gravity.capsule) if lumps is None else lumps
     bodies = map_bodies(cfg) if bodies is None else bodies
     limit = goal_accel_g(cfg) if limit_g is None else float(limit_g)
-    r_max = max(v[1] for v in bodies.values())
     c = cfg.gravity.capsule
     s_hi = 2.0 * max(c.radius_m, c.height_m) / cfg.simulation.duration_s
     v0 = np.asarray(cfg.simulation.capsule_motion.release_velocity_K_m_s, dtype=float)
@@ -140,22 +159,23 @@ def max_release_speed(cfg, limit_g: float | None = None, lumps=None, bodies=None
     out = []
     for u in directions:
         u = np.asarray(u, dtype=float)
-        if not _inside(cfg, lumps, r_max, v0):
-            out.append({"direction_K": u.tolist(), "speed_m_s": 0.0, "limited_by": "allowed volume",
+        if not _inside(cfg, v0):
+            out.append({"direction_K": u.tolist(), "speed_m_s": 0.0, "limited_by": "accessible-volume boundary",
                         "path_accel_g": None})
             continue
-        s_geo = _bisect(lambda s: _inside(cfg, lumps, r_max, v0 + s * u), 0.0, s_hi)
+        s_geo = _bisect(lambda s: _inside(cfg, v0 + s * u), 0.0, s_hi)
         a_geo = term(v0 + s_geo * u)
         if a_geo <= limit:
-            out.append({"direction_K": u.tolist(), "speed_m_s": float(s_geo), "limited_by": "allowed volume",
-                        "path_accel_g": float(a_geo)})
+            out.append({"direction_K": u.tolist(), "speed_m_s": float(s_geo),
+                        "limited_by": "accessible-volume boundary", "path_accel_g": float(a_geo)})
         elif term(v0) > limit:
             out.append({"direction_K": u.tolist(), "speed_m_s": 0.0, "limited_by": "at rest",
                         "path_accel_g": float(term(v0))})
         else:
             s = _bisect(lambda s: term(v0 + s * u) <= limit, 0.0, s_geo)
-            out.append({"direction_K": u.tolist(), "speed_m_s": float(s), "limited_by": "goal",
+            out.append({"direction_K": u.tolist(), "speed_m_s": float(s), "limited_by": "allocation",
                         "path_accel_g": float(term(v0 + s * u))})
     k = int(np.argmin([d["speed_m_s"] for d in out]))
     return {"limit_g": limit, "base_release_velocity_K_m_s": v0.tolist(), "directions": out,
-            "min_speed_m_s": out[k]["speed_m_s"], "worst_direction_K": out[k]["direction_K"]}
+            "min_speed_m_s": out[k]["speed_m_s"], "worst_direction_K": out[k]["direction_K"],
+            "limited_by": out[k]["limited_by"]}

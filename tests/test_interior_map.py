@@ -107,3 +107,52 @@ def test_worst_location_checks_on_the_default_capsule():
     chk = worst_location_checks(cfg, [-0.5927, -0.0126, 1.3428])
     assert chk["discretisation_rel_change"] < 1e-5          # 2e4 lumps are converged there
     assert 1e-3 < chk["truncation_rel_change"] < 0.05      # the order-6 term at ratio 0.5: a few percent
+
+
+def test_x_rotated_integrals_match_the_tensor_rotation():
+    from eptest_drake.capsule.series_order import x_rotated_integrals
+    from eptest_drake.model.multipole import rotated_integrals_batch
+    from eptest_drake.shapes import body_from_config
+
+    J = body_from_config(PAIR["A"], 6, name="A")
+    phi = np.array([0.0, 0.3, 1.9, 4.0])
+    ref = rotated_integrals_batch(J.truncated(6), rotations_about_x(phi))
+    got = x_rotated_integrals(J.truncated(6).J, phi)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+
+
+def _rim_point(cfg, lumps, ratio, r):
+    """The point on the diagonal from the centre to the top rim (R, 0, H/2) where r / (nearest-lump distance)
+    equals ``ratio`` (bisection)."""
+    from eptest_drake.model.field_kernel import nearest_lump_distance
+
+    c = cfg.gravity.capsule
+    corner = np.array([c.radius_m, 0.0, 0.5 * c.height_m])
+    lo, hi = 0.0, 1.0
+    for _ in range(50):
+        t = 0.5 * (lo + hi)
+        d = nearest_lump_distance(lumps.p_KL_K, (t * corner)[None])[0]
+        lo, hi = (t, hi) if r / d < ratio else (lo, t)
+    return lo * corner
+
+
+def test_rim_diagonal_beyond_the_trusted_ratio_agrees_with_brute_force():
+    # Beyond the map's trusted ratio 0.5 the fixed order-4 series is off by more than 1e-3 near the rim; the order
+    # raised until it converges (or the brute force where it does not) agrees with the pairwise sum to 1e-3.
+    from eptest_drake.capsule.series_order import WallSeries
+
+    cfg = _small(n_nodes=1500)
+    lumps = capsule_lumps(cfg.gravity.capsule)
+    ws = WallSeries(cfg, lumps)
+    fixed_off = []
+    for ratio in (0.6, 0.8):
+        p = _rim_point(cfg, lumps, ratio, ws.radius_m)
+        ev = ws.evaluate(p)
+        ref = ws.brute_force(p, nodes_per_axis=14)
+        assert ev["series_ratio"] == pytest.approx(ratio, rel=1e-6)
+        assert abs(ev["C1"] - ref) <= 1e-3 * abs(ref), (ratio, ev, ref)
+        s = ws.series(p)
+        fixed_off.append(abs(s["C1_g"][0] - ref) / abs(ref))
+        if ev["method"] == "series":
+            assert ev["series_order"] > cfg.gravity.max_order
+    assert max(fixed_off) > 1e-3          # the fixed order alone would not do

@@ -9,8 +9,15 @@ u = (cos ψ, sin ψ, 0), points s u + z ẑ on a square grid of step h (s = k h,
 height z₀ holds (i h, j h, z₀).  A grid point is mapped when every proof mass (the single one and the pair)
 fits inside the capsule there (clear of the walls, the caps' inner faces, rings and point masses) and its
 bounding radius is at most ``max_series_ratio`` of the distance to the nearest lump, where the truncated
-series is trusted.  The worst location is the largest mapped differential within the allowed volume, refined
-off the slices by scipy's SLSQP under the same constraints (kept only if larger).
+series is trusted.  The worst location is searched where the detector can be: the centres at which its
+envelope (the case C, or a configured cryostat) lies inside the allowed volume
+(:mod:`eptest_drake.capsule.accessible`).  It is the largest differential there: the mapped points refined off
+the slices by scipy's SLSQP under the same constraints (kept only if larger), and the accessible points where the
+bodies fit but the fixed-order series is not trusted, evaluated with the order raised until it converges or by
+the brute-force sum (:mod:`eptest_drake.capsule.series_order`).  ``limited_by`` says what bounds it: a
+constraint of the accessible volume binding at the worst point (for a grid point: a neighbour one step away is not
+accessible), the series' trust surface (where neither the raised order nor the brute force is available), or
+neither ("field maximum").
 
 Source: the gravity engine (:mod:`eptest_drake.model.p1_field`, :mod:`eptest_drake.model.field_kernel`) evaluated on a grid.
 Tested in: tests/test_interior_map.py::test_map_points_match_brute_force_quadrature,
@@ -25,8 +32,10 @@ import math
 import numpy as np
 from scipy.optimize import minimize
 
+from eptest_drake.capsule.accessible import accessible, envelope, margins
 from eptest_drake.capsule.field import shift_coefficients
 from eptest_drake.capsule.parts import cap_inner_faces, capsule_lumps
+from eptest_drake.capsule.series_order import WallSeries
 from eptest_drake.model.constants import EARTH_GM, EARTH_RADIUS, STANDARD_GRAVITY
 from eptest_drake.model.field_kernel import coefficients_at, nearest_lump_distance
 from eptest_drake.model.p1_field import p1_at, p1_from_coefficients, p1_weights
@@ -106,19 +115,16 @@ def reachable(cfg, points_K, radius_m: float, lumps, max_ratio: float) -> tuple:
 
 
 def in_allowed_volume(cfg, points_K) -> np.ndarray:
-    """(P,) bool: inside ``gravity.allowed_volume`` (always true for ``"interior"``)."""
-    a = cfg.gravity.allowed_volume
-    P = np.asarray(points_K, dtype=float).reshape(-1, 3)
-    if a.kind == "interior":
-        return np.ones(P.shape[0], dtype=bool)
-    return (np.hypot(P[:, 0], P[:, 1]) <= a.radius_m) & (P[:, 2] >= a.z_min_m) & (P[:, 2] <= a.z_max_m)
+    """(P,) bool: the detector's centre at which its envelope (``gravity.map.envelope``) lies inside the
+    capsule's allowed volume (``gravity.allowed_volume``): :func:`eptest_drake.capsule.accessible.accessible`."""
+    return accessible(cfg, points_K)
 
 
 def _refine(cfg, lumps, weights, K, r_max, x0, extra_orders: int = 8):
     """The largest |differential C₁| within ±one grid step of x0 under the mapping and allowed-volume
     constraints (SLSQP).  The field there is the exact Taylor shift of coefficients to order K + 1 +
     ``extra_orders`` about x0 (truncation ~ (h/d)^(extra + 1), 1e-6 relative at the trusted distance)."""
-    c, m, a = cfg.gravity.capsule, cfg.gravity.map, cfg.gravity.allowed_volume
+    c, m = cfg.gravity.capsule, cfg.gravity.map
     h = m.spacing_m
     top, bottom = cap_inner_faces(c)
     x0 = np.asarray(x0, float)
@@ -130,25 +136,25 @@ def _refine(cfg, lumps, weights, K, r_max, x0, extra_orders: int = 8):
         A = shift_coefficients(C, x - x0, K + 1)[None]
         return float(abs(pair_p1(p1_from_coefficients(A, weights, K))[0]))
 
-    cons = [lambda x: c.radius_m - r_max - math.hypot(x[0], x[1]), lambda x: top - r_max - x[2],
-            lambda x: x[2] - bottom - r_max,
-            lambda x: m.max_series_ratio * float(np.linalg.norm(near - x, axis=1).min()) - r_max]
+    cons = [("fit", lambda x: c.radius_m - r_max - math.hypot(x[0], x[1])), ("fit", lambda x: top - r_max - x[2]),
+            ("fit", lambda x: x[2] - bottom - r_max),
+            ("series trust", lambda x: m.max_series_ratio * float(np.linalg.norm(near - x, axis=1).min()) - r_max)]
     for r in c.rings:
-        cons.append(lambda x, r=r: math.hypot(math.hypot(x[0], x[1]) - r.radius_m, x[2] - r.z_m) - r_max)
+        cons.append(("fit", lambda x, r=r: math.hypot(math.hypot(x[0], x[1]) - r.radius_m, x[2] - r.z_m) - r_max))
     for e in c.extra_point_masses:
-        cons.append(lambda x, e=e: float(np.linalg.norm(x - np.asarray(e.p_KM_K_m, float))) - r_max)
-    if a.kind == "cylinder":
-        cons += [lambda x: a.radius_m - math.hypot(x[0], x[1]), lambda x: x[2] - a.z_min_m,
-                 lambda x: a.z_max_m - x[2]]
+        cons.append(("fit", lambda x, e=e: float(np.linalg.norm(x - np.asarray(e.p_KM_K_m, float))) - r_max))
+    env = envelope(cfg)
+    for key in margins(cfg, x0[None], env):          # the envelope inside the allowed volume
+        cons.append(("accessible-volume boundary", lambda x, key=key: float(margins(cfg, x[None], env)[key][0])))
     v0 = value(x0)
     scale = max(v0, 1e-300)
     res = minimize(lambda x: -value(x) / scale, x0, method="SLSQP", bounds=[(v - h, v + h) for v in x0],
-                   constraints=[{"type": "ineq", "fun": f} for f in cons],
+                   constraints=[{"type": "ineq", "fun": f} for _, f in cons],
                    options={"maxiter": 100, "ftol": 1e-12, "eps": 1e-7})
     x = np.clip(np.asarray(res.x, float), x0 - h, x0 + h)
 
     def feasible(y):
-        return all(f(y) >= 0.0 for f in cons)
+        return all(f(y) >= 0.0 for _, f in cons)
     if not feasible(x):                     # SLSQP may end a hair outside a kink: back off towards x0
         lo, hi = 0.0, 1.0
         for _ in range(40):
@@ -156,7 +162,29 @@ def _refine(cfg, lumps, weights, K, r_max, x0, extra_orders: int = 8):
             lo, hi = (mid, hi) if feasible(x0 + mid * (x - x0)) else (lo, mid)
         x = x0 + lo * (x - x0)
     v = value(x)
-    return (x, v) if v > v0 else (x0, v0)
+    if v <= v0:
+        x, v = x0, v0
+    return x, v, {name for name, f in cons if f(x) <= ACTIVE_M}
+
+
+#: A constraint whose margin is below this at the worst location binds it [m].
+ACTIVE_M = 1e-6
+
+
+def _wall_points(cfg, slices, r_max, lumps) -> dict:
+    """The accessible grid points of ``slices`` that the fixed-order series does not map but where the bodies fit
+    in the capsule, each evaluated by :class:`~eptest_drake.capsule.series_order.WallSeries`:
+    ``{"points": [(3,)], "values": [WallSeries.evaluate dicts]}``."""
+    pts = []
+    for sl in slices:
+        P = sl["points_K"][sl["allowed"] & ~sl["mapped"]]
+        if P.shape[0]:
+            fits, _ = reachable(cfg, P, r_max, lumps, 1.0)
+            pts += list(P[fits])
+    if not pts:
+        return {"points": [], "values": []}
+    ws = WallSeries(cfg, lumps)
+    return {"points": pts, "values": [ws.evaluate(p) for p in pts]}
 
 
 def interior_map(cfg, lumps=None, bodies=None) -> dict:
@@ -167,7 +195,10 @@ def interior_map(cfg, lumps=None, bodies=None) -> dict:
     ``proof_mass_P1_per_order_g`` (K+1, nv, nu), ``pair_C1_g`` (nv, nu) complex; ``n_points`` mapped points;
     ``n_grid_points``; ``worst_location_m``, ``worst_differential_P1_accel_g`` (refined),
     ``worst_on_grid_m``, ``worst_on_grid_differential_P1_accel_g``; ``assumed_location_m``,
-    ``assumed_differential_P1_accel_g``; ``series_ratio_at_worst``; ``bounding_radius_m``; ``goal_accel_g``;
+    ``assumed_differential_P1_accel_g``; ``series_ratio_at_worst``; ``limited_by`` (``"field maximum"``,
+    ``"accessible-volume boundary"`` or ``"series trust"``), ``series_order_at_worst`` (None: brute force),
+    ``method_at_worst``, ``n_wall_points`` (accessible points beyond the trusted ratio) and how many of them
+    needed the brute force; ``envelope``; ``bounding_radius_m``; ``goal_accel_g``;
     ``proof_mass_worst_P1_per_order_g`` (K+1,).
     """
     g = cfg.gravity
@@ -206,20 +237,39 @@ def interior_map(cfg, lumps=None, bodies=None) -> dict:
             for sl in slices]
     vals = np.concatenate([v for v, _ in cand])
     pts = np.concatenate([p for _, p in cand])
-    if vals.size == 0:
+    # accessible points where the bodies fit but the fixed-order series is not trusted: the raised order or the
+    # brute force (series_order.WallSeries)
+    wall = _wall_points(cfg, slices, r_max, lumps)
+    if vals.size == 0 and not wall["values"]:
         raise ValueError("gravity.allowed_volume: no mapped grid point lies in it (a finer gravity.map.spacing_m "
                          "or a larger volume is needed)")
-    j = int(np.argmax(vals))
-    worst_p, worst_v = pts[j], float(vals[j])
-    grid_p, grid_v = worst_p.copy(), worst_v
-    if g.map.refine_worst:
+    j = int(np.argmax(vals)) if vals.size else -1
+    worst_p, worst_v = (pts[j], float(vals[j])) if vals.size else (None, -1.0)
+    grid_p, grid_v = (worst_p.copy(), worst_v) if vals.size else (None, -1.0)
+    worst = {"method": "series", "series_order": K, "active": set()}
+    if g.map.refine_worst and vals.size:
         order = np.argsort(vals)[::-1]
         starts = [pts[order[0]]] + [pts[i] for i in order[1:200]
                                     if np.linalg.norm(pts[i] - pts[order[0]]) > 5 * g.map.spacing_m][:2]
         for x0 in starts:
-            x, v = _refine(cfg, lumps, weights, K, r_max, x0)
+            x, v, active = _refine(cfg, lumps, weights, K, r_max, x0)
             if v > worst_v:
-                worst_p, worst_v = x, v
+                worst_p, worst_v, worst["active"] = x, v, active
+    for p, ev in zip(wall["points"], wall["values"]):
+        if ev["C1"] is not None and abs(ev["C1"]) > max(worst_v, grid_v):
+            worst_p, worst_v = p, float(abs(ev["C1"]))
+            grid_p, grid_v = p.copy(), worst_v
+            worst = {"method": ev["method"], "series_order": ev["series_order"], "active": set()}
+    h = g.map.spacing_m
+    if not worst["active"]:             # a grid point: bound by the volume when a neighbour is not accessible
+        nb = worst_p + h * np.vstack([np.eye(3), -np.eye(3)])
+        if not np.all(in_allowed_volume(cfg, nb)):
+            worst["active"] = {"accessible-volume boundary"}
+        elif worst["method"] is None:
+            worst["active"] = {"series trust"}
+    limited_by = ("accessible-volume boundary" if "accessible-volume boundary" in worst["active"] else
+                  "series trust" if "series trust" in worst["active"] or "fit" in worst["active"] else
+                  "field maximum")
     p_assumed = np.asarray(g.p_KB_K_m, dtype=float)
     c0 = p1_at(lumps.p_KL_K, lumps.mass_kg, p_assumed[None], weights, K)
     d_worst = float(nearest_lump_distance(lumps.p_KL_K, worst_p[None])[0])
@@ -232,12 +282,15 @@ def interior_map(cfg, lumps=None, bodies=None) -> dict:
         "bounding_radius_m": float(r_max),
         "worst_location_m": [float(v) for v in worst_p], "worst_differential_P1_accel_g": worst_v,
         "worst_on_grid_m": [float(v) for v in grid_p], "worst_on_grid_differential_P1_accel_g": grid_v,
-        "series_ratio_at_worst": r_max / d_worst,
+        "series_ratio_at_worst": r_max / d_worst, "limited_by": limited_by,
+        "series_order_at_worst": worst["series_order"], "method_at_worst": worst["method"],
+        "n_wall_points": len(wall["points"]),
+        "n_wall_points_brute_force": sum(ev["method"] == "brute force" for ev in wall["values"]),
         "assumed_location_m": [float(v) for v in p_assumed],
         "assumed_differential_P1_accel_g": float(abs(pair_p1(c0)[0])),
         "goal_accel_g": goal_accel_g(cfg),
         "proof_mass_worst_P1_per_order_g": pm_per,
-        "allowed_volume": dataclasses.asdict(g.allowed_volume),
+        "allowed_volume": dataclasses.asdict(g.allowed_volume), "envelope": envelope(cfg),
     }
 
 

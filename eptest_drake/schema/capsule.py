@@ -7,12 +7,14 @@ by :func:`eptest_drake.config.validate`.  Units are SI unless the field name say
 
 from dataclasses import dataclass, field
 
-__all__ = ["CapConfig", "RingConfig", "AllowedVolumeConfig", "MapConfig", "CompensationCandidateConfig",
+__all__ = ["CapConfig", "RingConfig", "AllowedVolumeConfig", "EnvelopeConfig", "MapConfig", "ENVELOPES", "CompensationCandidateConfig",
            "CompensationConfig", "CapsuleMotionConfig", "MOTION_PROFILES", "ALLOWED_VOLUMES",
            "COMPENSATION_OBJECTIVES", "CANDIDATE_KINDS"]
 
 #: ``gravity.allowed_volume.kind``, ``gravity.compensation.objective``, ``gravity.compensation.candidates[i].kind``.
 ALLOWED_VOLUMES = ("interior", "cylinder")
+#: ``gravity.map.envelope.kind``.
+ENVELOPES = ("case", "cylinder")
 COMPENSATION_OBJECTIVES = ("path", "allowed_volume")
 CANDIDATE_KINDS = ("ring", "point")
 
@@ -62,6 +64,20 @@ class AllowedVolumeConfig:
 
 
 @dataclass
+class EnvelopeConfig:
+    """What of the detector must fit in the allowed volume: its centre can be only where all of it fits.
+
+    ``kind``: ``"case"`` (the case C as the uniform ellipsoid of its mass and principal moments, swept about the
+    spin axis Kx: a spheroid of semi-axis a along Kx and b across it, a² = 5 (I_y + I_z − I_x)/(2 m) and b² the
+    larger of 5 (I_x + I_z − I_y)/(2 m) and 5 (I_x + I_y − I_z)/(2 m)) or ``"cylinder"`` (a cryostat around the
+    detector: ``radius_m`` [m], ``height_m`` [m], coaxial with Kz and centred on the detector's centre).
+    """
+    kind: str = "case"
+    radius_m: float = 0.0
+    height_m: float = 0.0
+
+
+@dataclass
 class MapConfig:
     """The map of the f_s error over the capsule's interior (the gravity command's ``map``).
 
@@ -71,7 +87,10 @@ class MapConfig:
     ``max_series_ratio``: a point is mapped when the largest proof mass's bounding radius is at most this
     fraction of its distance to the nearest lump (the ratio the multipole series' terms fall by: 1 is its
     convergence limit); ``refine_worst``: search the worst location off the slices too (scipy, in the allowed
-    volume).
+    volume).  The worst location is searched where the detector can be: its ``envelope`` inside the allowed
+    volume.  Where that puts the bodies beyond ``max_series_ratio``, the series' order is raised by 2 up to
+    ``max_series_order`` until the value changes by at most ``series_tolerance`` (relative); else, with
+    ``brute_force``, the pairwise sum over ``brute_force_nodes`` quadrature nodes per axis gives it.
     """
     enabled: bool = True
     spacing_m: float = 0.025
@@ -79,6 +98,11 @@ class MapConfig:
     cross_heights_m: list[float] = _vec(-0.5)
     max_series_ratio: float = 0.5
     refine_worst: bool = True
+    envelope: EnvelopeConfig = field(default_factory=EnvelopeConfig)
+    max_series_order: int = 12
+    series_tolerance: float = 1e-4
+    brute_force: bool = True
+    brute_force_nodes: int = 12
 
 
 @dataclass

@@ -17,14 +17,18 @@ from eptest_drake.capsule.placement import check_inside
 from eptest_drake.shapes.arguments import nonnegative, positive, vector
 from eptest_drake.model.field_kernel import nearest_lump_distance
 from eptest_drake.schema.sections import MOTION_PROFILES, ConfigError, pair_proof_masses
-from eptest_drake.schema.capsule import ALLOWED_VOLUMES, CANDIDATE_KINDS, COMPENSATION_OBJECTIVES
+from eptest_drake.schema.capsule import ALLOWED_VOLUMES, CANDIDATE_KINDS, COMPENSATION_OBJECTIVES, ENVELOPES
 from eptest_drake.shapes import bounding_radius
 
 __all__ = ["validate_capsule_detail", "validate_map", "validate_motion", "validate_compensation",
            "check_path", "map_grid_size", "MAX_MAP_POINTS", "MAX_RING_LUMPS", "MAX_SLOW_RATE_RAD_S"]
 
-#: Resource bounds: grid points of the interior map (≈ 0.4 ms each), lumps per ring, layers per cap.
+#: Resource bounds: grid points of the interior map (≈ 0.4 ms each), lumps per ring, layers per cap; the raised
+#: series order near the walls (the bodies' integrals at order 16 take seconds) and the brute force's nodes per
+#: axis (n³ nodes per body × lumps × angles per point).
 MAX_MAP_POINTS = 500_000
+MAX_WALL_SERIES_ORDER = 16
+MAX_BRUTE_FORCE_NODES = 24
 MAX_RING_LUMPS = 100_000
 MAX_CAP_LAYERS = 64
 #: The capsule's rotation is slow (the Diagram's pose is interpolated on 0.05 s knots) [rad/s].
@@ -84,6 +88,25 @@ def validate_map(g) -> None:
     if m.enabled and map_grid_size(g) > MAX_MAP_POINTS:
         raise ConfigError(f"gravity.map.spacing_m: {m.spacing_m:g} m gives {map_grid_size(g)} grid points, more than "
                           f"{MAX_MAP_POINTS}; use a coarser spacing")
+    mo = m.max_series_order
+    if isinstance(mo, bool) or not isinstance(mo, int) or not g.max_order <= mo <= MAX_WALL_SERIES_ORDER:
+        raise ConfigError(f"gravity.map.max_series_order: must be an integer in [gravity.max_order = {g.max_order}, "
+                          f"{MAX_WALL_SERIES_ORDER}], got {mo!r}")
+    if not (isinstance(m.series_tolerance, (int, float)) and 1e-12 <= m.series_tolerance < 1):
+        raise ConfigError(f"gravity.map.series_tolerance: must be in [1e-12, 1), got {m.series_tolerance}")
+    bn = m.brute_force_nodes
+    if isinstance(bn, bool) or not isinstance(bn, int) or not 2 <= bn <= MAX_BRUTE_FORCE_NODES:
+        raise ConfigError(f"gravity.map.brute_force_nodes: must be an integer in [2, {MAX_BRUTE_FORCE_NODES}], "
+                          f"got {bn!r}")
+    e = m.envelope
+    if e.kind not in ENVELOPES:
+        raise ConfigError(f"gravity.map.envelope.kind: must be {' or '.join(ENVELOPES)}, got {e.kind!r}")
+    if e.kind == "cylinder":
+        positive("gravity.map.envelope.radius_m", e.radius_m)
+        positive("gravity.map.envelope.height_m", e.height_m)
+        if not (e.radius_m < c.radius_m and e.height_m < c.height_m):
+            raise ConfigError(f"gravity.map.envelope.radius_m: a {e.radius_m:g} m x {e.height_m:g} m cylinder does "
+                              f"not fit in the capsule ({c.radius_m:g} m x {c.height_m:g} m)")
     a = g.allowed_volume
     if a.kind not in ALLOWED_VOLUMES:
         raise ConfigError(f"gravity.allowed_volume.kind: must be {' or '.join(ALLOWED_VOLUMES)}, got {a.kind!r}")
