@@ -39,6 +39,9 @@ from eptest_drake.config import Config, validate
 from eptest_drake.model.package import package_mass_properties
 from eptest_drake.systems.plant import build_detector_plant, release_state
 
+from .accelerometer import template_response
+from .budget_terms import g_local
+from .line_leakage import base_amplitudes, leaked_eta
 from .linearize import linearize_detector
 from .margin import LineSet, line_set, margin
 from .modes import modes_at_spin
@@ -47,6 +50,9 @@ __all__ = ["DesignPoint", "DesignEvaluation", "SearchResult", "default_point", "
            "validate_design_config", "design_line_sets", "evaluate_design", "search", "optimise_design"]
 
 TWO_PI = 2.0 * math.pi
+#: The search compares log10(leaked η) on this grid: a 1e-12 relative change of the linearisation moves a design's
+#: value by ~1e-6 relative (measured: 1.4e-6 at the default), far below it, so the search's comparisons hold.
+OBJECTIVE_QUANTUM = 1e-4
 #: Growth rate [1/s] above which a mode at spin counts as unstable (the conservative linear model gives ~1e-14).
 GROWTH_TOLERANCE = 1e-6
 
@@ -105,6 +111,9 @@ class DesignEvaluation:
     closest_line: Optional[dict] = None
     paper_margin_hz: float = 0.0
     paper_closest_line: Optional[dict] = None
+    leaked_eta: float = math.inf
+    leak_line: Optional[dict] = None
+    base_amplitudes_m: Optional[dict] = None
 
     @property
     def feasible(self) -> bool:
@@ -120,9 +129,12 @@ class DesignEvaluation:
         return float(self.paper_margin_hz * self.record_length_s) if self.feasible else 0.0
 
     def objective(self) -> float:
-        """What the search minimises: −margin [bins] when feasible, else 1 + the summed violations (> any
-        feasible value)."""
-        return -self.margin_bins if self.feasible else 1.0 + float(sum(self.violations.values()))
+        """What the search minimises: log10 of the leaked η rounded to :data:`OBJECTIVE_QUANTUM` when feasible
+        (so rounding-level differences between machines do not change the search's comparisons), else 1e3 +
+        the summed violations (> any feasible value)."""
+        if not self.feasible:
+            return 1e3 + float(sum(self.violations.values()))
+        return round(math.log10(max(self.leaked_eta, 1e-300)) / OBJECTIVE_QUANTUM) * OBJECTIVE_QUANTUM
 
     def to_dict(self, record_lengths_s: Sequence[float] = (), flag_within_bins: float = 0.0) -> dict:
         """JSON-able summary; the margin in bins at each of ``record_lengths_s`` and whether every one of them
@@ -136,7 +148,8 @@ class DesignEvaluation:
                 "record_length_s": self.record_length_s, "margin_bins": self.margin_bins,
                 "margin_hz": self.margin_hz, "closest_line": self.closest_line,
                 "paper_margin_bins": self.paper_margin_bins, "paper_closest_line": self.paper_closest_line,
-                "margin_bins_by_record_length": by_T,
+                "margin_bins_by_record_length": by_T, "leaked_eta": self.leaked_eta, "leak_line": self.leak_line,
+                "base_amplitudes_m": self.base_amplitudes_m,
                 "meets_requirement": self.feasible and all(r["margin_bins"] >= flag_within_bins for r in by_T)}
 
 
@@ -156,10 +169,26 @@ def _package_checks(cfg: Config, point: DesignPoint) -> Tuple[dict, Dict[str, fl
     return package, viol
 
 
+def resonance_violation(cfg: Config, f_s: float, lam: float) -> float:
+    """How far inside the exclusion a design lies: max over m ≤ ``design.resonance_order`` and integers j ≥ 1 of
+    (``design.resonance_exclusion_bins`` − T |m λ − j f_s|) / exclusion, 0 when none is closer (a line of the
+    precession family |n f_s + m λ| lands on f_s or 2 f_s exactly when m λ is a multiple of f_s)."""
+    d, T = cfg.design, float(cfg.modes.record_length_s)
+    ex = float(d.resonance_exclusion_bins)
+    if ex <= 0:
+        return 0.0
+    worst = 0.0
+    for m in range(1, int(d.resonance_order) + 1):
+        j = max(1, round(m * lam / f_s))
+        worst = max(worst, (ex - T * abs(m * lam - j * f_s)) / ex)
+    return worst
+
+
 def evaluate_design(cfg: Config, point: DesignPoint, *, lines: Optional[LineSet] = None,
-                    paper_lines: Optional[LineSet] = None) -> DesignEvaluation:
+                    paper_lines: Optional[LineSet] = None, perturb: float = 0.0) -> DesignEvaluation:
     """Evaluate one design (see the module docstring).  ``lines``/``paper_lines``: the line sets (default
-    :func:`design_line_sets`); a reduced set restricts the margin to those lines."""
+    :func:`design_line_sets`); a reduced set restricts the margin and the leaked η to those lines.  ``perturb``:
+    multiply every entry of the linearisation by 1 + perturb·r (r = ±1, seeded), a rounding-level test."""
     package, viol = _package_checks(cfg, point)
     T = float(cfg.modes.record_length_s)
     ev = DesignEvaluation(point=point, violations=viol, package=package, record_length_s=T)
@@ -168,6 +197,9 @@ def evaluate_design(cfg: Config, point: DesignPoint, *, lines: Optional[LineSet]
     c = design_config(cfg, point)
     dp = build_detector_plant(c.detector)
     lin = linearize_detector(dp, release_state(dp, c.release, steady=True))
+    if perturb:
+        r = np.where(np.random.default_rng(12345).random(lin.A_body.shape) < 0.5, -1.0, 1.0)
+        lin = dataclasses.replace(lin, A_body=lin.A_body * (1.0 + perturb * r))
     spin = modes_at_spin(lin, "body")
     prec = [m for m in spin if m.label == "rigid-body precession"]
     if not prec:
@@ -183,6 +215,9 @@ def evaluate_design(cfg: Config, point: DesignPoint, *, lines: Optional[LineSet]
     growth = max(float(m.eigenvalue.real) for m in spin)
     if growth > GROWTH_TOLERANCE:
         viol["stable"] = growth
+    res = resonance_violation(cfg, point.spin_rate_hz, ev.precession_hz)
+    if res > 0:
+        viol["resonance"] = res
     if viol:
         return ev
     if lines is None or paper_lines is None:
@@ -196,6 +231,27 @@ def evaluate_design(cfg: Config, point: DesignPoint, *, lines: Optional[LineSet]
         setattr(ev, f"{attr}margin_hz", m.hz)
         setattr(ev, f"{attr}closest_line", {"name": ls.line(m.index, bases, labels).name,
                                             "frequency_hz": m.frequency_hz, "target": m.target})
+    # the modes' paper condition: no elastic mode, harmonic of λ or f_s ± nλ (to modes.combination_order)
+    # within modes.flag_within_bins of f_s or 2 f_s
+    pm = margin(line_set(len(ev.elastic), 0, int(cfg.modes.combination_order), combinations=False,
+                         precession=True, elastic=True), bases)
+    flag = float(cfg.modes.flag_within_bins)
+    if pm.hz * ev.record_length_s <= flag:
+        viol["paper_condition"] = (flag - pm.hz * ev.record_length_s) / max(flag, 1e-300) + 1e-3
+        return ev
+    amp = base_amplitudes(dp, lin, c.release, spin)
+    resp = abs(template_response(c, point.spin_rate_hz, ev.precession_hz)["y"])
+    a_s = c.budget.eta_goal * g_local(c.simulation.altitude_m) * resp        # the EP signal at the goal [m]
+    ell = float(d.nonlinearity_length_m)
+    base_m = np.array([a_s, amp["precession_m"]] + amp["elastic_m"])
+    depth = np.array([a_s / ell, amp["nutation_rate_ratio"] * package["I_t_kg_m2"] / package["I_x_kg_m2"]]
+                     + [a / ell for a in amp["elastic_m"]])
+    lk = leaked_eta(c, lines, bases, base_m, depth, resp)
+    ev.leaked_eta = lk["eta"]
+    i = int(np.argmax(lk["per_line_eta"]))
+    ev.leak_line = {"name": lines.line(i, bases, labels).name, "frequency_hz": float(lk["frequency_hz"][i]),
+                    "amplitude_m": float(lk["amplitude_m"][i]), "leaked_eta": float(lk["per_line_eta"][i])}
+    ev.base_amplitudes_m = {"precession": amp["precession_m"], "elastic": amp["elastic_m"], "f_s": a_s}
     return ev
 
 
@@ -265,13 +321,40 @@ def _values(cfg: Config, p: DesignPoint) -> Dict[str, float]:
     return out
 
 
+def _key(e: DesignEvaluation) -> tuple:
+    return (float(e.point.spin_rate_hz),) + tuple(float(v) for v in e.point.inertia_C_kg_m2)
+
+
+def _distinct(evals: Sequence[DesignEvaluation], rel: float) -> List[DesignEvaluation]:
+    """The designs of ``evals`` (in their order) that differ from every earlier kept one by more than ``rel``
+    (relative) in some variable."""
+    kept: List[DesignEvaluation] = []
+    for e in evals:
+        k = np.array(_key(e))
+        if all(np.any(np.abs(k - np.array(_key(o))) > rel * np.abs(np.array(_key(o)))) for o in kept):
+            kept.append(e)
+    return kept
+
+
+def tie_break(e: DesignEvaluation) -> tuple:
+    """The rule among tied designs, largest first: the largest lowest torsion frequency at spin (the
+    suspension's stiffest design, furthest from ``design.min_torsion_hz``), then the smaller leaked η, then
+    the larger margin, then the design's variables (a total order: the choice never depends on the order the
+    designs were found in)."""
+    return (min(e.torsion_hz) if e.torsion_hz else -math.inf, -e.leaked_eta, e.margin_bins, _key(e))
+
+
 def optimise_design(cfg: Config, *, lines: Optional[LineSet] = None, paper_lines: Optional[LineSet] = None,
-                    progress: Optional[Callable[[str], None]] = None) -> dict:
+                    progress: Optional[Callable[[str], None]] = None, objective: str = "leakage",
+                    perturb: float = 0.0) -> dict:
     """Search the design space of ``cfg.design`` (see the module docstring).
 
-    Returns ``{"chosen": DesignEvaluation, "default": DesignEvaluation, "default_within_bounds",
+    ``objective``: ``"leakage"`` (minimise the leaked η, :meth:`DesignEvaluation.objective`) or ``"margin"``
+    (maximise the margin in bins, on the same quantised grid); ``perturb``: passed to :func:`evaluate_design`.
+    Returns ``{"chosen": DesignEvaluation, "alternatives": [DesignEvaluation, …] (the distinct designs tied with
+    the chosen one, by :func:`tie_break`, the chosen first), "default": DesignEvaluation, "default_within_bounds",
     "evaluations": [DesignEvaluation, …] (every distinct design evaluated, in order), "variables": [(name, lo,
-    hi)], "free": [names], "history": best margin [bins] per generation, "nfev", "wall_s", "ms_per_design"}``.
+    hi)], "free": [names], "history": best objective per generation, "nfev", "wall_s", "ms_per_design"}``.
     """
     d = cfg.design
     t0 = time.perf_counter()
@@ -283,8 +366,13 @@ def optimise_design(cfg: Config, *, lines: Optional[LineSet] = None, paper_lines
     def evaluate(p: DesignPoint) -> DesignEvaluation:
         key = (float(p.spin_rate_hz),) + tuple(float(v) for v in p.inertia_C_kg_m2)
         if key not in cache:
-            cache[key] = evaluate_design(cfg, p, lines=lines, paper_lines=paper_lines)
+            cache[key] = evaluate_design(cfg, p, lines=lines, paper_lines=paper_lines, perturb=perturb)
         return cache[key]
+
+    def score(e: DesignEvaluation) -> float:
+        if objective == "margin" and e.feasible:
+            return -round(e.margin_bins / OBJECTIVE_QUANTUM) * OBJECTIVE_QUANTUM
+        return e.objective()
 
     def point_of(x) -> DesignPoint:
         return _point(cfg, {**fixed, **{n: float(v) for (n, _, _), v in zip(free, x)}})
@@ -296,11 +384,11 @@ def optimise_design(cfg: Config, *, lines: Optional[LineSet] = None, paper_lines
     history: List[float] = []
     if free:
         def report(gen, best):
-            history.append(-best if best <= 0 else 0.0)
+            history.append(best)
             if progress:
-                progress(f"design: generation {gen}: best margin {history[-1]:.4g} bins ({len(cache)} designs)")
+                progress(f"design: generation {gen}: best objective {best:.6g} ({len(cache)} designs)")
 
-        search(lambda x: evaluate(point_of(x)).objective(), [(lo, hi) for _, lo, hi in free], seed=d.seed,
+        search(lambda x: score(evaluate(point_of(x))), [(lo, hi) for _, lo, hi in free], seed=d.seed,
                maxiter=d.maxiter, popsize=d.popsize, x0=[dv[n] for n, _, _ in free] if inside else None,
                polish_evaluations=d.polish_evaluations, progress=report)
     else:
@@ -308,13 +396,17 @@ def optimise_design(cfg: Config, *, lines: Optional[LineSet] = None, paper_lines
     evals = list(cache.values())
     pool = [e for e in evals if e.feasible and (inside or e is not default)]
     if not pool:
-        chosen = default
+        chosen, alternatives = default, [default]
     else:
-        best = max(e.margin_bins for e in pool)
-        floor = max(best - d.tie_tolerance_bins, default.margin_bins if inside and default.feasible else -math.inf)
-        ties = [e for e in pool if e.margin_bins >= floor]
-        chosen = max(ties, key=lambda e: (e.paper_margin_bins, e.margin_bins))
+        if objective == "margin":
+            best = max(e.margin_bins for e in pool)
+            ties = [e for e in pool if e.margin_bins >= best * (1.0 - d.tie_tolerance_rel)]
+        else:
+            best = min(e.leaked_eta for e in pool)
+            ties = [e for e in pool if e.leaked_eta <= best * (1.0 + d.tie_tolerance_rel)]
+        alternatives = _distinct(sorted(ties, key=tie_break, reverse=True), d.distinct_rel)
+        chosen = alternatives[0]
     wall = time.perf_counter() - t0
-    return {"chosen": chosen, "default": default, "default_within_bounds": inside, "evaluations": evals,
-            "variables": var, "free": [n for n, _, _ in free], "history": history, "nfev": len(evals),
-            "wall_s": wall, "ms_per_design": 1e3 * wall / max(len(evals), 1)}
+    return {"chosen": chosen, "alternatives": alternatives, "default": default, "default_within_bounds": inside,
+            "evaluations": evals, "variables": var, "free": [n for n, _, _ in free], "history": history,
+            "nfev": len(evals), "wall_s": wall, "ms_per_design": 1e3 * wall / max(len(evals), 1)}

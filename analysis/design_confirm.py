@@ -23,8 +23,15 @@ __all__ = ["confirm_design"]
 
 
 def confirm_design(cfg: Config, *, budget: bool = True, gravity_result: Optional[dict] = None,
-                   near_bins: float = 3.0, progress: Callable[[str], None] = lambda m: None) -> dict:
+                   near_bins: float = 3.0, progress: Callable[[str], None] = lambda m: None,
+                   budget_fn: Optional[Callable[..., dict]] = None) -> dict:
     """Run the linear analysis, one fall and (with ``budget``) the error budget on a design's configuration.
+
+    ``budget_fn(cfg, gravity_result, progress=, modes=)``: the budget to confirm with (default
+    :func:`~eptest_drake.analysis.budget.error_budget`, one fall's budget).  This is the hook for a budget over
+    the distribution of release errors: any function returning the same keys (``total_eta``, ``total_sigma_eta``,
+    ``total_upper_95_eta``, ``verdict``, ``total_linear_eta``, ``total_rss_eta``, ``goal_eta``, ``ok``,
+    ``terms``) can replace it.
 
     ``gravity_result``: the gravity analysis' ``{"differential_P1_accel_g"}`` (computed if None; it does not
     depend on the spin rate or on C).  Returns a dict:
@@ -74,12 +81,13 @@ def confirm_design(cfg: Config, *, budget: bool = True, gravity_result: Optional
     if budget:
         g = pair_differential(cfg) if gravity_result is None else gravity_result
         try:
-            b = error_budget(cfg, g, progress=progress, modes=la)
+            b = (error_budget if budget_fn is None else budget_fn)(cfg, g, progress=progress, modes=la)
         except ConfigError as e:           # the record cannot tell the chosen design's λ from f_s
             progress(f"design: warning: no confirming budget: {e}")
             out["budget"] = {"refused": str(e)}
             return out
-        out["budget"] = {"total_eta": b["total_eta"], "total_sigma_eta": b["total_sigma_eta"],
+        out["budget"] = {"budget": getattr(budget_fn, "__name__", "error_budget") if budget_fn else "error_budget",
+                         "total_eta": b["total_eta"], "total_sigma_eta": b["total_sigma_eta"],
                          "total_upper_95_eta": b["total_upper_95_eta"], "verdict": b["verdict"],
                          "total_linear_eta": b["total_linear_eta"], "total_rss_eta": b["total_rss_eta"],
                          "goal_eta": b["goal_eta"], "ok": b["ok"],

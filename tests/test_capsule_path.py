@@ -116,25 +116,28 @@ def test_path_fit_reads_a_slowly_varying_amplitude_as_its_window_weighted_mean()
 
 
 def test_max_release_speed_is_where_the_path_leaves_the_volume_or_meets_the_goal():
+    from eptest_drake.capsule.accessible import envelope
+    from eptest_drake.capsule.interior_map import in_allowed_volume
+
     cfg = load_config(text=SMALL)
     lumps = capsule_lumps(cfg.gravity.capsule)
     r = max_release_speed(cfg, lumps=lumps, directions=[(0.0, 0.0, -1.0), (0.0, 1.0, 0.0)])
     down, side = r["directions"]
-    assert down["limited_by"] == side["limited_by"] == "allowed volume"
-    # straight down from z = −0.5: the path ends where the series' trust ends (bounding radius 0.0789 m at half
-    # the nearest lump's distance), about 2 × 0.0789 m above the bottom cap
-    r_b = max(v[1] for v in map_bodies(cfg).values())
+    assert down["limited_by"] == side["limited_by"] == "accessible-volume boundary"
+    # straight down from z = −0.5: the path ends where the case (the spheroid of C's inertia, semi-axis b across
+    # the spin axis) touches the bottom cap, not where the series' trust would end
+    b = envelope(cfg)["b_m"]
     for s, ok in ((down["speed_m_s"], True), (down["speed_m_s"] * 1.003, False)):
         end = np.array([[0.0, 0.1, -0.5 - 28.0 * s]])
-        assert reachable(cfg, end, r_b, lumps, 0.5)[0][0] == ok
-    assert down["speed_m_s"] * 28.0 == pytest.approx(1.0 - 2 * r_b, rel=0.02, abs=0)
+        assert in_allowed_volume(cfg, end)[0] == ok
+    assert down["speed_m_s"] * 28.0 == pytest.approx(1.0 - b, rel=2e-3, abs=0)
     assert r["min_speed_m_s"] == min(down["speed_m_s"], side["speed_m_s"])
     # a limit below the path's term at rest: nothing is allowed; a limit between: the goal binds
     low = max_release_speed(cfg, limit_g=1e-17, lumps=lumps, directions=[(0.0, 0.0, -1.0)])
     assert low["directions"][0]["limited_by"] == "at rest" and low["min_speed_m_s"] == 0.0
     mid = 0.5 * (path_term(cfg, lumps)["path_accel_g"] + down["path_accel_g"])
     g = max_release_speed(cfg, limit_g=mid, lumps=lumps, directions=[(0.0, 0.0, -1.0)])["directions"][0]
-    assert g["limited_by"] == "goal" and 0 < g["speed_m_s"] < down["speed_m_s"]
+    assert g["limited_by"] == "allocation" and 0 < g["speed_m_s"] < down["speed_m_s"]
     assert g["path_accel_g"] == pytest.approx(mid, rel=2e-2, abs=0)
     assert r["limit_g"] == goal_accel_g(cfg)
 

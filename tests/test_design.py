@@ -82,9 +82,13 @@ def test_optimiser_finds_the_closed_form_optimum_of_a_reduced_problem():
     """Spin fixed at 0.3 Hz, C's transverse moments fixed, I_x free; lines: the harmonics mλ (m ≤ 4) only.
     The distance of mλ to k f_s is m |r − k/m| f_s T with r = λ/f_s; between the adjacent resonances 1/3
     (slope 3) and 1/2 (slope 2) the maximin is where 3 (r − 1/3) = 2 (1/2 − r): the mediant r* = 2/5, margin
-    f_s T / 5.  For an axisymmetric package r = 1 − I_x/I_t, so C's I_x* = (3/5) I_t − (I_x of A and B)."""
+    f_s T / 5.  For an axisymmetric package r = 1 − I_x/I_t, so C's I_x* = (3/5) I_t − (I_x of A and B).  (2/5 is
+    itself a fifth-order resonance, 5λ = 2 f_s, and 2λ is 1.68 bins from f_s: the exclusion and the paper
+    condition are relaxed here, the problem being the optimiser's.)"""
     cfg = load_config(text="""
+modes: {flag_within_bins: 1.0}
 design:
+  resonance_exclusion_bins: 0.0
   spin_rate_hz_range: [0.3, 0.3]
   inertia_C_min_kg_m2: [0.6, 1.46, 1.46]
   inertia_C_max_kg_m2: [0.85, 1.46, 1.46]
@@ -93,7 +97,7 @@ design:
   polish_evaluations: 60
 """)
     harmonics = M.LineSet.of([(0, m) + (0,) * 12 for m in range(1, 5)], 12)
-    res = optimise_design(cfg, lines=harmonics, paper_lines=harmonics)
+    res = optimise_design(cfg, lines=harmonics, paper_lines=harmonics, objective="margin")
     d = cfg.detector
     parallel = sum(b.mass_kg * (b.p_BoBcm_B_m[1] ** 2 + b.p_BoBcm_B_m[2] ** 2) for b in (d.A, d.B))
     I_t = 1.46 + 0.5 * (d.A.inertia_kg_m2[1] + d.A.inertia_kg_m2[2] + d.B.inertia_kg_m2[1] + d.B.inertia_kg_m2[2])
@@ -107,19 +111,53 @@ design:
 
 
 def test_returned_design_is_never_worse_than_the_default():
-    # a default that is already a good design (the one the full search chooses): a small search must keep it or
-    # find a better one
-    cfg = load_config(text=SMALL + """
-release: {spin_rate_hz: 0.22001067704001087}
-detector: {C: {inertia_kg_m2: [0.8039913046892512, 1.5664845022190486, 1.5664845022190486]}}
-""")
-    res = optimise_design(cfg)
-    assert res["default_within_bounds"] and res["default"].margin_bins > 1.2
-    assert res["chosen"].feasible and res["chosen"].margin_bins >= res["default"].margin_bins
-    # and from the paper's default, with the same budget
     res0 = optimise_design(load_config(text=SMALL))
-    assert res0["chosen"].margin_bins >= res0["default"].margin_bins == pytest.approx(0.8865640050346488)
+    assert res0["default"].feasible and res0["chosen"].feasible
+    assert res0["chosen"].leaked_eta <= res0["default"].leaked_eta
     assert res0["nfev"] <= 4 * 3 * 4 + 1
+    # every returned design passes the modes' paper condition and keeps clear of the order-6 resonances
+    for e in res0["alternatives"]:
+        la = linear_analysis(design_config(load_config(text=SMALL), e.point))
+        assert la["commensurability"]["paper_condition"]
+        r = e.precession_hz / e.point.spin_rate_hz
+        T = 28.0
+        assert all(abs(m * r - round(m * r)) * e.point.spin_rate_hz * T >= 1.0 for m in range(1, 7))
+
+
+def test_resonant_designs_are_excluded_and_ties_follow_the_rule():
+    cfg = load_config()
+    # the two optima a bin-margin search returned on two machines: 5λ = 2 f_s and 5λ = f_s
+    for p in (DesignPoint(0.22001067704001087, (0.8039913046892512, 1.5664845022190486, 1.5664845022190486)),
+              DesignPoint(0.2204, (1.382, 1.812, 1.812))):
+        ev = evaluate_design(cfg, p)
+        assert "resonance" in ev.violations and not ev.feasible
+    from eptest_drake.analysis.design import tie_break
+    a = evaluate_design(cfg, default_point(cfg))
+    b = evaluate_design(cfg, DesignPoint(0.3, (0.9, 1.46, 1.46)))
+    assert (tie_break(a) > tie_break(b)) == (min(a.torsion_hz) > min(b.torsion_hz))
+
+
+def test_search_under_a_rounding_level_perturbation_returns_the_same_design():
+    cfg = load_config(text=SMALL)
+    a, b = optimise_design(cfg), optimise_design(cfg, perturb=1e-12)
+    assert a["chosen"].point == b["chosen"].point
+    assert [e.point for e in a["alternatives"]] == [e.point for e in b["alternatives"]]
+    assert b["chosen"].leaked_eta == pytest.approx(a["chosen"].leaked_eta, rel=1e-4)
+
+
+def test_leakage_objective_in_closed_form():
+    # one line, λ alone: its leaked η is a_λ L(λ − f_s) / |R_y| / g; a second-order line carries one more depth
+    from eptest_drake.analysis.budget_terms import g_local, leakage_factor
+    from eptest_drake.analysis.line_leakage import leaked_eta, line_amplitudes
+
+    cfg = load_config()
+    one = M.LineSet.of([(0, 1)], 0)
+    out = leaked_eta(cfg, one, np.array([0.3, 0.085]), [1e-18, 2e-12], [1e-15, 5e-3], 2.8e-3)
+    L = leakage_factor(0.085 - 0.3, 28.0, cfg.budget.leakage_window, n=1024)
+    assert out["eta"] == pytest.approx(2e-12 * L / 2.8e-3 / g_local(cfg.simulation.altitude_m), rel=1e-12)
+    two = M.LineSet.of([(0, 2), (1, 1)], 0)
+    amp = line_amplitudes(two, [1e-18, 2e-12], [1e-15, 5e-3])
+    np.testing.assert_allclose(sorted(amp), sorted([2e-12 * 5e-3, 2e-12 * 1e-15]), rtol=1e-12)
 
 
 def test_search_is_reproducible_with_its_seed():
@@ -165,7 +203,9 @@ def test_design_command_json_confirms_with_a_fall_and_its_budget(tmp_path, capsy
     out = json.loads(capsys.readouterr().out)
     for k in ("spin_rate_hz", "inertia_kg_m2", "margin_bins", "default_margin_bins", "confirmed"):
         assert k in out
-    assert len(out["inertia_kg_m2"]) == 3 and out["margin_bins"] >= out["default_margin_bins"]
+    assert len(out["inertia_kg_m2"]) == 3 and out["leaked_eta"] <= out["default_leaked_eta"]
+    assert out["alternatives"][0]["spin_rate_hz"] == out["spin_rate_hz"] and out["ties"]["rule"]
+    assert all(a["leaked_eta"] <= out["leaked_eta"] * (1 + out["ties"]["tolerance_rel"]) for a in out["alternatives"])
     conf = out["confirmed"]
     assert math.isfinite(conf["eta_estimate"]) and conf["eta_uncertainty"] > 0
     assert conf["duration_s"] == pytest.approx(15.0, abs=0.02) and conf["budget"]["total_linear_eta"] > 0
@@ -209,13 +249,12 @@ def test_design_config_is_validated_without_the_sweep_grid():
 
 @pytest.mark.slow
 def test_full_search_improves_the_paper_default():
-    """The default search (seed, 40 generations): the chosen design's margin, measured at 1.217 bins against the
-    default's 0.887, with λ/f_s near the mediant 2/5 of the resonances 1/3 and 1/2."""
+    """The default search (seed, 40 generations): the chosen design leaks less than the default, passes the
+    paper condition and keeps clear of the resonances."""
     cfg = load_config()
     res = optimise_design(cfg)
     c = res["chosen"]
-    assert c.margin_bins > 1.2 > res["default"].margin_bins
-    assert c.precession_hz / c.point.spin_rate_hz == pytest.approx(0.4, abs=0.01)
+    assert c.feasible and c.leaked_eta <= res["default"].leaked_eta
 
 
 def test_a_confirming_budget_on_a_record_too_short_says_why():

@@ -11,7 +11,14 @@ from eptest_drake.config import default_config, pair_proof_masses
 from eptest_drake.model.constants import STANDARD_GRAVITY
 from eptest_drake.engines.gravity import capsule_field, differential_P1, proof_mass_gravity
 from eptest_drake.model.harmonics import harmonic_coefficients
-from eptest_drake.capsule.interior_map import interior_map, map_bodies, pair_p1, reachable, worst_location_checks
+from eptest_drake.capsule.accessible import accessible, envelope, margins
+from eptest_drake.capsule.interior_map import (
+    in_allowed_volume,
+    interior_map,
+    map_bodies,
+    pair_p1,
+    worst_location_checks,
+)
 from eptest_drake.model.multipole import rotations_about_x, wrench_brute_force
 from eptest_drake.model.p1_field import p1_at
 from eptest_drake.shapes import quadrature_from_config
@@ -86,20 +93,46 @@ def test_map_marks_reachable_points_and_finds_the_worst_in_the_allowed_volume():
         assert np.all(np.isnan(sl["differential_P1_g"][~sl["mapped"]]))
     top = max(float(np.nanmax(sl["differential_P1_g"])) for sl in m["slices"])
     assert m["worst_on_grid_differential_P1_accel_g"] == top
-    assert m["worst_differential_P1_accel_g"] >= top                      # refined off the grid
-    ok, _ = reachable(cfg, np.array([m["worst_location_m"]]), r, lumps, 0.5 + 1e-9)
-    assert ok[0]
+    # the worst over the accessible volume: refined off the grid, inside it, and bound by its boundary here
+    acc_top = max(float(np.nanmax(np.where(sl["allowed"], sl["differential_P1_g"], np.nan))) for sl in m["slices"])
+    assert m["worst_differential_P1_accel_g"] >= acc_top
+    assert m["worst_on_grid_differential_P1_accel_g"] == acc_top <= top
+    w = np.array([m["worst_location_m"]])
+    assert in_allowed_volume(cfg, w)[0] and m["limited_by"] == "accessible-volume boundary"
+    assert min(float(v[0]) for v in margins(cfg, w).values()) < 1e-5
+    assert m["series_order_at_worst"] == cfg.gravity.max_order and m["n_wall_points"] == 0
     # the x → −x mirror of the capsule maps the spin axis and both bodies onto themselves
     sl = next(s for s in m["slices"] if s["kind"] == "axial" and s["azimuth_deg"] == 0.0)
     top0 = np.nanmax(sl["differential_P1_g"])
     np.testing.assert_allclose(sl["differential_P1_g"], sl["differential_P1_g"][:, ::-1], rtol=1e-6, atol=1e-9 * top0)
-    # an allowed cylinder around the assumed location: the worst stays in it
-    cyl = dataclasses.replace(cfg.gravity.allowed_volume, kind="cylinder", radius_m=0.3, z_min_m=-1.0, z_max_m=0.0)
-    m2 = interior_map(dataclasses.replace(cfg, gravity=dataclasses.replace(cfg.gravity, allowed_volume=cyl)), lumps)
-    w = np.array(m2["worst_location_m"])
-    assert np.hypot(w[0], w[1]) <= 0.3 + 1e-9 and -1.0 - 1e-9 <= w[2] <= 1e-9
-    assert m2["worst_differential_P1_accel_g"] < m["worst_differential_P1_accel_g"]
-    assert m2["worst_differential_P1_accel_g"] >= m2["assumed_differential_P1_accel_g"]
+
+
+def test_accessible_volume_keeps_the_case_inside_the_capsule():
+    cfg = _small()
+    env = envelope(cfg)
+    # C's inertia ellipsoid: I_x = m (b_y² + b_z²)/5 and its companions
+    m, (Ix, Iy, Iz) = cfg.detector.C.mass_kg, cfg.detector.C.inertia_kg_m2
+    assert m * 2 * env["b_m"] ** 2 / 5 == pytest.approx(Ix, rel=1e-12)
+    assert m * (env["a_m"] ** 2 + env["b_m"] ** 2) / 5 == pytest.approx(Iy, rel=1e-12)
+    R, top = cfg.gravity.capsule.radius_m, 0.5 * cfg.gravity.capsule.height_m
+    a, b, eps = env["a_m"], env["b_m"], 1e-6
+    for p, ok in (((R - a - eps, 0, 0), True), ((R - a + eps, 0, 0), False), ((0, R - b - eps, 0), True),
+                  ((0, R - b + eps, 0), False), ((0, 0, top - b - eps), True), ((0, 0, -top + b - eps), False)):
+        assert accessible(cfg, np.array([p]))[0] == ok, p
+    # a cryostat of radius 0.3 m and height 1 m: its wall and ends against the capsule's
+    cyl = dataclasses.replace(cfg.gravity.map, envelope=dataclasses.replace(cfg.gravity.map.envelope, kind="cylinder",
+                                                                             radius_m=0.3, height_m=1.0))
+    c2 = dataclasses.replace(cfg, gravity=dataclasses.replace(cfg.gravity, map=cyl))
+    assert accessible(c2, np.array([[0.0, 0.45 - eps, 0.0], [0.0, 0.0, 1.0 - eps]])).all()
+    assert not accessible(c2, np.array([[0.32, 0.32, 0.0], [0.0, 0.0, 1.0 + eps]])).any()
+    # an allowed cylinder around the assumed location: the worst stays in it, the case inside it
+    cyl = dataclasses.replace(cfg.gravity.allowed_volume, kind="cylinder", radius_m=0.6, z_min_m=-1.2, z_max_m=0.0)
+    c3 = dataclasses.replace(cfg, gravity=dataclasses.replace(cfg.gravity, allowed_volume=cyl))
+    m3 = interior_map(dataclasses.replace(c3, gravity=dataclasses.replace(
+        c3.gravity, map=dataclasses.replace(c3.gravity.map, spacing_m=0.05))))
+    w = np.array(m3["worst_location_m"])
+    assert np.hypot(w[0], w[1]) + b <= 0.6 + 1e-6 and w[2] + b <= 1e-6 and w[2] - b >= -1.2 - 1e-6
+    assert m3["worst_differential_P1_accel_g"] >= m3["assumed_differential_P1_accel_g"]
 
 
 def test_worst_location_checks_on_the_default_capsule():

@@ -411,8 +411,13 @@ class DesignConfig:
     precession family ``|n f_s + m λ|`` (harmonics of λ and f_s ± nλ) added to the modes' combination set.
     Optimiser: scipy's differential evolution with ``seed``, ``maxiter`` generations of ``popsize`` × (number
     of free variables) designs, then at most ``polish_evaluations`` Nelder–Mead evaluations (0: none); among the
-    designs within ``tie_tolerance_bins`` of the best margin, the one with the largest margin of the paper's
-    lines (precession family and elastic modes) is returned.  Design-space figure: ``map_points`` [n_spin,
+    designs whose leaked η is within ``tie_tolerance_rel`` (relative) of the best, the one with the largest lowest
+    torsion frequency is returned, and every one of them distinct by more than ``distinct_rel`` (relative, in some
+    variable) is reported.  Objective: the η the lines leak into the f_s lock-in
+    (:mod:`eptest_drake.analysis.line_leakage`; ``nonlinearity_length_m`` [m] the length over which the
+    suspension and the sensor stay linear, which scales the combination lines).  Excluded outright: designs with
+    m λ within ``resonance_exclusion_bins`` bins of a multiple of f_s for m ≤ ``resonance_order`` (a line of the
+    precession family on f_s or 2 f_s), and designs failing ``modes``' paper condition.  Design-space figure: ``map_points`` [n_spin,
     n_ratio] grid points, elastic modes interpolated from ``map_nodes`` [n_spin, n_ratio] Drake linearisations.
     """
     spin_rate_hz_range: list[float] = _vec(0.2, 0.5)
@@ -426,7 +431,11 @@ class DesignConfig:
     maxiter: int = 40
     popsize: int = 10
     polish_evaluations: int = 200
-    tie_tolerance_bins: float = 0.01
+    tie_tolerance_rel: float = 0.01
+    distinct_rel: float = 1e-3
+    nonlinearity_length_m: float = 1e-3
+    resonance_order: int = 6
+    resonance_exclusion_bins: float = 1.0
     map_points: list[int] = _vec(81, 101)
     map_nodes: list[int] = _vec(7, 7)
 

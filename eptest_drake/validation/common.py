@@ -171,7 +171,11 @@ def validate_design(d: DesignConfig) -> None:
     _integer("design.maxiter", d.maxiter, 1)
     _integer("design.popsize", d.popsize, 2)
     _integer("design.polish_evaluations", d.polish_evaluations, 0)
-    nonnegative("design.tie_tolerance_bins", d.tie_tolerance_bins)
+    nonnegative("design.tie_tolerance_rel", d.tie_tolerance_rel)
+    positive("design.distinct_rel", d.distinct_rel)
+    positive("design.nonlinearity_length_m", d.nonlinearity_length_m)
+    _integer("design.resonance_order", d.resonance_order, 1, 64)
+    nonnegative("design.resonance_exclusion_bins", d.resonance_exclusion_bins)
     # the map's elastic modes are cubic interpolants of the Drake linearisations at the nodes: 4 per axis at least
     for name, least, lim in (("map_points", 2, MAX_DESIGN_MAP_POINTS), ("map_nodes", 4, MAX_DESIGN_MAP_NODES)):
         v = getattr(d, name)

@@ -126,8 +126,10 @@ def run(cfg, out_dir, *, confirm: bool = True, gravity_result: Optional[dict] = 
     res = optimise_design(cfg, progress=progress)
     flag = float(cfg.modes.flag_within_bins)
     chosen, default = (res[k].to_dict(d.record_lengths_s, flag) for k in ("chosen", "default"))
+    alternatives = [e.to_dict(d.record_lengths_s, flag) for e in res["alternatives"]]
     progress(f"design: {res['nfev']} designs in {res['wall_s']:.1f} s ({res['ms_per_design']:.1f} ms each); "
-             f"margin {chosen['margin_bins']:.4g} bins (default {default['margin_bins']:.4g})")
+             f"leaked eta {chosen['leaked_eta']:.4g} (default {default['leaked_eta']:.4g}), margin "
+             f"{chosen['margin_bins']:.4g} bins; {len(alternatives)} distinct designs tied")
     m = design_space_map(cfg, res["chosen"].point.inertia_C_kg_m2[1:], progress=progress)
     _space_figure(m, chosen, default, flag, out / "fig_design_space.png")
     _cuts_figure(design_cuts(cfg, res["chosen"].point), chosen, default, out / "fig_design_cuts.png")
@@ -145,13 +147,23 @@ def run(cfg, out_dir, *, confirm: bool = True, gravity_result: Optional[dict] = 
         "margin_bins": chosen["margin_bins"], "default_margin_bins": default["margin_bins"],
         "paper_margin_bins": chosen["paper_margin_bins"], "default_paper_margin_bins": default["paper_margin_bins"],
         "closest_line": chosen["closest_line"], "meets_requirement": chosen["meets_requirement"],
+        "leaked_eta": chosen["leaked_eta"], "default_leaked_eta": default["leaked_eta"],
+        "leak_line": chosen["leak_line"], "paper_condition": chosen["feasible"],
+        "alternatives": [{"spin_rate_hz": a["spin_rate_hz"], "inertia_kg_m2": a["inertia_kg_m2"],
+                          "margin_bins": a["margin_bins"], "leaked_eta": a["leaked_eta"],
+                          "torsion_hz": a["torsion_hz"], "lambda_over_fs": a["lambda_over_fs"]}
+                         for a in alternatives],
+        "ties": {"tolerance_rel": d.tie_tolerance_rel, "distinct_rel": d.distinct_rel,
+                 "rule": "among the designs whose leaked eta is within tolerance_rel of the best, the largest "
+                         "lowest torsion frequency at spin, then the smaller leaked eta, then the larger margin"},
         "flag_within_bins": flag, "confirmed": confirmed, "chosen": chosen, "default": default,
         "default_within_bounds": res["default_within_bounds"],
         "bounds": [{"variable": n, "lo": lo, "hi": hi} for n, lo, hi in res["variables"]],
         "optimiser": {"method": "scipy.optimize.differential_evolution, then Nelder-Mead", "seed": d.seed,
                       "maxiter": d.maxiter, "popsize": d.popsize, "free_variables": res["free"],
                       "n_designs": res["nfev"], "wall_s": res["wall_s"], "ms_per_design": res["ms_per_design"],
-                      "history_margin_bins": res["history"]},
+                      "history_objective": res["history"],
+                      "objective": "log10 of the leaked eta (lock-in leakage of every line), quantised to 1e-4"},
         "design_space": {"resonances": [f"{p}/{q}" for p, q in m["resonances"]],
                          "max_margin_bins": float(np.nanmax(np.where(m["feasible"], m["margin_bins"], np.nan))),
                          "points": [len(m["spin_rate_hz"]), len(m["ratio"])],
