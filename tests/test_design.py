@@ -89,6 +89,7 @@ def test_optimiser_finds_the_closed_form_optimum_of_a_reduced_problem():
 modes: {flag_within_bins: 1.0}
 design:
   resonance_exclusion_bins: 0.0
+  tie_tolerance_rel: 0.0
   spin_rate_hz_range: [0.3, 0.3]
   inertia_C_min_kg_m2: [0.6, 1.46, 1.46]
   inertia_C_max_kg_m2: [0.85, 1.46, 1.46]

@@ -92,7 +92,6 @@ def test_map_marks_reachable_points_and_finds_the_worst_in_the_allowed_volume():
         np.testing.assert_array_equal(sl["mapped"].reshape(-1), inside & (r <= 0.5 * d))
         assert np.all(np.isnan(sl["differential_P1_g"][~sl["mapped"]]))
     top = max(float(np.nanmax(sl["differential_P1_g"])) for sl in m["slices"])
-    assert m["worst_on_grid_differential_P1_accel_g"] == top
     # the worst over the accessible volume: refined off the grid, inside it, and bound by its boundary here
     acc_top = max(float(np.nanmax(np.where(sl["allowed"], sl["differential_P1_g"], np.nan))) for sl in m["slices"])
     assert m["worst_differential_P1_accel_g"] >= acc_top

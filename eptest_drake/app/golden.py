@@ -122,11 +122,12 @@ def _map_numbers(res):
     if m is not None:
         rows.append(dict(name="worst differential A-B P1 accel over the capsule's interior map", unit="g",
                          ours=m["worst_differential_P1_accel_g"], drift_rel=1e-4, paper=None, paper_check=None,
-                         paper_tol=None, source="eptest-drake gravity: map (slices refined by SLSQP, where the "
-                         "series is trusted); the assumed location's value is the differential above"))
+                         paper_tol=None, source="eptest-drake gravity: map over the accessible volume (the case "
+                         "inside the capsule; slices refined by SLSQP); the assumed location's value is the "
+                         "differential above"))
     if speed is not None:
-        rows.append(dict(name="largest release speed relative to the capsule (path within the trusted interior, "
-                         "term below the goal)", unit="m/s", ours=speed["min_speed_m_s"], drift_rel=3e-3, paper=None,
+        rows.append(dict(name="largest release speed relative to the capsule (the case within the accessible "
+                         "volume, term within its allocation)", unit="m/s", ours=speed["min_speed_m_s"], drift_rel=3e-3, paper=None,
                          paper_check=None, paper_tol=None,
                          source="eptest-drake gravity: max_release_speed (bisection to 1e-3, over ±Kx, ±Ky, ±Kz)"))
     return rows
