@@ -43,7 +43,7 @@ def test_the_checker_catches_a_reference_to_a_test_that_does_not_exist():
 
 def test_the_core_names_its_tests():
     """The gravity core cites the tests of its formulas (so the check below is not vacuous)."""
-    core = [p for p in (ROOT / "eptest_drake").glob("*.py")]
+    core = [p for p in (ROOT / "eptest_drake").rglob("*.py") if "app" not in p.parts]
     n = sum(len(REF.findall(p.read_text(encoding="utf-8"))) for p in core)
     assert n >= 100, n
 

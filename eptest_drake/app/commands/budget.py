@@ -14,7 +14,7 @@ from .. import jsonio
 from ..figures import COLORS, new_figure, save
 from ..outputs import atomic_open
 
-__all__ = ["run"]
+__all__ = ["run", "compute", "draw"]
 
 
 def _counted_terms(b: dict) -> list[dict]:
@@ -26,12 +26,17 @@ def _counted_terms(b: dict) -> list[dict]:
 
 
 def _figure(b: dict, out_dir: Path) -> str:
-    """Each counted term as |η̂| with its 1 σ error bar and its 95 % upper bound (grey: below 3σ, an upper bound),
-    the goal and the total's 95 % upper bound; a term that is exactly zero (readout noise off) is named, not
-    drawn as a bar."""
-    terms = _counted_terms(b)
+    """``fig_budget`` in ``out_dir``: :func:`draw` on a figure of its own."""
     fig, axes = new_figure(1, 1, figsize=(9, 4.8))
-    ax = axes[0][0]
+    draw(axes[0][0], b)
+    return save(fig, out_dir, "fig_budget")
+
+
+def draw(ax, b: dict) -> None:
+    """Each counted term of the budget ``b`` on ``ax`` as |η̂| with its 1 σ error bar and its 95 % upper bound
+    (grey: below 3σ, an upper bound), the goal and the total's 95 % upper bound; a term that is exactly zero
+    (readout noise off) is named, not drawn as a bar."""
+    terms = _counted_terms(b)
     y = np.arange(len(terms))[::-1]
     nonzero = [abs(t["eta_equiv"]) for t in terms if t["eta_equiv"] != 0]
     lo = min(nonzero + [b["goal_eta"]]) / 30
@@ -47,7 +52,7 @@ def _figure(b: dict, out_dir: Path) -> str:
                         lw=1)
         if t.get("upper_95_eta"):
             ax.plot(t["upper_95_eta"], yi, "k|", ms=12)
-    ax.plot([], [], "k|", ms=12, label="95 % upper bound (grey bar: below 3σ)")
+    ax.plot([], [], "k|", ms=12, label=r"95 % upper bound (grey bar: below 3$\sigma$)")
     ax.axvline(b["goal_eta"], color=COLORS["goal"], ls="--", label=rf"goal $\eta$ = {b['goal_eta']:g}")
     ax.axvline(b["total_upper_95_eta"], color=COLORS["total"], ls=":",
                label=f"total, 95 % upper bound {b['total_upper_95_eta']:.2g}")
@@ -62,15 +67,20 @@ def _figure(b: dict, out_dir: Path) -> str:
     ax.set_xlabel(r"equivalent $\eta$ at $f_s$ (error bars: 1σ, the fit's and the numerical error)")
     ax.set_title(f"Error budget at the signal frequency: goal {b['verdict']}")
     ax.legend(fontsize=7.5, loc="lower right")
-    return save(fig, out_dir, "fig_budget")
+
+
+def compute(cfg, progress=lambda m: None, gravity_result=None, modes=None) -> dict:
+    """The budget of ``cfg`` (three η = 0 falls at two steps), writing nothing: the JSON-able dict of
+    :func:`~eptest_drake.analysis.budget.error_budget`."""
+    gravity_result = pair_differential(cfg) if gravity_result is None else gravity_result
+    return error_budget(cfg, gravity_result, progress=progress, modes=modes)
 
 
 def run(cfg, out_dir, progress=lambda m: None, gravity_result=None, modes=None) -> dict:
-    """Compute the budget (three η = 0 falls at two steps), write its files, return the JSON-able dict."""
+    """Compute the budget (:func:`compute`), write its files, return the JSON-able dict."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    gravity_result = pair_differential(cfg) if gravity_result is None else gravity_result
-    b = error_budget(cfg, gravity_result, progress=progress, modes=modes)
+    b = compute(cfg, progress=progress, gravity_result=gravity_result, modes=modes)
     jsonio.write(out_dir / "budget.json", b, cfg)
     with atomic_open(out_dir / "budget.csv", "w", newline="") as f:
         w = csv.writer(f)

@@ -17,13 +17,17 @@ Writes into the output directory:
 """
 
 import csv
+from pathlib import Path
 
 import numpy as np
+
+from eptest_drake.analysis.capsule_design import capsule_design
 
 from eptest_drake.capsule import capsule_lumps, convergence_table
 from eptest_drake.config import Config, pair_proof_masses
 from eptest_drake.model.constants import STANDARD_GRAVITY
 from eptest_drake.engines.gravity import N_HARMONICS, capsule_field, differential_P1, imperfect, proof_mass_gravity
+from eptest_drake.model.spherical_multipoles import NORMALISATION, inner_moments, moments_table, outer_moments
 from eptest_drake.shapes import body_from_config
 
 from .. import jsonio
@@ -31,7 +35,25 @@ from ..outputs import atomic_open
 from . import gravity_map
 from .gravity_figures import ORDER_NAMES, gravity_figure, rounding_twin
 
-__all__ = ["run", "order_rows"]
+__all__ = ["run", "compute", "write", "order_rows", "multipoles_qlm"]
+
+#: the highest degree l of the spherical multipole moments in ``gravity.json``
+QLM_L_MAX = 4
+
+
+def multipoles_qlm(cfg: Config, pair: dict, lumps) -> dict:
+    """The spherical multipole moments (:mod:`eptest_drake.model.spherical_multipoles`, its normalisation
+    stated in ``normalisation``) to degree :data:`QLM_L_MAX`: the inner moments q_lm of the proof masses A and B
+    about their origins in their body frames, from their exact inertia integrals, and the outer moments Q_lm of
+    the capsule's lumps about Ko in K (the field inside the capsule); rows ``{"l", "m", "re", "im", "abs"}``,
+    m ≥ 0."""
+    bodies = {k: body_from_config(pair[k], max(QLM_L_MAX, cfg.gravity.max_order)) for k in ("A", "B")}
+    return {"normalisation": NORMALISATION, "l_max": QLM_L_MAX,
+            "proof_masses_inner": {k: {"frame": f"{k} (body frame, about {k}o)", "units": "kg m^l",
+                                       "moments": moments_table(inner_moments(b.J, QLM_L_MAX))}
+                                   for k, b in bodies.items()},
+            "capsule_outer": {"frame": "K (about Ko)", "units": "kg m^-(l+1)",
+                              "moments": moments_table(outer_moments(lumps.p_KL_K, lumps.mass_kg, QLM_L_MAX))}}
 
 
 def order_rows(og) -> list[dict]:
@@ -62,7 +84,17 @@ def order_rows(og) -> list[dict]:
 
 
 def run(cfg: Config, out_dir, progress=lambda m: None) -> dict:
-    """Compute and write the gravity outputs; return the JSON-able result."""
+    """Compute (:func:`compute`) and write the gravity outputs; return the JSON-able result."""
+    result, parts = compute(cfg, progress)
+    write(cfg, result, parts, out_dir, progress)
+    return result
+
+
+def compute(cfg: Config, progress=lambda m: None):
+    """The gravity outputs of ``cfg``, writing nothing: ``(result, parts)``, the JSON-able result (its
+    designer keys included) and what the figures need (``lumps``, ``T_K``, the ordered gravity ``og`` of the
+    proof mass and ``og_imp`` of its imperfect twin ``imp``, the designer outputs with their arrays)."""
+    progress = progress or (lambda m: None)
     g = cfg.gravity
     progress(f"capsule: {g.capsule.discretization} lumps, n_nodes={g.capsule.n_nodes}")
     lumps = capsule_lumps(g.capsule)
@@ -94,9 +126,22 @@ def run(cfg: Config, out_dir, progress=lambda m: None) -> dict:
                  "differential_P1_per_order_g": [float(v) for v in d_per]},
         "differential_P1_accel_g": d_tot,
         "capsule_convergence": conv,
+        "multipoles_qlm": multipoles_qlm(cfg, pair, lumps),
     }
+    designer = capsule_design(cfg, lumps, progress=progress)
+    result.update({k: v for k, v in designer.items() if k != "_arrays"})
+    return result, {"lumps": lumps, "T_K": T_K, "og": og, "og_imp": og_imp, "imp": imp, "designer": designer}
+
+
+def write(cfg: Config, result: dict, parts: dict, out_dir, progress=lambda m: None) -> None:
+    """Write the files of :func:`compute`'s ``result`` and ``parts`` into ``out_dir``."""
+    progress = progress or (lambda m: None)
+    g = cfg.gravity
+    lumps, T_K, og, og_imp, imp = (parts[k] for k in ("lumps", "T_K", "og", "og_imp", "imp"))
+    out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    result.update(gravity_map.run(cfg, out_dir, lumps, progress=progress))
+    gravity_map.write(cfg, parts["designer"], out_dir, progress=progress)
+    conv = result["capsule_convergence"]
     with atomic_open(out_dir / "gravity_orders.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["body", "order", "force_amplitude_N", "torque_amplitude_Nm", "P1_accel_y_g"]
@@ -124,4 +169,3 @@ def run(cfg: Config, out_dir, progress=lambda m: None) -> dict:
                         f"Figure 5: ordered gravity torques about the proof mass's origin at $p_{{KB}}$ = ({where}) m, "
                         "body frame")
     progress(f"wrote {out_dir}/{f4}, {f5}, gravity.json, gravity_orders.csv")
-    return result

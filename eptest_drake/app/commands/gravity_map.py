@@ -13,7 +13,7 @@ from eptest_drake.analysis.capsule_design import capsule_design
 from ..map_figures import compensation_figure, map_figure, orders_figure, path_figure
 from ..outputs import save_npz
 
-__all__ = ["run"]
+__all__ = ["run", "write"]
 
 
 def _write_npz(path, m):
@@ -28,7 +28,13 @@ def _write_npz(path, m):
 def run(cfg, out_dir, lumps, progress=lambda m: None) -> dict:
     """Compute and write the designer outputs; return their JSON part (keys ``map``, ``map_checks``, ``path``,
     ``max_release_speed``, ``compensation``)."""
-    d = capsule_design(cfg, lumps, progress=progress)
+    return write(cfg, capsule_design(cfg, lumps, progress=progress), out_dir, progress)
+
+
+def write(cfg, d: dict, out_dir, progress=lambda m: None) -> dict:
+    """Write the designer outputs of :func:`~eptest_drake.analysis.capsule_design.capsule_design`'s ``d`` (its
+    ``_arrays`` taken out) into ``out_dir``; returns the JSON part."""
+    d = dict(d)
     arrays = d.pop("_arrays")
     written = ["fig_path.png"]
     path_figure(cfg, d["path"], out_dir / "fig_path.png")

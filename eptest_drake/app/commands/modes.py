@@ -20,7 +20,7 @@ from .. import jsonio
 from ..figures import COLORS, new_figure, save
 from ..outputs import atomic_open
 
-__all__ = ["run"]
+__all__ = ["run", "compute", "draw"]
 
 TWO_PI = 2.0 * np.pi
 
@@ -44,31 +44,49 @@ def _summary(res: dict) -> dict:
 
 
 def _figure(res: dict, out_dir: pathlib.Path, f_s: float) -> str:
-    lam = res["precession"]["body_frame_hz"]
-    panels = [("at rest", res["rest"], ""), (f"at steady spin {f_s:g} Hz", res["spin"], "spinning frame; ")]
+    panels = (("at rest", res["rest"], ""), (f"at steady spin {f_s:g} Hz", res["spin"], "spinning frame; "))
     fig, axes = new_figure(1, 2, figsize=(13, 7), squeeze=True)
     for ax, (title, modes, note) in zip(axes, panels):
-        shown = [m for m in modes if m.frequency_hz > 1e-6]
-        n0 = len(modes) - len(shown)
-        ys = np.arange(len(shown))
-        cols = ["tab:blue" if m.kind == "elastic" else "tab:gray" for m in shown]
-        ax.scatter([m.frequency_hz for m in shown], ys, c=cols, zorder=3)
-        for y, m in zip(ys, shown):
-            ax.hlines(y, 1e-2, m.frequency_hz, color="0.85", lw=0.8, zorder=1)
-        ax.set_yticks(ys, [f"{m.label}  ({m.frequency_hz:.5g} Hz)" for m in shown], fontsize=8)
-        ax.set_xscale("log")
-        ax.set_xlim(2e-2, 100)
-        marks = ((f_s, "$f_s$", "--"), (2 * f_s, "$2f_s$", ":"))
-        marks += () if lam is None else ((lam, r"$\lambda$", "-."),)
-        for f, name, ls in marks:
-            ax.axvline(f, color=COLORS["f_s"], ls=ls, lw=1)
-            ax.text(f, 0.5, f" {name} = {f:.4g} Hz", color=COLORS["f_s"], fontsize=8, rotation=90, va="center",
-                    ha="right", transform=ax.get_xaxis_transform())
-        ax.set_xlabel("frequency [Hz]")
-        ax.set_title(f"Natural frequencies {title}\n({note}+{n0} rigid-body modes at 0 Hz)", fontsize=10)
-        ax.grid(True, which="both", axis="x", alpha=0.3)
+        draw(ax, modes, res["precession"]["body_frame_hz"], f_s, title, note)
     fig.suptitle("Figure 9 — detector natural frequencies (paper: 2.999 Hz differential, 3.486 Hz common torsion)")
     return save(fig, out_dir, "fig9_modes")
+
+
+def draw(ax, modes, lam, f_s: float, title: str = "at rest", note: str = "") -> None:
+    """The modes (:class:`~eptest_drake.analysis.modes.Mode` list) above 1 µHz on ``ax``, one row each on a log
+    frequency axis [Hz], elastic modes blue, with $f_s$, $2f_s$ and λ (``lam`` [Hz], None: no precession)."""
+    shown = [m for m in modes if m.frequency_hz > 1e-6]
+    n0 = len(modes) - len(shown)
+    ys = np.arange(len(shown))
+    cols = ["tab:blue" if m.kind == "elastic" else "tab:gray" for m in shown]
+    ax.scatter([m.frequency_hz for m in shown], ys, c=cols, zorder=3)
+    for y, m in zip(ys, shown):
+        ax.hlines(y, 1e-2, m.frequency_hz, color="0.85", lw=0.8, zorder=1)
+    ax.set_yticks(ys, [f"{m.label}  ({m.frequency_hz:.5g} Hz)" for m in shown], fontsize=8)
+    ax.set_xscale("log")
+    ax.set_xlim(2e-2, 100)
+    marks = ((f_s, "$f_s$", "--"), (2 * f_s, "$2f_s$", ":"))
+    marks += () if lam is None else ((lam, r"$\lambda$", "-."),)
+    for f, name, ls in marks:
+        ax.axvline(f, color=COLORS["f_s"], ls=ls, lw=1)
+        ax.text(f, 0.5, f" {name} = {f:.4g} Hz", color=COLORS["f_s"], fontsize=8, rotation=90, va="center",
+                ha="right", transform=ax.get_xaxis_transform())
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_title(f"Natural frequencies {title}\n({note}+{n0} rigid-body modes at 0 Hz)", fontsize=10)
+    ax.grid(True, which="both", axis="x", alpha=0.3)
+
+
+def compute(cfg, analysis: dict | None = None):
+    """Modes, precession and commensurability of ``cfg``, writing nothing: ``(summary, full, analysis)``, the
+    JSON-able summary of :func:`run`, the ``modes.json`` content and :func:`~eptest_drake.analysis.
+    linear_analysis.linear_analysis`'s dictionary."""
+    res = linear_analysis(cfg) if analysis is None else analysis
+    summary = _summary(res)
+    full = dict(summary)
+    full["modes"] = [m.to_dict() for m in res["rest"]]
+    full["modes_at_spin"] = [m.to_dict() for m in res["spin"]]
+    full["commensurability"] = res["commensurability"]
+    return summary, full, res
 
 
 def run(cfg, out_dir: pathlib.Path, analysis: dict | None = None) -> dict:
@@ -81,12 +99,7 @@ def run(cfg, out_dir: pathlib.Path, analysis: dict | None = None) -> dict:
     also printed on stderr)."""
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    res = linear_analysis(cfg) if analysis is None else analysis
-    summary = _summary(res)
-    full = dict(summary)
-    full["modes"] = [m.to_dict() for m in res["rest"]]
-    full["modes_at_spin"] = [m.to_dict() for m in res["spin"]]
-    full["commensurability"] = res["commensurability"]
+    summary, full, res = compute(cfg, analysis)
     jsonio.write(out_dir / "modes.json", full, cfg)
     with atomic_open(out_dir / "modes.csv", "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)

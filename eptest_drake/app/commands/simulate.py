@@ -32,40 +32,29 @@ from ..figures import figure_name
 from ..outputs import atomic_open, save_npz
 from .simulate_figures import simulate_figures
 
-__all__ = ["run"]
+__all__ = ["run", "compute", "write"]
 
 def run(cfg, out_dir, progress: Callable[[str], None] = print_to_stderr, modes: Optional[dict] = None) -> dict:
     """Simulate the fall for ``cfg`` (``simulation.duration_s``, ``simulation.eta``), write the figures and data
-    into ``out_dir`` and return the JSON-able summary::
-
-        {"peaks": [{"frequency_hz", "amplitude_m", "label", "linear_frequency_hz", "rel_frequency_diff",
-                    "off_prediction_bins", "flagged", ...}],
-         "eta_estimate", "eta_uncertainty", "eta_injected", "wall_time_s", "integrator": {...},
-         "lines_identified", "record_too_short", "warnings": [...], "integrator_damping": [...], ...}
-
-    Every warning (a record too short to tell λ from f_s, a line a bin or more from its prediction, an elastic
-    mode the integrator damps by more than 1 % over the record) is also printed on stderr.
-    """
-
-
-    refusal = intermediate_axis_message(cfg)
-    if refusal:                                      # before the fall: it has no precession line to analyse
-        raise ConfigError(f"{refusal}: a fall's lines and EP estimate need a precession line")
+    into ``out_dir`` and return the JSON-able summary (:func:`compute`'s); every warning is also printed on
+    stderr."""
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    progress("simulate: building the free-fall Diagram")
-    fd = build_fall_diagram(cfg)
-    rec = run_fall(cfg, fd=fd, progress=progress, record_gravity=True)
-    progress(f"simulate: fall done in {rec.wall_time_s:.1f} s of wall time; spectrum and EP fit")
-    ana = analyse_record(cfg, rec, modes=modes, progress=progress)
-    est = ana["estimate"]
+    result, rec, ana = compute(cfg, progress=progress, modes=modes)
+    write(cfg, result, rec, ana, out)
+    for w in ana["warnings"]:                       # on stderr even with -q: they qualify the result
+        print(f"warning: {w}", file=sys.stderr, flush=True)
+    return result
+
+
+def write(cfg, result: dict, rec, ana: dict, out: pathlib.Path) -> None:
+    """Write the figures, ``fall.npz``, ``fall.csv`` and ``peaks.json`` of a computed fall into ``out``."""
     simulate_figures(cfg, rec, ana, out)
     save_npz(out / "fall.npz", t=rec.t, gap_changes=rec.gap, measured_displacement=rec.measured,
-                        capacitances=rec.capacitances, bridge=rec.bridge, differential_acceleration=rec.accel,
-                        R_WC=rec.R_WC, plant_state=rec.x, gravity_per_order=rec.gravity
-                        if rec.gravity is not None else np.zeros(0), spectrum_f_hz=ana["f"],
-                        spectrum_amplitude_m=ana["A"], eta_template_m=_template(rec, ana))
+             capacitances=rec.capacitances, bridge=rec.bridge, differential_acceleration=rec.accel,
+             R_WC=rec.R_WC, plant_state=rec.x, gravity_per_order=rec.gravity
+             if rec.gravity is not None else np.zeros(0), spectrum_f_hz=ana["f"],
+             spectrum_amplitude_m=ana["A"], eta_template_m=_template(rec, ana))
     with atomic_open(out / "fall.csv", "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(["t_s", "y_A_m", "y_B_m", "y_A_minus_y_B_m", "measured_y_A_minus_y_B_m", "C_A_plus_F",
@@ -74,6 +63,33 @@ def run(cfg, out_dir, progress: Callable[[str], None] = print_to_stderr, modes: 
             w.writerow([f"{rec.t[i]:.4f}"] + [f"{v:.10e}" for v in (*rec.gap[i], rec.measured[i, 2],
                                                                     *rec.capacitances[i], *rec.bridge[i],
                                                                     rec.accel[i])])
+    jsonio.write(out / "peaks.json", result, cfg)
+
+
+def compute(cfg, progress: Optional[Callable[[str], None]] = print_to_stderr, modes: Optional[dict] = None):
+    """Simulate the fall for ``cfg`` and analyse it, writing nothing; returns ``(result, record, analysis)``:
+    the JSON-able summary::
+
+        {"peaks": [{"frequency_hz", "amplitude_m", "label", "linear_frequency_hz", "rel_frequency_diff",
+                    "off_prediction_bins", "flagged", ...}],
+         "eta_estimate", "eta_uncertainty", "eta_injected", "wall_time_s", "integrator": {...},
+         "lines_identified", "record_too_short", "warnings": [...], "integrator_damping": [...], ...}
+
+    the :class:`~eptest_drake.analysis.simulate.FallRecord` and :func:`~eptest_drake.analysis.fall_analysis.
+    analyse_record`'s dictionary.  ``warnings``: a record too short to tell λ from f_s, a line a bin or more from
+    its prediction, an elastic mode the integrator damps by more than 1 % over the record.
+    """
+    progress = progress or (lambda m: None)
+    refusal = intermediate_axis_message(cfg)
+    if refusal:                                      # before the fall: it has no precession line to analyse
+        raise ConfigError(f"{refusal}: a fall's lines and EP estimate need a precession line")
+    t0 = time.perf_counter()
+    progress("simulate: building the free-fall Diagram")
+    fd = build_fall_diagram(cfg)
+    rec = run_fall(cfg, fd=fd, progress=progress, record_gravity=True)
+    progress(f"simulate: fall done in {rec.wall_time_s:.1f} s of wall time; spectrum and EP fit")
+    ana = analyse_record(cfg, rec, modes=modes, progress=progress)
+    est = ana["estimate"]
     sigma = est.sigma
     sigma_noise = None
     if cfg.sensor.white_noise_m_per_rthz > 0:
@@ -119,10 +135,7 @@ def run(cfg, out_dir, progress: Callable[[str], None] = print_to_stderr, modes: 
         "files": [figure_name(n) for n in ("fig10_dy_time", "fig11_spectrum", "fig12_zoom")]
                  + ["fall.npz", "fall.csv", "peaks.json"],
     }
-    jsonio.write(out / "peaks.json", result, cfg)
-    for w in ana["warnings"]:                       # on stderr even with -q: they qualify the result
-        print(f"warning: {w}", file=sys.stderr, flush=True)
-    return result
+    return result, rec, ana
 
 
 def _template(rec, ana):
