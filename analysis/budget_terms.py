@@ -15,6 +15,7 @@ from eptest_drake.model.constants import EARTH_GM, EARTH_RADIUS, STANDARD_GRAVIT
 from eptest_drake.engines.gravity import capsule_field, differential_P1, proof_mass_gravity
 from eptest_drake.systems.ep_violation import local_gravity
 
+from .campaign_stats import Z95 as CAMPAIGN_Z95
 from .spectra import window
 
 __all__ = ["leakage_factor", "noise_sigma_amplitude", "earth_gradient_estimate", "g_local", "pair_differential",
@@ -22,8 +23,8 @@ __all__ = ["leakage_factor", "noise_sigma_amplitude", "earth_gradient_estimate",
 
 #: The budget's terms, in their JSON order (``terms[i].key``).
 TERM_KEYS = ("capsule_engine", "capsule_diagram", "dynamics", "earth_gradient", "noise")
-#: A Gaussian's two-sided 95 % quantile: the upper bound of |x| is |x̂| + Z95 σ.
-Z95 = 1.959963984540054
+#: A Gaussian's two-sided 95 % quantile: the upper bound of |x| is |x̂| + Z95 σ (the campaign's, from scipy.stats).
+Z95 = CAMPAIGN_Z95
 
 
 def g_local(altitude_m: float) -> float:

@@ -13,11 +13,13 @@ import math
 from typing import Optional, Sequence
 
 import numpy as np
+from scipy import stats
 
 __all__ = ["Z95", "combine", "eta_95", "falls_needed", "n_grid", "summarize_campaign"]
 
-#: The two-sided 95 % point of the standard normal (a Gaussian estimate x̂ ± σ bounds |x| by |x̂| + Z95 σ).
-Z95 = 1.959963984540054
+#: The two-sided 95 % point of the standard normal (a Gaussian estimate x̂ ± σ bounds |x| by |x̂| + Z95 σ),
+#: from scipy.stats.
+Z95 = float(stats.norm.ppf(0.975))
 
 
 def combine(etas: Sequence[float], sigmas: Sequence[float]) -> dict:

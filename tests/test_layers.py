@@ -80,13 +80,31 @@ def test_the_layer_rule_recognises_an_upward_import():
     assert _package_of_file(ROOT / "systems" / "diagram.py") == ["eptest_drake", "systems"]
 
 
+#: The one upward import allowed: the package's front door, ``eptest_drake.<call>``, loads the app's API
+#: inside the package's module-level ``__getattr__`` (deferred, never at module top).
+FRONT_DOOR = ("eptest_drake/__init__.py", "eptest_drake.app.api")
+
+
+def _front_door_ok(path: Path, m: str, is_top: bool) -> bool:
+    return (str(path.relative_to(ROOT)), m) == FRONT_DOOR and not is_top
+
+
 def test_no_module_imports_a_layer_above_its_own():
     up = []
     for path in _modules():
         mine = RANK[_layer_of_file(path)]
-        up += [f"{path.relative_to(ROOT)}:{ln} imports {m}" for ln, m, _, _ in _imports(path)
-               if _layer_of_module(m) and RANK[_layer_of_module(m)] > mine]
+        up += [f"{path.relative_to(ROOT)}:{ln} imports {m}" for ln, m, top, _ in _imports(path)
+               if _layer_of_module(m) and RANK[_layer_of_module(m)] > mine and not _front_door_ok(path, m, top)]
     assert not up, "\n".join(up)
+
+
+def test_the_front_door_is_deferred_and_importing_the_package_loads_no_layer_above_the_core():
+    """``import eptest_drake`` loads neither the app nor Drake; ``eptest_drake.simulate`` is the app's call."""
+    import subprocess
+    code = ("import sys, eptest_drake; assert 'eptest_drake.app' not in sys.modules and 'pydrake' not in "
+            "sys.modules; import eptest_drake.app.api as a; assert eptest_drake.simulate is a.simulate")
+    subprocess.run([sys.executable, "-c", code], check=True)
+    assert not _front_door_ok(ROOT / FRONT_DOOR[0], FRONT_DOOR[1], True)      # at module top it is caught
 
 
 def test_imports_stand_at_module_top_unless_a_comment_says_why():

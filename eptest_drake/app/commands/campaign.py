@@ -46,7 +46,7 @@ from .. import jsonio
 from ..outputs import OutputError, atomic_open
 from .campaign_figures import campaign_figures
 
-__all__ = ["run", "with_options", "FILES"]
+__all__ = ["run", "compute", "with_options", "noise_twin_records", "FILES"]
 
 FILES = ["campaign.json", "campaign.csv", "fig_campaign_eta.png", "fig_campaign_sensitivity.png",
          "fig_noise_asd.png"]
@@ -85,19 +85,51 @@ def _check_record(cfg: Config) -> dict:
 
 def run(cfg: Config, out_dir, *, noise: bool = True, workers: Optional[int] = None, scheduler: Optional[str] = None,
         progress: Optional[Callable[[str], None]] = S.stderr_progress, write: bool = True) -> dict:
-    """Run the campaign of ``cfg`` (``campaign.falls``, ``campaign.eta``; the instrument's noise when
-    ``noise``), write the tables and figures to ``out_dir`` (unless ``write`` is false) and return
-    ``{"falls": [{"index", "seed", "hash", "eta_estimate", "eta_uncertainty", ..., "draws"}], "reference",
-    "combined", "systematic", "statistical", "eta_95", "eta_95_vs_n", "falls_needed_for_goal", "goal_eta",
-    "noise": {...}, "n_falls", "store", "files"}``."""
-    S.check_workers(workers)
-    _check_record(cfg)
+    """Run the campaign of ``cfg`` (:func:`compute`, its store ``campaign.store_dir`` or
+    ``<out_dir>/campaign_store``), write the tables and figures to ``out_dir`` (unless ``write`` is false) and
+    return :func:`compute`'s dictionary."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     store_root = Path(cfg.campaign.store_dir) if cfg.campaign.store_dir else out / "campaign_store"
     if not cfg.campaign.store_dir and store_root.is_symlink():
         raise OutputError(f"--out: {store_root} is a symbolic link; set campaign.store_dir to keep the store elsewhere")
-    store = store_root / CAMPAIGN_VERSION
+    result = compute(cfg, noise=noise, workers=workers, scheduler=scheduler, progress=progress, store=store_root)
+    result["files"] = FILES if write else []
+    if write:
+        base = campaign_base(cfg, noise=noise)
+        noisy, clean = noise_twin_records(base) if noise else (None, None)
+        campaign_figures(result, instrument_config(base), out, noisy, clean)
+        with atomic_open(out / "campaign.csv", "w", newline="", encoding="utf-8") as fh:
+            w = csv.DictWriter(fh, fieldnames=_CSV)
+            w.writeheader()
+            for f in result["falls"]:
+                w.writerow({k: repr(f[k]) if isinstance(f[k], float) else f[k] for k in _CSV})
+        jsonio.write(out / "campaign.json", result, dump_config(cfg))
+    return result
+
+
+def noise_twin_records(base: Config):
+    """Fall 0 of the campaign ``base`` (:func:`~eptest_drake.analysis.campaign.campaign_base`) with its noise and
+    its noise-free twin (the same draws, ``noise.active`` false): two records whose difference is the noise
+    alone."""
+    case = fall_cases(base)[0]
+    text = dump_config(base)
+    noisy = run_fall(effective_config(text, case.overrides, case.seed), progress=None, record_states=False)
+    clean = run_fall(effective_config(text, {**case.overrides, "noise.active": False}, case.seed), progress=None,
+                     record_states=False)
+    return noisy, clean
+
+
+def compute(cfg: Config, *, noise: bool = True, workers: Optional[int] = None, scheduler: Optional[str] = None,
+            progress: Optional[Callable[[str], None]] = S.stderr_progress, store=None) -> dict:
+    """Run the campaign of ``cfg`` (``campaign.falls``, ``campaign.eta``; the instrument's noise when
+    ``noise``), writing nothing but the falls' store (``store``: a directory, None: no store) and return
+    ``{"falls": [{"index", "seed", "hash", "eta_estimate", "eta_uncertainty", ..., "draws"}], "reference",
+    "combined", "systematic", "statistical", "eta_95", "eta_95_vs_n", "falls_needed_for_goal", "goal_eta",
+    "noise": {...}, "n_falls", "store", "files"}``."""
+    S.check_workers(workers)
+    _check_record(cfg)
+    store = Path(store) / CAMPAIGN_VERSION if store is not None else None
     base = campaign_base(cfg, noise=noise)
     cases = fall_cases(base)
     recs = S.run_cases(dump_config(base), cases, workers=workers, scheduler=scheduler, store=store,
@@ -124,16 +156,5 @@ def run(cfg: Config, out_dir, *, noise: bool = True, workers: Optional[int] = No
                         "readout_m_s2_per_rthz_at_fs": float(asd["readout_m_s2"][0]),
                         "thermal_A_m_s2_per_rthz_at_fs": float(asd["thermal_A_m_s2"][0]),
                         "thermal_B_m_s2_per_rthz_at_fs": float(asd["thermal_B_m_s2"][0])},
-              "store": str(store), "files": FILES if write else []}
-    if write:
-        # one noisy fall's measured spectrum for the ASD figure (its lines over the noise model)
-        rec = run_fall(effective_config(dump_config(base), cases[0].overrides, cases[0].seed), progress=None,
-                       record_states=False) if noise else None
-        campaign_figures(result, icfg, out, rec)
-        with atomic_open(out / "campaign.csv", "w", newline="", encoding="utf-8") as fh:
-            w = csv.DictWriter(fh, fieldnames=_CSV)
-            w.writeheader()
-            for f in falls:
-                w.writerow({k: repr(f[k]) if isinstance(f[k], float) else f[k] for k in _CSV})
-        jsonio.write(out / "campaign.json", result, dump_config(cfg))
+              "store": None if store is None else str(store), "files": []}
     return result

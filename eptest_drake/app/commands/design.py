@@ -31,7 +31,7 @@ from .. import jsonio
 from ..figures import new_figure, save
 from ..outputs import atomic_open, write_text
 
-__all__ = ["run", "FILES"]
+__all__ = ["run", "compute", "write", "FILES"]
 
 FILES = ["fig_design_space.png", "fig_design_cuts.png", "design.json", "design.csv", "design_space.csv",
          "design_config.yaml"]
@@ -116,11 +116,37 @@ def _write_tables(out: Path, evals, m: dict) -> None:
 def run(cfg, out_dir, *, confirm: bool = True, gravity_result: Optional[dict] = None,
         progress: Callable[[str], None] = lambda m: None) -> dict:
     """Optimise, map, confirm (unless ``confirm`` is false: ``"confirmed"`` is then None), write the files and
-    return the JSON-able result: ``spin_rate_hz``, ``inertia_kg_m2`` (C's principal moments), ``margin_bins``,
-    ``default_margin_bins``, ``confirmed`` ``{"eta_estimate", "eta_uncertainty", "budget", …}``, ``chosen`` and
-    ``default`` (each design's evaluation), ``optimiser`` (settings, designs evaluated, timings)."""
+    return :func:`compute`'s JSON-able result."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    result, parts = compute(cfg, confirm=confirm, gravity_result=gravity_result, progress=progress)
+    write(cfg, result, parts, out)
+    return result
+
+
+def write(cfg, result: dict, parts: dict, out: Path) -> None:
+    """Write the figures, tables, ``design_config.yaml`` and ``design.json`` of :func:`compute`'s output."""
+    chosen, default, m = result["chosen"], result["default"], parts["map"]
+    flag = result["flag_within_bins"]
+    _space_figure(m, chosen, default, flag, out / "fig_design_space.png")
+    _cuts_figure(parts["cuts"], chosen, default, out / "fig_design_cuts.png")
+    _write_tables(out, parts["evaluations"], m)
+    write_text(out / "design_config.yaml",
+        "# the design chosen by eptest-drake design (use with --config, over the configuration it started from)\n"
+        + yaml.safe_dump({"release": {"spin_rate_hz": chosen["spin_rate_hz"]},
+                          "detector": {"C": {"inertia_kg_m2": chosen["inertia_kg_m2"]}}}, sort_keys=False),
+        encoding="utf-8")
+    jsonio.write(out / "design.json", result, cfg)
+
+
+def compute(cfg, *, confirm: bool = True, gravity_result: Optional[dict] = None,
+            progress: Callable[[str], None] = lambda m: None):
+    """Optimise, map and confirm the design of ``cfg``, writing nothing: ``(result, parts)``, the JSON-able
+    result (``spin_rate_hz``, ``inertia_kg_m2`` (C's principal moments), ``margin_bins``,
+    ``default_margin_bins``, ``confirmed`` ``{"eta_estimate", "eta_uncertainty", "budget", …}`` or None without
+    ``confirm``, ``chosen`` and ``default`` (each design's evaluation), ``optimiser`` (settings, designs
+    evaluated, timings)) and what the files need (``map``, ``cuts``, ``evaluations``)."""
+    progress = progress or (lambda m: None)
     d = cfg.design
     progress(f"design: differential evolution over {', '.join(n for n, lo, hi in _free(cfg))} (seed {d.seed})")
     res = optimise_design(cfg, progress=progress)
@@ -129,16 +155,9 @@ def run(cfg, out_dir, *, confirm: bool = True, gravity_result: Optional[dict] = 
     progress(f"design: {res['nfev']} designs in {res['wall_s']:.1f} s ({res['ms_per_design']:.1f} ms each); "
              f"margin {chosen['margin_bins']:.4g} bins (default {default['margin_bins']:.4g})")
     m = design_space_map(cfg, res["chosen"].point.inertia_C_kg_m2[1:], progress=progress)
-    _space_figure(m, chosen, default, flag, out / "fig_design_space.png")
-    _cuts_figure(design_cuts(cfg, res["chosen"].point), chosen, default, out / "fig_design_cuts.png")
-    _write_tables(out, res["evaluations"], m)
+    cuts = design_cuts(cfg, res["chosen"].point)
     dcfg = design_config(cfg, res["chosen"].point)
     validate_design_config(dcfg)
-    write_text(out / "design_config.yaml",
-        "# the design chosen by eptest-drake design (use with --config, over the configuration it started from)\n"
-        + yaml.safe_dump({"release": {"spin_rate_hz": chosen["spin_rate_hz"]},
-                          "detector": {"C": {"inertia_kg_m2": chosen["inertia_kg_m2"]}}}, sort_keys=False),
-        encoding="utf-8")
     confirmed = confirm_design(dcfg, gravity_result=gravity_result, progress=progress) if confirm else None
     result = {
         "spin_rate_hz": chosen["spin_rate_hz"], "inertia_kg_m2": chosen["inertia_kg_m2"],
@@ -158,8 +177,7 @@ def run(cfg, out_dir, *, confirm: bool = True, gravity_result: Optional[dict] = 
                          "nodes": [len(m["node_spin_rate_hz"]), len(m["node_ratio"])]},
         "files": FILES,
     }
-    jsonio.write(out / "design.json", result, cfg)
-    return result
+    return result, {"map": m, "cuts": cuts, "evaluations": res["evaluations"]}
 
 
 def _free(cfg):
