@@ -5,6 +5,8 @@ import json
 import math
 import os
 
+import re
+
 import pytest
 
 from eptest_drake.app import cli, golden, jsonio
@@ -46,7 +48,7 @@ def test_argparse_errors_are_one_line_with_exit_2(capsys, argv):
         main(argv)
     assert e.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("error: eptest-drake")
+    assert len(err) == 1 and re.match(r"error: [^ :]+: \S", err[0])
 
 
 def test_per_command_help_says_what_it_writes(capsys):
@@ -132,3 +134,30 @@ def test_a_binary_config_is_refused_in_one_line(capsys, tmp_path):
     f.write_bytes(bytes(range(256)))
     rc, _, err = _run(capsys, ["config", "--config", str(f)])
     assert rc == 2 and len(err) == 1 and err[0].startswith("error: --config:") and "UTF-8" in err[0]
+
+
+def _every_help_argv():
+    """``--help`` at every level: the top, every command, every bench sub-command."""
+    yield ["--help"]
+    for name in cli._COMMAND_HELP:
+        yield [name, "--help"]
+    bench = next(a for a in cli._parser()._actions if isinstance(a, __import__("argparse")._SubParsersAction))
+    for what in bench.choices["bench"]._subparsers._group_actions[0].choices:
+        yield ["bench", what, "--help"]
+
+
+@pytest.mark.parametrize("argv", list(_every_help_argv()), ids=" ".join)
+def test_every_help_text_renders_as_plain_text(capsys, argv):
+    """Each help text renders (argparse formats '%'), with no Python object, no reST markup and no format
+    leftovers in it, and says what the command writes."""
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 0
+    text = capsys.readouterr().out
+    assert text.startswith("usage: eptest-drake")
+    for bad in ("{'", "``", "%(", ":mod:", ":func:", "Namespace("):
+        assert bad not in text, (argv, bad)
+    if argv != ["--help"]:
+        assert "Writes" in text
+    else:
+        assert all(name in text for name in cli._COMMAND_HELP) and "95 %" in " ".join(text.split())

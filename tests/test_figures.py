@@ -3,6 +3,7 @@ one dpi and the three formats."""
 
 import json
 
+import matplotlib
 import numpy as np
 import pytest
 from matplotlib.image import imread
@@ -104,7 +105,7 @@ def test_cli_writes_the_requested_format(tmp_path, capsys):
     assert not (tmp_path / "o" / "fig6_similarity.png").exists()
     with pytest.raises(SystemExit) as e:
         main(["--out", str(tmp_path / "o"), "--format", "tiff", "similarity"])
-    assert e.value.code == 2 and capsys.readouterr().err.startswith("error: eptest-drake")
+    assert e.value.code == 2 and capsys.readouterr().err.startswith("error: --format: invalid choice")
     json.loads((tmp_path / "o" / "similarity.json").read_text())
 
 
@@ -113,3 +114,18 @@ def test_the_cli_format_lasts_one_command(tmp_path):
     cfg.write_text("gravity:\n  spin_angles: 32\n  capsule: {n_nodes: 2000}\n")
     assert main(["-q", "--config", str(cfg), "--out", str(tmp_path), "similarity", "--format", "pdf"]) == 0
     assert figures.figure_format() == "png"
+
+
+def test_the_style_is_one_style_sheet_and_importing_the_figures_keeps_the_backend():
+    """The style comes from the package's .mplstyle file (its rcParams applied), and importing the figure
+    module leaves the session's backend alone; the command line selects Agg."""
+    import subprocess
+    import sys
+
+    from eptest_drake.app import figures
+    assert figures.STYLE_FILE.suffix == ".mplstyle" and figures.STYLE["savefig.dpi"] == figures.DPI
+    assert matplotlib.rcParams["mathtext.fontset"] == figures.STYLE["mathtext.fontset"]
+    code = ("import matplotlib; matplotlib.use('svg'); import eptest_drake.app.figures as f; "
+            "assert matplotlib.get_backend() == 'svg', matplotlib.get_backend(); f.use_file_backend(); "
+            "assert matplotlib.get_backend().lower() == 'agg'")
+    subprocess.run([sys.executable, "-c", code], check=True)

@@ -21,6 +21,7 @@ import argparse
 import dataclasses
 import math
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -115,11 +116,27 @@ def _cmd_bench(cfg, out, args):
     return bench.bench_sweep(cfg, progress=_progress)
 
 
+def _error_line(message: str) -> str:
+    """An argparse message as the tool's one error style, ``error: <option>: <reason>``."""
+    message = " ".join(message.split())
+    m = re.match(r"argument ([^:]+): (.*)", message)
+    if m:
+        return f"error: {m.group(1).split('/')[-1]}: {m.group(2)}"
+    m = re.match(r"unrecognized arguments: (.*)", message)
+    if m:
+        return f"error: {m.group(1)}: unrecognized argument"
+    m = re.match(r"the following arguments are required: (.*)", message)
+    if m:
+        return f"error: {m.group(1)}: required"
+    return f"error: arguments: {message}"
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse with its errors as one ``error: …`` line (usage on ``--help``) and exit status 2."""
+    """argparse with its errors as one ``error: <option>: <reason>`` line (usage on ``--help``) and exit status
+    2."""
 
     def error(self, message):
-        self.exit(2, f"error: {self.prog}: {' '.join(message.split())}\n")
+        self.exit(2, _error_line(message) + "\n")
 
 
 #: command → (one-line help, what it writes in --out)
@@ -155,7 +172,8 @@ _COMMAND_HELP = {
                "report.html, report.md, report.json, one sub-directory per analysis, animation.html, docs/"),
     "golden": ("check the headline numbers against the shipped golden file (exit 1 on any drift)",
                "nothing, unless --write PATH"),
-    "bench": ("benchmarks with ratios against a baseline measured in the same run", "nothing (stdout only)"),
+    "bench": ("benchmarks with ratios against a baseline measured in the same run",
+              "nothing (timings on stdout, JSON with --json)"),
 }
 
 
@@ -193,16 +211,31 @@ def _versions_line() -> str:
             f"matplotlib {v['matplotlib']}, dask {v['dask']})")
 
 
+#: the top-level --help's description (plain text: argparse shows no reST)
+_DESCRIPTION = ("The eptest-drake command line: a Drake model of a free-fall Equivalence Principle test and the "
+                "analyses that turn it into requirements.  'eptest-drake COMMAND --help' says what a command "
+                "writes in --out.")
+
+
+def _help(text: str) -> str:
+    """``text`` for argparse, which reads '%' as a format: every '%' doubled."""
+    return text.replace("%", "%%")
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="eptest-drake", description=__doc__.split("\n\n")[0], parents=[_common(False)])
+    p = _Parser(prog="eptest-drake", description=_DESCRIPTION, parents=[_common(False)])
     p.add_argument("--version", action=_Version, help="print the package's and its libraries' versions and exit")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
     common = _common(True)
     sp = {}
     for name, (helptext, writes) in _COMMAND_HELP.items():
-        sp[name] = sub.add_parser(name, help=helptext, description=helptext[0].upper() + helptext[1:] + ".",
-                                  epilog=f"Writes in --out (beside the effective config.yaml): {writes}"
-                                         + (" (figures in --format: png, svg or pdf)." if ".png" in writes else "."),
+        where = ("Writes in --out (beside the effective config.yaml): " if not writes.startswith("nothing")
+                 else "Writes: ")
+        sp[name] = sub.add_parser(name, help=_help(helptext),
+                                  description=_help(helptext[0].upper() + helptext[1:] + "."),
+                                  epilog=_help(where + writes
+                                               + (" (figures in --format: png, svg or pdf)." if ".png" in writes
+                                                  else ".")),
                                   parents=[common])
     sp["config"].add_argument("--list", action="store_true", help="list the shipped configurations by name")
     sp["simulate"].add_argument("--duration", type=float, metavar="S", help="fall duration [s] (default 28)")
@@ -305,6 +338,7 @@ def _interrupted(e: KeyboardInterrupt) -> str:
 def main(argv=None) -> int:
     """Run the CLI; returns the exit status (0 ok, 1 a failed check, 2 bad input, 130 interrupted)."""
     args = _parser().parse_args(argv)
+    figures.use_file_backend()             # the command line writes figures to files only
     global _progress
     _progress = Progress(quiet=args.quiet)
     previous_format = figures.figure_format()

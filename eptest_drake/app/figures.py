@@ -1,6 +1,8 @@
-"""The one figure style of every command: matplotlib (Agg) with math text, one resolution, one output format.
+"""The one figure style of every command: matplotlib with math text, one resolution, one output format.
 
-Every figure is made with :func:`new_figure` (the style's rcParams are set when this module is imported) and written with :func:`save`, which
+The style is the style sheet ``eptest.mplstyle`` beside this module (:data:`STYLE_FILE`, applied when this
+module is imported); the command line selects the file-only Agg backend (:func:`use_file_backend`), a Python
+session keeps its own.  Every figure is made with :func:`new_figure` and written with :func:`save`, which
 writes ``<stem>.<format>`` at :data:`DPI` (format ``png``, ``svg`` or ``pdf``: :func:`set_format`, the CLI's
 ``--format``); a PDF figure also gets a PNG beside it, for pages that cannot show a PDF inline (the report).
 Labels use matplotlib's math text (``$f_s$``, ``$\\omega_0^2$``); :data:`COLORS` fixes one colour per
@@ -10,15 +12,13 @@ quantity across figures (x, y, z components; perfect/imperfect bodies; the goal;
 from pathlib import Path
 
 import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+from .outputs import atomic_open
 
-from .outputs import atomic_open  # noqa: E402
-
-__all__ = ["DPI", "FORMATS", "COLORS", "STYLE", "new_figure", "save", "set_format", "figure_format",
-           "figure_name", "math_label", "label_lines", "plt"]
+__all__ = ["DPI", "FORMATS", "COLORS", "STYLE", "STYLE_FILE", "new_figure", "save", "set_format", "figure_format",
+           "figure_name", "math_label", "label_lines", "plt", "use_file_backend"]
 
 #: The resolution of every raster figure [dots per inch].
 DPI = 150
@@ -28,14 +28,18 @@ FORMATS = ("png", "svg", "pdf")
 COLORS = {"x": "tab:blue", "y": "tab:orange", "z": "tab:green", "perfect": "tab:blue", "imperfect": "tab:orange",
           "goal": "tab:red", "f_s": "tab:red", "floor": "0.45", "total": "black", "lines": "0.75",
           "tolerance": "tab:red", "paper": "black"}
-#: The rcParams of the style (math text in the sans-serif font of the labels).
-STYLE = {"mathtext.fontset": "dejavusans", "font.size": 9.0, "axes.titlesize": 10.0, "axes.labelsize": 9.0,
-         "legend.fontsize": 7.5, "xtick.labelsize": 8.0, "ytick.labelsize": 8.0, "axes.grid": True,
-         "grid.alpha": 0.3, "grid.linewidth": 0.5, "lines.linewidth": 1.0, "figure.dpi": DPI, "savefig.dpi": DPI,
-         "axes.formatter.use_mathtext": True, "legend.framealpha": 0.85}
+#: The style sheet of every figure.
+STYLE_FILE = Path(__file__).with_name("eptest.mplstyle")
+#: The rcParams the style sheet sets.
+STYLE = dict(matplotlib.rc_params_from_file(str(STYLE_FILE), use_default_template=False))
 
 _FORMAT = ["png"]
-matplotlib.rcParams.update(STYLE)      # the app is the one user of matplotlib in its process
+plt.style.use(str(STYLE_FILE))
+
+
+def use_file_backend() -> None:
+    """Select matplotlib's Agg backend (figures to files only, no window): the command line's choice."""
+    matplotlib.use("Agg")
 
 
 def set_format(fmt: str) -> None:

@@ -69,7 +69,10 @@ def _panel(ax, fig, sl, values, cfg, title, path=None, marks=()):
         if _off_plane(sl, p) > 2.0 * cfg.gravity.map.spacing_m:
             continue                                   # only the marks near this slice's plane
         u, v = _axes_coords(sl, [p])
-        ax.plot(u, v, m, ms=7, mfc="none", mew=1.5, label=lab)
+        if m.startswith("w"):                          # white on the map, black-edged to show in the legend too
+            ax.plot(u, v, m[1:], ms=7, mfc="white", mec="black", mew=1.2, label=lab)
+        else:
+            ax.plot(u, v, m, ms=7, mfc="none", mew=1.5, label=lab)
     ax.set_aspect("equal")
     ax.set_title(title, fontsize=9)
     if ax.get_legend_handles_labels()[0]:
