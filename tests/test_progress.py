@@ -113,3 +113,22 @@ def test_the_local_cluster_dashboard_is_printed_and_serves(tmp_path):
 def test_config_writes_no_progress(capsys, argv):
     assert main(argv) == 0
     assert capsys.readouterr().err == ""
+
+
+def test_a_bar_ticks_its_elapsed_time_while_its_task_does_not_advance():
+    """A terminal's bar frozen at 0/5 is redrawn at least once a second: its elapsed time reaches 00:02 while
+    nothing advances, and the redrawing stops once the task ends."""
+    import time
+
+    from eptest_drake.app import progress as P
+    s = _Tty()
+    p = Progress(stream=s)
+    p.advance("campaign", 0, 5, "falls")
+    time.sleep(2.3)
+    frozen = s.getvalue()
+    assert "00:02" in frozen and frozen.count("\r") >= 4 and " 0/5 falls" in frozen
+    p.advance("campaign", 5, 5, "falls")
+    time.sleep(2 * P.TICK_S)
+    n = len(s.getvalue())
+    time.sleep(2 * P.TICK_S)
+    assert len(s.getvalue()) == n and p._ticker is None

@@ -9,6 +9,7 @@ and the estimated time left.
 """
 
 import sys
+import threading
 import time
 
 from tqdm import tqdm
@@ -16,6 +17,8 @@ from tqdm import tqdm
 __all__ = ["Progress"]
 
 _PREFIX = "[eptest-drake] "
+#: a terminal's bars are redrawn at least this often [s], so their elapsed time ticks while nothing advances
+TICK_S = 0.5
 
 
 class Progress:
@@ -27,6 +30,25 @@ class Progress:
         self.stream = stream
         self.tty = tty
         self._tasks = {}
+        self._lock = threading.Lock()
+        self._ticker = None
+
+    def _tick(self) -> None:
+        """Redraw every open bar each :data:`TICK_S` (a daemon thread, while a bar is open)."""
+        while True:
+            time.sleep(TICK_S)
+            with self._lock:
+                bars = [st["bar"] for st in self._tasks.values() if st["bar"] is not None]
+                if not bars:
+                    self._ticker = None
+                    return
+                for b in bars:
+                    b.refresh()
+
+    def _start_ticker(self) -> None:
+        if self._ticker is None:
+            self._ticker = threading.Thread(target=self._tick, name="eptest-progress-tick", daemon=True)
+            self._ticker.start()
 
     @property
     def _out(self):
@@ -61,10 +83,14 @@ class Progress:
                                  position=len(self._tasks), dynamic_ncols=True, mininterval=0.2,
                                  bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.4g}/{total:.4g} {unit} "
                                             "[{elapsed}<{remaining}]")
-            self._tasks[task] = st
+            with self._lock:
+                self._tasks[task] = st
+            if st["bar"] is not None:
+                self._start_ticker()
         bar = st["bar"]
         if bar is not None:
-            bar.update(done - bar.n)
+            with self._lock:
+                bar.update(done - bar.n)
         elif done >= st["next"] * total or done >= total:
             el = time.perf_counter() - st["t0"]
             ran = done - st["n0"]
@@ -74,13 +100,15 @@ class Progress:
             while st["next"] * total <= done and st["next"] < 1.0 + 1e-9:
                 st["next"] += 0.1
         if done >= total:
-            if bar is not None:
-                bar.close()
-            del self._tasks[task]
+            with self._lock:
+                if bar is not None:
+                    bar.close()
+                del self._tasks[task]
 
     def close(self) -> None:
         """Close every bar still open (an interrupted or failed command)."""
-        for st in self._tasks.values():
-            if st["bar"] is not None:
-                st["bar"].close()
-        self._tasks.clear()
+        with self._lock:
+            for st in self._tasks.values():
+                if st["bar"] is not None:
+                    st["bar"].close()
+            self._tasks.clear()
