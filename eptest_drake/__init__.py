@@ -23,7 +23,7 @@ __all__ = list(_API)
 def __getattr__(name):
     if name in _API:
         # Deferred: the front door is the app layer (Drake, Dask, matplotlib); the core imports nothing above it
-        # at module top, and ``import eptest_drake`` stays numpy-only until a call is made
+        # at module top, and ``import eptest_drake`` loads nothing until a call is made
         import eptest_drake.app.api as api
         return getattr(api, name)
     raise AttributeError(f"module 'eptest_drake' has no attribute {name!r}")

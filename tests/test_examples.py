@@ -43,7 +43,7 @@ def test_modes_and_precession(capsys):
 def test_fall_and_eta_linearity(capsys):
     out = _run("fall_and_eta_linearity.py", capsys)
     (diff,) = _numbers(r"difference of the estimates: ([-+0-9.e]+)", out)
-    assert diff == pytest.approx(1.0e-8, rel=0.02)
+    assert diff == pytest.approx(1.0e-8, rel=1e-4)
 
 
 def test_own_plant_capsule_gravity(capsys):

@@ -32,3 +32,30 @@ def test_readme_states_how_long_every_command_takes():
     for c in wanted:
         assert c in rows, f"no duration for {c}"
         assert re.search(r"\d+(\.\d+)? (s|min)\b", rows[c]), rows[c]
+
+
+def test_ci_builds_the_docs_with_warnings_as_errors_and_the_readme_names_the_build():
+    """The docs extra holds Sphinx and myst-parser, pinned in the constraints; CI installs it and builds docs/
+    with -W; the README names the build command; the gallery includes every example script and the API
+    reference every module of the package."""
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
+    assert "'.[test,docs]'" in _quick_start_commands()[1]
+    assert re.search(r"python -m sphinx -W .*-b html docs ", ci)
+    assert "python -m sphinx -W -b html docs " in README
+    pins = (ROOT / ".ci" / "constraints.txt").read_text(encoding="utf-8")
+    assert re.search(r"^Sphinx==", pins, flags=re.M | re.I) and re.search(r"^myst-parser==", pins, flags=re.M)
+    py = (ROOT / "pyproject.toml").read_text(encoding="utf-8")
+    assert re.search(r'^docs = \[.*"sphinx.*"myst-parser', py, flags=re.M)
+    gallery = (ROOT / "docs" / "examples.md").read_text(encoding="utf-8")
+    assert {p.name for p in (ROOT / "docs" / "examples").glob("*.py")} == set(
+        re.findall(r"literalinclude\} examples/(\S+\.py)", gallery))
+    ref = (ROOT / "docs" / "api" / "reference.md").read_text(encoding="utf-8")
+    documented = set(re.findall(r"^\.\. automodule:: (\S+)", ref, flags=re.M))
+    for top, pkg in (("eptest_drake", "eptest_drake"), ("systems", "eptest_drake.systems"),
+                     ("analysis", "eptest_drake.analysis")):
+        for p in (ROOT / top).rglob("*.py"):
+            parts = list(p.relative_to(ROOT / top).with_suffix("").parts)
+            parts = parts[:-1] if parts[-1] == "__init__" else parts
+            if top == "eptest_drake" and parts[:1] in (["systems"], ["analysis"]):
+                continue
+            assert ".".join([pkg] + parts) in documented, p

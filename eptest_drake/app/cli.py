@@ -335,6 +335,20 @@ def _interrupted(e: KeyboardInterrupt) -> str:
     return "interrupted: --out is as it was before this run"
 
 
+def _first_sentence(text: str) -> str:
+    """The first sentence of a shipped configuration's leading comment (whole, over its lines)."""
+    lines = []
+    for ln in text.splitlines():
+        if not ln.startswith("#"):
+            break
+        lines.append(ln.lstrip("#").strip())
+    words = " ".join(lines)
+    if not words:
+        return "the embedded default (the paper's numerical case)"
+    m = re.search(r"(.*?[.:;])(\s|$)", words)
+    return (m.group(1) if m else words).rstrip(":;.") + "."
+
+
 def main(argv=None) -> int:
     """Run the CLI; returns the exit status (0 ok, 1 a failed check, 2 bad input, 130 interrupted)."""
     args = _parser().parse_args(argv)
@@ -346,9 +360,7 @@ def main(argv=None) -> int:
     try:
         if args.command == "config" and args.list:
             for name, text in shipped_configs().items():
-                first = next((ln.lstrip("# ").strip() for ln in text.splitlines() if ln.startswith("#")),
-                             "the embedded default (the paper's numerical case)")
-                print(f"{name}: {first}")
+                print(f"{name}: {_first_sentence(text)}")
             return 0
         text = config_text(args.config) if args.config else ""
         cfg = _apply_options(load_config(text=text), args)
