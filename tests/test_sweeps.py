@@ -599,6 +599,6 @@ def _compiled_kernel_signatures() -> int:
 def test_a_cluster_worker_compiles_the_kernels_before_any_case():
     """A worker of the engine's cluster has the force kernel compiled (or loaded from the cache) as soon as the
     cluster is up, before it ran any case."""
-    with S.Cluster(1, None) as c:
+    with sweeps.Cluster(1, None) as c:
         counts = c.client.run(_compiled_kernel_signatures)
     assert counts and all(n >= 1 for n in counts.values()), counts
