@@ -153,8 +153,8 @@ def test_budget_short_fall_is_consistent():
     assert b["total_eta"] == pytest.approx(total, rel=1e-12)
     assert b["total_sigma_eta"] == pytest.approx(sigma, rel=1e-12)
     d = release_draws(cfg, cfg.budget.release_draws)
-    per = sum(term_over_releases(cfg, (x["harmonic_eta"]["a0"], x["harmonic_eta"]["a1_cos"],
-                                       x["harmonic_eta"]["b1_sin"]), d) for x in syst[1:3])
+    per = sum(term_over_releases(cfg, (x["harmonic_eta"]["a0"], x["harmonic_eta"].get("a1_cos", 0.0),
+                                       x["harmonic_eta"].get("b1_sin", 0.0)), d) for x in syst[1:3])
     per = per + (caps["eta_equiv"] if caps["key"] == "capsule_engine" else term_over_releases(
         cfg, tuple(caps["harmonic_eta"][q] for q in ("a0", "a1_cos", "b1_sin")), d))
     raw = term_over_releases(cfg, (0.0, h["a1_cos"], h["b1_sin"]), d, tilt=True)
