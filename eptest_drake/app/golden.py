@@ -26,7 +26,7 @@ from .commands.gravity import run as run_gravity
 from .commands.modes import run as run_modes
 from .commands.similarity import run as run_similarity
 from .commands.simulate import run as run_simulate
-from eptest_drake.analysis.campaign_stats import falls_needed
+from eptest_drake.analysis.campaign_stats import Z95, falls_needed
 
 from .outputs import probe_writable, write_text
 
@@ -148,7 +148,8 @@ def falls_needed_range(cp: dict, drift: float = CAMPAIGN_STAT_DRIFT) -> list:
     from a noisy statistic is compared within that range, not exactly.  0 stands for "not reachable"."""
     sigma_1, bias = cp["statistical"]["per_fall_sigma_eta"], cp["systematic"]["eta_bias"]
     max_falls = max(int(cp.get("max_falls") or 1000), 1)
-    out = [falls_needed(cp["goal_eta"], sigma_1 * f, bias, max_falls) for f in (1.0 - drift, 1.0 + drift)]
+    q = float(cp.get("eta_95_quantile", Z95))
+    out = [falls_needed(cp["goal_eta"], sigma_1 * f, bias, max_falls, q) for f in (1.0 - drift, 1.0 + drift)]
     return [float(n or 0) for n in out]
 
 
