@@ -106,7 +106,7 @@ def summarize_campaign(falls: Sequence[dict], reference: dict, *, goal: float, m
     the reference estimate's move with the estimated attitude's template, and its σ), ``attitude`` (that move
     on the reference fall and its mean and RMS over the falls), ``statistical`` (``per_fall_sigma_eta``
     σ_1 = √N × the combined σ, ``combined_sigma_eta``), ``eta_95`` (at this N: |b| + q × combined σ, q Student's
-    t with N − 1 dof when the random effect is resolved, else the normal's; ``eta_95_method`` names it),
+    t with N − 1 dof for N ≥ 2, the normal's for one fall; ``eta_95_method`` names it),
     ``falls_needed_range`` (:func:`falls_needed_range`),
     ``eta_95_vs_n`` ([{"falls", "eta_95"}] on :func:`n_grid`), ``falls_needed_for_goal``, ``goal_eta``,
     ``error_vs_injected`` (η̄ − η_injected) and ``pull`` ((η̄ − η_injected − b_fall)/√(σ² + σ_ref²): the
@@ -122,11 +122,12 @@ def summarize_campaign(falls: Sequence[dict], reference: dict, *, goal: float, m
     s_ref = float(reference["eta_uncertainty"])
     att = [float(f.get("attitude_bias_eta", 0.0)) for f in falls]
     sigma_1 = comb["eta_uncertainty"] * math.sqrt(n)
-    # σ_1 comes from the falls' scatter when the random effect is resolved: Student's t with N − 1 dof
-    dof = comb["dof"] if comb["tau_eta"] > 0 and comb["dof"] > 0 else None
+    # σ_1 comes from the falls (their between-fall σ τ is estimated from their scatter, even when it comes out
+    # zero): Student's t with N − 1 dof for N ≥ 2 (no switch at τ = 0, where the estimate moves continuously)
+    dof = comb["dof"] if comb["dof"] > 0 else None
     q = quantile_95(dof)
-    method = (f"|b| + t(0.975, {dof}) sigma_1/sqrt(N), sigma_1 from the falls' scatter (random effects)" if dof
-              else "|b| + z(0.975) sigma_1/sqrt(N), sigma_1 the falls' own (no scatter beyond it)")
+    method = (f"|b| + t(0.975, {dof}) sigma_1/sqrt(N), sigma_1 from the falls (random effects, tau from their "
+              f"scatter)" if dof else "|b| + z(0.975) sigma_1/sqrt(N), one fall: its own sigma")
     grid = n_grid(max_falls)
     res_rms = float(np.sqrt(np.mean([float(f.get("template_sigma_eta", 0.0)) ** 2 for f in falls])))
     err = comb["eta_estimate"] - inj
