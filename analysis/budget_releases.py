@@ -152,6 +152,9 @@ def over_releases(cfg, terms: list, E_ph: list, gl: float) -> dict:
         x.update(distribution_summary(values[key]))
         x["n_falls"] = 3 * len(PHASE_OFFSETS_DEG) if key in SIMULATED or key == "earth_gradient_tilt" else 0
         x["sigma_eta"] = max(x["sigma_eta"], x["spread_over_releases"])
+        s = x["sigma_eta"]
+        x["upper_95_eta"] = abs(x["eta_equiv"]) + Z95 * s
+        x["resolved"] = bool(abs(x["eta_equiv"]) >= 3.0 * s) if s > 0 else True
         x["release_model"] = ("first harmonic in the spin phase and the rate-error direction, linear in the rate "
                               "error" + (" and in the axial CM separation" if key == "earth_gradient_tilt" else "")
                               if x["n_falls"] else "not release-dependent in this model")
