@@ -5,7 +5,7 @@ between the sensing mass and the external case that changes the output capacitan
 
 Geometry (documented choice; the paper gives none).  Each proof mass P carries a sensed surface point E at
 ``lever_arm`` from its pivot line (the line through its two spring attachment points, parallel to x), on the
-side of P's centre (:func:`electrode_point`).  Two electrodes fixed to C face E across gaps ``g0 ∓ y_P`` along
+side of P's centre (:func:`~eptest_drake.model.sensor.electrode_point`).  Two electrodes fixed to C face E across gaps ``g0 ∓ y_P`` along
 the sensitive axis Cy, where the *gap change* is the displacement of E relative to C along Cy:
 
     y_P = ĉ_y · (p_CoPo_C + (R_CP − I) p_PoE_P)          [m]   (rest pose: R_CP = I, Po = Co)
@@ -19,7 +19,7 @@ formed without cancellation, so y_P keeps full relative precision even at 1e-18 
 The bridge output is evaluated in the cancellation-free form y_P/g0 (+ readout noise); the identity is tested
 against the capacitances.  The equivalent differential acceleration uses the accelerometer's transfer function
 below resonance, a_diff = ω0² (y_A − y_B)_measured, with ω0² the inverse static compliance of the electrode
-reading to an acceleration of the proof mass along Cy (:func:`static_compliance`; frequency-dependent
+reading to an acceleration of the proof mass along Cy (:func:`~eptest_drake.model.sensor.static_compliance`; frequency-dependent
 corrections are applied by the estimator, :mod:`eptest_drake.analysis.simulate`).
 
 Readout noise (optional, fixed seed): a displacement noise n_P(t) added to each reading with one-sided PSD
@@ -39,7 +39,6 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import cos, sin
 from pydrake.systems.framework import LeafSystem_, ValueProducer
 
-from eptest_drake.model.sensor import electrode_point, pivot_point, static_compliance
 from eptest_drake.model.constants import EPSILON_0
 
 from .leaf_helpers import template_system
@@ -163,7 +162,7 @@ def CapacitiveSensor_(T):
 
     Source: textbook parallel-plate capacitor and rigid-body kinematics (the electrode point moves by
     δp + (R − I) p_PoE); the bridge identity is exact algebra; ω0² from "Numerical cases" (the accelerometer's
-    transfer function), see :func:`static_compliance`.
+    transfer function), see :func:`~eptest_drake.model.sensor.static_compliance`.
     Tested in: tests/test_systems_sensor.py::test_gap_changes_from_joint_state,
     tests/test_systems_sensor.py::test_capacitances_bridge_and_acceleration,
     tests/test_systems_sensor.py::test_noise_enters_the_readout_only

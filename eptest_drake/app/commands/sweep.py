@@ -67,9 +67,9 @@ def run(cfg: Config, out_dir, workers: Optional[int] = None, scheduler: Optional
     store = Path(cfg.sweep.store_dir) if cfg.sweep.store_dir else out / "sweep_store"
     if not cfg.sweep.store_dir and store.is_symlink():
         raise OutputError(f"--out: {store} is a symbolic link; set sweep.store_dir to keep the store elsewhere")
-    sweeps = build_default_sweeps(cfg)
+    todo = build_default_sweeps(cfg)
     text = dump_config(cfg)
-    results = sweeps.run_sweeps(text, sweeps, workers=workers, scheduler=scheduler, store=store, progress=progress)
+    results = sweeps.run_sweeps(text, todo, workers=workers, scheduler=scheduler, store=store, progress=progress)
     summary = summarize(cfg, results)
     summary["rigid_band_hz"] = cfg.sweep.rigid_band_hz
     summary["store"] = str(store)
