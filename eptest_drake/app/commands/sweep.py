@@ -73,7 +73,7 @@ def run(cfg: Config, out_dir, workers: Optional[int] = None, scheduler: Optional
     summary = summarize(cfg, results)
     summary["rigid_band_hz"] = cfg.sweep.rigid_band_hz
     summary["store"] = str(store)
-    summary["n_cases"] = sum(len(s.cases) for s in sweeps)
+    summary["n_cases"] = sum(len(s.cases) for s in todo)
     sweep_figures(summary, out, cfg.release.spin_rate_hz, cfg.budget.eta_goal)
     jsonio.write(out / "sweeps.json", summary, text)
     _write_csv(out / "sweeps.csv", summary)
