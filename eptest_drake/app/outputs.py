@@ -20,7 +20,7 @@ from filelock import FileLock, Timeout
 from eptest_drake import atomic
 from eptest_drake.config import ConfigError
 
-__all__ = ["OutputError", "atomic_open", "write_text", "write_bytes", "save_png", "save_npz", "probe_writable",
+__all__ = ["OutputError", "store_root", "atomic_open", "write_text", "write_bytes", "save_png", "save_npz", "probe_writable",
            "OUTPUTS", "outputs_of", "ReplaceTogether", "lock_out"]
 
 
@@ -66,6 +66,16 @@ def save_npz(path, **arrays) -> None:
     """``numpy.savez_compressed``, atomically."""
     with atomic_open(path, "wb") as f:
         np.savez_compressed(f, **arrays)
+
+
+def store_root(out: Path, configured: str, section: str, name: str) -> Path:
+    """The store directory of a sweep or campaign: ``configured`` (``<section>.store_dir``) when set, else
+    ``out/<name>``; the default inside ``--out`` may not be a symbolic link (it would lead the store's records
+    outside ``--out``).  Raises :class:`OutputError`."""
+    root = Path(configured) if configured else Path(out) / name
+    if not configured and root.is_symlink():
+        raise OutputError(f"--out: {root} is a symbolic link; set {section}.store_dir to keep the store elsewhere")
+    return root
 
 
 def lock_out(out: Path) -> FileLock:

@@ -43,7 +43,8 @@ from eptest_drake.model.noise import instrument_config
 from eptest_drake.model.noise import differential_noise_asd
 
 from .. import jsonio
-from ..outputs import OutputError, atomic_open
+from ..outputs import atomic_open
+from ..outputs import store_root as store_dir_of
 from .campaign_figures import campaign_figures
 
 __all__ = ["run", "compute", "with_options", "check_record", "noise_twin_records", "FILES"]
@@ -90,9 +91,7 @@ def run(cfg: Config, out_dir, *, noise: bool = True, workers: Optional[int] = No
     return :func:`compute`'s dictionary."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    store_root = Path(cfg.campaign.store_dir) if cfg.campaign.store_dir else out / "campaign_store"
-    if not cfg.campaign.store_dir and store_root.is_symlink():
-        raise OutputError(f"--out: {store_root} is a symbolic link; set campaign.store_dir to keep the store elsewhere")
+    store_root = store_dir_of(out, cfg.campaign.store_dir, "campaign", "campaign_store")
     result = compute(cfg, noise=noise, workers=workers, scheduler=scheduler, progress=progress, store=store_root)
     result["files"] = FILES if write else []
     if write:

@@ -34,6 +34,7 @@ from eptest_drake.config import Config, dump_config
 from .. import jsonio
 from ..figures import new_figure, save
 from ..outputs import atomic_open
+from ..outputs import store_root as store_dir_of
 
 __all__ = ["run", "scan_config", "FILES"]
 
@@ -130,7 +131,7 @@ def run(cfg: Config, out_dir, params: Sequence[str], *, log: bool = False, measu
     axes_, sweep = scan_sweep(cfg, params, log=log)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    root = Path(cfg.sweep.store_dir) if cfg.sweep.store_dir else out / "sweep_store"
+    root = store_dir_of(out, cfg.sweep.store_dir, "sweep", "sweep_store")
     store = root / f"{MEASURE_VERSION}_{'-'.join(meas)}"
     text = dump_config(scan_config(cfg))
     recs = sweeps.run_cases(text, sweep.cases, workers=workers, scheduler=scheduler, store=store, progress=progress,

@@ -27,7 +27,8 @@ from eptest_drake.analysis.sweeps import PAPER_RATE_TOLERANCE_DEG_S, build_defau
 from eptest_drake.config import Config, dump_config, validate_sweep_grid
 
 from .. import jsonio
-from ..outputs import OutputError, atomic_open
+from ..outputs import atomic_open
+from ..outputs import store_root as store_dir_of
 from .sweep_figures import figure_captions, sweep_figures
 
 __all__ = ["build_default_sweeps", "summarize", "run", "figure_captions", "PAPER_RATE_TOLERANCE_DEG_S"]
@@ -64,9 +65,7 @@ def run(cfg: Config, out_dir, workers: Optional[int] = None, scheduler: Optional
     validate_sweep_grid(cfg)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    store = Path(cfg.sweep.store_dir) if cfg.sweep.store_dir else out / "sweep_store"
-    if not cfg.sweep.store_dir and store.is_symlink():
-        raise OutputError(f"--out: {store} is a symbolic link; set sweep.store_dir to keep the store elsewhere")
+    store = store_dir_of(out, cfg.sweep.store_dir, "sweep", "sweep_store")
     todo = build_default_sweeps(cfg)
     text = dump_config(cfg)
     results = sweeps.run_sweeps(text, todo, workers=workers, scheduler=scheduler, store=store, progress=progress)
