@@ -12,7 +12,7 @@ followed), for the ``filelock`` locks of ``--out`` and of the store's cases.
 Standard library only: the bottom floor of the core, importable by every layer.
 
 Source: POSIX rename(2) atomicity and open(2) ``O_EXCL`` semantics (the usual write-then-rename pattern).
-Tested in: tests/test_output_paths.py::test_every_output_is_written_past_a_planted_link
+Tested in: tests/test_preflight.py::test_every_output_is_written_past_a_planted_link
 """
 
 from __future__ import annotations

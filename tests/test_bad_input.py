@@ -99,10 +99,17 @@ REVIEW_INPUTS = [
     ("simulation: {gravity_extra_orders: 1000}", "simulation.duration_s, simulation.sample_rate_hz"),
     ("limits: {max_memory_gb: 0.001}", "gravity.max_order, gravity.spin_angles"),
     ("limits: {max_cpu_hours: 0.01}", "sweep.mc_cases"),
+    ("design: {maxiter: 1000000000, popsize: 10000}", "design.maxiter, design.popsize"),
+    ("design: {popsize: 1000000000}", "design.maxiter, design.popsize"),
+    ("design: {polish_evaluations: 1000000000000}", "design.maxiter, design.popsize, design.polish_evaluations"),
+    ("gravity: {capsule: {rings: [{mass_kg: 10, z_m: 5, radius_m: 0.75}]}}", "gravity.capsule.rings[0].z_m"),
+    ("gravity: {capsule: {rings: [{mass_kg: 10, z_m: 0, radius_m: 7.5}]}}", "gravity.capsule.rings[0].radius_m"),
+    ("sweep: {rate_error_deg_s: [" + ", ".join(["0.1"] * 1001) + "]}", "sweep.rate_error_deg_s"),
+    ("sweep: {inertia_scale_Cx: [" + ", ".join(["1.0"] * 30000) + "]}", "sweep.inertia_scale_Cx"),
 ]
 
 
-@pytest.mark.parametrize("text, field", REVIEW_INPUTS, ids=[t for t, _ in REVIEW_INPUTS])
+@pytest.mark.parametrize("text, field", REVIEW_INPUTS, ids=[t if len(t) <= 120 else t[:60] + "..." for t, _ in REVIEW_INPUTS])
 def test_the_reviewed_bad_inputs_are_refused_at_load_naming_the_field(text, field):
     t0 = time.perf_counter()
     with pytest.raises(ConfigError) as e:

@@ -9,6 +9,7 @@ One module per job:
   amplitude at f_s) and :func:`run_case` (one case in this process);
 - :mod:`.store`: the on-disk store of finished cases, keyed by :func:`config_hash`;
 - :mod:`.engine`: :func:`run_cases` / :func:`run_sweeps` on a Dask cluster, resumable from the store;
+- :mod:`.scheduler`: :func:`check_scheduler`, whether a scheduler address is a Dask scheduler (bounded probe);
 - :mod:`.tolerances`: the pass/fail boundary (:func:`tolerance_from_grid`), :func:`power_law_fit` and the
   reference :func:`bisect_tolerance`;
 - :mod:`.summary`: the four default sweeps and the summary of their records;
@@ -36,9 +37,7 @@ from .cases import (
 )
 from .engine import (
     Cluster,
-    SchedulerError,
     SweepInterrupted,
-    check_scheduler,
     check_workers,
     run_case_task,
     run_cases,
@@ -62,6 +61,7 @@ from .metrics import (
     simulate_case,
 )
 from .params import MAX_SCAN_CASES, ParamAxis, parse_param, scan_sweep
+from .scheduler import SchedulerError, check_scheduler
 from .store import (
     CaseLock,
     check_record,

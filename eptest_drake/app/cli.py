@@ -300,6 +300,10 @@ def _write_config(out: Path, text: str) -> None:
 
 def _interrupted(e: KeyboardInterrupt) -> str:
     kept = getattr(e, "cases_kept", None)
+    steps, where = getattr(e, "steps_kept", (None, None))
+    if steps:
+        cases = f" and {kept} cases in the store" if kept is not None else ""
+        return f"interrupted: report steps {', '.join(steps)} kept in {where}{cases}; rerun to resume"
     if kept is not None:
         return f"interrupted: {kept} cases kept in the store; rerun to resume"
     return "interrupted: --out is as it was before this run"
@@ -322,13 +326,14 @@ def main(argv=None) -> int:
         text = config_text(args.config) if args.config is not None else ""
         cfg = _apply_options(load_config(text=text), args)
         out = Path(args.out)
+        fresh = not (out.exists() or out.is_symlink())
         if args.command in _WRITES:
             out = _check_out(args.out)
         if getattr(args, "write", None) is not None:
             golden.check_writable(args.write)
         effective = dump_config(cfg)
         if args.command in _WRITES:      # the run's outputs and its config.yaml replace the previous ones together
-            with ReplaceTogether(out, outputs_of(args.command)) as outputs:
+            with ReplaceTogether(out, outputs_of(args.command), fresh=fresh) as outputs:
                 result = _COMMANDS[args.command](cfg, out, args)
                 outputs.commit(effective)
         else:

@@ -172,16 +172,21 @@ class ReplaceTogether:
     interrupt: the new files are removed and the previous ones put back.
     """
 
-    def __init__(self, out: Path, names):
+    def __init__(self, out: Path, names, fresh: bool = False):
         self.out = Path(out)
         self.names = tuple(names) + ("config.yaml",)
         self.backup = self.out / f".eptest-previous-{os.getpid()}"
+        self.fresh = fresh              # --out was made by this run: a failed run removes it again
         self._lock = None
         self._done = False
+        self._subdirs = sorted({str(q) for n in self.names for q in list(Path(n).parents)[:-1]},
+                               key=lambda q: -len(Path(q).parts))
+        self._subdirs_before = set()
 
     # ------------------------------------------------------------------ entry
     def __enter__(self):
         self._lock = lock_out(self.out)
+        self._subdirs_before = {q for q in self._subdirs if (self.out / q).is_dir()}
         try:
             for old in self.out.glob(".eptest-previous-*"):
                 pid = old.name.rsplit("-", 1)[-1]
@@ -255,10 +260,25 @@ class ReplaceTogether:
                 self._lock.release()
             self._lock = None
 
+    def _tidy(self) -> None:
+        """After a failed run: the sub-directories it made that stayed empty go, and in an --out this run made
+        the lock file goes, and --out itself if nothing is left in it (a store or a report's kept steps keep it)."""
+        for q in self._subdirs:
+            if q not in self._subdirs_before:
+                with contextlib.suppress(OSError):
+                    (self.out / q).rmdir()
+        if self.fresh:                  # (no run waits for this lock: a second run is refused, not queued)
+            with contextlib.suppress(OSError):
+                (self.out / ".eptest-lock").unlink()
+            with contextlib.suppress(OSError):
+                self.out.rmdir()
+
     def __exit__(self, exc_type, exc, tb):
         try:
             if not self._done:
                 self._restore(self.backup)
         finally:
             self._unlock()
+        if not self._done:
+            self._tidy()
         return False

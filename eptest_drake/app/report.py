@@ -11,6 +11,7 @@ wall times); ``animation.html``, a static Meshcat recording of the fall (self-co
 rebuilt from results already computed.
 """
 
+import contextlib
 import time
 from pathlib import Path
 
@@ -34,6 +35,7 @@ from .golden import headline_from_results
 from .outputs import write_bytes, write_text
 from .page import Page
 from .report_map import map_section
+from .report_resume import StepStore
 from .report_sections import (
     budget_section,
     campaign_section,
@@ -64,10 +66,13 @@ def _animation(cfg, out_dir: Path) -> str:
         return f"not written: {' '.join(str(e).split())}"
 
 
-def compute(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda m: None, noise: bool = True) -> tuple:
+def compute(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda m: None, noise: bool = True,
+            resume=None) -> tuple:
     """Run the analyses of :data:`STEPS` into sub-directories of ``out_dir`` and the animation; return
     ``(results, step_wall_time_s, animation)`` (results: step name → its JSON result).  ``noise``: the campaign's
-    falls carry the instrument's noise (the other steps run the configuration as it is)."""
+    falls carry the instrument's noise (the other steps run the configuration as it is).  ``resume``: a
+    :class:`~eptest_drake.app.report_resume.StepStore` whose kept steps are reused and which records the
+    steps that finish."""
     out_dir = Path(out_dir)
     modes = analyse_modes(cfg)  # the linear analysis, once: modes, the simulation's line labels and the budget
     runners = {
@@ -87,10 +92,17 @@ def compute(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda 
         progress(f"report step {i}/{n}: {name}")
         advance(progress, "report", i - 1, n, "steps")
         sub = out_dir / name
+        kept = resume.take(name, sub) if resume is not None else None
+        if kept is not None:
+            progress(f"report step {i}/{n}: {name}: kept from the interrupted run")
+            results[name], timing[name] = kept
+            continue
         sub.mkdir(parents=True, exist_ok=True)
         t = time.perf_counter()
         results[name] = runners[name](cfg, sub, results)
         timing[name] = time.perf_counter() - t
+        if resume is not None:
+            resume.done(name, results[name], timing[name])
     progress(f"report step {n}/{n}: the animation of the fall (static Meshcat page)")
     advance(progress, "report", n - 1, n, "steps")
     t = time.perf_counter()
@@ -172,10 +184,21 @@ def write(cfg: Config, out_dir, results: dict, timing: dict, animation: str, wal
 
 
 def run(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda m: None, noise: bool = True) -> dict:
-    """Run the analyses into sub-directories of ``out_dir`` and write the page (:func:`compute`, :func:`write`)."""
+    """Run the analyses into sub-directories of ``out_dir`` and write the page (:func:`compute`, :func:`write`);
+    resumable: the steps an interrupted or failed run finished are kept and reused (:mod:`.report_resume`)."""
     out_dir = Path(out_dir)
     t0 = time.perf_counter()
-    results, timing, animation = compute(cfg, out_dir, workers, scheduler, progress, noise=noise)
-    summary = write(cfg, out_dir, results, timing, animation, wall_time_s=time.perf_counter() - t0)
+    resume = StepStore(out_dir, cfg, noise)       # an interrupted run's finished steps are kept and reused
+    resume.prepare()
+    try:
+        results, timing, animation = compute(cfg, out_dir, workers, scheduler, progress, noise=noise,
+                                             resume=resume)
+        summary = write(cfg, out_dir, results, timing, animation, wall_time_s=time.perf_counter() - t0)
+    except BaseException as e:
+        kept = resume.keep()
+        with contextlib.suppress(AttributeError, TypeError):
+            e.steps_kept = (kept, str(resume.root))          # named by the CLI's interrupt line
+        raise
+    resume.clear()
     progress(f"wrote {out_dir / 'report.html'} in {summary['wall_time_s']:.1f} s")
     return summary

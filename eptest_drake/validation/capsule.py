@@ -56,6 +56,12 @@ def validate_capsule_detail(c) -> None:
         _finite(f"{f}.phase_deg", r.phase_deg)
         if not 3 <= r.n_lumps <= MAX_RING_LUMPS:
             raise ConfigError(f"{f}.n_lumps: must be in 3..{MAX_RING_LUMPS}, got {r.n_lumps}")
+        if r.radius_m > c.radius_m * (1 + 1e-12):
+            raise ConfigError(f"{f}.radius_m: a ring of the capsule lies within its radius ({c.radius_m:g} m), got "
+                              f"{r.radius_m:g} m")
+        if abs(r.z_m) > 0.5 * c.height_m * (1 + 1e-12):
+            raise ConfigError(f"{f}.z_m: a ring of the capsule lies within its height (|z| <= H/2 = "
+                              f"{0.5 * c.height_m:g} m), got {r.z_m:g} m")
 
 
 def map_grid_size(g) -> int:

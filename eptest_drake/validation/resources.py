@@ -8,7 +8,10 @@ Four parts are estimated separately, each from the arrays and loops that dominat
 - ``fall``: one free fall of the Diagram (integrator steps × derivative evaluations per step, the capsule-gravity
   system's expansion tables, the recorded samples);
 - ``sweep``: every case of the default sweeps (a fall each) and their records;
-- ``campaign``: every fall of a campaign (``campaign.falls`` and the noise-free reference fall).
+- ``campaign``: every fall of a campaign (``campaign.falls`` and the noise-free reference fall);
+- ``design``: the design search (differential evolution: ``design.maxiter`` + 1 generations of
+  ``design.popsize`` × the free variables designs, then ``design.polish_evaluations``, each a Drake
+  linearisation kept in memory, and the design-space map's ``design.map_nodes`` linearisations).
 
 The cost constants were measured on this project's 2-core reference machine (docs/robustness.md); the
 estimate is meant to be right to a factor of a few, which is all that refusing a run that cannot finish needs.
@@ -43,6 +46,9 @@ _LUMP_COEFF_S = 1.5e-8          # per lump and coefficient of that sum
 _ROT_S = 1.5e-8                 # per component of a rotated inertia tensor (order k: k einsum passes)
 _ROT_COPIES = 3.0               # live copies of the largest rotated tensor
 _CASE_BYTES = 8192              # one sweep record and its summary rows on the driver
+_DESIGN_EVAL_S = 0.03           # one design's Drake linearisation and margin (measured 10-30 ms)
+_DESIGN_EVAL_BYTES = 25e3       # one evaluated design kept for the design-space figures (traced: 23 kB)
+_DE_COPIES = 8.0                # population-sized arrays of the differential evolution (population, trials, LHS)
 
 
 @dataclass(frozen=True)
@@ -154,7 +160,34 @@ def estimate(cfg: Config) -> List[Estimate]:
     out.append(Estimate("the campaign", "campaign.falls, campaign.duration_s and the simulation settings",
                         f_mem + n_falls * float(_CASE_BYTES), n_falls * f_cpu,
                         f"{n_falls} falls of {f_steps:.3g} steps each"))
+    out.append(_design_estimate(cfg))
     return out
+
+
+def _design_free_variables(d) -> int:
+    """The design search's free variables (a bound with lo < hi): the spin rate, C's I_x and one transverse
+    moment (axisymmetric) or two; 4 when the bounds cannot be read yet (they are checked later)."""
+    try:
+        pairs = [tuple(d.spin_rate_hz_range)] + [(d.inertia_C_min_kg_m2[i], d.inertia_C_max_kg_m2[i])
+                                                 for i in ((0, 1) if d.axisymmetric else (0, 1, 2))]
+        return max(1, sum(1 for lo, hi in pairs if float(hi) > float(lo)))
+    except (TypeError, ValueError, IndexError):
+        return 4
+
+
+def _design_estimate(cfg: Config) -> Estimate:
+    """The design search: its evaluations (each a linearisation, kept for the figures) and population."""
+    d = cfg.design
+    n = _design_free_variables(d)
+    pop = float(max(d.popsize, 0)) * n
+    evals = (float(max(d.maxiter, 0)) + 1.0) * pop + float(max(d.polish_evaluations, 0))
+    try:
+        nodes = float(d.map_nodes[0]) * float(d.map_nodes[1])
+    except (TypeError, ValueError, IndexError):
+        nodes = 0.0
+    return Estimate("the design search", "design.maxiter, design.popsize, design.polish_evaluations",
+                    evals * _DESIGN_EVAL_BYTES + pop * n * 8.0 * _DE_COPIES, (evals + nodes) * _DESIGN_EVAL_S,
+                    f"{evals:.3g} designs of {n} free variables, each a Drake linearisation")
 
 
 def available_memory_bytes() -> float:

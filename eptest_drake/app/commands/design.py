@@ -9,6 +9,10 @@ Outputs in ``out_dir``:
   requirement contour and the default and chosen designs marked;
 - ``fig_design_cuts.png``: exact 1-D cuts through the chosen design (margin against the spin rate and against
   I_x/I_t), the default's values marked;
+A configuration under which no design within the bounds is feasible (say an unreachable
+``design.min_torsion_hz``) ends after the search with one ``error: design.<field>: …`` line and exit status 2,
+``--out`` as it was.
+
 - ``design.json`` (everything returned), ``design.csv`` (every design the optimiser evaluated),
   ``design_space.csv`` (the map), ``design_config.yaml`` (the chosen design as a partial configuration for
   ``--config``).
@@ -26,6 +30,7 @@ import yaml
 from eptest_drake.analysis.design import design_config, optimise_design, validate_design_config
 from eptest_drake.analysis.design_confirm import confirm_design
 from eptest_drake.analysis.design_space import design_cuts, design_space_map
+from eptest_drake.config import ConfigError
 
 from .. import jsonio
 from ..figures import new_figure, save
@@ -124,6 +129,7 @@ def run(cfg, out_dir, *, confirm: bool = True, gravity_result: Optional[dict] = 
     d = cfg.design
     progress(f"design: differential evolution over {', '.join(n for n, lo, hi in _free(cfg))} (seed {d.seed})")
     res = optimise_design(cfg, progress=progress)
+    _refuse_infeasible(cfg, res)
     flag = float(cfg.modes.flag_within_bins)
     chosen, default = (res[k].to_dict(d.record_lengths_s, flag) for k in ("chosen", "default"))
     progress(f"design: {res['nfev']} designs in {res['wall_s']:.1f} s ({res['ms_per_design']:.1f} ms each); "
@@ -160,6 +166,27 @@ def run(cfg, out_dir, *, confirm: bool = True, gravity_result: Optional[dict] = 
     }
     jsonio.write(out / "design.json", result, cfg)
     return result
+
+
+def _refuse_infeasible(cfg, res: dict) -> None:
+    """No design the search evaluated meets the constraints: one line naming the constraint's field (exit 2,
+    nothing written), instead of a result with ``feasible: false``.  The constraints are known only once the
+    designs are linearised, so this refusal comes after the search (seconds), not at load."""
+    evals = res["evaluations"]
+    if any(e.feasible for e in evals):
+        return
+    d = cfg.design
+    n = len(evals)
+    if any("torsion_above_min" in e.violations for e in evals):
+        best = max((min(e.torsion_hz) for e in evals if e.torsion_hz), default=float("nan"))
+        raise ConfigError(f"design.min_torsion_hz: no design within the bounds reaches {d.min_torsion_hz:g} Hz: the "
+                          f"highest lowest-torsion mode of the {n} designs searched is {best:.4g} Hz")
+    if all("minor_axis" in e.violations or "C_triangle_inequality" in e.violations for e in evals):
+        raise ConfigError("design.inertia_C_min_kg_m2, design.inertia_C_max_kg_m2: no design within the bounds is a "
+                          f"minor-axis package with C's moments obeying the triangle inequality ({n} designs searched)")
+    kinds = sorted({k for e in evals for k in e.violations})
+    raise ConfigError(f"design: none of the {n} designs searched within the bounds is feasible (violated: "
+                      f"{', '.join(kinds)})")
 
 
 def _free(cfg):
