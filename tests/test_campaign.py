@@ -6,6 +6,7 @@ resumable, refusals before any fall)."""
 import dataclasses
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -256,3 +257,35 @@ def test_combined_sigma_falls_as_one_over_root_n_and_matches_the_scatter():
     s = summarize_campaign(falls, ref, goal=5e-15, max_falls=1000)
     b = s["systematic"]["fall_bias_eta"]
     assert abs(s["combined"]["eta_estimate"] - 1e-13 - b) < 2 * s["combined"]["eta_uncertainty"]
+
+
+def test_a_fall_from_a_validated_base_checks_only_its_draws(monkeypatch):
+    """A campaign's falls are their base, validated whole once per process, plus their draws, of which only the
+    draws are checked: four falls walk the whole tree once; each gives the configuration the whole validation
+    gives (the same YAML); a bad draw is still refused, naming its field."""
+    from eptest_drake.analysis.sweeps import cases as C
+
+    base = campaign_base(load_config(text="campaign: {falls: 4}\n"))
+    text = dump_config(base)
+    cs = fall_cases(base)
+    wholes = []                                        # the whole validation's path, before counting
+    for c in cs:
+        whole = C._with_sweep_settings(C.apply_overrides(load_config(text=text), c.overrides))
+        whole.sensor.noise_seed = int(c.seed)
+        C._validate_case(whole)
+        wholes.append(dump_config(whole))
+    C._validated_case_base.cache_clear()
+    calls = []
+    real = C.validate
+    monkeypatch.setattr(C, "validate", lambda cfg, **kw: (calls.append(1), real(cfg, **kw))[1])
+    cfgs = [C.effective_config(text, c.overrides, c.seed) for c in cs]
+    assert len(calls) == 1 and len(cfgs) == 5
+    assert wholes == [dump_config(cfg) for cfg in cfgs]
+    bad = {"cm_offset_A_x_m": 1.0, "gravity.p_KB_K_m[0]": 50.0, "simulation.eta": 2.0,
+           "release.spin_phase_deg": 400.0}
+    field = {"cm_offset_A_x_m": "detector.A.p_BoBcm_B_m", "gravity.p_KB_K_m[0]": "gravity.p_KB_K_m",
+             "simulation.eta": "simulation.eta", "release.spin_phase_deg": "release.spin_phase_deg"}
+    for k, v in bad.items():
+        with pytest.raises(S.SweepError, match=re.escape(field[k])):
+            C.effective_config(text, {**cs[0].overrides, k: v}, 1)
+    assert len(calls) == 1

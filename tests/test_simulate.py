@@ -404,6 +404,21 @@ def test_bench_compares_like_with_like():
     # themselves are the bench's output, not asserted)
     assert r["num_derivative_evaluations"]["full"] == r["num_derivative_evaluations"]["bare"]
     assert r["duration_s"] == 28.0
+    assert r["cold_compile_s"] >= 0 and r["cold_start_cpu_s"] >= r["warm_start_cpu_s"] - 0.5
+
+
+def test_bench_simulate_short_reports_both_paths_from_its_own_clocks():
+    """A 2 s bench: both paths against the same bare plant (the same derivative evaluations), each ratio the
+    quotient of the times it reports."""
+    from eptest_drake.app.bench import bench_simulate as bench
+
+    cfg = default_config()
+    cfg = dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, duration_s=2.0))
+    r = bench(cfg, progress=lambda m: None, cold=False)
+    assert r["num_derivative_evaluations"]["full"] == r["num_derivative_evaluations"]["bare"]
+    assert r["cpu_ratio"] == r["full_diagram_cpu_s"] / r["bare_plant_cpu_s"]
+    assert r["simulate_cpu_ratio"] == r["simulate_diagram_cpu_s"] / r["bare_plant_cpu_s"]
+    assert r["wall_ratio"] == r["full_diagram_s"] / r["bare_plant_s"] and "cold_compile_s" not in r
 
 
 # ---------------------------------------------------------------------------------------------- short variants

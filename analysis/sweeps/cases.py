@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import itertools
 import json
 import math
@@ -29,7 +30,7 @@ from typing import Dict, List, Optional, Sequence
 import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 
-from eptest_drake.config import Config, ConfigError, load_config, validate
+from eptest_drake.config import Config, ConfigError, load_config, validate, validate_draws
 
 __all__ = ["SweepError", "SWEEP_PARAMETERS", "DEG", "Case", "Sweep", "case_seed", "check_parameter",
            "grid_sweep", "cm_offset_sweep", "monte_carlo_sweep", "apply_overrides", "effective_config"]
@@ -257,9 +258,10 @@ def _set_rate_error(cfg: Config, ov: dict) -> None:
     rel.rate_error_rad_s = [wx, mag * math.cos(ang), mag * math.sin(ang)]
 
 
-def apply_overrides(cfg: Config, overrides: dict) -> Config:
+def apply_overrides(cfg: Config, overrides: dict, *, check=None) -> Config:
     """A new :class:`Config` with the sweep parameters and dotted-path overrides applied (``cfg`` untouched);
-    validated.  Raises :class:`SweepError` (one line, naming the parameter) for unknown names or bad values."""
+    validated (``check``: the validation to run, default the whole case's).  Raises :class:`SweepError` (one
+    line, naming the parameter) for unknown names or bad values."""
     cfg = copy.deepcopy(cfg)
     for k in overrides:
         check_parameter(k)
@@ -288,7 +290,7 @@ def apply_overrides(cfg: Config, overrides: dict) -> Config:
         I[0] = I[0] * s
         cfg.detector.C.inertia_kg_m2 = I
     try:
-        _validate_case(cfg)
+        (check or _validate_case)(cfg)
     except SweepError:
         raise
     except ConfigError as e:
@@ -296,11 +298,17 @@ def apply_overrides(cfg: Config, overrides: dict) -> Config:
     return cfg
 
 
-def effective_config(config_yaml: str, overrides: dict, seed: int) -> Config:
-    """The configuration a case runs: the base YAML, its overrides, then the sweep's simulation settings
-    (``sweep.duration_s`` when > 0, ``sweep.integrator``/``step_s`` when set, the two gravity flags) and the
-    case seed as the sensor-noise seed."""
-    cfg = apply_overrides(load_config(text=config_yaml), overrides)
+#: the overrides of a fall's draws (a campaign fall, a rate-error or CM-offset sweep case): a case with these only
+#: is its validated base plus draws, and only the draws are checked (:func:`~eptest_drake.config.validate_draws`)
+DRAW_OVERRIDES = frozenset(["rate_error_deg_s", "rate_error_direction_deg", "release.spin_phase_deg",
+                            "simulation.eta", "noise.active"]
+                           + [f"cm_offset_{b}_{c}_m" for b in "AB" for c in "xyz"]
+                           + [f"gravity.p_KB_K_m[{j}]" for j in range(3)])
+
+
+def _with_sweep_settings(cfg: Config) -> Config:
+    """``cfg`` with the sweep's simulation settings (``sweep.duration_s`` when > 0, ``sweep.integrator``/``step_s``
+    when set, the two gravity flags), in place."""
     sw, sim = cfg.sweep, cfg.simulation
     if sw.duration_s > 0:
         sim.duration_s = float(sw.duration_s)
@@ -309,6 +317,36 @@ def effective_config(config_yaml: str, overrides: dict, seed: int) -> Config:
                                         accuracy=sim.simulator.accuracy, use_error_control=False)
     sim.include_capsule_gravity = bool(sw.include_capsule_gravity)
     sim.include_earth_gradient = bool(sw.include_earth_gradient)
+    return cfg
+
+
+@functools.lru_cache(maxsize=4)
+def _validated_case_base(config_yaml: str) -> Config:
+    """The base of a run's cases with the sweep's simulation settings, loaded and validated whole once per
+    process (callers copy it)."""
+    cfg = _with_sweep_settings(load_config(text=config_yaml))
+    _validate_case(cfg)
+    return cfg
+
+
+def effective_config(config_yaml: str, overrides: dict, seed: int) -> Config:
+    """The configuration a case runs: the base YAML, its overrides, then the sweep's simulation settings
+    (``sweep.duration_s`` when > 0, ``sweep.integrator``/``step_s`` when set, the two gravity flags) and the
+    case seed as the sensor-noise seed.  A case whose overrides are draws only (:data:`DRAW_OVERRIDES`) is the
+    base validated once per process plus its draws, and only the draws are checked; any other case is
+    validated whole.
+
+    Tested in: tests/test_campaign.py::test_a_fall_from_a_validated_base_checks_only_its_draws
+    """
+    if set(overrides) <= DRAW_OVERRIDES:
+        cfg = apply_overrides(_validated_case_base(config_yaml), overrides, check=lambda c: None)
+        cfg.sensor.noise_seed = int(seed)
+        try:
+            validate_draws(cfg)
+        except ConfigError as e:
+            raise SweepError(f"overrides {json.dumps(overrides, sort_keys=True)} give a bad config: {e}") from None
+        return cfg
+    cfg = _with_sweep_settings(apply_overrides(load_config(text=config_yaml), overrides))
     cfg.sensor.noise_seed = int(seed)
     _validate_case(cfg)
     return cfg

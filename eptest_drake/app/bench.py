@@ -17,6 +17,9 @@ gradient) and the efficiency of N workers against 1 (:func:`bench_campaign`).
 import copy
 import dataclasses
 import os
+import subprocess
+import sys
+import tempfile
 import time
 from typing import Callable, Optional
 
@@ -128,32 +131,55 @@ def bench_modes(cfg, repeats: int = 3) -> dict:
             "default_ok": d < 1.0, "default": best["default"], "ten_detectors": best["ten_detectors"]}
 
 
-def bench_simulate(cfg, progress: Callable[[str], None] = print_to_stderr) -> dict:
-    """Wall time of the default fall (``simulation.duration_s``) with the full Diagram (its lean force path: one
-    DetectorForces system) and with the bare plant (Drake's bushings, no force sources, no sensor; same
-    integrator, step, release state and output sampling), in the same run; the one-time set-up (the capsule
-    field about the release point) is done before the clock starts.
+def _cold_compile_s() -> dict:
+    """CPU seconds of a fresh interpreter that compiles the force kernels with an empty numba cache (a
+    temporary ``NUMBA_CACHE_DIR``), and of one that loads them from that cache: ``cold_compile_s`` is their
+    difference (what the first fall after an install, or a fresh Dask worker without a cache, pays)."""
+    probe = [sys.executable, "-c", "from eptest_drake.systems import forces_kernel; forces_kernel.warm_up()"]
+    with tempfile.TemporaryDirectory() as d:
+        env = {**os.environ, "NUMBA_CACHE_DIR": d}
+        cold = _child_cpu_s(probe, env)
+        warm = _child_cpu_s(probe, env)
+    return {"cold_compile_s": max(0.0, cold - warm), "cold_start_cpu_s": cold, "warm_start_cpu_s": warm}
 
-    Returns ``{"full_diagram_s", "bare_plant_s", "ratio_full_vs_bare", "cpu_ratio_full_vs_bare" (the same in
-    process CPU time, less sensitive to other load), "target_ratio_full_vs_bare" (4), "force_path",
-    "load_average", "real_time_factor", "duration_s", "target_full_diagram_s", "num_derivative_evaluations",
-    "integrator"}``.
-    """
+
+def _child_cpu_s(argv, env) -> float:
+    p = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _, status, ru = os.wait4(p.pid, 0)
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise RuntimeError(f"{' '.join(argv)} failed")
+    return ru.ru_utime + ru.ru_stime
 
 
-    sim = cfg.simulation
-    T = float(sim.duration_s)
-    progress("bench simulate: full Diagram")
+def _timed_fall(cfg, **kw) -> tuple:
+    """(record, wall s, CPU s) of one fall of a freshly built Diagram, its one-time set-up (the capsule field
+    about the release point, the force tables) done before the clock starts."""
     fd = build_fall_diagram(cfg)
     ctx = fd.release_context()
-    x0 = fd.state(ctx)
-    # one-time set-up outside the clock: the capsule field's coefficients about the release point (one sum over
-    # the lumps) and the force path's tables are built on the first derivative evaluation
     fd.diagram.EvalTimeDerivatives(ctx)
-    c0 = time.process_time()
-    rec = run_fall(cfg, fd=fd, context=ctx, progress=None)
-    full = rec.wall_time_s
-    full_cpu = time.process_time() - c0
+    t0, c0 = time.perf_counter(), time.process_time()
+    rec = run_fall(cfg, fd=fd, context=ctx, progress=None, **kw)
+    return rec, time.perf_counter() - t0, time.process_time() - c0, fd
+
+
+def bench_simulate(cfg, progress: Callable[[str], None] = print_to_stderr, *, cold: bool = True) -> dict:
+    """The default fall (``simulation.duration_s``) of the full Diagram against the bare plant (Drake's
+    bushings, no force sources, no sensor; same integrator, step, release state and output sampling), in the same
+    run, in CPU time (``cpu_ratio``, less sensitive to other load) and in wall time: the campaign and sweep path
+    (no recorded states or diagnostics, as a campaign fall runs) and a ``simulate`` fall with its diagnostics
+    (states and the per-order gravity, computed after the fall).  ``cold``: also the kernels' compile time in a
+    fresh interpreter with an empty cache (``cold_compile_s``).
+
+    Returns ``{"cpu_ratio" (the campaign path's, target 1.5), "wall_ratio", "simulate_cpu_ratio",
+    "simulate_wall_ratio", "full_diagram_s", "simulate_diagram_s", "bare_plant_s", their ``_cpu_s``,
+    "target_cpu_ratio", "force_path", "load_average", "real_time_factor", "duration_s",
+    "num_derivative_evaluations", "integrator", "cold_compile_s"}``.
+    """
+    T = float(cfg.simulation.duration_s)
+    progress("bench simulate: full Diagram, the campaign path")
+    rec, full, full_cpu, fd = _timed_fall(cfg, record_states=False)
+    progress("bench simulate: full Diagram, a simulate fall with its diagnostics")
+    _, sim_wall, sim_cpu, _ = _timed_fall(cfg, record_states=True, record_gravity=True)
 
     progress("bench simulate: bare plant")
     b = DiagramBuilder()
@@ -161,7 +187,7 @@ def bench_simulate(cfg, progress: Callable[[str], None] = print_to_stderr) -> di
     d = b.Build()
     dctx = d.CreateDefaultContext()
     pctx = dp.plant.GetMyMutableContextFromRoot(dctx)
-    dp.plant.SetPositionsAndVelocities(pctx, x0)
+    dp.plant.SetPositionsAndVelocities(pctx, fd.state(fd.release_context()))
     simulator = Simulator(d, dctx)
     integ = configure_integrator(simulator, fall_simulator_config(cfg))
     simulator.Initialize()
@@ -173,14 +199,20 @@ def bench_simulate(cfg, progress: Callable[[str], None] = print_to_stderr) -> di
         port.Eval(pctx)
     bare = time.perf_counter() - t0
     bare_cpu = time.process_time() - c0
-    return {"full_diagram_s": full, "bare_plant_s": bare, "ratio_full_vs_bare": full / bare,
-            "cpu_ratio_full_vs_bare": full_cpu / bare_cpu, "target_ratio_full_vs_bare": 4.0,
-            "force_path": fd.force_path, "load_average": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
-            "real_time_factor": T / full, "duration_s": T, "target_full_diagram_s": T,
-            "full_faster_than_real_time": full < T,
-            "num_derivative_evaluations": {"full": rec.integrator["num_derivative_evaluations"],
-                                           "bare": int(integ.get_num_derivative_evaluations())},
-            "integrator": rec.integrator}
+    out = {"cpu_ratio": full_cpu / bare_cpu, "wall_ratio": full / bare,
+           "simulate_cpu_ratio": sim_cpu / bare_cpu, "simulate_wall_ratio": sim_wall / bare,
+           "full_diagram_s": full, "full_diagram_cpu_s": full_cpu, "simulate_diagram_s": sim_wall,
+           "simulate_diagram_cpu_s": sim_cpu, "bare_plant_s": bare, "bare_plant_cpu_s": bare_cpu,
+           "target_cpu_ratio": 1.5, "force_path": fd.force_path,
+           "load_average": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
+           "real_time_factor": T / full, "duration_s": T,
+           "num_derivative_evaluations": {"full": rec.integrator["num_derivative_evaluations"],
+                                          "bare": int(integ.get_num_derivative_evaluations())},
+           "integrator": rec.integrator}
+    if cold:
+        progress("bench simulate: the kernels' cold compile")
+        out.update(_cold_compile_s())
+    return out
 
 
 def bench_sweep(cfg: Config, progress: Optional[Callable[[str], None]] = S.stderr_progress, *,
