@@ -158,30 +158,37 @@ def run_fall(cfg, *, fd=None, duration_s: Optional[float] = None, eta: Optional[
         R_KB, p_KB = np.zeros((n, B, 3, 3)), np.zeros((n, B, 3))
     t0 = time.perf_counter()
     next_report = 0.1
-    for i in range(n):
-        if i:
-            if fixed:
-                # a hair short of the sample period: exactly dt/h equal steps, never an extra sliver step
-                # (the sample then falls 1e-10 dt early; the actual times are recorded)
-                simulator.AdvanceTo(ctx.get_time() + dt * (1.0 - 1e-10))
-                t[i] = ctx.get_time()
-            else:
-                simulator.AdvanceTo(t[i])
-        gap[i] = ports["gap_changes"].Eval(ctx)
-        meas[i] = ports["measured_displacement"].Eval(ctx)
-        caps[i] = ports["capacitances"].Eval(ctx)
-        br[i] = ports["bridge"].Eval(ctx)
-        acc_out[i] = ports["differential_acceleration"].Eval(ctx)[0]
-        X[i] = ports["plant_state"].Eval(ctx)
-        if record_gravity and "gravity_per_order" in ports:
-            _, R_KB[i], p_KB[i] = fd.gravity.body_states(gctx)
-        if progress and i:
-            line = None
-            if t[i] >= next_report * T - 1e-12:
-                line = (f"simulate: t = {t[i]:.1f}/{T:g} s ({100 * t[i] / T:.0f} %), "
-                        f"wall {time.perf_counter() - t0:.1f} s")
-                next_report += 0.1
-            advance(progress, "fall", T if i == n - 1 else float(t[i]), T, "s simulated", line)
+    hold = getattr(fd.forces, "hold_eta", None)         # η read once for the fall, not at every derivative
+    if hold is not None:
+        hold(eta_v)
+    try:
+        for i in range(n):
+            if i:
+                if fixed:
+                    # a hair short of the sample period: exactly dt/h equal steps, never an extra sliver step
+                    # (the sample then falls 1e-10 dt early; the actual times are recorded)
+                    simulator.AdvanceTo(ctx.get_time() + dt * (1.0 - 1e-10))
+                    t[i] = ctx.get_time()
+                else:
+                    simulator.AdvanceTo(t[i])
+            gap[i] = ports["gap_changes"].Eval(ctx)
+            meas[i] = ports["measured_displacement"].Eval(ctx)
+            caps[i] = ports["capacitances"].Eval(ctx)
+            br[i] = ports["bridge"].Eval(ctx)
+            acc_out[i] = ports["differential_acceleration"].Eval(ctx)[0]
+            X[i] = ports["plant_state"].Eval(ctx)
+            if record_gravity and "gravity_per_order" in ports:
+                _, R_KB[i], p_KB[i] = fd.gravity.body_states(gctx)
+            if progress and i:
+                line = None
+                if t[i] >= next_report * T - 1e-12:
+                    line = (f"simulate: t = {t[i]:.1f}/{T:g} s ({100 * t[i] / T:.0f} %), "
+                            f"wall {time.perf_counter() - t0:.1f} s")
+                    next_report += 0.1
+                advance(progress, "fall", T if i == n - 1 else float(t[i]), T, "s simulated", line)
+    finally:
+        if hold is not None:
+            hold(None)
     if record_gravity and "gravity_per_order" in ports:
         grav = fd.gravity.per_order(R_KB, p_KB)
     wall = time.perf_counter() - t0

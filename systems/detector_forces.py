@@ -194,6 +194,7 @@ def DetectorForces_(T):
             self._forces_port = self.DeclareVectorOutputPort("generalized_forces", nv, self.CalcGeneralizedForces,
                                                              prerequisites_of_calc=tickets)
             self._compiled = CompiledForces(self) if T is float else None
+            self._held_eta = None
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._layout, other._springs, other._evaluator, other._tidal, other._ep,
@@ -217,6 +218,11 @@ def DetectorForces_(T):
         def set_eta(self, context, eta: float) -> None:
             """Set η in ``context`` (this system's context)."""
             context.get_mutable_numeric_parameter(self._eta_index).SetAtIndex(0, eta)
+
+        def hold_eta(self, eta: Optional[float]) -> None:
+            """Use ``eta`` for every evaluation until released (None): the fall runner reads η from its context
+            once per fall and holds it, instead of the forces reading the parameter at every derivative."""
+            self._held_eta = None if eta is None else float(eta)
 
         @property
         def g_m_s2(self) -> float:
@@ -296,7 +302,7 @@ def DetectorForces_(T):
         def CalcGeneralizedForces(self, context, output):
             x = self._state_port.Eval(context)
             pose = self.capsule_pose_vector(context) if self._evaluator is not None else None
-            eta = self.eta(context)
+            eta = self._held_eta if self._held_eta is not None else self.eta(context)
             if T is float and self._compiled.forces(x, pose, eta, output.get_mutable_value()):
                 return                                  # the compiled kernel wrote the forces in place
             X_WK = None if pose is None else vector12_to_pose(pose)
