@@ -13,11 +13,13 @@ fall at the distributions' centres that measures the bias common to all falls.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import time
 from typing import List
 
 import numpy as np
+from scipy.signal import welch
 
 from eptest_drake.config import Config
 from eptest_drake.model.noise import instrument_config
@@ -33,7 +35,7 @@ __all__ = ["draw", "fall_draws", "fall_cases", "campaign_base", "fall_task", "CA
            "REFERENCE"]
 
 #: Version of what :func:`fall_task` computes (part of the store directory's name).
-CAMPAIGN_VERSION = "campaign-1"
+CAMPAIGN_VERSION = "campaign-2"
 #: The keys of a fall's result (what a stored record must hold to be reused).
 FALL_KEYS = ("eta_estimate", "eta_uncertainty", "eta_uncertainty_estimator", "sigma_model", "eta_injected",
              "eta_quadrature", "sigma_noise", "peak_dy_m", "duration_s", "valid", "eta_estimate_attitude",
@@ -149,6 +151,31 @@ def model_sigma(cfg: Config, est, rec) -> float:
     return float(est.sigma_formal * math.sqrt(S * fs / 2.0) / est.fit.sigma)
 
 
+#: the linear analyses of the detectors this process has seen (a few: a campaign's falls share one detector
+#: when their CM offsets are fixed; the rate error and the spin phase leave it unchanged)
+_LINEAR: dict = {}
+
+
+def linear_analysis_of_detector(cfg: Config) -> dict:
+    """:func:`~.linear_analysis.linear_analysis` of ``cfg``, computed once per distinct detector, spin rate and
+    modes settings in this process (the release's rate error and spin phase do not enter it: the linearisation
+    at steady spin, in the spinning frame, does not depend on the phase)."""
+    key = repr((dataclasses.asdict(cfg.detector), float(cfg.release.spin_rate_hz), dataclasses.asdict(cfg.modes)))
+    if key not in _LINEAR:
+        if len(_LINEAR) >= 8:
+            _LINEAR.pop(next(iter(_LINEAR)))
+        _LINEAR[key] = linear_analysis(cfg)
+    return _LINEAR[key]
+
+
+def noise_welch(rec, segment_s: float = 10.0) -> dict:
+    """The Welch ASD of a fall's measured ω0² (y_A − y_B) [m/s²/√Hz] with ``segment_s`` segments:
+    ``{"welch_df_hz", "welch_asd_m_s2"}`` (frequencies k·df from 0), for the noise figure."""
+    fs = (rec.t.size - 1) / (rec.t[-1] - rec.t[0])
+    f, P = welch(rec.accel, fs=fs, nperseg=min(rec.t.size, int(segment_s * fs)))
+    return {"welch_df_hz": float(f[1] - f[0]), "welch_asd_m_s2": np.sqrt(P).tolist()}
+
+
 def fall_task(payload: dict) -> dict:
     """The Dask task of one campaign fall: the effective configuration of the case
     (:func:`~.sweeps.cases.effective_config`), its fall (:func:`~.fall.run_fall`) and EP estimate
@@ -156,17 +183,19 @@ def fall_task(payload: dict) -> dict:
     (``eta_uncertainty``: :func:`model_sigma` with noise, else the estimator's own σ; both are reported), the
     injected η, the quadrature junk and the noise part of σ, the peak |y_A − y_B| [m], the record length
     [s], whether the record resolves the lines (``valid``) and the estimate with the template of the estimated
-    attitude (:func:`~.attitude_knowledge.attitude_bias`)."""
+    attitude (:func:`~.attitude_knowledge.attitude_bias`); with the instrument's noise, the Welch ASD of its
+    measured signal (:func:`noise_welch`, for the noise figure: no fall is run again for it)."""
     t0 = time.perf_counter()
     cfg = effective_config(payload["config_yaml"], payload["overrides"], payload["seed"])
     rec = run_fall(cfg, progress=None, record_states=False)
-    res = analyse_record(cfg, rec, modes=linear_analysis(cfg))
+    res = analyse_record(cfg, rec, modes=linear_analysis_of_detector(cfg))
     est = res["estimate"]
     s_model = model_sigma(cfg, est, rec)
     out = {"eta_estimate": float(est.eta), "eta_uncertainty": s_model if s_model > 0 else float(est.sigma),
            "eta_uncertainty_estimator": float(est.sigma), "sigma_model": s_model, "eta_injected": float(rec.eta),
            "eta_quadrature": float(est.eta_quadrature), "sigma_noise": float(est.sigma_noise),
            "peak_dy_m": float(np.abs(rec.dy).max()), "duration_s": float(rec.t[-1]),
-           "valid": bool(res["refusal"] is None), **attitude_bias(rec, est, res, cfg.campaign.attitude)}
+           "valid": bool(res["refusal"] is None), **attitude_bias(rec, est, res, cfg.campaign.attitude),
+           **(noise_welch(rec) if cfg.noise.active else {})}
     return {"result": out, "wall_s": time.perf_counter() - t0}
 

@@ -237,6 +237,9 @@ def test_bench_campaign_counts_falls_per_minute_from_its_own_clock():
     assert b["parallel_efficiency"] == pytest.approx(b["one_worker_s"] / (2 * b["n_workers_s"]), rel=1e-12)
     w1, w2 = b["fall_wall_s"]["one_worker"], b["fall_wall_s"]["n_workers"]
     assert b["one_worker_s"] >= sum(w1) and b["n_workers_s"] >= max(max(w2), sum(w2) / 2)
+    # the fixed cost is its parts' sum; one fall's CPU time is measured apart from the workers' clocks
+    assert b["fixed_s"] == pytest.approx(sum(b["fixed_parts_s"].values()), rel=1e-12) and b["per_fall_cpu_s"] > 0
+    assert b["fixed_parts_s"]["reference_fall_s"] == pytest.approx(float(np.median(w1)), rel=1e-12)
 
 
 @pytest.mark.slow

@@ -32,6 +32,37 @@ def test_plain_lines_every_tenth_with_an_eta():
     assert lines[0].startswith("[eptest-drake] sweep: 10/100 cases (10 %)") and "(100 %)" in lines[-1]
 
 
+def test_a_long_silent_task_prints_a_heartbeat_in_a_log():
+    """In a log, a task that runs without reaching its next tenth prints a heartbeat (done of total, elapsed)
+    after ``heartbeat_s`` of silence, and none once it has ended."""
+    import time
+
+    s = io.StringIO()
+    p = Progress(stream=s, tty=False, heartbeat_s=0.3)
+    p.advance("sweep", 1, 63, "cases")                      # below its first tenth: no line of its own
+    time.sleep(1.2)
+    beats = [ln for ln in s.getvalue().splitlines() if "still running" in ln]
+    assert beats and all(re.search(r"sweep: still running, 1/63 cases done, elapsed \d+\.\d s$", b) for b in beats)
+    assert len(beats) <= 4                                  # one per silence of 0.3 s, not a flood
+    p.advance("sweep", 63, 63, "cases")
+    n = s.getvalue().count("still running")
+    time.sleep(0.8)
+    assert s.getvalue().count("still running") == n        # the task ended: no more heartbeats
+    p.close()
+
+
+def test_the_report_eta_weights_its_steps_by_their_estimated_cost():
+    """The report's progress units are the steps' estimated costs: the sweep and the budget, which run many
+    falls, weigh more than the short steps, and the sweep's weight falls with the workers."""
+    from eptest_drake.app.report import STEPS, step_costs
+
+    cfg = load_config()
+    c1, c2 = step_costs(cfg, 1), step_costs(cfg, 2)
+    assert set(c1) == set(STEPS) | {"animation"} and all(v > 0 for v in c1.values())
+    assert c1["sweeps"] > 10 * c1["modes"] and c1["budget"] > c1["simulate"]
+    assert c2["sweeps"] == pytest.approx(c1["sweeps"] / 2) and c2["campaign"] == pytest.approx(c1["campaign"] / 2)
+
+
 def test_a_resumed_task_starts_at_what_is_done():
     s = io.StringIO()
     p = Progress(stream=s)

@@ -32,3 +32,18 @@ def test_readme_states_how_long_every_command_takes():
     for c in wanted:
         assert c in rows, f"no duration for {c}"
         assert re.search(r"\d+(\.\d+)? (s|min)\b", rows[c]), rows[c]
+
+
+def test_the_durations_table_is_the_scripts():
+    """The README's durations block is in the form docs/command_durations.py writes (rewriting it with no new
+    row leaves it unchanged), and the script's rows cover every command the table must list."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("command_durations", ROOT / "docs" / "command_durations.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.rewrite(README, {}) == README
+    assert set(cli._COMMAND_HELP) - {"bench"} <= set(mod.COMMANDS)
+    assert mod.fmt_seconds(4.26) == "4.3 s" and mod.fmt_seconds(61.0) == "61 s" and mod.fmt_seconds(259.0) == "4.3 min"
+    m = {"wall_s": 12.0, "cpu_s": 30.0, "load": 3.14}
+    assert mod.rewrite(README, {"config": mod.row("config", m, "2026-01-01")}).count("(load 3.1, 2026-01-01)") == 1

@@ -28,7 +28,9 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from eptest_drake.analysis import sweeps as S
-from eptest_drake.analysis.campaign import FALL_KEYS, REFERENCE, campaign_base, fall_cases, fall_task
+from eptest_drake.analysis.campaign import (FALL_KEYS, REFERENCE, campaign_base, fall_cases, fall_task,
+                                            linear_analysis_of_detector)
+from eptest_drake.analysis.sweeps.cases import effective_config
 from eptest_drake.analysis.linearize import linearize_detector
 from eptest_drake.analysis.modes import modes_at_rest, modes_at_spin
 from eptest_drake.analysis.simulate import configure_integrator, fall_simulator_config, print_to_stderr, run_fall
@@ -48,6 +50,7 @@ from eptest_drake.model.multipole import (
 from eptest_drake.model.p1_field import p1_at, p1_from_coefficients
 from eptest_drake.schema.sections import pair_proof_masses
 from eptest_drake.shapes import body_from_config, quadrature_from_config
+from eptest_drake.systems import forces_kernel
 from eptest_drake.systems.diagram import build_fall_diagram
 from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
 
@@ -275,7 +278,10 @@ def bench_campaign(cfg: Config, progress: Optional[Callable[[str], None]] = S.st
     store) on a 1-worker and on an N-worker local cluster, in this run (warm-up task first, start-up timed
     apart).  Returns ``falls_per_minute`` (on N workers) and ``falls_per_minute_one_worker``, the timings,
     ``speedup``, ``parallel_efficiency`` = t₁/(N t_N), ``identical_results``, each fall's wall time on its
-    worker (``fall_wall_s``) and the load averages."""
+    worker (``fall_wall_s``) and the load averages; the campaign's cost split into ``fixed_s`` (what it pays
+    whatever its size: the cluster's start with its kernels compiled, the driver's linear analysis and case
+    preparation, the noise-free reference fall; ``fixed_parts_s``) and ``per_fall_cpu_s`` (one fall's CPU time
+    in this process, its kernels compiled) with ``per_fall_wall_s`` (the 1-worker run per fall)."""
     workers = S.check_workers(workers) or (os.cpu_count() or 1)
     n_falls = n_falls or 2 * workers
     progress = progress or (lambda m: None)
@@ -285,10 +291,21 @@ def bench_campaign(cfg: Config, progress: Optional[Callable[[str], None]] = S.st
     base = campaign_base(c, noise=True)
     cases = [k for k in fall_cases(base) if k.sweep != REFERENCE]
     text = dump_config(base)
+    t0 = time.perf_counter()
+    linear_analysis_of_detector(base)                  # the driver's fixed work: the linear analysis, the cases
+    prep = [effective_config(text, k.overrides, k.seed) for k in cases]
+    driver_s = time.perf_counter() - t0
     times, results, walls, load = _on_one_and_n_workers(text, cases, workers, progress, task=fall_task,
                                                         result_keys=FALL_KEYS)
     t_one, t_n = times[1][1], times[workers][1]
-    return {"falls": n_falls, "fall_duration_s": float(duration_s), "workers": workers, "cores": os.cpu_count(),
+    # one fall's CPU time in this process (its kernels compiled first), the campaign's per-fall cost
+    forces_kernel.warm_up()
+    c0 = time.process_time()
+    fall_task({"config_yaml": text, "overrides": cases[0].overrides, "seed": cases[0].seed})
+    per_fall_cpu = time.process_time() - c0
+    fixed = {"cluster_start_s": times[1][0], "driver_s": driver_s, "reference_fall_s": float(np.median(walls[1]))}
+    return {"fixed_s": sum(fixed.values()), "fixed_parts_s": fixed, "per_fall_cpu_s": per_fall_cpu,
+            "per_fall_wall_s": t_one / n_falls, "cases_prepared": len(prep), "falls": n_falls, "fall_duration_s": float(duration_s), "workers": workers, "cores": os.cpu_count(),
             "one_worker_s": t_one, "n_workers_s": t_n, "falls_per_minute": 60.0 * n_falls / t_n,
             "falls_per_minute_one_worker": 60.0 * n_falls / t_one,
             "startup_one_worker_s": times[1][0], "startup_n_workers_s": times[workers][0],

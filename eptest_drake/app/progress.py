@@ -5,10 +5,12 @@ periodic lines otherwise (a log file, CI), nothing with ``-q``.
 on stderr (above the bars); its :meth:`Progress.advance` moves the bar of a task (the fall's simulated time, the
 sweep's finished cases, the report's steps).  Bars nest: a task started while another runs gets the next row.
 Without a terminal a task prints one line each time it passes another tenth of its total, with the elapsed time
-and the estimated time left.
+and the estimated time left, and a heartbeat line (elapsed time, done of total) whenever ``heartbeat_s`` (30 s)
+went by without a line while it runs, so a log shows a long step is alive.
 """
 
 import sys
+import threading
 import time
 
 from tqdm import tqdm
@@ -20,13 +22,30 @@ _PREFIX = "[eptest-drake] "
 
 class Progress:
     """Progress sink of the CLI.  ``quiet``: print nothing; ``stream``: where (default ``sys.stderr``);
-    ``tty``: force bars on/off (default: whether ``stream`` is a terminal)."""
+    ``tty``: force bars on/off (default: whether ``stream`` is a terminal); ``heartbeat_s``: the longest silence
+    of a running task in a log (module docstring)."""
 
-    def __init__(self, quiet: bool = False, stream=None, tty=None):
+    def __init__(self, quiet: bool = False, stream=None, tty=None, heartbeat_s: float = 30.0):
         self.quiet = bool(quiet)
         self.stream = stream
         self.tty = tty
+        self.heartbeat_s = float(heartbeat_s)
         self._tasks = {}
+        self._last_line = time.perf_counter()
+        self._lock = threading.Lock()
+        self._stop = None
+
+    def _heartbeat(self, stop: threading.Event) -> None:
+        """While tasks run (log mode): a line for each of them after ``heartbeat_s`` without one."""
+        while not stop.wait(min(1.0, self.heartbeat_s / 4)):
+            with self._lock:
+                if time.perf_counter() - self._last_line < self.heartbeat_s:
+                    continue
+                for task, st in list(self._tasks.items()):
+                    el = time.perf_counter() - st["t0"]
+                    print(f"{_PREFIX}{task}: still running, {st['done']:.4g}/{st['total']:.4g} {st['unit']} done, "
+                          f"elapsed {el:.1f} s", file=self._out, flush=True)
+                self._last_line = time.perf_counter()
 
     @property
     def _out(self):
@@ -44,7 +63,9 @@ class Progress:
         if self._tasks and self._is_tty():
             tqdm.write(_PREFIX + msg, file=self._out)
         else:
-            print(_PREFIX + msg, file=self._out, flush=True)
+            with self._lock:
+                print(_PREFIX + msg, file=self._out, flush=True)
+                self._last_line = time.perf_counter()
 
     def advance(self, task: str, done: float, total: float, unit: str = "") -> None:
         """``done`` of ``total`` of ``task``; the task ends (its bar closes) when ``done`` reaches ``total``."""
@@ -62,6 +83,10 @@ class Progress:
                                  bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.4g}/{total:.4g} {unit} "
                                             "[{elapsed}<{remaining}]")
             self._tasks[task] = st
+            if st["bar"] is None and self._stop is None and self.heartbeat_s > 0:
+                self._stop = threading.Event()
+                threading.Thread(target=self._heartbeat, args=(self._stop,), daemon=True).start()
+        st.update(done=done, total=total, unit=unit)
         bar = st["bar"]
         if bar is not None:
             bar.update(done - bar.n)
@@ -69,14 +94,24 @@ class Progress:
             el = time.perf_counter() - st["t0"]
             ran = done - st["n0"]
             eta = el * (total - done) / ran if ran > 0 else float("nan")
-            print(f"{_PREFIX}{task}: {done:.4g}/{total:.4g} {unit} ({100 * done / total:.0f} %), elapsed "
-                  f"{el:.1f} s, ETA {eta:.1f} s", file=self._out, flush=True)
+            with self._lock:
+                print(f"{_PREFIX}{task}: {done:.4g}/{total:.4g} {unit} ({100 * done / total:.0f} %), elapsed "
+                      f"{el:.1f} s, ETA {eta:.1f} s", file=self._out, flush=True)
+                self._last_line = time.perf_counter()
             while st["next"] * total <= done and st["next"] < 1.0 + 1e-9:
                 st["next"] += 0.1
         if done >= total:
             if bar is not None:
                 bar.close()
-            del self._tasks[task]
+            with self._lock:
+                del self._tasks[task]
+            if not self._tasks:
+                self._stop_heartbeat()
+
+    def _stop_heartbeat(self) -> None:
+        if self._stop is not None:
+            self._stop.set()
+            self._stop = None
 
     def close(self) -> None:
         """Close every bar still open (an interrupted or failed command)."""
@@ -84,3 +119,4 @@ class Progress:
             if st["bar"] is not None:
                 st["bar"].close()
         self._tasks.clear()
+        self._stop_heartbeat()

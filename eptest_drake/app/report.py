@@ -11,6 +11,7 @@ wall times); ``animation.html``, a static Meshcat recording of the fall (self-co
 rebuilt from results already computed.
 """
 
+import os
 import shutil
 import time
 from pathlib import Path
@@ -20,6 +21,7 @@ import numpy as np
 from eptest_drake.analysis.linear_analysis import linear_analysis as analyse_modes
 from eptest_drake.config import Config, dump_config
 from eptest_drake.progress import advance
+from eptest_drake.validation.resources import estimate as resource_estimate
 
 from . import jsonio
 from .animation import write_animation
@@ -48,7 +50,7 @@ from .report_sections import (
     sweeps_section,
 )
 
-__all__ = ["run", "compute", "write", "Page", "STEPS", "DOCS_DIR"]
+__all__ = ["run", "compute", "write", "Page", "STEPS", "DOCS_DIR", "step_costs"]
 
 #: The analyses the report runs, in order (each writes into its own sub-directory).
 STEPS = ("gravity", "similarity", "modes", "simulate", "budget", "sweeps", "design", "campaign")
@@ -83,22 +85,38 @@ def compute(cfg: Config, out_dir, workers=None, scheduler=None, progress=lambda 
                                                  progress=progress),
     }
     n = len(STEPS) + 1
+    cost = step_costs(cfg, workers)
+    total, done = sum(cost.values()), 0.0
     results, timing = {}, {}
     for i, name in enumerate(STEPS, 1):
         progress(f"report step {i}/{n}: {name}")
-        advance(progress, "report", i - 1, n, "steps")
+        advance(progress, "report", done, total, "est. s")
         sub = out_dir / name
         sub.mkdir(parents=True, exist_ok=True)
         t = time.perf_counter()
         results[name] = runners[name](cfg, sub, results)
         timing[name] = time.perf_counter() - t
+        done += cost[name]
     progress(f"report step {n}/{n}: the animation of the fall (static Meshcat page)")
-    advance(progress, "report", n - 1, n, "steps")
+    advance(progress, "report", done, total, "est. s")
     t = time.perf_counter()
     animation = _animation(cfg, out_dir)
     timing["animation"] = time.perf_counter() - t
-    advance(progress, "report", n, n, "steps")
+    advance(progress, "report", total, total, "est. s")
     return results, timing, animation
+
+
+def step_costs(cfg: Config, workers=None) -> dict:
+    """The estimated cost [s] of each report step (and of the animation), which the report's progress and ETA
+    are weighted by: the resource estimate's CPU time of one fall, of the sweep and of the campaign (the last two
+    over the workers), a fall for simulate, six for the budget (three falls at two steps), two and a search for
+    the design, and fixed estimates for the short steps."""
+    est = {e.part: e.cpu_s for e in resource_estimate(cfg)}
+    w = max(1, int(workers or os.cpu_count() or 1))
+    fall = est.get("one fall", 10.0)
+    return {"gravity": est.get("the gravity analysis", 20.0), "similarity": 5.0, "modes": 5.0, "simulate": fall,
+            "budget": 6.0 * fall, "sweeps": est.get("the sweep", 60 * fall) / w, "design": 30.0 + 2.0 * fall,
+            "campaign": est.get("the campaign", 9 * fall) / w, "animation": 5.0}
 
 
 def _copy_docs(out_dir: Path) -> list:

@@ -34,10 +34,8 @@ from eptest_drake.analysis.campaign import (
     fall_task,
 )
 from eptest_drake.analysis.campaign_stats import summarize_campaign
-from eptest_drake.analysis.fall import run_fall
 from eptest_drake.analysis.fall_analysis import precession_line_hz, record_length_refusal
 from eptest_drake.analysis.linear_analysis import linear_analysis
-from eptest_drake.analysis.sweeps.cases import effective_config
 from eptest_drake.config import Config, ConfigError, dump_config, intermediate_axis_message, validate
 from eptest_drake.model.noise import instrument_config
 from eptest_drake.model.noise import differential_noise_asd
@@ -102,12 +100,14 @@ def run(cfg: Config, out_dir, *, noise: bool = True, workers: Optional[int] = No
     cases = fall_cases(base)
     recs = S.run_cases(dump_config(base), cases, workers=workers, scheduler=scheduler, store=store,
                        progress=progress, label="campaign", task=fall_task, result_keys=FALL_KEYS)
-    falls = []
+    falls, spectra = [], {}
     for r in recs:
         if r["sweep"] == REFERENCE:
             continue
         d = fall_draws(base, r["index"])
-        falls.append({"index": r["index"], "seed": r["seed"], "hash": r["hash"], **r["result"],
+        res = dict(r["result"])
+        spectra[r["index"]] = {k: res.pop(k) for k in ("welch_df_hz", "welch_asd_m_s2") if k in res}
+        falls.append({"index": r["index"], "seed": r["seed"], "hash": r["hash"], **res,
                       "rate_error_deg_s": d["rate_error_deg_s"], "rate_error_direction_deg": d["rate_error_direction_deg"],
                       "spin_phase_deg": d["spin_phase_deg"], "wall_s": r["wall_s"],
                       "draws": {k: v for k, v in d.items() if k != "noise_seed"}})
@@ -126,10 +126,8 @@ def run(cfg: Config, out_dir, *, noise: bool = True, workers: Optional[int] = No
                         "thermal_B_m_s2_per_rthz_at_fs": float(asd["thermal_B_m_s2"][0])},
               "store": str(store), "files": FILES if write else []}
     if write:
-        # one noisy fall's measured spectrum for the ASD figure (its lines over the noise model)
-        rec = run_fall(effective_config(dump_config(base), cases[0].overrides, cases[0].seed), progress=None,
-                       record_states=False) if noise else None
-        campaign_figures(result, icfg, out, rec)
+        # fall 0's measured spectrum for the ASD figure (its lines over the noise model), from its own result
+        campaign_figures(result, icfg, out, spectra.get(0) or None if noise else None)
         with atomic_open(out / "campaign.csv", "w", newline="", encoding="utf-8") as fh:
             w = csv.DictWriter(fh, fieldnames=_CSV)
             w.writeheader()

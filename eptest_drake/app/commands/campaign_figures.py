@@ -7,7 +7,6 @@ from pathlib import Path
 from typing import Optional
 
 import numpy as np
-from scipy.signal import welch
 
 from eptest_drake.model.constants import STANDARD_GRAVITY
 from eptest_drake.model.noise import differential_noise_asd
@@ -65,15 +64,16 @@ def sensitivity_figure(res: dict, out: Path) -> str:
 
 def asd_figure(icfg, out: Path, record=None) -> str:
     """The model ASD of the differential channel in g/√Hz (readout, Brownian force of A and of B, total) and,
-    given a noisy fall's ``record``, the Welch ASD of its measured ω0² (y_A − y_B) (the fall's lines on top)."""
+    given a noisy fall's result ``record`` (its ``welch_df_hz`` and ``welch_asd_m_s2``: the Welch ASD of its
+    measured ω0² (y_A − y_B)), that spectrum (the fall's lines on top)."""
     fig, axes = new_figure(1, 1, figsize=(8, 4.6))
     ax = axes[0][0]
     f = np.geomspace(0.02, 0.5 * icfg.simulation.sample_rate_hz, 400)
     m = differential_noise_asd(icfg, f)
     if record is not None:
-        fs = (record.t.size - 1) / (record.t[-1] - record.t[0])
-        fw, P = welch(record.accel, fs=fs, nperseg=min(record.t.size, int(10 * fs)))
-        ax.loglog(fw[1:], np.sqrt(P[1:]) / STANDARD_GRAVITY, color="0.6", lw=0.8,
+        asd = np.asarray(record["welch_asd_m_s2"], float)
+        fw = np.arange(asd.size) * float(record["welch_df_hz"])
+        ax.loglog(fw[1:], asd[1:] / STANDARD_GRAVITY, color="0.6", lw=0.8,
                   label="one noisy fall: ω0² (y_A − y_B), Welch")
     for k, lab in (("readout", "readout (both channels)"), ("thermal_A", "Brownian force, A"),
                    ("thermal_B", "Brownian force, B"), ("total", "model total")):
