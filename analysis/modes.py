@@ -31,6 +31,7 @@ import scipy.linalg as sla
 import scipy.optimize as so
 
 from eptest_drake.analysis.linearize import linearize_detector
+from eptest_drake.analysis.spectra import _blas_pools
 from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
 
 __all__ = ["Mode", "modes_at_rest", "modes_at_spin", "stiffness_matrix", "label_shape", "torsion_pair",
@@ -304,6 +305,13 @@ def modes_at_spin(lin, frame: str = "body", *, rigid_threshold: float = 1e-3,
     Source: textbook (a conservative gyroscopic system's eigenvalues are ±iω).  Tested in: tests/test_modes.py::test_spin_mode_frequency_by_nonlinear_simulation (the nonlinear plant turns at
     Im λ) and tests/test_modes.py::test_gyroscopic_splitting_and_labels_at_spin
     """
+    # single-threaded BLAS/LAPACK (threadpoolctl): on a shared, loaded machine a multi-threaded OpenBLAS spends
+    # most of a few-hundred-state eigen-analysis synchronising its threads
+    with _blas_pools().limit(limits=1, user_api="blas"):
+        return _modes_at_spin(lin, frame, rigid_threshold, cluster_rtol)
+
+
+def _modes_at_spin(lin, frame, rigid_threshold, cluster_rtol) -> List[Mode]:
     A = _clean(lin.frame(frame))
     n = lin.num_dof
     vals, V = sla.eig(A)

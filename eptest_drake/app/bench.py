@@ -112,10 +112,17 @@ def _time_once(cfg, copies: int) -> dict:
     lin0 = linearize_detector(dp, steady_spin_state(dp, 0.0))
     lin = linearize_detector(dp, steady_spin_state(dp, TWO_PI * cfg.release.spin_rate_hz))
     t2 = time.perf_counter()
+    c2 = time.process_time()
     rest = modes_at_rest(lin0)
     spin = modes_at_spin(lin, "body")
-    t3 = time.perf_counter()
+    t3, c3 = time.perf_counter(), time.process_time()
+    A = np.array(lin.frame("body"), float)
+    c4 = time.process_time()
+    np.linalg.eig(A)                                   # the baseline: one dense eig of the matrix at spin
+    c5 = time.process_time()
     return {"build_s": t1 - t0, "linearize_s": t2 - t1, "eigen_s": t3 - t2, "total_s": t3 - t1,
+            "eigen_cpu_s": c3 - c2, "dense_eig_cpu_s": c5 - c4,
+            "eigen_vs_dense_eig_cpu": (c3 - c2) / max(c5 - c4, 1e-9),
             "num_states": int(dp.plant.num_multibody_states()), "num_modes": len(rest) + len(spin)}
 
 
@@ -131,7 +138,8 @@ def bench_modes(cfg, repeats: int = 3) -> dict:
         best[name] = min(runs, key=lambda r: r["total_s"])
     d, t = best["default"]["total_s"], best["ten_detectors"]["total_s"]
     return {"default_s": d, "ten_detectors_s": t, "ratio_ten_vs_default": t / d, "target_default_s": 1.0,
-            "default_ok": d < 1.0, "default": best["default"], "ten_detectors": best["ten_detectors"]}
+            "default_ok": d < 1.0, "ten_detectors_eigen_vs_dense_eig_cpu": best["ten_detectors"]["eigen_vs_dense_eig_cpu"],
+            "target_eigen_vs_dense_eig": 3.0, "default": best["default"], "ten_detectors": best["ten_detectors"]}
 
 
 def _cold_compile_s() -> dict:
