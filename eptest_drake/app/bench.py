@@ -17,6 +17,9 @@ gradient) and the efficiency of N workers against 1 (:func:`bench_campaign`).
 import copy
 import dataclasses
 import os
+import subprocess
+import sys
+import tempfile
 import time
 from typing import Callable, Optional
 
@@ -25,7 +28,9 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from eptest_drake.analysis import sweeps
-from eptest_drake.analysis.campaign import FALL_KEYS, REFERENCE, campaign_base, fall_cases, fall_task
+from eptest_drake.analysis.campaign import (FALL_KEYS, REFERENCE, campaign_base, fall_cases, fall_task,
+                                            linear_analysis_of_detector)
+from eptest_drake.analysis.sweeps.cases import effective_config
 from eptest_drake.analysis.linearize import linearize_detector
 from eptest_drake.analysis.modes import modes_at_rest, modes_at_spin
 from eptest_drake.analysis.simulate import configure_integrator, fall_simulator_config, print_to_stderr, run_fall
@@ -45,6 +50,7 @@ from eptest_drake.model.multipole import (
 from eptest_drake.model.p1_field import p1_at, p1_from_coefficients
 from eptest_drake.schema.sections import pair_proof_masses
 from eptest_drake.shapes import body_from_config, quadrature_from_config
+from eptest_drake.systems import forces_kernel
 from eptest_drake.systems.diagram import build_fall_diagram
 from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
 
@@ -106,10 +112,17 @@ def _time_once(cfg, copies: int) -> dict:
     lin0 = linearize_detector(dp, steady_spin_state(dp, 0.0))
     lin = linearize_detector(dp, steady_spin_state(dp, TWO_PI * cfg.release.spin_rate_hz))
     t2 = time.perf_counter()
+    c2 = time.process_time()
     rest = modes_at_rest(lin0)
     spin = modes_at_spin(lin, "body")
-    t3 = time.perf_counter()
+    t3, c3 = time.perf_counter(), time.process_time()
+    A = np.array(lin.frame("body"), float)
+    c4 = time.process_time()
+    np.linalg.eig(A)                                   # the baseline: one dense eig of the matrix at spin
+    c5 = time.process_time()
     return {"build_s": t1 - t0, "linearize_s": t2 - t1, "eigen_s": t3 - t2, "total_s": t3 - t1,
+            "eigen_cpu_s": c3 - c2, "dense_eig_cpu_s": c5 - c4,
+            "eigen_vs_dense_eig_cpu": (c3 - c2) / max(c5 - c4, 1e-9),
             "num_states": int(dp.plant.num_multibody_states()), "num_modes": len(rest) + len(spin)}
 
 
@@ -125,35 +138,59 @@ def bench_modes(cfg, repeats: int = 3) -> dict:
         best[name] = min(runs, key=lambda r: r["total_s"])
     d, t = best["default"]["total_s"], best["ten_detectors"]["total_s"]
     return {"default_s": d, "ten_detectors_s": t, "ratio_ten_vs_default": t / d, "target_default_s": 1.0,
-            "default_ok": d < 1.0, "default": best["default"], "ten_detectors": best["ten_detectors"]}
+            "default_ok": d < 1.0, "ten_detectors_eigen_vs_dense_eig_cpu": best["ten_detectors"]["eigen_vs_dense_eig_cpu"],
+            "target_eigen_vs_dense_eig": 3.0, "default": best["default"], "ten_detectors": best["ten_detectors"]}
 
 
-def bench_simulate(cfg, progress: Callable[[str], None] = print_to_stderr) -> dict:
-    """Wall time of the default fall (``simulation.duration_s``) with the full Diagram (its lean force path: one
-    DetectorForces system) and with the bare plant (Drake's bushings, no force sources, no sensor; same
-    integrator, step, release state and output sampling), in the same run; the one-time set-up (the capsule
-    field about the release point) is done before the clock starts.
+def _cold_compile_s() -> dict:
+    """CPU seconds of a fresh interpreter that compiles the force kernels with an empty numba cache (a
+    temporary ``NUMBA_CACHE_DIR``), and of one that loads them from that cache: ``cold_compile_s`` is their
+    difference (what the first fall after an install, or a fresh Dask worker without a cache, pays)."""
+    probe = [sys.executable, "-c", "from eptest_drake.systems import forces_kernel; forces_kernel.warm_up()"]
+    with tempfile.TemporaryDirectory() as d:
+        env = {**os.environ, "NUMBA_CACHE_DIR": d}
+        cold = _child_cpu_s(probe, env)
+        warm = _child_cpu_s(probe, env)
+    return {"cold_compile_s": max(0.0, cold - warm), "cold_start_cpu_s": cold, "warm_start_cpu_s": warm}
 
-    Returns ``{"full_diagram_s", "bare_plant_s", "ratio_full_vs_bare", "cpu_ratio_full_vs_bare" (the same in
-    process CPU time, less sensitive to other load), "target_ratio_full_vs_bare" (4), "force_path",
-    "load_average", "real_time_factor", "duration_s", "target_full_diagram_s", "num_derivative_evaluations",
-    "integrator"}``.
-    """
+
+def _child_cpu_s(argv, env) -> float:
+    p = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _, status, ru = os.wait4(p.pid, 0)
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise RuntimeError(f"{' '.join(argv)} failed")
+    return ru.ru_utime + ru.ru_stime
 
 
-    sim = cfg.simulation
-    T = float(sim.duration_s)
-    progress("bench simulate: full Diagram")
+def _timed_fall(cfg, **kw) -> tuple:
+    """(record, wall s, CPU s) of one fall of a freshly built Diagram, its one-time set-up (the capsule field
+    about the release point, the force tables) done before the clock starts."""
     fd = build_fall_diagram(cfg)
     ctx = fd.release_context()
-    x0 = fd.state(ctx)
-    # one-time set-up outside the clock: the capsule field's coefficients about the release point (one sum over
-    # the lumps) and the force path's tables are built on the first derivative evaluation
     fd.diagram.EvalTimeDerivatives(ctx)
-    c0 = time.process_time()
-    rec = run_fall(cfg, fd=fd, context=ctx, progress=None)
-    full = rec.wall_time_s
-    full_cpu = time.process_time() - c0
+    t0, c0 = time.perf_counter(), time.process_time()
+    rec = run_fall(cfg, fd=fd, context=ctx, progress=None, **kw)
+    return rec, time.perf_counter() - t0, time.process_time() - c0, fd
+
+
+def bench_simulate(cfg, progress: Callable[[str], None] = print_to_stderr, *, cold: bool = True) -> dict:
+    """The default fall (``simulation.duration_s``) of the full Diagram against the bare plant (Drake's
+    bushings, no force sources, no sensor; same integrator, step, release state and output sampling), in the same
+    run, in CPU time (``cpu_ratio``, less sensitive to other load) and in wall time: the campaign and sweep path
+    (no recorded states or diagnostics, as a campaign fall runs) and a ``simulate`` fall with its diagnostics
+    (states and the per-order gravity, computed after the fall).  ``cold``: also the kernels' compile time in a
+    fresh interpreter with an empty cache (``cold_compile_s``).
+
+    Returns ``{"cpu_ratio" (the campaign path's, target 1.5), "wall_ratio", "simulate_cpu_ratio",
+    "simulate_wall_ratio", "full_diagram_s", "simulate_diagram_s", "bare_plant_s", their ``_cpu_s``,
+    "target_cpu_ratio", "force_path", "load_average", "real_time_factor", "duration_s",
+    "num_derivative_evaluations", "integrator", "cold_compile_s"}``.
+    """
+    T = float(cfg.simulation.duration_s)
+    progress("bench simulate: full Diagram, the campaign path")
+    rec, full, full_cpu, fd = _timed_fall(cfg, record_states=False)
+    progress("bench simulate: full Diagram, a simulate fall with its diagnostics")
+    _, sim_wall, sim_cpu, _ = _timed_fall(cfg, record_states=True, record_gravity=True)
 
     progress("bench simulate: bare plant")
     b = DiagramBuilder()
@@ -161,7 +198,7 @@ def bench_simulate(cfg, progress: Callable[[str], None] = print_to_stderr) -> di
     d = b.Build()
     dctx = d.CreateDefaultContext()
     pctx = dp.plant.GetMyMutableContextFromRoot(dctx)
-    dp.plant.SetPositionsAndVelocities(pctx, x0)
+    dp.plant.SetPositionsAndVelocities(pctx, fd.state(fd.release_context()))
     simulator = Simulator(d, dctx)
     integ = configure_integrator(simulator, fall_simulator_config(cfg))
     simulator.Initialize()
@@ -173,14 +210,20 @@ def bench_simulate(cfg, progress: Callable[[str], None] = print_to_stderr) -> di
         port.Eval(pctx)
     bare = time.perf_counter() - t0
     bare_cpu = time.process_time() - c0
-    return {"full_diagram_s": full, "bare_plant_s": bare, "ratio_full_vs_bare": full / bare,
-            "cpu_ratio_full_vs_bare": full_cpu / bare_cpu, "target_ratio_full_vs_bare": 4.0,
-            "force_path": fd.force_path, "load_average": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
-            "real_time_factor": T / full, "duration_s": T, "target_full_diagram_s": T,
-            "full_faster_than_real_time": full < T,
-            "num_derivative_evaluations": {"full": rec.integrator["num_derivative_evaluations"],
-                                           "bare": int(integ.get_num_derivative_evaluations())},
-            "integrator": rec.integrator}
+    out = {"cpu_ratio": full_cpu / bare_cpu, "wall_ratio": full / bare,
+           "simulate_cpu_ratio": sim_cpu / bare_cpu, "simulate_wall_ratio": sim_wall / bare,
+           "full_diagram_s": full, "full_diagram_cpu_s": full_cpu, "simulate_diagram_s": sim_wall,
+           "simulate_diagram_cpu_s": sim_cpu, "bare_plant_s": bare, "bare_plant_cpu_s": bare_cpu,
+           "target_cpu_ratio": 1.5, "force_path": fd.force_path,
+           "load_average": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
+           "real_time_factor": T / full, "duration_s": T,
+           "num_derivative_evaluations": {"full": rec.integrator["num_derivative_evaluations"],
+                                          "bare": int(integ.get_num_derivative_evaluations())},
+           "integrator": rec.integrator}
+    if cold:
+        progress("bench simulate: the kernels' cold compile")
+        out.update(_cold_compile_s())
+    return out
 
 
 def bench_sweep(cfg: Config, progress: Optional[Callable[[str], None]] = sweeps.stderr_progress, *,
@@ -243,7 +286,10 @@ def bench_campaign(cfg: Config, progress: Optional[Callable[[str], None]] = swee
     store) on a 1-worker and on an N-worker local cluster, in this run (warm-up task first, start-up timed
     apart).  Returns ``falls_per_minute`` (on N workers) and ``falls_per_minute_one_worker``, the timings,
     ``speedup``, ``parallel_efficiency`` = t₁/(N t_N), ``identical_results``, each fall's wall time on its
-    worker (``fall_wall_s``) and the load averages."""
+    worker (``fall_wall_s``) and the load averages; the campaign's cost split into ``fixed_s`` (what it pays
+    whatever its size: the cluster's start with its kernels compiled, the driver's linear analysis and case
+    preparation, the noise-free reference fall; ``fixed_parts_s``) and ``per_fall_cpu_s`` (one fall's CPU time
+    in this process, its kernels compiled) with ``per_fall_wall_s`` (the 1-worker run per fall)."""
     workers = sweeps.check_workers(workers) or (os.cpu_count() or 1)
     n_falls = n_falls or 2 * workers
     progress = progress or (lambda m: None)
@@ -253,10 +299,21 @@ def bench_campaign(cfg: Config, progress: Optional[Callable[[str], None]] = swee
     base = campaign_base(c, noise=True)
     cases = [k for k in fall_cases(base) if k.sweep != REFERENCE]
     text = dump_config(base)
+    t0 = time.perf_counter()
+    linear_analysis_of_detector(base)                  # the driver's fixed work: the linear analysis, the cases
+    prep = [effective_config(text, k.overrides, k.seed) for k in cases]
+    driver_s = time.perf_counter() - t0
     times, results, walls, load = _on_one_and_n_workers(text, cases, workers, progress, task=fall_task,
                                                         result_keys=FALL_KEYS)
     t_one, t_n = times[1][1], times[workers][1]
-    return {"falls": n_falls, "fall_duration_s": float(duration_s), "workers": workers, "cores": os.cpu_count(),
+    # one fall's CPU time in this process (its kernels compiled first), the campaign's per-fall cost
+    forces_kernel.warm_up()
+    c0 = time.process_time()
+    fall_task({"config_yaml": text, "overrides": cases[0].overrides, "seed": cases[0].seed})
+    per_fall_cpu = time.process_time() - c0
+    fixed = {"cluster_start_s": times[1][0], "driver_s": driver_s, "reference_fall_s": float(np.median(walls[1]))}
+    return {"fixed_s": sum(fixed.values()), "fixed_parts_s": fixed, "per_fall_cpu_s": per_fall_cpu,
+            "per_fall_wall_s": t_one / n_falls, "cases_prepared": len(prep), "falls": n_falls, "fall_duration_s": float(duration_s), "workers": workers, "cores": os.cpu_count(),
             "one_worker_s": t_one, "n_workers_s": t_n, "falls_per_minute": 60.0 * n_falls / t_n,
             "falls_per_minute_one_worker": 60.0 * n_falls / t_one,
             "startup_one_worker_s": times[1][0], "startup_n_workers_s": times[workers][0],

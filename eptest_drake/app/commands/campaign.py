@@ -133,12 +133,14 @@ def compute(cfg: Config, *, noise: bool = True, workers: Optional[int] = None, s
     cases = fall_cases(base)
     recs = sweeps.run_cases(dump_config(base), cases, workers=workers, scheduler=scheduler, store=store,
                        progress=progress, label="campaign", task=fall_task, result_keys=FALL_KEYS)
-    falls = []
+    falls, spectra = [], {}
     for r in recs:
         if r["sweep"] == REFERENCE:
             continue
         d = fall_draws(base, r["index"])
-        falls.append({"index": r["index"], "seed": r["seed"], "hash": r["hash"], **r["result"],
+        res = dict(r["result"])
+        spectra[r["index"]] = {k: res.pop(k) for k in ("welch_df_hz", "welch_asd_m_s2") if k in res}
+        falls.append({"index": r["index"], "seed": r["seed"], "hash": r["hash"], **res,
                       "rate_error_deg_s": d["rate_error_deg_s"], "rate_error_direction_deg": d["rate_error_direction_deg"],
                       "spin_phase_deg": d["spin_phase_deg"], "wall_s": r["wall_s"],
                       "draws": {k: v for k, v in d.items() if k != "noise_seed"}})
