@@ -1,15 +1,19 @@
 """The report, built on a reduced configuration (conftest.REDUCED_REPORT); its tables are checked against the
 analyses' JSON, its links, marks and provenance against what they point at."""
 
+import html as html_text
 import json
 import re
 
 import pytest
+import yaml
+from conftest import REDUCED_REPORT
 
 from eptest_drake.app import jsonio
 from eptest_drake.app.golden import compare_to_golden, headline_from_results
 from eptest_drake.app.page import FAIL, PASS, slug
 from eptest_drake.app.report_sections import fmt
+from eptest_drake.config import default_config
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +101,7 @@ def test_contents_link_every_heading_and_figures_link_their_files(report):
     assert len(heads) >= 10
     nav = html.split("<nav>", 1)[1].split("</nav>", 1)[0]
     for anchor, text in heads:
-        assert anchor == slug(text.replace("&#x27;", "'")) and f"href='#{anchor}'" in nav
+        assert anchor == slug(html_text.unescape(text)) and f"href='#{anchor}'" in nav
     figs = re.findall(r"<figure><a href='([^']+)'[^>]*><img src='([^']+)'", html)
     assert len(figs) >= 12       # Figures 4, 5, 6, 9, 10-12, the budget and the four sweeps
     for full, shown in figs:
@@ -108,7 +112,7 @@ def test_contents_link_every_heading_and_figures_link_their_files(report):
 
 def test_every_data_file_the_animation_and_the_docs_are_linked(report):
     html = (report / "report.html").read_text()
-    hrefs = set(re.findall(r"<a href='([^'#]+)'", html))
+    hrefs = set(re.findall(r"<a href=['\"]([^'\"#]+)['\"]", html))
     data = {str(p.relative_to(report)) for p in report.rglob("*") if p.is_file()
             and p.suffix in (".json", ".csv", ".npz", ".yaml") and not {"sweep_store", "campaign_store"} & set(p.parts)}
     data.discard("reduced.yaml")         # the test's own input, not an output
@@ -151,3 +155,27 @@ def test_provenance_in_the_page_and_every_json_file(report):
         d = json.loads(p.read_text(), parse_constant=lambda c: pytest.fail(f"{p}: {c} is not strict JSON"))
         assert d["provenance"]["config_sha256"] == prov["config_sha256"], p
         assert d["provenance"]["versions"] == prov["versions"], p
+
+
+def _leaves(node, prefix=""):
+    if isinstance(node, dict):
+        return [kv for k, v in node.items() for kv in _leaves(v, f"{prefix}.{k}" if prefix else k)]
+    return [(prefix, node)]
+
+
+def test_the_configuration_section_marks_what_the_input_changed(report):
+    """Every setting the reduced input sets to a value other than the default's (read off the default
+    Config's attributes) is in the section's table and highlighted in the YAML; nothing else is."""
+    md, page = (report / "report.md").read_text(), (report / "report.html").read_text()
+    changed = []
+    for key, value in _leaves(yaml.safe_load(REDUCED_REPORT)):
+        d = default_config()
+        for part in key.split("."):
+            d = getattr(d, part)
+        if (list(d) if isinstance(d, (list, tuple)) else d) != value:
+            changed.append(key)
+    rows = _table_after(md, "# Effective configuration")
+    assert changed and sorted(r[0].strip("`") for r in rows) == sorted(changed)
+    marked = [m for m in re.findall(r"<mark>([^<]*)</mark>", page) if not m.lstrip().startswith("- ")]
+    assert len(marked) == len(changed)
+    assert sorted(m.split(":")[0].strip() for m in marked) == sorted(k.rsplit(".", 1)[1] for k in changed)

@@ -2,12 +2,20 @@
 
 Headings get anchors and a table of contents; figures are links to the full-size file (click to enlarge) with
 a caption; :meth:`Page.link` and :meth:`Page.links` point at files beside the page (data, the animation, the
-docs); table cells may carry a pass/fail mark (:data:`PASS`, :data:`FAIL`).  Every link is relative to the page,
-so the output directory can be moved or zipped whole.
+docs); table cells may carry a pass/fail mark (:data:`PASS`, :data:`FAIL`); a preformatted block may mark some
+of its lines (the report's configuration marks what differs from the default).  Every link is relative to the
+page, so the output directory can be moved or zipped whole.
+
+Both renderings are Jinja2 templates (``templates/page.html.j2``, ``templates/page.md.j2``); the Markdown of
+paragraphs and table cells is rendered into the HTML by markdown-it-py (CommonMark, raw HTML off).
 """
 
-import html
 import re
+from functools import lru_cache
+
+from jinja2 import Environment, PackageLoader, StrictUndefined, select_autoescape
+from markdown_it import MarkdownIt
+from markupsafe import Markup, escape
 
 __all__ = ["Page", "slug", "PASS", "FAIL"]
 
@@ -19,13 +27,50 @@ _CSS = ("body{font-family:sans-serif;max-width:1150px;margin:auto;padding:1em;li
         "vertical-align:top}th{background:#f0f0f0}figure{margin:1em 0}figure img{max-width:100%;border:1px solid "
         "#ddd}figcaption{font-size:90%;color:#333}pre{background:#f4f4f4;padding:.5em;overflow:auto;font-size:80%}"
         "nav{background:#f8f8f8;border:1px solid #ddd;padding:.3em 1em;margin:1em 0}nav ul{margin:.2em 0}"
-        ".pass{color:#176117;font-weight:bold}.fail{color:#b00;font-weight:bold}code{background:#f4f4f4}")
+        ".pass{color:#176117;font-weight:bold}.fail{color:#b00;font-weight:bold}code{background:#f4f4f4}"
+        "pre mark{background:#ffe58a}")
 
 
 def slug(text: str) -> str:
     """The anchor of a heading (GitHub's Markdown rule: lower case, punctuation dropped, spaces to '-')."""
     s = re.sub(r"[^\w\- ]", "", text.strip().lower())
     return s.replace(" ", "-")
+
+
+@lru_cache(maxsize=1)
+def _markdown() -> MarkdownIt:
+    return MarkdownIt("commonmark", {"html": False})
+
+
+def _inline(text) -> Markup:
+    """HTML of one line of Markdown (links, emphasis, code; escaped otherwise), pass/fail marks styled."""
+    s = _markdown().renderInline(str(text))
+    for mark, cls in ((PASS, "pass"), (FAIL, "fail")):
+        s = s.replace(mark, f"<span class='{cls}'>{mark}</span>")
+    return Markup(s)
+
+
+@lru_cache(maxsize=1)
+def _env() -> Environment:
+    env = Environment(loader=PackageLoader("eptest_drake.app", "templates"), autoescape=select_autoescape(["html.j2"]),
+                      undefined=StrictUndefined, keep_trailing_newline=False)
+    env.filters["inline"] = _inline
+    return env
+
+
+def _toc_html(toc: list) -> Markup:
+    """Nested lists of the headings (a level-2 heading opens a list inside its level-1 one)."""
+    out, level = [], 0
+    for lvl, text, a in toc:
+        while level < lvl:
+            out.append("<ul>")
+            level += 1
+        while level > lvl:
+            out.append("</ul>")
+            level -= 1
+        out.append(f"<li><a href='#{escape(a)}'>{escape(text)}</a></li>")
+    out.append("</ul>" * level)
+    return Markup("\n".join(out))
 
 
 class Page:
@@ -37,25 +82,26 @@ class Page:
         self.blocks = []
 
     def h(self, level: int, text: str):
-        self.blocks.append(("h", level, text))
+        self.blocks.append({"kind": "h", "level": level, "text": text, "anchor": slug(text)})
 
     def p(self, text: str):
-        """A paragraph; ``[text](href)`` inside it becomes a link."""
-        self.blocks.append(("p", text))
+        """A paragraph of Markdown; ``[text](href)`` inside it becomes a link."""
+        self.blocks.append({"kind": "p", "text": text})
 
     def table(self, header: list, rows: list):
-        self.blocks.append(("table", header, rows))
+        self.blocks.append({"kind": "table", "header": [str(c) for c in header], "rows": rows})
 
     def image(self, path: str, caption: str, full: str | None = None):
         """A figure shown from ``path`` and linked to ``full`` (default ``path``: the same file, full size)."""
-        self.blocks.append(("img", path, caption, full or path))
+        self.blocks.append({"kind": "img", "path": path, "caption": caption, "full": full or path})
 
     def links(self, items: list):
         """A list of links: [(href, text, note)]."""
-        self.blocks.append(("links", items))
+        self.blocks.append({"kind": "links", "entries": items})
 
-    def pre(self, text: str):
-        self.blocks.append(("pre", text))
+    def pre(self, text: str, marked=()):
+        """Preformatted text; the lines whose 0-based indices are in ``marked`` are highlighted in the HTML."""
+        self.blocks.append({"kind": "pre", "lines": text.rstrip().split("\n"), "marked": set(marked)})
 
     @staticmethod
     def link(href: str, text: str) -> str:
@@ -64,77 +110,12 @@ class Page:
 
     def toc(self) -> list:
         """(level, text, anchor) of every heading."""
-        return [(b[1], b[2], slug(b[2])) for b in self.blocks if b[0] == "h"]
+        return [(b["level"], b["text"], b["anchor"]) for b in self.blocks if b["kind"] == "h"]
 
-    # ---- Markdown
     def markdown(self) -> str:
-        out = [f"# {self.title}", "", "## Contents", ""]
-        out += [f"{'  ' * (lvl - 1)}- [{text}](#{a})" for lvl, text, a in self.toc()]
-        out.append("")
-        for b in self.blocks:
-            if b[0] == "h":
-                out += ["#" * (b[1] + 1) + " " + b[2], ""]
-            elif b[0] == "p":
-                out += [b[1], ""]
-            elif b[0] == "table":
-                out.append("| " + " | ".join(map(str, b[1])) + " |")
-                out.append("|" + "---|" * len(b[1]))
-                out += ["| " + " | ".join(str(c).replace("|", "/") for c in r) + " |" for r in b[2]]
-                out.append("")
-            elif b[0] == "img":
-                out += [f"[![{b[2]}]({b[1]})]({b[3]})", "", f"*{b[2]}*", ""]
-            elif b[0] == "links":
-                out += [f"- [{text}]({href})" + (f": {note}" if note else "") for href, text, note in b[1]]
-                out.append("")
-            elif b[0] == "pre":
-                out += ["```", b[1].rstrip(), "```", ""]
-        return "\n".join(out)
-
-    # ---- HTML
-    @staticmethod
-    def _inline(text: str) -> str:
-        """Escaped text with ``[text](href)`` links and pass/fail marks styled."""
-        parts, pos = [], 0
-        for m in re.finditer(r"\[([^\]]+)\]\(([^)\s]+)\)", text):
-            parts.append(html.escape(text[pos:m.start()]))
-            parts.append(f"<a href='{html.escape(m.group(2))}'>{html.escape(m.group(1))}</a>")
-            pos = m.end()
-        parts.append(html.escape(text[pos:]))
-        s = "".join(parts)
-        return s.replace(PASS, f"<span class='pass'>{PASS}</span>").replace(FAIL, f"<span class='fail'>{FAIL}</span>")
+        return _env().get_template("page.md.j2").render(title=self.title, toc=self.toc(),
+                                                        blocks=self.blocks).rstrip("\n") + "\n"
 
     def html(self) -> str:
-        e, il = html.escape, self._inline
-        out = ["<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
-               "<meta name='viewport' content='width=device-width, initial-scale=1'>",
-               f"<title>{e(self.title)}</title>", f"<style>{_CSS}</style>", "</head><body>",
-               f"<h1>{e(self.title)}</h1>", "<nav><strong>Contents</strong>"]
-        level = 0
-        for lvl, text, a in self.toc():
-            while level < lvl:
-                out.append("<ul>")
-                level += 1
-            while level > lvl:
-                out.append("</ul>")
-                level -= 1
-            out.append(f"<li><a href='#{a}'>{e(text)}</a></li>")
-        out += ["</ul>" * level, "</nav>"]
-        for b in self.blocks:
-            if b[0] == "h":
-                out.append(f"<h{b[1] + 1} id='{slug(b[2])}'>{e(b[2])}</h{b[1] + 1}>")
-            elif b[0] == "p":
-                out.append(f"<p>{il(b[1])}</p>")
-            elif b[0] == "table":
-                out.append("<table><tr>" + "".join(f"<th>{e(str(c))}</th>" for c in b[1]) + "</tr>")
-                out += ["<tr>" + "".join(f"<td>{il(str(c))}</td>" for c in r) + "</tr>" for r in b[2]]
-                out.append("</table>")
-            elif b[0] == "img":
-                out.append(f"<figure><a href='{e(b[3])}' title='click to enlarge'><img src='{e(b[1])}' "
-                           f"alt='{e(b[2])}'></a><figcaption>{e(b[2])}</figcaption></figure>")
-            elif b[0] == "links":
-                out.append("<ul>" + "".join(f"<li><a href='{e(href)}'>{e(text)}</a>" + (f": {il(note)}" if note
-                                            else "") + "</li>" for href, text, note in b[1]) + "</ul>")
-            elif b[0] == "pre":
-                out.append(f"<pre>{e(b[1])}</pre>")
-        out.append("</body></html>")
-        return "\n".join(out)
+        return _env().get_template("page.html.j2").render(title=self.title, css=_CSS, blocks=self.blocks,
+                                                          toc_html=_toc_html(self.toc()))

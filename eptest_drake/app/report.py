@@ -33,6 +33,7 @@ from .commands.simulate import run as run_simulate
 from .commands.sweep import run as run_sweep
 from .golden import headline_from_results
 from .outputs import write_text
+from .config_section import config_section
 from .page import Page
 from .report_map import map_section
 from .report_sections import (
@@ -157,8 +158,7 @@ def write(cfg: Config, out_dir, results: dict, timing: dict, animation: str, wal
         campaign_section(page, results["campaign"])
     files_section(page, out_dir, animation, docs)
     _provenance_section(page, prov)
-    page.h(1, "Effective configuration")
-    page.pre(text)
+    config_section(page, text)
     page.p("Wall time per step [s]: " + ", ".join(f"{k} {v:.1f}" for k, v in timing.items()))
     write_text(out_dir / "report.md", page.markdown())
     write_text(out_dir / "report.html", page.html())
