@@ -160,7 +160,8 @@ def test_simulate_command_writes_everything(tmp_path):
     cfg = _sim(default_config(), duration_s=4.0)
     msgs = []
     res = run(cfg, tmp_path, progress=msgs.append)
-    for f in ("fig10_dy_time.png", "fig11_spectrum.png", "fig12_zoom.png", "fall.npz", "fall.csv", "peaks.json"):
+    for f in ("fig10_dy_time.png", "fig11_spectrum.png", "fig12_zoom.png", "fig13_fit_residual.png", "fall.npz",
+              "fall.csv", "peaks.json"):
         assert (tmp_path / f).stat().st_size > 0
     js = json.loads((tmp_path / "peaks.json").read_text())
     for k in ("peaks", "eta_estimate", "eta_uncertainty", "wall_time_s"):
@@ -432,3 +433,29 @@ def test_simulated_lines_match_linear_analysis_short():
     labels = " ".join(p["label"] for p in elastic)
     assert "f[differential torsion]" in labels and "f[differential lateral translation" in labels
     assert len(elastic) >= 4 and all(abs(p["rel_frequency_diff"]) < 1e-5 for p in elastic)
+
+
+def test_line_fit_chi_square_is_its_dof_on_readout_noise_and_none_without(short_falls):
+    """The EP line fit's χ² (simulate's ``line_fit``): on the 10 s fall with the readout noise of A and B added
+    (1e-11 m/√Hz each, the sensor's own generator) the residual is the noise, χ² within 4 √(2 dof) of its dof
+    (measured on a 12 s simulated noisy fall: χ²/dof = 0.96); noise-free, no χ² at all."""
+    import dataclasses
+
+    from eptest_drake.analysis.fall_analysis import analyse_record
+    from eptest_drake.app.commands.simulate import line_fit_quality
+    from eptest_drake.systems.capacitive_sensor import readout_noise
+
+    f = short_falls
+    rec = f[0.0]
+    clean = line_fit_quality(f["cfg"], rec, analyse_record(f["cfg"], rec, modes=f["modes"],
+                                                           response=f["H"])["estimate"].fit)
+    assert clean["chi2"] is None and clean["residual_rms_m"] > 0
+    cfg = dataclasses.replace(f["cfg"], sensor=dataclasses.replace(f["cfg"].sensor, white_noise_m_per_rthz=1e-11))
+    fs = (rec.t.size - 1) / (rec.t[-1] - rec.t[0])
+    n = readout_noise(rec.t.size, fs, 1e-11, 0.0, 7)
+    meas = rec.measured.copy()
+    meas[:, 2] += n[:, 0] - n[:, 1]
+    noisy = dataclasses.replace(rec, measured=meas)
+    q = line_fit_quality(cfg, noisy, analyse_record(cfg, noisy, modes=f["modes"], response=f["H"])["estimate"].fit)
+    assert q["dof"] == 2 * ((rec.t.size - 1) // 2) - q["n_parameters"]
+    assert abs(q["chi2"] - q["dof"]) < 4 * np.sqrt(2 * q["dof"]) and q["p_value"] > 1e-4

@@ -152,7 +152,8 @@ _COMMAND_HELP = {
     "modes": ("linearised modes, precession and commensurability (Figure 9)",
               "fig9_modes.png, modes.json, modes.csv, lines.csv"),
     "simulate": ("free fall of the full Diagram, its spectrum and the EP estimate (Figures 10-12)",
-                 "fig10_dy_time.png, fig11_spectrum.png, fig12_zoom.png, fall.npz, fall.csv, peaks.json"),
+                 "fig10_dy_time.png, fig11_spectrum.png, fig12_zoom.png, fig13_fit_residual.png, fall.npz, fall.csv, "
+                 "peaks.json"),
     "budget": ("error budget at the signal frequency, each term in g and as eta",
                "budget.json, budget.csv, fig_budget.png"),
     "sweep": ("release-tolerance sweeps on Dask (grid and Monte Carlo), resumable; with --param a scan of any "

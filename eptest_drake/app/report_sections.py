@@ -165,8 +165,16 @@ def simulation_section(page: Page, sim: dict, animation: str) -> None:
                       ("fig11_spectrum", "Figure 11: amplitude spectrum of y_A − y_B on a log-frequency axis; "
                                          "every identified line and elastic mode labelled"),
                       ("fig12_zoom", "Figure 12: zoom around the spin frequency with λ and its combinations, the "
-                                     "η goal's level at f_s and the resolution 1/T")):
+                                     "η goal's level at f_s and the resolution 1/T"),
+                      ("fig13_fit_residual", "The line fit's residual spectrum (LPSD) against the readout-noise "
+                                             "model, with the fit's χ²")):
         figure(page, "simulate", stem, cap)
+    q = sim.get("line_fit")
+    if q:
+        page.p(f"Line fit: {q['n_parameters']} parameters, residual RMS {fmt(q['residual_rms_m'])} m; " + (
+            f"χ² = {fmt(q['chi2'])} for {q['dof']} degrees of freedom (χ²/dof = {fmt(q['chi2_reduced'])}, "
+            f"p = {fmt(q['p_value'])}) against the readout-noise model." if q["chi2"] is not None else
+            "no readout noise configured, so no χ² (the residual is the model's own error)."))
     if animation.endswith(".html"):
         page.p(f"{Page.link(animation, 'Animation of the fall')}: a static Meshcat page (works offline) drawing "
                "the capsule, the case C and the proof masses A and B from the recorded states; it opens with the "

@@ -8,6 +8,8 @@ Outputs in ``out_dir``:
 - ``fig11_spectrum.png``: its windowed amplitude spectrum (Figure 11), lines labelled;
 - ``fig12_zoom.png``: the zoom around the spin frequency (Figure 12) with f_s, 2 f_s, λ and the combinations
   that could land on f_s, and the fitted EP line;
+- ``fig13_fit_residual.png``: the spectrum (LPSD) of the line fit's residual against the readout-noise model,
+  with the fit's χ²;
 - ``fall.npz`` (every sampled output, the plant states, the spectrum), ``fall.csv`` (sensor outputs),
   ``peaks.json`` (the returned dictionary).
 """
@@ -23,6 +25,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from eptest_drake.analysis.fall_analysis import analyse_record
+from eptest_drake.analysis.fit_quality import chi_square, readout_psd
 from eptest_drake.analysis.simulate import ep_template, noise_sigma_mc, print_to_stderr, run_fall
 from eptest_drake.config import ConfigError, intermediate_axis_message
 from eptest_drake.systems.diagram import build_fall_diagram
@@ -49,7 +52,7 @@ def run(cfg, out_dir, progress: Callable[[str], None] = print_to_stderr, modes: 
 
 def write(cfg, result: dict, rec, ana: dict, out: pathlib.Path) -> None:
     """Write the figures, ``fall.npz``, ``fall.csv`` and ``peaks.json`` of a computed fall into ``out``."""
-    simulate_figures(cfg, rec, ana, out)
+    simulate_figures(cfg, rec, ana, out, quality=result["line_fit"])
     save_npz(out / "fall.npz", t=rec.t, gap_changes=rec.gap, measured_displacement=rec.measured,
              capacitances=rec.capacitances, bridge=rec.bridge, differential_acceleration=rec.accel,
              R_WC=rec.R_WC, plant_state=rec.x, gravity_per_order=rec.gravity
@@ -126,16 +129,35 @@ def compute(cfg, progress: Optional[Callable[[str], None]] = print_to_stderr, mo
         "g_local_m_s2": rec.g_local,
         "residual_floor_m": est.residual_floor_m,
         "nuisance_lines": est.to_dict()["nuisance_lines"],
+        "line_fit": line_fit_quality(cfg, rec, est.fit),
         "wall_time_s": rec.wall_time_s,
         "total_time_s": time.perf_counter() - t0,
         "duration_s": float(rec.t[-1]),
         "real_time_factor": float(rec.t[-1]) / rec.wall_time_s,
         "integrator": rec.integrator,
         "release_springs": rec.springs,
-        "files": [figure_name(n) for n in ("fig10_dy_time", "fig11_spectrum", "fig12_zoom")]
+        "files": [figure_name(n) for n in ("fig10_dy_time", "fig11_spectrum", "fig12_zoom",
+                                                   "fig13_fit_residual")]
                  + ["fall.npz", "fall.csv", "peaks.json"],
     }
     return result, rec, ana
+
+
+def line_fit_quality(cfg, rec, fit) -> dict:
+    """The EP line fit's quality: ``{"n_parameters", "residual_rms_m", "noise_model", "chi2", "dof",
+    "chi2_reduced", "p_value"}``; χ² (:func:`~eptest_drake.analysis.fit_quality.chi_square`) against the
+    readout noise of y_A − y_B (two channels, ``sensor.white_noise_m_per_rthz``, ``sensor.flicker_corner_hz``),
+    None without readout noise (a noise-free record has no noise to compare with)."""
+    sc = cfg.sensor
+    out = {"n_parameters": int(fit.coef.size), "residual_rms_m": float(np.sqrt(np.mean(fit.residual ** 2))),
+           "noise_model": None, "chi2": None, "dof": None, "chi2_reduced": None, "p_value": None}
+    if sc.white_noise_m_per_rthz > 0:
+        fs = (rec.t.size - 1) / (rec.t[-1] - rec.t[0])
+        out["noise_model"] = {"white_m_per_rthz": sc.white_noise_m_per_rthz, "flicker_corner_hz": sc.flicker_corner_hz,
+                              "channels": 2}
+        out.update(chi_square(fit.residual, fs, fit.coef.size,
+                              lambda f: readout_psd(f, sc.white_noise_m_per_rthz, sc.flicker_corner_hz)))
+    return out
 
 
 def _template(rec, ana):

@@ -1,9 +1,12 @@
-"""Figures 10-12 of ``eptest-drake simulate``: y_A − y_B against time, its spectrum on a log-frequency axis with
-every line labelled, and the zoom around the spin frequency with the η goal's level and the resolution 1/T."""
+"""Figures 10-13 of ``eptest-drake simulate``: y_A − y_B against time, its spectrum on a log-frequency axis with
+every line labelled, the zoom around the spin frequency with the η goal's level and the resolution 1/T, and the
+line fit's residual spectrum against the noise model with its χ²."""
 
 import numpy as np
 
+from eptest_drake.analysis.fit_quality import readout_psd
 from eptest_drake.analysis.lines import combination_lines
+from eptest_drake.analysis.lpsd import lpsd
 from eptest_drake.analysis.simulate import ep_template
 from eptest_drake.analysis.spectra import amplitude_spectrum
 
@@ -118,8 +121,34 @@ def _fig12(cfg, rec, ana, goal_m, out):
     return save(fig, out, "fig12_zoom")
 
 
-def simulate_figures(cfg, rec, ana, out) -> list:
-    """Write Figures 10, 11, 12 into ``out``; return their file names."""
+def _fig13(cfg, rec, ana, quality, out):
+    r = ana["estimate"].fit.residual
+    fs = (rec.t.size - 1) / (rec.t[-1] - rec.t[0])
+    s = lpsd(r, fs)
+    fig, ax = new_figure(1, 1, figsize=(10, 6), squeeze=True)
+    ax.loglog(s["f_hz"], _positive(s["asd"]), lw=1, color=COLORS["x"], label="residual of the line fit (LPSD)")
+    sc = cfg.sensor
+    if quality["chi2"] is not None:
+        ax.loglog(s["f_hz"], np.sqrt(readout_psd(s["f_hz"], sc.white_noise_m_per_rthz, sc.flicker_corner_hz)),
+                  color=COLORS["total"], ls="--", lw=1, label="readout-noise model (A and B)")
+        verdict = (rf"$\chi^2$/dof = {quality['chi2']:.4g}/{quality['dof']} = {quality['chi2_reduced']:.3g}, "
+                   f"p = {quality['p_value']:.2g}")
+    else:
+        verdict = (rf"no readout noise configured: no $\chi^2$ (residual RMS {quality['residual_rms_m']:.3g} m, "
+                   "the model's own error)")
+    f_s = cfg.release.spin_rate_hz
+    ax.axvline(f_s, color=COLORS["f_s"], ls="--", lw=1, label=f"$f_s$ = {f_s:g} Hz")
+    ax.set_xlabel("frequency [Hz] (spinning frame)")
+    ax.set_ylabel(r"ASD of the residual [m/$\sqrt{\mathrm{Hz}}$]")
+    ax.set_title(f"Line-fit residual ({quality['n_parameters']} parameters): {verdict}", fontsize=10)
+    ax.legend(loc="lower left")
+    return save(fig, out, "fig13_fit_residual")
+
+
+def simulate_figures(cfg, rec, ana, out, quality=None) -> list:
+    """Write Figures 10, 11, 12 and the fit residual's spectrum into ``out``; return their file names.
+    ``quality``: the summary's ``line_fit`` (Figure 13 is left out without it)."""
     T = float(rec.t[-1] - rec.t[0])
     goal_m = goal_amplitude_m(cfg.budget.eta_goal, ana["response"]["y"], rec.g_local)
-    return [_fig10(rec, out), _fig11(ana, cfg.release.spin_rate_hz, T, out), _fig12(cfg, rec, ana, goal_m, out)]
+    names = [_fig10(rec, out), _fig11(ana, cfg.release.spin_rate_hz, T, out), _fig12(cfg, rec, ana, goal_m, out)]
+    return names + ([_fig13(cfg, rec, ana, quality, out)] if quality is not None else [])
