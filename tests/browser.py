@@ -59,7 +59,9 @@ _CHECKS = """(() => {
     missing: links.map(a => a.getAttribute('href')).filter(h => h.startsWith('#'))
                   .filter(h => !document.getElementById(decodeURIComponent(h.slice(1)))),
     canvas: canvas ? [canvas.width, canvas.height] : null,
-    title: document.title});
+    title: document.title,
+    texts: Object.fromEntries(Array.from(document.querySelectorAll("[id^='eptest-']"))
+                                   .map(e => [e.id, e.getClientRects().length === 0 ? null : e.innerText]))});
 })()"""
 
 

@@ -1,16 +1,17 @@
-"""The animation of the fall: poses from the recorded states, a self-contained HTML file without a Meshcat server,
-the capsule drawn, the camera on the detector, no grid."""
+"""The animation of the fall: poses from the recorded states, a self-contained HTML file from Drake's
+Meshcat.StaticHtml(), the capsule drawn, the camera on the detector, no grid, a legend, a time read-out and a
+note on scale."""
 
+import base64
 import dataclasses
-import json
+import re
 
+import msgpack
 import numpy as np
 import pytest
-from pydrake import geometry
 
 from eptest_drake.analysis.simulate import run_fall
-from eptest_drake.app import animation
-from eptest_drake.app.animation import CAMERA_p_WCam_W, body_poses, write_animation
+from eptest_drake.app.animation import CAMERA_p_WCam_W, COLORS, body_poses, write_animation
 from eptest_drake.config import default_config
 
 
@@ -49,15 +50,13 @@ def test_wrong_state_width_is_rejected(rec_cfg):
 
 
 def _commands(text: str) -> list:
-    start = text.index("const recorded_commands = ") + len("const recorded_commands = ")
-    return json.loads(text[start:text.index(";\n", start)])
+    """The viewer commands Meshcat.StaticHtml() inlined (msgpack in base64 data URLs)."""
+    found = re.findall(r'fetch\("data:application/octet-binary;base64,([^"]+)"\)', text)
+    return [msgpack.unpackb(base64.b64decode(b), strict_map_key=False) for b in found]
 
 
-def test_the_page_draws_the_capsule_and_opens_on_the_detector_without_a_grid(rec_cfg, tmp_path, monkeypatch):
+def test_the_page_draws_the_capsule_and_opens_on_the_detector_without_a_grid(rec_cfg, tmp_path):
     rec, cfg = rec_cfg
-    # no Meshcat server: building the page must not need one
-    monkeypatch.setattr(geometry, "Meshcat", lambda *a, **k: pytest.fail("a Meshcat server was started"))
-    assert "Meshcat" not in vars(animation)
     cmds = _commands(write_animation(cfg, rec.t, rec.x, tmp_path / "a.html").read_text())
     by_path = {c.get("path"): c for c in cmds if c["type"] == "set_object"}
     shell = by_path["/capsule/shell"]["object"]["geometries"][0]
@@ -81,3 +80,18 @@ def test_the_page_draws_the_capsule_and_opens_on_the_detector_without_a_grid(rec
     assert np.allclose(first, P["C"][0][:3, 3])
     q = np.array(tracks["/fall/C"][1]["keys"][-1]["value"])
     assert np.linalg.norm(q) == pytest.approx(1.0, abs=1e-12)
+    # played in real time: frames per second of the clip = 1 / the frames' spacing in the record
+    fps = anim[0]["clip"]["fps"]
+    keys = tracks["/fall/C"][0]["keys"]
+    assert (keys[-1]["time"] - keys[0]["time"]) / fps == pytest.approx(rec.t[-1] - rec.t[0], abs=1.0 / fps)
+
+
+def test_the_page_has_a_legend_a_time_readout_and_a_note_on_scale(rec_cfg, tmp_path):
+    rec, cfg = rec_cfg
+    text = write_animation(cfg, rec.t, rec.x, tmp_path / "a.html").read_text()
+    legend = text[text.index("<div id='eptest-legend'"):]
+    for _, label in COLORS.values():
+        assert label in legend
+    assert "id='eptest-time'" in legend and "viewer.animator.time" in legend
+    assert f"of {rec.t[-1]:.2f} s" in legend
+    assert "nanometres" in legend and "Scale 1:1" in legend

@@ -1,8 +1,10 @@
 """The report and the animation opened in a real browser (headless Chromium): no console error, every image
-decoded, every link resolved, and the animation's canvas showing the detector."""
+decoded, every link resolved, and the animation's canvas showing the detector with its legend, note on scale
+and a running time read-out."""
 
 import io
 import os
+import re
 from urllib.parse import unquote, urlparse
 
 import numpy as np
@@ -67,3 +69,8 @@ def test_animation_draws_the_detector_without_errors(browser, reduced_report):
     assert abs(xs.mean() / img.shape[1] - 0.5) < 0.2 and abs(ys.mean() / img.shape[0] - 0.5) < 0.2
     # the detector fills a good part of the view (the camera opens on it), not ~60 px
     assert xs.max() - xs.min() > 0.08 * img.shape[1]
+    # the legend and the note on scale are shown, and the time read-out runs with the animation
+    texts = rep.info["texts"]
+    assert "proof mass A" in texts["eptest-legend"] and "nanometres" in texts["eptest-scale"]
+    m = re.fullmatch(r"t = (\d+\.\d\d) s", texts["eptest-time"])
+    assert m and float(m.group(1)) > 0.0
