@@ -52,6 +52,10 @@ def test_an_integer_row_is_compared_within_its_allowed_range(golden):
         assert (not msgs) is ok, msgs
         if not ok:
             assert msgs[0].startswith("campaign: falls the goal needs: ") and "outside the golden range" in msgs[0]
+    # 0 stands for "no number of falls reaches the goal", and is said so
+    reachable = dict(row, allowed_range=[max(lo, 1.0), max(hi, 1.0)])
+    msgs = compare_to_golden([dict(row, ours=0.0)], [reachable])
+    assert msgs and msgs[0].startswith("campaign: falls the goal needs: unreachable (0) is outside")
 
 
 def test_the_falls_range_follows_the_closed_form():

@@ -179,3 +179,13 @@ def test_the_configuration_section_marks_what_the_input_changed(report):
     marked = [m for m in re.findall(r"<mark>([^<]*)</mark>", page) if not m.lstrip().startswith("- ")]
     assert len(marked) == len(changed)
     assert sorted(m.split(":")[0].strip() for m in marked) == sorted(k.rsplit(".", 1)[1] for k in changed)
+
+
+def test_an_unreachable_goal_is_said_so_in_the_paper_table(report):
+    """The falls-needed row: a number of falls, or "unreachable" where the golden rows carry 0 (no N reaches
+    the goal within campaign.max_falls)."""
+    rep = json.loads((report / "report.json").read_text())
+    ours = next(r["ours"] for r in rep["paper_comparison"] if r["name"] == "campaign: falls the goal needs")
+    row = next(r for r in _table_after((report / "report.md").read_text(), "# The paper's numbers against ours")
+               if r[0] == "campaign: falls the goal needs")
+    assert row[3] == ("unreachable" if ours == 0 else fmt(ours, 6))

@@ -251,7 +251,8 @@ def compare_to_golden(current: list[dict], golden: list[dict]) -> list[str]:
         rng = gold.get("allowed_range")
         if rng is not None:
             if not rng[0] <= ours <= rng[1]:
-                msgs.append(f"{name}: {ours:.10g} {gold['unit']} is outside the golden range [{rng[0]:g}, {rng[1]:g}]")
+                shown = "unreachable (0)" if gold["unit"] == "falls" and ours == 0 else f"{ours:.10g} {gold['unit']}"
+                msgs.append(f"{name}: {shown} is outside the golden range [{rng[0]:g}, {rng[1]:g}]")
         elif abs(ours - ref) > gold["drift_rel"] * abs(ref):
             msgs.append(f"{name}: {ours:.10g} {gold['unit']} drifted from the golden {ref:.10g} "
                         f"(allowed {gold['drift_rel']:g} relative)")

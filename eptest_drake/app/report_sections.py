@@ -85,6 +85,8 @@ def paper_table(page: Page, results: dict) -> list[dict]:
             check = {"rel": f"within {fmt(r['paper_tol'], 2)} relative", "below": "ours must be below",
                      "above": "ours must be above", None: "—"}[r["paper_check"]]
             paper, ours = fmt(r["paper"]), fmt(r["ours"], 6)
+            if r["unit"] == "falls" and r["ours"] == 0:          # the golden rows' 0: no number of falls
+                ours = "unreachable"
         rows.append([r["name"], r["unit"], paper, ours, check, mark, r["source"]])
         out.append({"name": r["name"], "unit": r["unit"], "paper": r["paper"], "ours": r["ours"], "mark": mark})
     page.table(["quantity", "unit", "paper", "ours", "comparison", "result", "where it comes from"], rows)
