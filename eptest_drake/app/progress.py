@@ -4,8 +4,9 @@ periodic lines otherwise (a log file, CI), nothing with ``-q``.
 :class:`Progress` is a sink in the sense of :mod:`eptest_drake.progress`: called with a line it prints the line
 on stderr (above the bars); its :meth:`Progress.advance` moves the bar of a task (the fall's simulated time, the
 sweep's finished cases, the report's steps).  Bars nest: a task started while another runs gets the next row.
-Without a terminal a task prints one line each time it passes another tenth of its total, with the elapsed time
-and the estimated time left.
+Without a terminal a task prints one line each time it advances by another tenth of its total, with the elapsed
+time and the estimated time left: a tqdm bar too, throttled by its own ``miniters`` (a tenth of the total,
+``mininterval`` 0) and drawn as plain lines (:class:`_Lines`).
 """
 
 import sys
@@ -19,6 +20,26 @@ __all__ = ["Progress"]
 _PREFIX = "[eptest-drake] "
 #: a terminal's bars are redrawn at least this often [s], so their elapsed time ticks while nothing advances
 TICK_S = 0.5
+
+
+class _Lines:
+    """A file for tqdm that turns its in-place redraws (carriage returns, cursor moves, padding) into one
+    printed line per redraw on ``out``."""
+
+    def __init__(self, out):
+        self.out = out
+
+    def write(self, s: str) -> None:
+        for part in s.replace("\x1b[A", "\n").replace("\r", "\n").split("\n"):
+            if part.strip():
+                print(part.rstrip(), file=self.out, flush=True)
+
+    def flush(self) -> None:
+        pass
+
+
+#: the plain line of a task: what it has done of its total, the elapsed time and the estimated time left
+_PLAIN = "{desc}: {n:.4g}/{total:.4g} {unit} ({percentage:.0f} %), elapsed {elapsed_s:.1f} s, ETA {remaining_s:.1f} s"
 
 
 class Progress:
@@ -38,7 +59,7 @@ class Progress:
         while True:
             time.sleep(TICK_S)
             with self._lock:
-                bars = [st["bar"] for st in self._tasks.values() if st["bar"] is not None]
+                bars = [st["bar"] for st in self._tasks.values() if st["tty"]]
                 if not bars:
                     self._ticker = None
                     return
@@ -74,41 +95,37 @@ class Progress:
             return
         st = self._tasks.get(task)
         if st is None:
-            st = {"t0": time.perf_counter(), "n0": done, "next": 0.1, "bar": None}
-            while st["next"] * total <= done and st["next"] < 1.0 + 1e-9:
-                st["next"] += 0.1          # what was done before the task was started here (a resumed sweep)
-            if self._is_tty():
+            st = {"bar": None, "tty": self._is_tty()}
+            if st["tty"]:
                 st["bar"] = tqdm(total=total, initial=done, desc=task, unit=unit or "it", file=self._out,
                                  leave=not self._tasks,
                                  position=len(self._tasks), dynamic_ncols=True, mininterval=0.2,
                                  bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.4g}/{total:.4g} {unit} "
                                             "[{elapsed}<{remaining}]")
+            else:   # plain lines: tqdm's own throttling, a line per tenth of the total; none at the start
+                st["bar"] = tqdm(total=total, initial=done, desc=_PREFIX + task, unit=unit, file=_Lines(self._out),
+                                 leave=False, miniters=total / 10, mininterval=0, delay=1e-9, smoothing=0,
+                                 bar_format=_PLAIN)
+                # lines at the tenths of the total: count what was done before the task started (a resumed
+                # sweep) as printed up to the tenth below it
+                st["bar"].last_print_n = total / 10 * int(done / (total / 10) + 1e-9)
             with self._lock:
                 self._tasks[task] = st
-            if st["bar"] is not None:
+            if st["tty"]:
                 self._start_ticker()
         bar = st["bar"]
-        if bar is not None:
-            with self._lock:
-                bar.update(done - bar.n)
-        elif done >= st["next"] * total or done >= total:
-            el = time.perf_counter() - st["t0"]
-            ran = done - st["n0"]
-            eta = el * (total - done) / ran if ran > 0 else float("nan")
-            print(f"{_PREFIX}{task}: {done:.4g}/{total:.4g} {unit} ({100 * done / total:.0f} %), elapsed "
-                  f"{el:.1f} s, ETA {eta:.1f} s", file=self._out, flush=True)
-            while st["next"] * total <= done and st["next"] < 1.0 + 1e-9:
-                st["next"] += 0.1
+        with self._lock:
+            bar.update(done - bar.n)
         if done >= total:
             with self._lock:
-                if bar is not None:
-                    bar.close()
+                if not st["tty"] and bar.last_print_n < bar.n:
+                    bar.refresh()               # the last line: the task done
+                bar.close()
                 del self._tasks[task]
 
     def close(self) -> None:
         """Close every bar still open (an interrupted or failed command)."""
         with self._lock:
             for st in self._tasks.values():
-                if st["bar"] is not None:
-                    st["bar"].close()
+                st["bar"].close()
             self._tasks.clear()
