@@ -85,6 +85,8 @@ def paper_table(page: Page, results: dict) -> list[dict]:
             check = {"rel": f"within {fmt(r['paper_tol'], 2)} relative", "below": "ours must be below",
                      "above": "ours must be above", None: "—"}[r["paper_check"]]
             paper, ours = fmt(r["paper"]), fmt(r["ours"], 6)
+            if r["unit"] == "falls" and r["ours"] == 0:          # the golden rows' 0: no number of falls
+                ours = "unreachable"
         rows.append([r["name"], r["unit"], paper, ours, check, mark, r["source"]])
         out.append({"name": r["name"], "unit": r["unit"], "paper": r["paper"], "ours": r["ours"], "mark": mark})
     page.table(["quantity", "unit", "paper", "ours", "comparison", "result", "where it comes from"], rows)
@@ -165,8 +167,16 @@ def simulation_section(page: Page, sim: dict, animation: str) -> None:
                       ("fig11_spectrum", "Figure 11: amplitude spectrum of y_A − y_B on a log-frequency axis; "
                                          "every identified line and elastic mode labelled"),
                       ("fig12_zoom", "Figure 12: zoom around the spin frequency with λ and its combinations, the "
-                                     "η goal's level at f_s and the resolution 1/T")):
+                                     "η goal's level at f_s and the resolution 1/T"),
+                      ("fig13_fit_residual", "The line fit's residual spectrum (LPSD) against the readout-noise "
+                                             "model, with the fit's χ²")):
         figure(page, "simulate", stem, cap)
+    q = sim.get("line_fit")
+    if q:
+        page.p(f"Line fit: {q['n_parameters']} parameters, residual RMS {fmt(q['residual_rms_m'])} m; " + (
+            f"χ² = {fmt(q['chi2'])} for {q['dof']} degrees of freedom (χ²/dof = {fmt(q['chi2_reduced'])}, "
+            f"p = {fmt(q['p_value'])}) against the readout-noise model." if q["chi2"] is not None else
+            "no readout noise configured, so no χ² (the residual is the model's own error)."))
     if animation.endswith(".html"):
         page.p(f"{Page.link(animation, 'Animation of the fall')}: a static Meshcat page (works offline) drawing "
                "the capsule, the case C and the proof masses A and B from the recorded states; it opens with the "
