@@ -1,5 +1,6 @@
 """The release-tilt systematic: Earth's gradient on the axial CM separation once the release rate error tilts the
-spin axis (closed form, falls, the budget's surrogate over the release distribution)."""
+spin axis (closed form, falls, the budget's surrogate over the release distribution); docs/budget.md quotes
+these checks."""
 
 import dataclasses
 import math
