@@ -59,6 +59,9 @@ def test_paper_table_matches_headline_json(report):
     rows = _table_after(md, "## The paper's numbers against ours")
     by_name = {r[0]: r for r in rows}
     for h in rep["headline"]:
+        if by_name[h["name"]][3] == "unreachable":             # the falls-needed row's 0
+            assert h["unit"] == "falls" and h["ours"] == 0
+            continue
         assert float(by_name[h["name"]][3]) == pytest.approx(h["ours"], rel=1e-5)
 
 
