@@ -58,6 +58,13 @@ def test_an_interrupted_report_keeps_its_finished_steps_and_a_rerun_reuses_them(
     assert [q.name for q in (out / "sweeps").iterdir()] == ["sweep_store"]
     assert sorted(q.name for q in (out / RESUME_DIR).iterdir()) == sorted(FINISHED + [f + ".json" for f in FINISHED])
 
+    # links planted at the page's files, the sweep step's and the temporary names a writer could pick
+    victim = tmp_path / "victim.txt"
+    victim.write_text("VICTIM")
+    for name in ("report.html", "report.md", "report.json", "animation.html", "config.yaml",
+                 "sweeps/sweeps.json", "sweeps/sweeps.csv", "sweeps/sweep_rate_error.png"):
+        os.symlink(victim, out / name)
+        os.symlink(tmp_path / "nowhere", (out / name).with_name(f".{Path(name).name}.tmp"))
     t0 = time.time()
     r = subprocess.run(_cli(cfg, out), capture_output=True, text=True, timeout=1800)
     rerun_s = time.time() - t0
@@ -66,6 +73,8 @@ def test_an_interrupted_report_keeps_its_finished_steps_and_a_rerun_reuses_them(
         assert f"report step {i}/9: {name}: kept from the interrupted run" in r.stderr
     assert f"({kept} from the store)" in r.stderr
     assert not (out / RESUME_DIR).exists()
+    assert victim.read_text() == "VICTIM" and not (tmp_path / "nowhere").exists()
+    assert not (out / "report.json").is_symlink() and not (out / "sweeps" / "sweeps.json").is_symlink()
     ref = json.loads((reduced_report / "report.json").read_text())
     new = json.loads((out / "report.json").read_text())
     # the same numbers within the golden file's drifts (the map's SLSQP refinement differs by ~1e-7 relative

@@ -4,6 +4,7 @@ only and keeps its scratch space inside the store (so inside ``--out``), removed
 
 Every fake server listens on 127.0.0.1 only, serves a bounded number of connections and stops by itself."""
 
+import contextlib
 import http.server
 import os
 import socket
@@ -146,3 +147,51 @@ def test_the_local_cluster_listens_on_loopback_only_and_scratches_inside_the_sto
         assert c.client.dashboard_link.startswith("http://127.0.0.1:")
         assert any(p.name == "dask-scratch-space" for p in scratch.iterdir())
     assert not scratch.exists()
+
+
+KILLED_SWEEP = """
+sweep:
+  duration_s: 1.0
+  rate_error_deg_s: [0.0, 0.5, 1.0, 2.0, 3.0, 4.0]
+  rate_error_direction_deg: [0.0]
+  cm_offset_m: [1.0e-4]
+  cm_offset_directions: [[0.0, 1.0, 0.0]]
+  inertia_scale_Cx: [1.0]
+  mc_cases: 0
+"""
+
+
+@pytest.mark.slow
+def test_a_killed_sweep_driver_leaves_no_warning_and_no_scratch(tmp_path):
+    """SIGKILL to the driver alone once a case is stored (its workers and multiprocessing's resource tracker
+    outlive it): no "leaked semaphore" warning or traceback once every process it started is gone; the next run
+    on the store removes the killed run's scratch directory and resumes."""
+    import signal
+    import subprocess
+    import sys
+
+    (tmp_path / "c.yaml").write_text(KILLED_SWEEP)
+    out = tmp_path / "out"
+    store = out / "sweep_store"
+    cli = [sys.executable, "-m", "eptest_drake.app.cli", "--config", str(tmp_path / "c.yaml"), "--out", str(out),
+           "sweep", "--workers", "1", "-q"]
+    p = subprocess.Popen(cli, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        t0 = time.time()
+        while time.time() - t0 < 600 and not list(store.glob("*.json")) and p.poll() is None:
+            time.sleep(0.05)
+        assert p.poll() is None, p.communicate()[1][-2000:]
+        os.kill(p.pid, signal.SIGKILL)                         # the driver only
+        try:
+            _, err = p.communicate(timeout=240)                # EOF once every process holding stderr is gone
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            _, err = p.communicate(timeout=60)
+    finally:
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(p.pid, signal.SIGKILL)
+    assert "leaked" not in err and "Traceback" not in err, err[-3000:]
+    assert list(store.glob(".dask-scratch-*"))                  # the killed run's, until the next run
+    r = subprocess.run(cli, capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert not list(store.glob(".dask-scratch-*"))
