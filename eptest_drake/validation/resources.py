@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from typing import List
 
 from eptest_drake.schema.sections import Config, ConfigError
+from eptest_drake.validation.common import MAX_DESIGN_MAP_NODES
 
 __all__ = ["Estimate", "estimate", "check_resources", "available_memory_bytes", "sweep_case_count",
            "fall_steps", "runner_step", "rotation_work", "STAGES"]
@@ -181,8 +182,8 @@ def _design_estimate(cfg: Config) -> Estimate:
     n = _design_free_variables(d)
     pop = float(max(d.popsize, 0)) * n
     evals = (float(max(d.maxiter, 0)) + 1.0) * pop + float(max(d.polish_evaluations, 0))
-    try:
-        nodes = float(d.map_nodes[0]) * float(d.map_nodes[1])
+    try:      # (more nodes than the map allows are refused by the design section's own check, naming the field)
+        nodes = min(float(d.map_nodes[0]) * float(d.map_nodes[1]), float(MAX_DESIGN_MAP_NODES))
     except (TypeError, ValueError, IndexError):
         nodes = 0.0
     return Estimate("the design search", "design.maxiter, design.popsize, design.polish_evaluations",
