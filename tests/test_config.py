@@ -75,7 +75,6 @@ def test_dump_round_trips():
     ("simulation: {capsule_accel_W_m_s2: [0, 0]}", "simulation.capsule_accel_W_m_s2"),
     ("sensor: {accel_omega0_rad_s: -1}", "sensor.accel_omega0_rad_s"),
     ("sweep: {integrator: rk9}", "sweep.integrator"),
-    ("sweep: {inertia_scale_Cx: [3.5]}", "sweep.inertia_scale_Cx"),
     ("gravity: {p_KB_K_m: [0, 0.9, 0]}", "gravity.p_KB_K_m (gravity.proof_mass)"),
     ("gravity: {capsule: {n_nodes: 1000000000000}}", "gravity.capsule.n_nodes"),
     ("budget: {leakage_window: square}", "budget.leakage_window"),
@@ -86,6 +85,15 @@ def test_bad_input_is_one_line_naming_the_field(text, field):
         load_config(text=text)
     msg = str(e.value)
     assert msg.startswith(field + ":") and "\n" not in msg
+
+
+def test_a_sweep_grid_against_the_detector_is_refused_by_the_sweep_check_not_at_load():
+    """The sweep section's grids against the detector belong to the commands that run them (sweep, report)."""
+    from eptest_drake.config import validate_sweep_grid
+
+    cfg = load_config(text="sweep: {inertia_scale_Cx: [3.5]}")
+    with pytest.raises(ConfigError, match=r"^sweep.inertia_scale_Cx: 3.5 makes C's I_x"):
+        validate_sweep_grid(cfg)
 
 
 def test_wrong_type_and_missing_file(tmp_path):
