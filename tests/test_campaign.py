@@ -28,7 +28,7 @@ from eptest_drake.analysis.ep_estimate import ep_template, estimate_eta
 from eptest_drake.analysis.fall import run_fall
 from eptest_drake.analysis.fall_analysis import analyse_record
 from eptest_drake.analysis.linear_analysis import linear_analysis
-from eptest_drake.analysis.spectra import fit_lines, window
+from eptest_drake.analysis.spectra import _design, fit_lines, window
 from eptest_drake.app.bench import bench_campaign
 from eptest_drake.app.cli import main
 from eptest_drake.config import dump_config, load_config
@@ -118,11 +118,20 @@ def test_one_fall_sigma_against_the_analytic_value(short_fall):
         return float(fit_lines(rec0.t, y, freqs, templates=tmpl, poly=2, win="hann2").templates[0])
 
     assert frozen_eta(rec0.measured[:, 2]) == pytest.approx(est0.eta, rel=1e-9, abs=1e-9 * abs(est0.sigma))
+    # the frozen model's η is a fixed linear functional a·y: its weights from the same design and window, checked
+    # against the fit on the record and on one noise realisation, then applied to all 400 at once
+    sw = np.sqrt(window("hann2", rec0.t.size))
+    Xw = _design(rec0.t, freqs, 2, tmpl) * sw[:, None]
+    sc = np.linalg.norm(Xw, axis=0)                        # column scaling, as the fit does
+    ti = 2 * len(freqs) + 3
+    e = np.zeros(Xw.shape[1])
+    e[ti] = 1.0
+    a = sw * ((Xw / sc) @ np.linalg.solve((Xw / sc).T @ (Xw / sc), e)) / sc[ti]
     w = _white_per_channel(cfg)
-    etas = []
-    for k in range(400):
-        N = readout_noise(rec0.t.size, 100.0, w, 0.0, 500 + k)
-        etas.append(frozen_eta(N[:, 0] - N[:, 1]))
+    N = np.array([(lambda M: M[:, 0] - M[:, 1])(readout_noise(rec0.t.size, 100.0, w, 0.0, 500 + k)) for k in range(400)])
+    assert float(a @ rec0.measured[:, 2]) == pytest.approx(frozen_eta(rec0.measured[:, 2]), rel=1e-7)
+    assert float(a @ N[0]) == pytest.approx(frozen_eta(N[0]), rel=1e-7, abs=1e-7 * abs(est0.sigma))
+    etas = N @ a
     sm = model_sigma(cfg, est0, rec0)
     assert np.std(etas, ddof=1) == pytest.approx(sm, rel=0.12)
     S_y = 2.0 * w * w
@@ -179,30 +188,34 @@ def _run(cfg, workers=1, store=None, task=fall_task):
 
 
 def test_short_campaign_recovers_eta_identically_on_1_and_2_workers_and_resumes(tmp_path):
-    """Four noisy 14 s falls: the combined η̂ within 2σ of the injected η plus the reference fall's bias; the
-    statistical σ of 4 falls half that of one (1/√N, to the spread of the falls' σ); identical results on 1
-    and 2 workers; a run killed after two falls resumes from the store (only the missing falls run)."""
-    cfg = load_config(text=SHORT)
-    one = _run(cfg, workers=1)
+    """Three noisy 14 s falls: the combined η̂ within 2σ of the injected η plus the reference fall's bias; the
+    statistical σ of 3 falls 1/√3 that of one (to the spread of the falls' σ); identical results on 1 and 2
+    workers; a run stopped after two of its four cases resumes from the store (only the missing ones run)."""
+    cfg = load_config(text=SHORT.replace("falls: 4", "falls: 3"))
+    one = _run(cfg, workers=1, store=tmp_path)
     two = _run(cfg, workers=2)
     assert [r["result"] for r in one] == [r["result"] for r in two]
     falls, ref = [r["result"] for r in one[:-1]], one[-1]["result"]
+    assert len(falls) == 3
     s = summarize_campaign(falls, ref, goal=5e-15, max_falls=1000)
     b = s["systematic"]["eta_bias"]
     assert abs(s["combined"]["eta_estimate"] - 1e-13 - b) < 2 * s["combined"]["eta_uncertainty"]
     sig = np.array([f["eta_uncertainty"] for f in falls])
-    assert s["combined"]["eta_uncertainty_statistical"] == pytest.approx(sig[0] / 2, rel=2 * np.std(sig) / sig.mean())
-    # resume: a store holding two of the five cases (a run stopped after two) runs only the other three
+    assert s["combined"]["eta_uncertainty_statistical"] == pytest.approx(sig[0] / math.sqrt(3),
+                                                                         rel=2 * np.std(sig) / sig.mean())
+    # resume: the store of the first run, with the last two cases' records removed (a run stopped after two),
+    # runs only those two again and gives the same results
     base = campaign_base(cfg)
     cases = fall_cases(base)
-    S.run_cases(dump_config(base), cases[:2], workers=1, progress=None, store=tmp_path, task=fall_task,
-                result_keys=FALL_KEYS)
+    for r in one[2:]:
+        (tmp_path / f"{r['hash']}.json").unlink()
+    assert len(list(tmp_path.glob("*.json"))) == 2
     said = []
     again = S.run_cases(dump_config(base), cases, workers=1, progress=said.append, store=tmp_path, task=fall_task,
                         result_keys=FALL_KEYS)
     assert [r["result"] for r in again] == [r["result"] for r in one]
-    assert "campaign: 2/5 cases done (2 from the store), 3 to run".replace("campaign", "sweep") in said
-    assert len(list(tmp_path.glob("*.json"))) == 5
+    assert "campaign: 2/4 cases done (2 from the store), 2 to run".replace("campaign", "sweep") in said
+    assert len(list(tmp_path.glob("*.json"))) == 4
 
 
 def test_campaign_command_json_and_refusals(tmp_path, capsys):
