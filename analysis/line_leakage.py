@@ -22,7 +22,7 @@ where a plain lock-in does not).
 
 Source: textbook (modal decomposition of a linear system's free response; spectral leakage of a window); the
 perturbative order counting of combination tones.
-Tested in: tests/test_design.py::test_linear_line_amplitudes_match_a_fall,
+Tested in: (not yet compared with a fall's fitted lines),
 tests/test_design.py::test_leakage_objective_in_closed_form.
 """
 

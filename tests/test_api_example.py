@@ -53,8 +53,8 @@ def test_readme_front_door_fall_recovers_the_injected_eta(capsys, recwarn):
 def test_readme_front_door_budget_bounds_its_total_at_95_percent():
     ns = _run(_api_blocks()[1])
     b = ns["budget"]
-    assert b["total_upper_95_eta"] == pytest.approx(abs(b["total_eta"]) + norm.ppf(0.975) * b["total_sigma_eta"],
-                                                    rel=1e-12)
+    assert b["total_upper_95_eta"] == pytest.approx(b["total_95_over_releases_eta"] + norm.ppf(0.975)
+                                                    * b["total_sigma_eta"], rel=1e-12)
     assert b["verdict"] == ("met" if b["total_upper_95_eta"] < b["goal_eta"] else "NOT met")
     assert json.loads(b.to_json())["provenance"]["config_sha256"]
 
@@ -64,8 +64,9 @@ def test_readme_front_door_campaign_of_two_falls():
     c = ns["camp"]
     assert c["n_falls"] == 2 and [f["index"] for f in c["falls"]] == [0, 1]
     sigma_1 = c["statistical"]["per_fall_sigma_eta"]
-    assert c["eta_95"] == pytest.approx(abs(c["systematic"]["eta_bias"]) + norm.ppf(0.975) * sigma_1 / np.sqrt(2),
-                                        rel=1e-12)
+    from scipy.stats import t as student_t
+    assert c["eta_95"] == pytest.approx(abs(c["systematic"]["eta_bias"]) + student_t.ppf(0.975, 1) * sigma_1
+                                        / np.sqrt(2), rel=1e-12)
     assert c["store"] is None                                  # the Python call writes no file
 
 

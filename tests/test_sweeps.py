@@ -410,8 +410,8 @@ def test_existing_cluster_by_scheduler_address(one_worker_run):
 
 def test_resume_runs_only_missing_cases_and_gives_the_same_results(one_worker_run, tmp_path):
     _, ref = one_worker_run
-    sweeps = _small_sweeps()
-    cases = [c for s in sweeps for c in s.cases]
+    todo = _small_sweeps()
+    cases = [c for s in todo for c in s.cases]
     msgs = []
     # "interrupted" run: the fourth case raises on its worker; the three others finish and are stored
     doomed = cases[3].seed
@@ -425,12 +425,12 @@ def test_resume_runs_only_missing_cases_and_gives_the_same_results(one_worker_ru
         sweeps.run_cases(base_text(), cases[:4], workers=2, store=tmp_path, progress=msgs.append, task=task)
     assert len(list(tmp_path.glob("*.json"))) == 3
     msgs.clear()
-    out = sweeps.run_sweeps(base_text(), sweeps, workers=2, store=tmp_path, progress=msgs.append)
+    out = sweeps.run_sweeps(base_text(), todo, workers=2, store=tmp_path, progress=msgs.append)
     assert msgs[0].startswith("sweep: 3/6 cases done (3 from the store), 3 to run")
     assert _strip(out) == _strip(ref)
     # a finished store is reused as it is: nothing runs, no cluster is started
     msgs.clear()
-    again = sweeps.run_sweeps(base_text(), sweeps, workers=2, store=tmp_path, progress=msgs.append)
+    again = sweeps.run_sweeps(base_text(), todo, workers=2, store=tmp_path, progress=msgs.append)
     assert msgs == ["sweep: 6/6 cases done (6 from the store), 0 to run"] and _strip(again) == _strip(ref)
 
 

@@ -24,6 +24,9 @@ __all__ = ["SchedulerError", "check_scheduler", "probe_dask_handshake", "HANDSHA
 class SchedulerError(SweepError):
     """The scheduler address cannot be used (malformed, or no Dask scheduler there); names ``scheduler``."""
 
+    #: the message names the command-line option ``--scheduler``, not a configuration field
+    names_option = True
+
 
 #: How long a scheduler has to send Dask's handshake once it accepted the connection [s].
 HANDSHAKE_TIMEOUT_S = 10.0

@@ -48,8 +48,11 @@ def _load(name: str):
 
 
 def _cmd_config(cfg, out, args):
-    for w in _load(".preflight").config_warnings(cfg):   # on stderr even with -q: they qualify the configuration
-        print(f"warning: {w}", file=sys.stderr, flush=True)
+    config = _load("eptest_drake.config")
+    try:                                  # a sweep grid that sweep and report would refuse: a warning here
+        config.validate_sweep_grid(cfg)
+    except config.ConfigError as e:       # on stderr even with -q: it qualifies the configuration
+        print(f"warning: {' '.join(str(e).split())} (sweep and report refuse this grid)", file=sys.stderr, flush=True)
     text = _load("eptest_drake.config").dump_config(cfg)
     if not args.json:
         sys.stdout.write(text)
@@ -317,7 +320,8 @@ def _apply_options(cfg, args):
     if getattr(args, "scheduler", None) is not None:
         _load("eptest_drake.analysis.sweeps").check_scheduler(args.scheduler)   # refused before any work
     _load("eptest_drake.config").validate(cfg)
-    _load(".preflight").check(args.command, cfg, scan=bool(getattr(args, "param", None)))
+    if args.command != "config":          # the command's own pre-flight (config runs nothing)
+        _load(".preflight").check(args.command, cfg, scan=bool(getattr(args, "param", None)))
     return cfg
 
 
@@ -341,7 +345,8 @@ def _check_out(out_arg: str) -> Path:
 
 def _write_config(out: Path, text: str) -> None:
     """Write ``config.yaml`` in ``out`` through a temporary file and a rename, never through a symlink."""
-    _load(".outputs").write_text(out / "config.yaml", text)
+    write_text = _load(".outputs").write_text           # the one writer
+    write_text(out / "config.yaml", text)
 
 
 def _interrupted(e: KeyboardInterrupt) -> str:

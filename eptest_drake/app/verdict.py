@@ -60,12 +60,13 @@ def verdict(results: dict) -> dict:
 def verdict_section(page, v: dict, fmt, PASS: str, FAIL: str) -> None:
     """The report's first section (``page``: the report's Page; ``fmt`` its number format)."""
     page.h(1, "Verdict")
-    page.p(f"Goal η = {fmt(v['goal_eta'])} at 95 %: {'met ' + PASS if v['met'] else 'NOT met ' + FAIL}.  "
+    ok, bad = "✓ met", "✗ NOT met"
+    page.p(f"Goal η = {fmt(v['goal_eta'])} at 95 %: {ok if v['met'] else bad}.  "
            f"Systematic part (95 % over the releases): {fmt(v['systematic_95_eta'])}; statistical part for "
            f"{v['falls'] if v['falls'] else 'no'} falls: {fmt(v['statistical_eta_95'])}; combined η_95 "
            f"{fmt(v['eta_95'])} (linear sum); binding term: {v['binding_term']}.")
     page.table(["systematic term", "95 % over the releases"],
                [[t["key"], fmt(t["eta_95_over_releases"])] for t in v["systematic_terms"]])
     page.table(["requirement", "value", "limit", "unit", "", "from"],
-               [[r["name"], fmt(r["value"]), fmt(r["limit"]), r["unit"], PASS if r["met"] else FAIL, r["source"]]
+               [[r["name"], fmt(r["value"]), fmt(r["limit"]), r["unit"], ok if r["met"] else bad, r["source"]]
                 for r in v["requirements"]])

@@ -25,6 +25,7 @@ from eptest_drake.schema.capsule import (
     MapConfig,
     RingConfig,
 )
+from eptest_drake.schema.budget import BudgetConfig, EstimatorConfig
 from eptest_drake.schema.noise import AttitudeKnowledgeConfig, CampaignConfig, DistributionConfig, NoiseConfig
 
 __all__ = [
@@ -32,7 +33,7 @@ __all__ = [
     "CompensationCandidateConfig", "CompensationConfig", "CapsuleMotionConfig", "MOTION_PROFILES", "ShapeConfig", "ProofMassConfig", "ProofMassBodyConfig",
     "GravityConfig",
     "RigidBodyConfig", "SuspensionConfig", "DetectorConfig", "ReleaseConfig", "SensorConfig",
-    "SimulationConfig", "ModesConfig", "BudgetConfig", "SweepConfig", "LimitsConfig", "DesignConfig", "Config",
+    "SimulationConfig", "ModesConfig", "BudgetConfig", "EstimatorConfig", "SweepConfig", "LimitsConfig", "DesignConfig", "Config",
     "SimulatorConfig", "NoiseConfig", "CampaignConfig", "DistributionConfig", "AttitudeKnowledgeConfig",
     "default_config", "default_simulator_config", "pair_proof_masses", "SPECTRAL_WINDOWS", "RELEASE_SPRINGS", "INTEGRATION_SCHEMES",
     "FIXED_STEP_ONLY_SCHEMES", "MAX_COMBINATION_LINES", "NUM_ELASTIC_MODES",
@@ -340,21 +341,6 @@ class ModesConfig:
 
 
 @dataclass
-class BudgetConfig:
-    """Error budget: the goal [η] (paper: 5e-15), the detector end-of-scale [m], and the window of the plain
-    lock-in used for the line-leakage table (one of analysis.spectra.WINDOWS); ``release_draws``: how many draws
-    of the ``campaign`` section's release distributions each term is evaluated on (no falls per draw: the terms'
-    structure in the phase, the rate error and the CM separation, docs/budget.md); ``tilt_allocation_eta``: the
-    share of the goal allocated to the release-tilt term of Earth's gradient (the joint requirement on the axial CM
-    separation times the spin axis' tilt)."""
-    eta_goal: float = 5e-15
-    end_of_scale_m: float = 1e-6
-    leakage_window: str = "hann"
-    release_draws: int = 1000
-    tilt_allocation_eta: float = 2.5e-15
-
-
-@dataclass
 class SweepConfig:
     """Release-tolerance sweeps (:mod:`eptest_drake.analysis.sweeps`); each case is a full free fall.
 
@@ -446,20 +432,6 @@ class DesignConfig:
     resonance_exclusion_bins: float = 1.0
     map_points: list[int] = _vec(81, 101)
     map_nodes: list[int] = _vec(7, 7)
-
-
-@dataclass
-class EstimatorConfig:
-    """What the EP estimate of a campaign fall models beyond the signal (``docs/noise.md``).
-
-    ``gradient_template``: subtract the release-tilt term of Earth's gradient predicted from what is known — the
-    spin axis' tilt θ_v from the fall's estimated attitude (``campaign.attitude``) and the axial CM separation Δx
-    known to ``cm_separation_knowledge_m`` [m] (1σ, a construction measurement) — from each fall's η̂;
-    ``template_model_error_rel``: the closed form's own relative error against the Diagram (measured 1.8 % at a
-    90° release, docs/budget.md), carried in the predicted residual."""
-    gradient_template: bool = True
-    cm_separation_knowledge_m: float = 1e-8
-    template_model_error_rel: float = 0.025
 
 
 @dataclass
