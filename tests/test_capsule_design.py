@@ -16,7 +16,7 @@ gravity:
   p_KB_K_m: [0.0, 0.1, 1.0]
   spin_angles: 32
   capsule: {n_nodes: 2000, rings: [{mass_kg: 10.0, z_m: 0.0, radius_m: 0.75}]}
-  map: {spacing_m: 0.1}
+  map: {spacing_m: 0.1, envelope: {kind: cylinder, radius_m: 0.05, height_m: 0.1}}
   allowed_volume: {kind: cylinder, radius_m: 0.5, z_min_m: -1.2, z_max_m: 1.2}
   compensation:
     candidates:
