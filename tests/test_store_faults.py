@@ -137,7 +137,9 @@ def test_ctrl_c_during_a_sweep_is_one_line_exit_130_and_the_rerun_resumes(tmp_pa
     _, err = p.communicate(timeout=300)
     kept = len(list(out.glob("sweep_store/*.json")))
     lines = [ln for ln in err.splitlines() if not ln.startswith("[eptest-drake]")]
-    assert p.returncode == 130 and lines == [f"interrupted: {kept} cases kept in the store; rerun to resume"], err
+    # a case that finishes while the interrupt is handled is written after the message counted the store
+    assert p.returncode == 130 and lines in ([f"interrupted: {k} cases kept in the store; rerun to resume"]
+                                             for k in (kept, kept - 1)), err
     assert not (out / "sweeps.json").exists() and not (out / "config.yaml").exists()   # --out as it was
     r = subprocess.run(cli, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
