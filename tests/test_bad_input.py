@@ -208,8 +208,11 @@ def test_memory_estimate_bounds_the_measured_peak_of_the_gravity_analysis():
 
 
 def test_cpu_estimate_of_a_sweep_case_is_within_a_few_times_the_measured():
-    """The per-case CPU estimate of the sweep against the CPU time of one 3 s case in this process."""
+    """The per-case CPU estimate of the sweep against the CPU time of one 3 s case in this process, after a
+    first case has paid the process's one-time costs (imports, the compiled kernels' loading or compiling on a
+    machine without their cache), which the estimate, a per-case figure for a sweep's many cases, leaves out."""
     cfg = load_config(text="sweep: {duration_s: 3.0}")
+    sweeps.run_case(dump_config(load_config(text="sweep: {duration_s: 0.5}")), {"rate_error_deg_s": 0.3}, 1)
     t0 = time.process_time()
     sweeps.run_case(dump_config(cfg), {"rate_error_deg_s": 0.3}, 1)
     cpu = time.process_time() - t0

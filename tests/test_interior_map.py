@@ -168,19 +168,18 @@ def _rim_point(cfg, lumps, ratio, r):
     return lo * corner
 
 
-def test_rim_diagonal_beyond_the_trusted_ratio_agrees_with_brute_force():
+def _rim_diagonal_agrees_with_brute_force(cfg, ref_nodes):
     # Beyond the map's trusted ratio 0.5 the fixed order-4 series is off by more than 1e-3 near the rim; the order
     # raised until it converges (or the brute force where it does not) agrees with the pairwise sum to 1e-3.
     from eptest_drake.capsule.series_order import WallSeries
 
-    cfg = _small(n_nodes=1500)
     lumps = capsule_lumps(cfg.gravity.capsule)
     ws = WallSeries(cfg, lumps)
     fixed_off = []
     for ratio in (0.6, 0.8):
         p = _rim_point(cfg, lumps, ratio, ws.radius_m)
         ev = ws.evaluate(p)
-        ref = ws.brute_force(p, nodes_per_axis=14)
+        ref = ws.brute_force(p, nodes_per_axis=ref_nodes)
         assert ev["series_ratio"] == pytest.approx(ratio, rel=1e-6)
         assert abs(ev["C1"] - ref) <= 1e-3 * abs(ref), (ratio, ev, ref)
         s = ws.series(p)
@@ -188,3 +187,15 @@ def test_rim_diagonal_beyond_the_trusted_ratio_agrees_with_brute_force():
         if ev["method"] == "series":
             assert ev["series_order"] > cfg.gravity.max_order
     assert max(fixed_off) > 1e-3          # the fixed order alone would not do
+
+
+def test_rim_diagonal_beyond_the_trusted_ratio_agrees_with_brute_force_short():
+    """The same on a coarser capsule (600 lumps), 32 spin angles and 7 and 8 nodes per axis: a brute force of
+    7 nodes per axis agrees with one of 8 to 2e-8 at the ratio 0.6 and 5e-4 at 0.8, inside the 1e-3 asserted."""
+    _rim_diagonal_agrees_with_brute_force(_small(n_nodes=600, map_kw={"brute_force_nodes": 7}, spin_angles=32), 8)
+
+
+@pytest.mark.slow
+def test_rim_diagonal_beyond_the_trusted_ratio_agrees_with_brute_force():
+    """The default map settings (1500 lumps, 360 spin angles, 12 nodes per axis) against 14 nodes per axis."""
+    _rim_diagonal_agrees_with_brute_force(_small(n_nodes=1500), 14)

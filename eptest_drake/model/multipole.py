@@ -325,8 +325,8 @@ def wrench_brute_force(p_KL_K, mass_kg, p_KB_K, points_B, weights_kg, R_KB, chun
         for s in range(0, P.shape[0], per):
             x = p + rho_K[s:s + per]                    # (nb, 3) node positions in K
             d = L[None, :, :] - x[:, None, :]           # (nb, N, 3) node -> lump
-            inv3 = np.einsum("bnj,bnj->bn", d, d) ** -1.5
-            f = G * w[s:s + per, None] * np.einsum("bn,bn,bnj->bj", m[None, :] * np.ones_like(inv3), inv3, d)
+            r2 = np.einsum("bnj,bnj->bn", d, d)
+            f = G * w[s:s + per, None] * np.einsum("bn,bnj->bj", m / (r2 * np.sqrt(r2)), d)
             F[b] += f.sum(axis=0)
             Tq[b] += np.cross(rho_K[s:s + per], f).sum(axis=0)
         F[b] = Rb.T @ F[b]
