@@ -13,13 +13,33 @@ def golden():
     return json.loads(DEFAULT_PATH.read_text())
 
 
+#: the commands of the default suite's golden check: every headline row but the campaign's (minutes of falls;
+#: their rows are checked by the slow test below, the campaign's statistics by tests/test_campaign.py)
+SHORT_NEEDS = ("gravity", "similarity", "modes", "simulate")
+#: the campaign command's rows (the model noise it reports, its statistics)
+CAMPAIGN_ROW = ("campaign:", "instrument noise")
+
+
+def _short(golden):
+    return [g for g in golden if not g["name"].startswith(CAMPAIGN_ROW)]
+
+
 @pytest.fixture(scope="module")
 def current():
-    return headline_numbers()
+    return headline_numbers(needs=SHORT_NEEDS)
 
 
 def test_headline_numbers_match_the_golden_file(current, golden):
-    msgs = compare_to_golden(current, golden)
+    """Every golden row but the campaign's, recomputed on the default configuration."""
+    names = {r["name"] for r in current}
+    assert not any(n.startswith(CAMPAIGN_ROW) for n in names) and len(names) >= 8
+    msgs = compare_to_golden(current, _short(golden))
+    assert not msgs, "headline numbers drifted:\n" + "\n".join(msgs)
+
+
+@pytest.mark.slow
+def test_all_headline_numbers_with_the_campaign_match_the_golden_file(golden):
+    msgs = compare_to_golden(headline_numbers(), golden)
     assert not msgs, "headline numbers drifted:\n" + "\n".join(msgs)
 
 
@@ -38,6 +58,7 @@ def test_drift_and_paper_band_violations_are_named(current, golden):
     assert any(m.startswith("common torsion mode: ") and "drifted" in m for m in msgs)
     assert any(m.startswith("common torsion mode: ") and "paper" in m for m in msgs)
     missing = [r for r in current if r["name"] != "hexadecapole P1 accel, 1 kg equal-moment cylinder"]
+    golden = _short(golden)
     assert compare_to_golden(missing, golden) == ["hexadecapole P1 accel, 1 kg equal-moment cylinder: no longer computed"]
 
 

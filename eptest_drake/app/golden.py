@@ -196,23 +196,24 @@ def headline_from_results(results: dict) -> list[dict]:
     return out
 
 
-def compute_results(cfg, out_dir) -> dict:
-    """Run the commands in :data:`NEEDS` on ``cfg`` into ``out_dir``; their JSON results by name."""
-
+def compute_results(cfg, out_dir, needs=NEEDS) -> dict:
+    """Run the commands ``needs`` (default :data:`NEEDS`) on ``cfg`` into ``out_dir``; their JSON results by
+    name."""
     runners = {"gravity": run_gravity, "similarity": run_similarity, "modes": run_modes,
                "simulate": lambda c, d: run_simulate(c, d, progress=lambda m: None),
                "campaign": lambda c, d: run_campaign(c, d, progress=None)}
-    res = {name: runners[name](cfg, Path(out_dir)) for name in NEEDS}
-    return res
+    unknown = sorted(set(needs) - set(NEEDS))
+    if unknown:
+        raise ValueError(f"headline numbers: no command {unknown[0]!r} (known: {', '.join(NEEDS)})")
+    return {name: runners[name](cfg, Path(out_dir)) for name in NEEDS if name in needs}
 
 
-def headline_numbers(cfg=None) -> list[dict]:
-    """Recompute every headline number on ``cfg`` (default: the embedded default)."""
-
-
+def headline_numbers(cfg=None, needs=NEEDS) -> list[dict]:
+    """Recompute the headline numbers of the commands ``needs`` (default: all of :data:`NEEDS`) on ``cfg``
+    (default: the embedded default)."""
     cfg = default_config() if cfg is None else cfg
     with tempfile.TemporaryDirectory() as tmp:
-        return headline_from_results(compute_results(cfg, tmp))
+        return headline_from_results(compute_results(cfg, tmp, needs))
 
 
 def check_writable(path) -> Path:
