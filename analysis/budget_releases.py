@@ -36,6 +36,7 @@ from eptest_drake.model.earth_tilt import (axial_separation, earth_tilt_eta, rel
 from eptest_drake.model.package import package_mass_properties
 
 from .budget_terms import Z95
+from .gradient_template import template_sigma
 
 __all__ = ["PHASE_OFFSETS_DEG", "harmonic_fit", "release_draws", "term_over_releases", "nominal_direction_deg",
            "over_releases", "tilt_closed_form_over_releases", "distribution_summary", "SIMULATED",
@@ -224,12 +225,7 @@ def template_residual(cfg, eta_tilt: np.ndarray, draws: dict) -> np.ndarray:
 
     Tested in: tests/test_release_tilt.py::test_gradient_template_removes_the_tilt_from_two_releases
     """
-    est, att = cfg.estimator, cfg.campaign.attitude
-    h = float(cfg.simulation.altitude_m)
-    c = 3.0 * tidal_k(h) / (EARTH_GM / (EARTH_RADIUS + h) ** 2)
     theta = spin_axis_tilt(cfg, draws["rate_error_C"], draws["phase_deg"])
     dx = axial_separation(cfg, draws["p_A_C"], draws["p_B_C"], draws["rate_error_C"])
-    s_theta = np.hypot(math.radians(att.tilt_deg), np.abs(theta) * math.radians(att.spin_phase_error_deg))
-    return np.sqrt((est.template_model_error_rel * eta_tilt) ** 2 + c ** 2 * (
-        (np.sin(theta) * est.cm_separation_knowledge_m) ** 2 + (dx * np.cos(theta) * s_theta) ** 2))
+    return template_sigma(cfg, eta_tilt, theta, dx)
 

@@ -172,16 +172,20 @@ def _package_checks(cfg: Config, point: DesignPoint) -> Tuple[dict, Dict[str, fl
 def resonance_violation(cfg: Config, f_s: float, lam: float) -> float:
     """How far inside the exclusion a design lies: max over m ≤ ``design.resonance_order`` and integers j ≥ 1 of
     (``design.resonance_exclusion_bins`` − T |m λ − j f_s|) / exclusion, 0 when none is closer (a line of the
-    precession family |n f_s + m λ| lands on f_s or 2 f_s exactly when m λ is a multiple of f_s)."""
+    precession family |n f_s + m λ| lands on f_s or 2 f_s exactly when m λ is a multiple of f_s).  ``f_s`` and
+    ``lam`` [Hz] may be arrays of one shape (the design-space map's grid): the result has that shape.
+
+    Tested in: tests/test_design.py::test_design_space_map_agrees_with_the_exact_evaluation
+    """
     d, T = cfg.design, float(cfg.modes.record_length_s)
     ex = float(d.resonance_exclusion_bins)
-    if ex <= 0:
-        return 0.0
-    worst = 0.0
-    for m in range(1, int(d.resonance_order) + 1):
-        j = max(1, round(m * lam / f_s))
-        worst = max(worst, (ex - T * abs(m * lam - j * f_s)) / ex)
-    return worst
+    f_s, lam = np.broadcast_arrays(np.asarray(f_s, dtype=float), np.asarray(lam, dtype=float))
+    worst = np.zeros(f_s.shape)
+    if ex > 0:
+        for m in range(1, int(d.resonance_order) + 1):
+            j = np.maximum(1.0, np.round(m * lam / f_s))
+            worst = np.maximum(worst, (ex - T * np.abs(m * lam - j * f_s)) / ex)
+    return float(worst) if worst.ndim == 0 else worst
 
 
 def evaluate_design(cfg: Config, point: DesignPoint, *, lines: Optional[LineSet] = None,

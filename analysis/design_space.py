@@ -25,8 +25,8 @@ from scipy.interpolate import RegularGridInterpolator
 from eptest_drake.config import Config
 from eptest_drake.model.package import package_mass_properties
 
-from .design import DesignPoint, design_line_sets, evaluate_design
-from .margin import margin_many, rational_resonances
+from .design import DesignPoint, design_line_sets, evaluate_design, resonance_violation
+from .margin import line_set, margin_many, rational_resonances
 from .precession import precession_formula
 
 __all__ = ["inertia_for_ratio", "ratio_range", "design_space_map", "design_cuts"]
@@ -77,7 +77,9 @@ def design_space_map(cfg: Config, transverse: Sequence[float], *, spin_range: Op
     ``design.map_points``, ``nodes`` = ``design.map_nodes``.  Returns plain arrays: ``spin_rate_hz`` (n_s,),
     ``ratio`` (n_r,), ``inertia_C_x_kg_m2`` (n_r,), ``lambda_over_fs`` (n_r,), ``margin_bins`` and ``paper_margin_bins`` (n_s, n_r) in
     bins of ``modes.record_length_s``, ``feasible`` (n_s, n_r) (minor-axis package, C's triangle inequality,
-    interpolated torsion modes above ``design.min_torsion_hz``), ``torsion_hz`` (n_s, n_r) the lowest
+    interpolated torsion modes above ``design.min_torsion_hz``, no resonance of
+    :func:`~eptest_drake.analysis.design.resonance_violation` (``resonant``), the modes' paper condition
+    (``paper_condition_ok``): what :func:`~eptest_drake.analysis.design.evaluate_design` excludes), ``torsion_hz`` (n_s, n_r) the lowest
     interpolated torsion mode, ``resonances`` [(p, q)] with λ/f_s = p/q inside the map, ``record_length_s``,
     ``node_spin_rate_hz`` and ``node_ratio``.
     """
@@ -117,11 +119,18 @@ def design_space_map(cfg: Config, transverse: Sequence[float], *, spin_range: Op
     lines, paper = design_line_sets(cfg, n_el)
     T = float(cfg.modes.record_length_s)
     tri = np.broadcast_to(I_Cx <= transverse[0] + transverse[1], S.shape)
-    feasible = (R < 1.0) & tri & (tors >= d.min_torsion_hz)
+    # what the exact evaluation excludes besides: a precession harmonic m λ near a multiple of f_s, and the modes'
+    # paper condition (no elastic mode or harmonic of λ within modes.flag_within_bins of f_s or 2 f_s)
+    resonant = resonance_violation(cfg, S, lam) > 0
+    pm = margin_many(line_set(n_el, 0, int(cfg.modes.combination_order), combinations=False, precession=True,
+                              elastic=True), bases).reshape(S.shape)
+    paper_ok = pm * T > float(cfg.modes.flag_within_bins)
+    feasible = (R < 1.0) & tri & (tors >= d.min_torsion_hz) & ~resonant & paper_ok
     return {"spin_rate_hz": spins, "ratio": rs, "inertia_C_x_kg_m2": I_Cx,
             "margin_bins": margin_many(lines, bases).reshape(S.shape) * T,
             "paper_margin_bins": margin_many(paper, bases).reshape(S.shape) * T,
-            "feasible": feasible, "torsion_hz": tors, "record_length_s": T,
+            "feasible": feasible, "resonant": resonant, "paper_condition_ok": paper_ok, "torsion_hz": tors,
+            "record_length_s": T,
             "lambda_over_fs": lam_per_fs,
             "resonances": rational_resonances(int(d.precession_order), float(lam_per_fs.min()),
                                               float(lam_per_fs.max())),

@@ -49,11 +49,28 @@ def gradient_template(cfg, rec, seed: int) -> dict:
     theta = tilt_from_attitude(R_hat)
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7]))
     dx = float(axial_separation(cfg)) + float(est.cm_separation_knowledge_m) * float(rng.standard_normal())
-    h = float(cfg.simulation.altitude_m)
-    c = 3.0 * tidal_k(h) / (EARTH_GM / (EARTH_RADIUS + h) ** 2)
-    eta = -c * dx * math.sin(theta)
-    # the attitude's tilt error and the phase error's share of θ_v (a phase error δφ turns the tilt by ≈ θ δφ)
-    s_theta = math.hypot(math.radians(att.tilt_deg), abs(theta) * math.radians(att.spin_phase_error_deg))
-    sig = math.sqrt((est.template_model_error_rel * eta) ** 2 + c ** 2 * ((math.sin(theta)
-                    * est.cm_separation_knowledge_m) ** 2 + (dx * math.cos(theta) * s_theta) ** 2))
+    eta = -_gradient_per_tilt(cfg) * dx * math.sin(theta)
+    sig = float(template_sigma(cfg, eta, theta, dx))
     return {"template_eta": eta, "template_sigma_eta": sig, "template_theta_v_rad": theta, "template_dx_m": dx}
+
+
+def _gradient_per_tilt(cfg) -> float:
+    """3k/g [1/m]: η per metre of axial CM separation per radian of tilt (small tilt), at the fall's altitude."""
+    h = float(cfg.simulation.altitude_m)
+    return 3.0 * tidal_k(h) / (EARTH_GM / (EARTH_RADIUS + h) ** 2)
+
+
+def template_sigma(cfg, eta, theta, dx):
+    """σ_res of the template (shape of the broadcast inputs): √[(ε η)² + (3k/g)² ((sin θ_v σ_Δx)² + (Δx cos θ_v
+    σ_θ)²)] for the template's η ``eta``, the spin axis's tilt θ_v ``theta`` [rad] and the axial CM separation Δx
+    ``dx`` [m]; ε and σ_Δx from the ``estimator`` section, σ_θ from ``campaign.attitude``: the attitude's tilt
+    error and the phase error's share of θ_v (a phase error δφ turns the tilt by ≈ θ δφ).
+
+    Source: first-order error propagation through η = −(3k/g) Δx sin θ_v (module docstring).
+    Tested in: tests/test_release_tilt.py::test_gradient_template_removes_the_tilt_from_two_releases
+    """
+    est, att = cfg.estimator, cfg.campaign.attitude
+    eta, theta, dx = (np.asarray(x, dtype=float) for x in (eta, theta, dx))
+    s_theta = np.hypot(math.radians(att.tilt_deg), np.abs(theta) * math.radians(att.spin_phase_error_deg))
+    return np.sqrt((est.template_model_error_rel * eta) ** 2 + _gradient_per_tilt(cfg) ** 2 * (
+        (np.sin(theta) * est.cm_separation_knowledge_m) ** 2 + (dx * np.cos(theta) * s_theta) ** 2))

@@ -24,7 +24,7 @@ import tempfile
 from pathlib import Path
 
 __all__ = ["FILE_MODE", "atomic_open", "write_text", "write_bytes", "lock_file_path", "private_temp_dir",
-           "writable_dir"]
+           "writable_dir", "pid_alive"]
 
 
 def _umask() -> int:
@@ -151,3 +151,15 @@ def private_temp_dir(tag: str):
     if not stat.S_ISDIR(st.st_mode) or st.st_uid != uid or st.st_mode & 0o077 or not writable_dir(d):
         return None
     return d
+
+
+def pid_alive(pid: int) -> bool:
+    """Whether a process ``pid`` exists on this machine (signal 0; a process of another user counts as alive):
+    how a stale lock's or scratch directory's owner is told from a running one."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

@@ -28,7 +28,7 @@ gravity:
   spin_angles: 32
   capsule: {n_nodes: 2000}
 simulation:
-  duration_s: 15.0   # the budget refuses records shorter than 2/(f_s − λ): 9.3 s, 11.5 s for the chosen design
+  duration_s: 12.0   # the budget refuses records shorter than 2/(f_s − λ): 9.3 s, 11.5 s for the chosen design
 sweep:
   duration_s: 2.0
   rate_error_deg_s: [0.0, 1.0]

@@ -278,6 +278,10 @@ def test_campaign_command_json_and_refusals(tmp_path, capsys):
         assert rc == 2 and len(err) == 1 and err[0].startswith(f"error: {field}") and not (tmp_path / "bad").exists()
 
 
+# Slow; in the default suite,
+# tests/test_sweeps.py::test_bench_runs_the_same_cases_on_one_and_two_workers_and_its_clock_encloses_them checks the
+# same clock on the sweep engine.
+@pytest.mark.slow
 def test_bench_campaign_counts_falls_per_minute_from_its_own_clock():
     """``bench campaign`` on 2 falls of 10 s, 1 and 2 workers: identical results, falls per minute = 60 n / t,
     and the timed interval holds the work measured on the workers."""

@@ -57,7 +57,7 @@ def test_design_reports_map_path_and_compensation(design):
 
 def test_gravity_command_writes_the_map_path_and_compensation(capsys, tmp_path):
     f = tmp_path / "moving.yaml"
-    f.write_text(MOVING)
+    f.write_text(MOVING.replace("spacing_m: 0.1", "spacing_m: 0.2"))      # the files, not the map's resolution
     out = tmp_path / "o"
     assert main(["--config", str(f), "--out", str(out), "--json", "-q", "gravity"]) == 0
     d = json.loads(capsys.readouterr().out)

@@ -179,33 +179,41 @@ def test_constraints_make_a_design_infeasible():
     assert evaluate_design(cfg, DesignPoint(0.3, (3.0, 1.46, 1.46))).violations.get("C_triangle_inequality", 0) > 0
 
 
-@pytest.mark.xfail(strict=True, reason="known defect, open: the design-space map does not yet exclude the resonances "
-                   "and paper-condition failures that evaluate_design now excludes, so the two disagree on these "
-                   "designs")
 def test_design_space_map_agrees_with_the_exact_evaluation():
     cfg = load_config()
-    # a ratio grid through λ/f_s = 1/3 exactly (r = 2/3): there 3λ = f_s, a valley of zero margin at every spin
+    # a ratio grid through λ/f_s = 1/3 exactly (r = 2/3): there 3λ = f_s, a valley of zero margin at every spin,
+    # resonant and so excluded as the exact evaluation excludes it
     m = design_space_map(cfg, [1.46, 1.46], spin_range=[0.25, 0.35], ratios=[0.6, 4 / 3 - 0.6], points=[5, 3],
                          nodes=[4, 4])
     assert m["ratio"][1] == pytest.approx(2 / 3, rel=1e-15)
     assert (1, 3) in m["resonances"]
     assert np.all(m["paper_margin_bins"][:, 1] < 1e-9) and np.all(m["paper_margin_bins"][:, [0, 2]] > 0.1)
-    # off the nodes the interpolated elastic modes give the exact evaluation's margins (where the evaluation has
-    # them: a design excluded as resonant or against the paper condition reports no margin)
+    assert m["resonant"][:, 1].all() and not m["feasible"][:, 1].any()
+    # around the default design (f_s = 0.3 Hz, I_x/I_t = 0.717): the map's feasibility is the exact evaluation's
+    # at every point checked, and where feasible the interpolated elastic modes give its margins (measured:
+    # within 2e-3 bins, the paper margins within 3e-4)
+    r0 = 0.95 + 0.34
+    r0 /= 1.46 + 0.34
+    m = design_space_map(cfg, [1.46, 1.46], spin_range=[0.28, 0.32], ratios=[r0 - 0.02, r0 + 0.02], points=[5, 9],
+                         nodes=[4, 4])
+    assert 0 < m["feasible"].sum() < m["feasible"].size       # both kinds of points
     compared = 0
-    for i, j in ((1, 0), (3, 2), (2, 0), (1, 2), (3, 0), (4, 2), (0, 0)):
+    for i, j in ((0, 0), (0, 3), (1, 4), (2, 2), (2, 6), (3, 3), (4, 2), (4, 5), (4, 8)):
         ev = evaluate_design(cfg, DesignPoint(m["spin_rate_hz"][i], (m["inertia_C_x_kg_m2"][j], 1.46, 1.46)))
         assert ev.package["ratio"] == pytest.approx(m["ratio"][j], rel=1e-12)
-        if not ev.feasible:
-            continue
-        assert m["paper_margin_bins"][i, j] == pytest.approx(ev.paper_margin_bins, abs=2e-3)
-        assert m["margin_bins"][i, j] == pytest.approx(ev.margin_bins, abs=0.05)
-        compared += 1
-    assert compared >= 2
+        assert bool(m["feasible"][i, j]) == ev.feasible, (i, j, ev.violations)
+        if ev.feasible:
+            assert m["paper_margin_bins"][i, j] == pytest.approx(ev.paper_margin_bins, abs=2e-3)
+            assert m["margin_bins"][i, j] == pytest.approx(ev.margin_bins, abs=0.05)
+            compared += 1
+    assert compared >= 4
     # C's I_x for a ratio, against the package inertia summed by hand: I_x = I_Cx + 0.34, I_t = 1.46 + 0.34
     assert inertia_for_ratio(cfg, 0.5, [1.46, 1.46]) == pytest.approx(0.5 * 1.80 - 0.34, abs=1e-9)
 
 
+# Slow; in the default suite, the report's design step confirms its design with a fall and its budget
+# (tests/test_report.py, the reduced report).
+@pytest.mark.slow
 def test_design_command_json_confirms_with_a_fall_and_its_budget(tmp_path, capsys):
     f = tmp_path / "c.yaml"
     f.write_text(SMALL + "simulation: {duration_s: 15.0}\ngravity: {spin_angles: 32, capsule: {n_nodes: 2000}}\n")

@@ -117,6 +117,10 @@ def test_modes_scan_matches_the_linear_analysis_and_resumes(tmp_path, capsys):
     assert json.loads(cap.out)["cases"] == out["cases"]
 
 
+# Slow; in the default suite,
+# tests/test_campaign.py::test_short_campaign_recovers_eta_identically_on_1_and_2_workers_and_resumes runs the same
+# engine on 1 and 2 workers.
+@pytest.mark.slow
 def test_scan_results_identical_with_one_and_two_workers():
     cfg = load_config()
     _, sw = scan_sweep(cfg, ["release.spin_rate_hz=0.25:0.35:3"])
@@ -155,6 +159,10 @@ def test_the_design_section_does_not_change_a_case_key():
     assert sweeps.config_hash(c) != sweeps.config_hash(a)
 
 
+# Slow; in the default suite,
+# tests/test_scan.py::test_a_budget_case_with_a_record_too_short_is_refused_in_its_result runs the budget measure
+# and tests/test_scan.py::test_simulate_measure_is_the_simulate_analysis checks a measure against its analysis.
+@pytest.mark.slow
 def test_budget_measure_is_the_budget_analysis(tmp_path, capsys):
     text = "simulation: {duration_s: 10.0}\ngravity: {spin_angles: 32, capsule: {n_nodes: 2000}}\n"
     f = tmp_path / "c.yaml"

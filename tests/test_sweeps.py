@@ -344,6 +344,9 @@ def test_identical_proof_masses_without_offsets_give_no_differential_signal():
 
 
 # ---------------------------------------------------------------------------------------------- boundary
+# Slow; in the default suite, tests/test_sweeps.py::test_sweep_command_writes_outputs_and_finds_the_cm_tolerance
+# finds a sweep's boundary.
+@pytest.mark.slow
 def test_rate_error_boundary_agrees_with_bisection_on_single_simulations():
     """A's CM offset along x only: the response grows with the rate error (no centrifugal step at zero
     rate); the end-of-scale is put inside the grid; the sweep's pass/fail boundary must bracket the
@@ -384,6 +387,10 @@ def _strip(out):
                        for k, v in out.items()}, sort_keys=True)
 
 
+# Slow; in the default suite,
+# tests/test_campaign.py::test_short_campaign_recovers_eta_identically_on_1_and_2_workers_and_resumes runs the same
+# engine on 1 and 2 workers.
+@pytest.mark.slow
 def test_results_bit_identical_with_one_and_two_workers(one_worker_run):
     _, one = one_worker_run
     two = sweeps.run_sweeps(base_text(), _small_sweeps(), workers=2, progress=None)
@@ -408,6 +415,10 @@ def test_existing_cluster_by_scheduler_address(one_worker_run):
     assert _strip(there) == _strip(one)
 
 
+# Slow; the default suite's resume checks:
+# tests/test_store_faults.py::test_ctrl_c_during_a_sweep_is_one_line_exit_130_and_the_rerun_resumes and
+# tests/test_campaign.py::test_short_campaign_recovers_eta_identically_on_1_and_2_workers_and_resumes.
+@pytest.mark.slow
 def test_resume_runs_only_missing_cases_and_gives_the_same_results(one_worker_run, tmp_path):
     _, ref = one_worker_run
     todo = _small_sweeps()
@@ -434,6 +445,10 @@ def test_resume_runs_only_missing_cases_and_gives_the_same_results(one_worker_ru
     assert msgs == ["sweep: 6/6 cases done (6 from the store), 0 to run"] and _strip(again) == _strip(ref)
 
 
+# Slow; in the default suite,
+# tests/test_campaign.py::test_short_campaign_recovers_eta_identically_on_1_and_2_workers_and_resumes checks that a
+# resume from the store gives the first run's results.
+@pytest.mark.slow
 def test_store_records_are_what_a_resume_returns(tmp_path):
     sw = sweeps.grid_sweep("rate", {"rate_error_deg_s": [0.2]}, seed=1)
     (rec,) = sweeps.run_cases(base_text(), sw.cases, workers=1, store=tmp_path, progress=None)

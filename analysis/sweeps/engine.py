@@ -29,6 +29,7 @@ import dask
 import numpy as np
 from distributed import Client, LocalCluster, WorkerPlugin, as_completed
 
+from eptest_drake.atomic import pid_alive
 from eptest_drake.progress import advance
 from eptest_drake.systems import forces_kernel
 
@@ -105,16 +106,6 @@ def _sigint_ignored():
         signal.signal(signal.SIGINT, old)
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 def _scratch_dir(store: Optional[Path]) -> Path:
     """Dask's local directory for a local cluster: ``<store>/.dask-scratch-<pid>`` (inside ``--out`` for the
     commands' default stores; a killed run's is removed here), else a private ``eptest-drake-dask-*``
@@ -123,7 +114,7 @@ def _scratch_dir(store: Optional[Path]) -> Path:
         return Path(tempfile.mkdtemp(prefix="eptest-drake-dask-"))
     for old in Path(store).glob(".dask-scratch-*"):
         pid = old.name.rsplit("-", 1)[-1]
-        if pid.isdigit() and not _pid_alive(int(pid)) and old.is_dir() and not old.is_symlink():
+        if pid.isdigit() and not pid_alive(int(pid)) and old.is_dir() and not old.is_symlink():
             shutil.rmtree(old, ignore_errors=True)
     d = Path(store) / f".dask-scratch-{os.getpid()}"
     if d.is_symlink():

@@ -161,16 +161,6 @@ def _entries(root: Path):
     return out
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 class ReplaceTogether:
     """Replace the outputs ``names`` of one run in ``out`` together with its ``config.yaml``.
 
@@ -200,7 +190,7 @@ class ReplaceTogether:
         try:
             for old in self.out.glob(".eptest-previous-*"):
                 pid = old.name.rsplit("-", 1)[-1]
-                if old.is_dir() and not old.is_symlink() and pid.isdigit() and not _pid_alive(int(pid)):
+                if old.is_dir() and not old.is_symlink() and pid.isdigit() and not atomic.pid_alive(int(pid)):
                     self._restore(old)
             self._check()
             self._set_aside()

@@ -94,16 +94,11 @@ def validate_map(g) -> None:
     if m.enabled and map_grid_size(g) > MAX_MAP_POINTS:
         raise ConfigError(f"gravity.map.spacing_m: {m.spacing_m:g} m gives {map_grid_size(g)} grid points, more than "
                           f"{MAX_MAP_POINTS}; use a coarser spacing")
-    mo = m.max_series_order
-    if isinstance(mo, bool) or not isinstance(mo, int) or not g.max_order <= mo <= MAX_WALL_SERIES_ORDER:
-        raise ConfigError(f"gravity.map.max_series_order: must be an integer in [gravity.max_order = {g.max_order}, "
-                          f"{MAX_WALL_SERIES_ORDER}], got {mo!r}")
+    _integer_in("gravity.map.max_series_order", m.max_series_order, g.max_order, MAX_WALL_SERIES_ORDER,
+                f"gravity.max_order = {g.max_order}")
     if not (isinstance(m.series_tolerance, (int, float)) and 1e-12 <= m.series_tolerance < 1):
         raise ConfigError(f"gravity.map.series_tolerance: must be in [1e-12, 1), got {m.series_tolerance}")
-    bn = m.brute_force_nodes
-    if isinstance(bn, bool) or not isinstance(bn, int) or not 2 <= bn <= MAX_BRUTE_FORCE_NODES:
-        raise ConfigError(f"gravity.map.brute_force_nodes: must be an integer in [2, {MAX_BRUTE_FORCE_NODES}], "
-                          f"got {bn!r}")
+    _integer_in("gravity.map.brute_force_nodes", m.brute_force_nodes, 2, MAX_BRUTE_FORCE_NODES)
     e = m.envelope
     if e.kind not in ENVELOPES:
         raise ConfigError(f"gravity.map.envelope.kind: must be {' or '.join(ENVELOPES)}, got {e.kind!r}")
@@ -250,3 +245,9 @@ def validate_compensation(cfg, lumps) -> None:
         if d <= reach:
             raise ConfigError(f"{f}: reaches the detector's path ({d:.4g} m from it; the proof masses' bounding "
                               f"radius is {reach:.4g} m)")
+
+
+def _integer_in(field: str, v, lo: int, hi: int, lo_text: str | None = None) -> None:
+    """Raise :class:`ConfigError` naming ``field`` unless ``v`` is an integer (not a bool) in [lo, hi]."""
+    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+        raise ConfigError(f"{field}: must be an integer in [{lo_text or lo}, {hi}], got {v!r}")
