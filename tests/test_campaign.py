@@ -266,6 +266,13 @@ def test_campaign_command_json_and_refusals(tmp_path, capsys):
     assert len(out["falls"]) == 2 and {"eta_estimate", "eta_uncertainty"} <= set(out["falls"][0])
     assert {"eta_estimate", "eta_uncertainty"} <= set(out["combined"])
     assert out["eta_95"] > 0 and "falls_needed_for_goal" in out
+    # the Q that sets the Brownian level at f_s gives back the JSON's own Brownian level (textbook S_a)
+    from eptest_drake.model.constants import BOLTZMANN
+
+    nz, q = out["noise"], out["noise"]["quality_factors"]["brownian_at_fs"]
+    for P, T in zip("AB", load_config(text=f.read_text()).noise.temperature_K):
+        level = math.sqrt(4 * BOLTZMANN * T * q["omega0_rad_s"] / (q["mass_kg"][P] * q[P]))
+        assert level == pytest.approx(nz[f"thermal_{P}_m_s2_per_rthz_at_fs"], rel=1e-9)
     for name in ("campaign.json", "campaign.csv", "fig_campaign_eta.png", "fig_campaign_sensitivity.png",
                  "fig_noise_asd.png"):
         assert (tmp_path / "o" / name).stat().st_size > 0

@@ -128,3 +128,90 @@ def test_docs_quote_the_model_numbers():
             f"{m['readout_m_s2'][0]:.3g} m/s²/√Hz and each proof mass's Brownian part {m['thermal_A_m_s2'][0]:.3g} "
             f"m/s²/√Hz") in doc
     assert m["thermal_A_m_s2"][0] == m["thermal_B_m_s2"][0]
+
+
+def _damped_rest_eigenvalues(det):
+    """The eigenvalues (12,) of the damped 18-coordinate rest model's state matrix [[0, I], [−M⁻¹K, −M⁻¹D]]
+    (one per pair, ascending |λ|), the damping D assembled here from each suspension's own 6×6 law."""
+    import scipy.linalg
+
+    from eptest_drake.model.rest_modes import _rest_matrices
+    from eptest_drake.model.suspension import suspension_damping
+
+    K, M, _ = _rest_matrices(det)
+    D = np.zeros((18, 18))
+    for j, s in ((1, det.suspension_A), (2, det.suspension_B)):
+        D6, P = suspension_damping(s), slice(6 * j, 6 * j + 6)
+        D[P, P] += D6
+        D[:6, :6] += D6
+        D[P, :6] -= D6
+        D[:6, P] -= D6
+    Minv = scipy.linalg.inv(M)
+    A = np.block([[np.zeros((18, 18)), np.eye(18)], [-Minv @ K, -Minv @ D]])
+    lam = np.linalg.eigvals(A)
+    lam = lam[lam.imag > 1e-3]
+    return lam[np.argsort(np.abs(lam))]
+
+
+@pytest.mark.parametrize("q", [2.0e3, 7.0e7])
+def test_effective_q_of_each_mode_against_the_damped_eigenvalues(q):
+    """The effective Q of each elastic mode under the stiffness-proportional damping (reported 1/(β ω_k), and the
+    modal damping the springs apply) against an independent computation: Q = |λ|/(2|Re λ|) from the eigenvalues
+    of the damped rest model's state matrix.  Q = 2e3 to 1e-6 relative; the default 7e7 (Re λ ≈ 1e-7 1/s
+    against eigenvalues up to 300 1/s) to 1e-3."""
+    from eptest_drake.model.noise import effective_quality_factors
+
+    cfg = load_config(text=f"noise: {{quality_factor: [{q}, {q}]}}\n")          # noise off: Q stated all the same
+    eq = effective_quality_factors(cfg)
+    lam = _damped_rest_eigenvalues(instrument_config(load_config(
+        text=f"noise: {{active: true, quality_factor: [{q}, {q}]}}\n")).detector)
+    Q_eig = np.abs(lam) / (2.0 * np.abs(lam.real))
+    rtol = 1e-6 if q < 1e4 else 1e-3
+    np.testing.assert_allclose([m["q"] for m in eq["modes"]], Q_eig, rtol=rtol)
+    np.testing.assert_allclose([m["q_springs"] for m in eq["modes"]], Q_eig, rtol=rtol)
+    np.testing.assert_allclose([m["frequency_hz"] for m in eq["modes"]], np.abs(lam) / (2 * np.pi), rtol=1e-9)
+    assert eq["modes"][0]["q"] == pytest.approx(q, rel=rtol) and eq["configured"]["A"] == q
+    # structural: the loss angle 1/Q at every mode; the springs still apply β K
+    st = effective_quality_factors(load_config(text=f"noise: {{loss: structural, quality_factor: [{q}, {q}]}}\n"))
+    assert all(m["q"] == q for m in st["modes"])
+    np.testing.assert_allclose([m["q_springs"] for m in st["modes"]], Q_eig, rtol=rtol)
+
+
+@pytest.mark.parametrize("loss", ["viscous", "structural"])
+def test_brownian_q_gives_back_the_model_level(loss):
+    """The Q that sets the Brownian level at f_s (computed from each proof mass's own modes on a fixed case) in the
+    textbook S_F = 4 k_B T m ω0/Q (as an acceleration, S_a = 4 k_B T ω0/(m Q), ω0 the accelerometer's) gives back
+    the noise model's Brownian level of A and B (its linear solve through the static compliance) to 1e-9; the
+    configured Q in the same formula at ω_1 falls short by the reported ratio."""
+    from eptest_drake.model.constants import BOLTZMANN
+    from eptest_drake.model.noise import accelerometer_omega0_sq, effective_quality_factors
+
+    cfg = load_config(text=f"noise: {{active: true, loss: {loss}, temperature_K: [4.2, 6.0], "
+                           f"quality_factor: [7.0e7, 3.0e7]}}\n")
+    eq = effective_quality_factors(cfg)
+    m = differential_noise_asd(instrument_config(cfg), [0.3])
+    w0 = np.sqrt(accelerometer_omega0_sq(instrument_config(cfg))[0])
+    assert eq["brownian_at_fs"]["omega0_rad_s"] == pytest.approx(w0, rel=1e-12)
+    for i, P in enumerate("AB"):
+        T, mass = cfg.noise.temperature_K[i], getattr(cfg.detector, P).mass_kg
+        level = np.sqrt(4.0 * BOLTZMANN * T * w0 / (mass * eq["brownian_at_fs"][P]))
+        assert level == pytest.approx(m[f"thermal_{P}_m_s2"][0], rel=1e-9)
+    w1 = 2 * np.pi * differential_mode_hz(cfg)
+    textbook = np.sqrt(4.0 * BOLTZMANN * 4.2 * w1 / (cfg.detector.A.mass_kg * 7.0e7))
+    assert eq["level_ratio_configured_q"] == pytest.approx(m["thermal_A_m_s2"][0] / textbook, rel=1e-9)
+
+
+def test_docs_quote_the_effective_q():
+    """docs/noise.md's effective Q numbers are the model's, recomputed (:func:`effective_quality_factors`)."""
+    from eptest_drake.model.noise import effective_quality_factors
+
+    doc = " ".join((Path(__file__).resolve().parent.parent / "docs" / "noise.md").read_text(encoding="utf-8").split())
+    r = effective_quality_factors(load_config())
+    m = r["modes"]
+    assert (f"With the defaults: Q = {r['configured']['A']:.3g} at f_1 = {r['configured']['mode_hz']:.5g} Hz; the "
+            f"second mode ({m[1]['frequency_hz']:.4g} Hz) has Q = {m[1]['q']:.3g}, the highest "
+            f"({m[-1]['frequency_hz']:.4g} Hz) {m[-1]['q']:.3g}; the Q that sets the Brownian level at f_s is "
+            f"{r['brownian_at_fs']['A']:.3g} for each proof mass (ω0/2π = "
+            f"{r['brownian_at_fs']['omega0_rad_s'] / (2 * np.pi):.4g} Hz). The configured Q in the textbook "
+            f"formula at ω_1 gives a level {r['level_ratio_configured_q']:.2g} times below the model's") in doc
+    assert r["brownian_at_fs"]["A"] == pytest.approx(r["brownian_at_fs"]["B"], rel=1e-6)   # A: its 1 µm CM offset

@@ -31,13 +31,14 @@ import math
 import numpy as np
 
 from eptest_drake.model.constants import BOLTZMANN
-from eptest_drake.model.rest_modes import rest_elastic_frequencies
+from eptest_drake.model.rest_modes import _spatial_mass, rest_elastic_frequencies, rest_modal_damping
 from eptest_drake.model.constants import STANDARD_GRAVITY
 from eptest_drake.model.sensor import electrode_point, static_compliance
 from eptest_drake.model.suspension import suspension_stiffness
 from eptest_drake.schema.sections import Config
 
-__all__ = ["accelerometer_omega0_sq", "differential_noise_asd", "instrument_config", "differential_mode_hz", "damping_beta", "thermal_force_psd", "PROOF_MASSES"]
+__all__ = ["accelerometer_omega0_sq", "differential_noise_asd", "instrument_config", "differential_mode_hz", "damping_beta",
+           "thermal_force_psd", "effective_quality_factors", "PROOF_MASSES"]
 
 PROOF_MASSES = ("A", "B")
 
@@ -145,3 +146,73 @@ def differential_noise_asd(cfg, f_hz) -> dict:
     out["total_g"] = out["total_m_s2"] / STANDARD_GRAVITY
     return out
 
+
+
+def _active(cfg: Config) -> Config:
+    """``cfg`` with ``noise.active`` on (the damping the noise section implies), a copy when it was off."""
+    if cfg.noise.active:
+        return cfg
+    out = copy.deepcopy(cfg)
+    out.noise.active = True
+    return out
+
+
+def _brownian_q_modal(cfg: Config, P: str, f_hz: float, w0: float) -> float:
+    """The Q that puts P's Brownian reading at f_hz through the textbook one-oscillator law, computed from P's
+    own modes on a fixed case (K_P φ = ω² M_P φ, φᵀ M_P φ = 1): below the modes the reading's PSD is
+    Σ_k (r·φ_k)² 4 k_B T β_P / ω_k² (× f_1/f structural), the accelerometer's ω0⁴ makes it an acceleration,
+    and Q = 4 k_B T ω0 / (m S_a)."""
+    rb, susp = getattr(cfg.detector, P), getattr(cfg.detector, f"suspension_{P}")
+    K, L = suspension_stiffness(susp), np.linalg.cholesky(_spatial_mass(rb))
+    w2, V = np.linalg.eigh(np.linalg.solve(L, np.linalg.solve(L, K).T))     # L⁻¹ K L⁻ᵀ (K symmetric)
+    phi = np.linalg.solve(L.T, V)                            # M-orthonormal mode shapes (6, 6)
+    e = electrode_point(susp.attachment_points_m, cfg.sensor.lever_arm_m)
+    a = np.array([0.0, 1.0, 0.0])
+    r = np.concatenate([a, np.cross(e, a)])
+    shape = 1.0 if cfg.noise.loss == "viscous" else differential_mode_hz(cfg) / float(f_hz)
+    T = float(cfg.noise.temperature_K[PROOF_MASSES.index(P)])
+    S_y = shape * float(np.sum((r @ phi) ** 2 * 4.0 * BOLTZMANN * T * damping_beta(cfg)[P] / w2))
+    return 4.0 * BOLTZMANN * T * w0 / (float(rb.mass_kg) * w0 ** 4 * S_y)
+
+
+def effective_quality_factors(cfg: Config, f_hz: float = None) -> dict:
+    """The Q the noise section's loss gives each elastic mode at rest, and the Q that sets the Brownian level at
+    the signal frequency, beside the configured one (``docs/noise.md``; the damping of ``noise.active``, also when
+    it is off).
+
+    Returns ``{"configured": {"A", "B", "mode_hz"}`` (``noise.quality_factor``, the Q of the mode f_1 [Hz]),
+    ``"modes": [{"frequency_hz", "q", "q_springs", "label"}]`` (12, ascending: ``q`` the loss law's Q of the mode
+    — 1/(β ω_k) viscous, 1/φ structural — and ``q_springs`` the Q the time-domain springs apply, 1/(2 ζ_k) from
+    the modal damping of β K), ``"brownian_at_fs": {"A", "B", "f_hz", "omega0_rad_s", "mass_kg": {"A", "B"}}``
+    (the Q for which the textbook one-oscillator law S_a = 4 k_B T ω0/(m Q), with the proof mass's m and the
+    accelerometer's ω0, gives the model's Brownian acceleration PSD of P at ``f_hz``, default ``release.spin_rate_hz``),
+    ``"level_ratio_configured_q"`` (the model's Brownian ASD of A over the textbook's with the configured Q at
+    ω_1: how far the quoted Q is from the one that acts)}.
+
+    Source: stiffness-proportional damping D = β K gives mode k the damping ratio β ω_k/2, Q_k = 1/(β ω_k)
+    (textbook Rayleigh damping); the Brownian level through P's modes on a fixed case below resonance
+    (fluctuation-dissipation, module docstring) against the textbook single-oscillator S_F = 4 k_B T m ω0/Q.
+    Tested in: tests/test_noise.py::test_effective_q_of_each_mode_against_the_damped_eigenvalues,
+    tests/test_noise.py::test_brownian_q_gives_back_the_model_level
+    """
+    c = _active(cfg)
+    f_s = float(cfg.release.spin_rate_hz if f_hz is None else f_hz)
+    f, zeta, labels = rest_modal_damping(instrument_config(c).detector)
+    beta = damping_beta(c)
+    structural = c.noise.loss == "structural"
+    Qc = {P: float(c.noise.quality_factor[i]) for i, P in enumerate(PROOF_MASSES)}
+    modes = []
+    for fk, zk, lab in zip(f, zeta, labels):
+        P = lab.rsplit("_", 1)[1]                            # the suspension that dissipates most of it
+        modes.append({"frequency_hz": float(fk), "label": lab, "q_springs": float(0.5 / zk),
+                      "q": Qc[P] if structural else float(1.0 / (beta[P] * 2.0 * math.pi * fk))})
+    w0sq = accelerometer_omega0_sq(instrument_config(c))[0]
+    w0 = math.sqrt(w0sq)
+    brown = {P: _brownian_q_modal(c, P, f_s, w0) for P in PROOF_MASSES}
+    m = {P: float(getattr(c.detector, P).mass_kg) for P in PROOF_MASSES}
+    w1 = 2.0 * math.pi * differential_mode_hz(c)
+    textbook_A = math.sqrt(4.0 * BOLTZMANN * float(c.noise.temperature_K[0]) * w1 / (m["A"] * Qc["A"]))
+    level_A = math.sqrt(4.0 * BOLTZMANN * float(c.noise.temperature_K[0]) * w0 / (m["A"] * brown["A"]))
+    return {"configured": {**Qc, "mode_hz": differential_mode_hz(c)}, "modes": modes,
+            "brownian_at_fs": {**brown, "f_hz": f_s, "omega0_rad_s": w0, "mass_kg": m},
+            "level_ratio_configured_q": level_A / textbook_A}

@@ -40,7 +40,7 @@ from eptest_drake.analysis.linear_analysis import linear_analysis
 from eptest_drake.analysis.sweeps.cases import effective_config
 from eptest_drake.config import Config, ConfigError, dump_config, intermediate_axis_message, validate
 from eptest_drake.model.noise import instrument_config
-from eptest_drake.model.noise import differential_noise_asd
+from eptest_drake.model.noise import differential_noise_asd, effective_quality_factors
 
 from .. import jsonio
 from ..outputs import atomic_open
@@ -125,7 +125,7 @@ def compute(cfg: Config, *, noise: bool = True, workers: Optional[int] = None, s
     ``noise``), writing nothing but the falls' store (``store``: a directory, None: no store) and return
     ``{"falls": [{"index", "seed", "hash", "eta_estimate", "eta_uncertainty", ..., "draws"}], "reference",
     "combined", "systematic", "statistical", "eta_95", "eta_95_vs_n", "falls_needed_for_goal", "goal_eta",
-    "noise": {...}, "n_falls", "store", "files"}``."""
+    "noise": {..., "quality_factors"}, "n_falls", "store", "files"}``."""
     sweeps.check_workers(workers)
     check_record(cfg)
     store = Path(store) / CAMPAIGN_VERSION if store is not None else None
@@ -156,6 +156,8 @@ def compute(cfg: Config, *, noise: bool = True, workers: Optional[int] = None, s
                         "total_g_per_rthz_at_fs": float(asd["total_g"][0]),
                         "readout_m_s2_per_rthz_at_fs": float(asd["readout_m_s2"][0]),
                         "thermal_A_m_s2_per_rthz_at_fs": float(asd["thermal_A_m_s2"][0]),
-                        "thermal_B_m_s2_per_rthz_at_fs": float(asd["thermal_B_m_s2"][0])},
+                        "thermal_B_m_s2_per_rthz_at_fs": float(asd["thermal_B_m_s2"][0]),
+                        # the configured Q (of f_1), each elastic mode's and the one that sets the Brownian level
+                        "quality_factors": effective_quality_factors(base, f_s)},
               "store": None if store is None else str(store), "files": []}
     return result
