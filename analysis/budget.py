@@ -16,7 +16,12 @@ along W's vertical, so η_equiv = a / g_local), with its uncertainty σ and a st
    once the release rate error tilts the spin axis by θ_v, closed form −3kΔx sin θ_v/g
    (:mod:`eptest_drake.model.earth_tilt`); zero at a release whose rate error is horizontal (the default);
 6. ``noise``: σ_η of the EP fit for readout noise of ASD s [m/√Hz] on each electrode channel, by Monte Carlo of
-   the sensor's own noise through the estimator on the η = 0 fall, beside the single-line bound.
+   the sensor's own noise through the estimator on the η = 0 fall, beside the single-line bound;
+7. ``common_mode``: the common-mode accelerations at f_s (the capsule's pull on the case relative to the proof
+   masses, the residual drag) times the detector's common-mode-to-differential transfer, nominal and its 95 %
+   over the ``common_mode.mismatch`` draws (:mod:`.common_mode`; a magnitude, counted as |Σ others| + it); the
+   ``common_mode`` section holds the transfer, the Diagram's measurement of it at f_s (one more fall, a force
+   on the case) and the matching each mismatch needs.
 
 The simulated terms' σ combine the fit's σ (the noise at f_s, :func:`~eptest_drake.analysis.ep_estimate.
 estimate_eta`) with their numerical error, the change of the term when the integrator step is halved (all three
@@ -62,6 +67,7 @@ from .budget_terms import (  # noqa: F401  (re-exported: the budget's closed for
 )
 from .budget_releases import PHASE_OFFSETS_DEG, over_releases, tilt_requirement
 from .capsule_path import max_release_speed, path_term
+from .common_mode import common_mode_budget, diagram_transfer
 from .ep_estimate import estimate_eta, noise_sigma_mc
 from .fall import run_fall
 from .fall_analysis import analyse_record, precession_line_hz, record_length_refusal
@@ -82,8 +88,8 @@ def _phased(cfg, offset_deg: float):
 
 def totals(terms: list, goal: float, rel: dict = None) -> dict:
     """The budget's totals from its ``terms`` (:func:`~eptest_drake.analysis.budget_terms.make_term` records,
-    keyed as :data:`TERM_KEYS`): ``total_eta`` (signed sum of the capsule term of larger magnitude, dynamics and
-    Earth's gradient's two parts), ``total_sigma_eta`` (their σ and the noise σ in quadrature), ``total_upper_95_eta``
+    keyed as :data:`TERM_KEYS`): ``total_eta`` (signed sum of the capsule term of larger magnitude, dynamics,
+    Earth's gradient's two parts and the common-mode term's magnitude), ``total_sigma_eta`` (their σ and the noise σ in quadrature), ``total_upper_95_eta``
     (|total| + 1.96 σ; with ``rel``, :func:`~.budget_releases.over_releases`, the 95 % quantile of the systematic
     sum over the releases + 1.96 σ, beside ``total_95_over_releases_eta``, ``nominal_total_upper_95_eta`` and the
     ``binding_term``), ``ok`` (that bound below ``goal``), the worst-case ``total_linear_eta`` (Σ |η̂| + σ_noise)
@@ -94,8 +100,7 @@ def totals(terms: list, goal: float, rel: dict = None) -> dict:
     """
     t = {x["key"]: x for x in terms}
     caps = max((t["capsule_engine"], t["capsule_diagram"]), key=lambda x: abs(x["eta_equiv"]))
-    syst = [caps, t["dynamics"], t["earth_gradient"]] + ([t["earth_gradient_tilt"]] if "earth_gradient_tilt" in t
-                                                         else [])
+    syst = [caps, t["dynamics"], t["earth_gradient"]] + [t[k] for k in ("earth_gradient_tilt", "common_mode") if k in t]
     noise = t["noise"]["sigma_eta"]
     total = float(sum(x["eta_equiv"] for x in syst))
     sig_key = "sigma_eta_fit_and_numerical" if rel is not None else "sigma_eta"
@@ -103,7 +108,9 @@ def totals(terms: list, goal: float, rel: dict = None) -> dict:
     upper = abs(total) + Z95 * sigma
     out = {}
     if rel is not None:          # the systematic sum at every drawn release: its 95 % quantile decides
-        per = np.sum([rel["values"][x["key"]] for x in syst], axis=0)
+        per = np.sum([rel["values"][x["key"]] for x in syst if x["key"] != "common_mode"], axis=0)
+        if "common_mode" in t:   # a magnitude at independent mismatch draws: added to the others' magnitude
+            per = np.abs(per) + rel["values"]["common_mode"]
         q95 = float(np.quantile(np.abs(per), 0.95))
         out = {"nominal_total_eta": total, "nominal_total_upper_95_eta": upper,
                "total_95_over_releases_eta": q95, "total_max_over_releases_eta": float(np.abs(per).max()),
@@ -250,7 +257,16 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
         make_term("noise", "sensor noise (1 σ)", sigma_noise_eta, gl,
                   f"white readout noise {s:g} m/√Hz per channel, window hann2, T = {T:g} s", sigma=sigma_noise_eta),
     ]
-    rel = over_releases(cfg, terms, E_ph, gl)
+    progress("budget: common-mode rejection (closed form, its mismatch draws, one fall with a force on the case)")
+    cm = common_mode_budget(cfg, gl, cfg.budget.release_draws)
+    cm_diagram = diagram_transfer(cfg, reference=E["record"])
+    cm.update({"diagram_cmrr_at_fs": abs(cm_diagram["transfer"][0]),
+               "diagram_transfer_at_fs": [cm_diagram["transfer"][0].real, cm_diagram["transfer"][0].imag]})
+    terms.append(make_term("common_mode", "common mode: the case's capsule pull and residual drag through the A/B "
+                           "mismatch (nominal detector)", cm["eta_equiv"], gl,
+                           "|T(f_s)| (m_C/M case pull + drag), T the closed-form common-mode transfer; 95 % over the "
+                           "common_mode.mismatch draws in eta_95_over_releases", sigma=0.0))
+    rel = over_releases(cfg, terms, E_ph, gl, mismatch_values=cm.pop("values"))
     tot = totals(terms, cfg.budget.eta_goal, rel)
     # the largest tolerable noise: q95 + 1.96 √(σ_syst² + σ_n²) = goal (q95: the systematic total's 95 % over the
     # releases); the fit adapts its nuisance lines to what it sees, so σ_η is not linear in the ASD: a few
@@ -271,8 +287,8 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
     # for: the goal less the 95 % upper bound of the other terms (over the releases)
     t = {x["key"]: x for x in terms}
     oth = ("dynamics", "earth_gradient", "earth_gradient_tilt")
-    per = np.sum([rel["values"][k] for k in oth], axis=0)
-    others = float(np.quantile(np.abs(per), 0.95)) + Z95 * float(np.sqrt(
+    per = np.abs(np.sum([rel["values"][k] for k in oth], axis=0)) + rel["values"]["common_mode"]
+    others = float(np.quantile(per, 0.95)) + Z95 * float(np.sqrt(
         sum(t[k]["sigma_eta_fit_and_numerical"] ** 2 for k in oth) + sigma_noise_eta ** 2))
     goal = cfg.budget.eta_goal
     ec = E["capsule"]
@@ -307,5 +323,5 @@ def error_budget(cfg, gravity_result: dict, progress=lambda m: None, modes=None)
         "earth_gradient_closed_form": {**earth_cf, "eta_equiv": earth_cf["accel_m_s2"] / gl},
         "max_sensor_noise_m_per_rthz": float(s_max), "g_local_m_s2": gl,
         "noise_sigma_eta_at_max": float(sig_at_max), "noise_eta_per_asd_single_line": naive_eta_per_asd,
-        "response_y_m_per_m_s2": resp_y, "capsule_path": capsule_path,
+        "response_y_m_per_m_s2": resp_y, "capsule_path": capsule_path, "common_mode": cm,
     }

@@ -113,13 +113,14 @@ def distribution_summary(values: np.ndarray) -> dict:
 SIMULATED = {"capsule_diagram": "capsule", "dynamics": "dynamics", "earth_gradient": "earth"}
 
 
-def over_releases(cfg, terms: list, E_ph: list, gl: float) -> dict:
+def over_releases(cfg, terms: list, E_ph: list, gl: float, mismatch_values=None) -> dict:
     """Every budget term over the release distribution (module docstring), in place: each term gains
     ``nominal_release_eta`` and :func:`distribution_summary`'s keys, and its ``sigma_eta`` becomes at least its
     spread over the releases; Earth's term becomes its phase-independent part and ``earth_gradient_tilt`` its
     release-tilt part.  ``E_ph``: the budget's estimates at the phases :data:`PHASE_OFFSETS_DEG`; ``gl`` the
-    local gravity [m/s²].  Returns ``{"summary", "tilt_closed_form", "draws", "values"}`` (``values``: key →
-    (n,) the term at each draw).
+    local gravity [m/s²]; ``mismatch_values``: the ``common_mode`` term's |η| (n,) at its own draws of the
+    mismatch distributions (independent of the releases; :mod:`.common_mode`).  Returns ``{"summary",
+    "tilt_closed_form", "draws", "values"}`` (``values``: key → (n,) the term at each draw).
 
     Tested in: tests/test_release_tilt.py::test_release_surrogate_against_a_full_fall_at_another_release
     """
@@ -146,6 +147,8 @@ def over_releases(cfg, terms: list, E_ph: list, gl: float) -> dict:
             t[key]["harmonic_eta"] = dict(zip(("a0", "a1_cos", "b1_sin"), coeffs))
     for key in ("capsule_engine", "noise"):          # not release-dependent in this model (stated)
         values[key] = np.full(n, t[key]["eta_equiv"])
+    if "common_mode" in t:                           # over the mismatch draws, not the releases
+        values["common_mode"] = np.asarray(mismatch_values, float).reshape(n)
     for key, x in t.items():
         x["sigma_eta_fit_and_numerical"] = x["sigma_eta"]
         x["nominal_release_eta"] = x["eta_equiv"]
@@ -158,6 +161,9 @@ def over_releases(cfg, terms: list, E_ph: list, gl: float) -> dict:
         x["release_model"] = ("first harmonic in the spin phase and the rate-error direction, linear in the rate "
                               "error" + (" and in the axial CM separation" if key == "earth_gradient_tilt" else "")
                               if x["n_falls"] else "not release-dependent in this model")
+    if "common_mode" in t:
+        t["common_mode"]["release_model"] = ("not release-dependent; its distribution is over the common_mode."
+                                             "mismatch draws (|eta|, a magnitude: the drag's phase is unknown)")
     if cfg.estimator.gradient_template:
         t["earth_gradient_tilt"]["release_model"] += ("; over the releases: the 95 % bound of what the estimator's "
                                                       "gradient template leaves (estimator.gradient_template)")

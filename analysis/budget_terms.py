@@ -22,7 +22,8 @@ __all__ = ["leakage_factor", "noise_sigma_amplitude", "earth_gradient_estimate",
            "make_term", "TERM_KEYS", "Z95"]
 
 #: The budget's terms, in their JSON order (``terms[i].key``).
-TERM_KEYS = ("capsule_engine", "capsule_diagram", "dynamics", "earth_gradient", "earth_gradient_tilt", "noise")
+TERM_KEYS = ("capsule_engine", "capsule_diagram", "dynamics", "earth_gradient", "earth_gradient_tilt", "noise",
+             "common_mode")
 
 
 def g_local(altitude_m: float) -> float:

@@ -26,6 +26,7 @@ from eptest_drake.validation.common import (
 from eptest_drake.shapes.arguments import nonnegative, positive, validate_proof_mass, vector
 from eptest_drake.validation.capsule import check_path, validate_capsule_detail, validate_compensation, validate_map, validate_motion
 from eptest_drake.validation.noise import validate_campaign, validate_noise
+from eptest_drake.validation.common_mode import validate_common_mode
 from eptest_drake.validation.keys import check_keys
 from eptest_drake.model.package import package_mass_properties
 from eptest_drake.model.rest_modes import rest_elastic_frequencies
@@ -295,6 +296,7 @@ def _validate(cfg: Config, sweep_case: bool) -> None:
     validate_plausibility(cfg, case_axes, sweep_case)
     f_modes = rest_elastic_frequencies(d)
     validate_noise(cfg, f_modes)
+    validate_common_mode(cfg)
     if not sweep_case:
         r = max(bounding_radius(pm, f"detector.{n}.shape") for n, pm in pair_proof_masses(d).items())
         validate_campaign(cfg, lumps, r, case_axes, 2 * math.pi * MAX_SPIN_FRACTION * float(np.min(f_modes)))

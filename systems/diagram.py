@@ -58,6 +58,7 @@ from eptest_drake.shapes import body_from_config, sphere, stretched
 from .capacitive_sensor import CapacitiveSensor, readout_noise
 from .capsule_gravity import add_capsule_gravity
 from .capsule_motion_source import capsule_pose_trajectory
+from .case_force import add_case_force
 from .detector_forces import DetectorForces, detector_forces_layout, spring_laws, tidal_bodies
 from .earth_gradient import EarthGravityGradient, second_moments_about_origin
 from .ep_violation import EpViolation, local_gravity
@@ -215,7 +216,7 @@ class FallDiagram:
 
 def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, include_capsule_gravity=None,
                        include_earth_gradient=None, proof_mass_joint: str = "rpy", lumps=None,
-                       force_path: str = "lean", springs: Optional[str] = None) -> FallDiagram:
+                       force_path: str = "lean", springs: Optional[str] = None, case_force=None) -> FallDiagram:
     """Assemble plant + MultipoleGravity + EpViolation + EarthGravityGradient + CapacitiveSensor into one Diagram.
 
     Options default to ``cfg.simulation`` (``gravity_order``, ``include_capsule_gravity``,
@@ -225,7 +226,9 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
     the springs from the joint coordinates, capsule gravity, Earth's tidal field and the EP force as generalized
     forces, one Python call per derivative) or ``"reference"`` (Drake's bushings in the plant, MultipoleGravity,
     EpViolation and EarthGravityGradient through a spatial-force multiplexer); ``springs``: ``"joint"`` or
-    ``"bushing"`` (default: the path's own; the lean path can keep Drake's bushings, e.g. to compare).  The
+    ``"bushing"`` (default: the path's own; the lean path can keep Drake's bushings, e.g. to compare);
+    ``case_force``: ``(t_s (n,), F_W (n, 3))``, an external force on the case C [N] in W at Co (lean path only:
+    :func:`~eptest_drake.systems.case_force.add_case_force`, how a common-mode acceleration is injected).  The
     Diagram has no input ports; its output ports are :data:`OUTPUT_PORTS` (``gravity_per_order`` only with capsule
     gravity).
     Every LeafSystem is a TemplateSystem, so ``diagram.ToAutoDiffXd()`` works (linearisation).
@@ -254,6 +257,8 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
 
     if force_path not in FORCE_PATHS:
         raise ValueError(f"force_path: must be one of {FORCE_PATHS}, got {force_path!r}")
+    if case_force is not None and force_path != "lean":
+        raise ValueError("case_force: only the lean force path applies a force on the case")
     springs = ("joint" if force_path == "lean" else "bushing") if springs is None else springs
     if force_path == "reference" and springs != "bushing":
         raise ValueError("force_path='reference' applies the springs with Drake's bushings (springs='bushing')")
@@ -306,6 +311,8 @@ def build_fall_diagram(cfg: Config, *, gravity_order: Optional[int] = None, incl
         gen = forces.get_generalized_forces_output_port()
         if cfg.noise.active:
             gen = add_thermal_force(builder, dp, icfg, nsamp, sim.sample_rate_hz, icfg.sensor.noise_seed, gen)
+        if case_force is not None:
+            gen = add_case_force(builder, dp, case_force[0], case_force[1], gen)
         builder.Connect(gen, plant.get_applied_generalized_force_input_port())
         ep = forces
     else:

@@ -147,7 +147,7 @@ def test_budget_short_fall_is_consistent():
     from eptest_drake.analysis.budget_releases import release_draws, template_residual, term_over_releases
 
     caps = max(t[0], t[1], key=lambda x: abs(x["eta_equiv"]))
-    syst = [caps, k["dynamics"], k["earth_gradient"], k["earth_gradient_tilt"]]
+    syst = [caps, k["dynamics"], k["earth_gradient"], k["earth_gradient_tilt"], k["common_mode"]]
     total = sum(x["eta_equiv"] for x in syst)
     sigma = np.sqrt(sum(x["sigma_eta_fit_and_numerical"] ** 2 for x in syst) + k["noise"]["sigma_eta"] ** 2)
     assert b["total_eta"] == pytest.approx(total, rel=1e-12)
@@ -159,6 +159,17 @@ def test_budget_short_fall_is_consistent():
         cfg, tuple(caps["harmonic_eta"][q] for q in ("a0", "a1_cos", "b1_sin")), d))
     raw = term_over_releases(cfg, (0.0, h["a1_cos"], h["b1_sin"]), d, tilt=True)
     per = per + (1.959964 * template_residual(cfg, raw, d) if cfg.estimator.gradient_template else raw)
+    # the common-mode term: |T| (m_C/M case pull + drag) at its own mismatch draws, added to the others' magnitude
+    from eptest_drake.analysis.common_mode import case_pull, mismatch_draws
+    from eptest_drake.model.common_mode import common_mode_transfer
+
+    a_cm = case_pull(cfg)["common_mode_g"] + cfg.common_mode.drag_g
+    cm = np.array([abs(common_mode_transfer(cfg, [0.3], m)[0]) for m in mismatch_draws(cfg, cfg.budget.release_draws)])
+    cm = cm * a_cm * 9.80665 / b["g_local_m_s2"]
+    assert k["common_mode"]["eta_95_over_releases"] == pytest.approx(float(np.quantile(cm, 0.95)), rel=1e-9)
+    assert k["common_mode"]["eta_equiv"] == pytest.approx(b["common_mode"]["cmrr_at_fs"] * a_cm * 9.80665
+                                                          / b["g_local_m_s2"], rel=1e-12)
+    per = np.abs(per) + cm
     assert k["earth_gradient_tilt"]["without_template"]["eta_95_over_releases"] == pytest.approx(
         float(np.quantile(np.abs(raw), 0.95)), rel=1e-9)
     assert b["total_95_over_releases_eta"] == pytest.approx(float(np.quantile(np.abs(per), 0.95)), rel=1e-6)

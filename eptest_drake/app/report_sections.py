@@ -205,6 +205,20 @@ def budget_section(page: Page, b: dict) -> None:
            f"the magnitudes): {fmt(b['total_linear_eta'])}. Largest white readout noise that fits in what the goal "
            f"leaves: {fmt(b['max_sensor_noise_m_per_rthz'])} m/√Hz. Closed-form upper bound of the "
            f"Earth-gradient term: {fmt(b['earth_gradient_closed_form']['eta_equiv'])} (η).")
+    cm = b.get("common_mode")
+    if cm:
+        page.p(f"Common-mode rejection at f_s: the differential output per unit common-mode output |T| = "
+               f"{fmt(cm['cmrr_at_fs'])} (a rejection of {fmt(cm['rejection'])}; GiZero quotes "
+               f"{fmt(cm['reference_cmrr'])}), measured in the Diagram with a force on the case "
+               f"{fmt(cm['diagram_cmrr_at_fs'])}.  Common-mode accelerations: the capsule's pull on the case "
+               f"relative to the proof masses {fmt(cm['case_pull_g'])} g (× m_C/M: {fmt(cm['case_pull_common_mode_g'])} "
+               f"g) and the residual drag {fmt(cm['drag_g'])} g (an assumption); the term {fmt(cm['eta_equiv'])} (η) "
+               f"for the configured detector, {fmt(cm['eta_95'])} at 95 % over the mismatch draws (allocation "
+               f"{fmt(cm['allocation_eta'])}).")
+        page.table(["B-vs-A mismatch", "unit", "|∂T/∂δ| at f_s", "95 % of the configured spread",
+                    "allowed alone for the allocation"],
+                   [[r["name"], r["unit"], fmt(r["dT_ddelta"]), fmt(r["spread_95"]), fmt(r["allowed"])]
+                    for r in cm["requirements"]])
     for w in b.get("warnings", []):
         page.p(f"Warning: {w}")
     page.p(f"What each line of the η = 0 fall would leak into a plain {b['leakage_window']}-windowed lock-in at f_s "

@@ -39,6 +39,14 @@ def verdict(results: dict) -> dict:
     reqs = [_req("systematic + statistical eta at 95 %", eta95, goal, eta95 < goal, "1",
                  "budget (95 % over the releases) + campaign (statistical part)"),
             _req("budget: upper bound over the releases", b["total_upper_95_eta"], goal, b["ok"], "1", "budget")]
+    cm = b.get("common_mode")
+    if cm:
+        reqs.append(_req("common mode: the term's 95 % over the mismatch draws", cm["eta_95"], cm["allocation_eta"],
+                         cm["eta_95"] < cm["allocation_eta"], "1", "budget (common_mode)"))
+        for r in cm["requirements"]:
+            if r["allowed"] is not None:     # the B-vs-A matching the allocation allows, one mismatch at a time
+                reqs.append(_req(f"common mode: B-vs-A {r['name']} mismatch (95 %)", r["spread_95"], r["allowed"],
+                                 r["spread_95"] < r["allowed"], r["unit"], "budget (common_mode.mismatch)"))
     if cp:
         reqs.append(_req(f"campaign: eta_95 of {falls} falls", cp["eta_95"], goal, cp["eta_95"] < goal, "1",
                          "campaign"))

@@ -27,6 +27,7 @@ from eptest_drake.schema.capsule import (
 )
 from eptest_drake.schema.budget import BudgetConfig, EstimatorConfig
 from eptest_drake.schema.noise import AttitudeKnowledgeConfig, CampaignConfig, DistributionConfig, NoiseConfig
+from eptest_drake.schema.common_mode import CommonModeConfig, MismatchConfig
 
 __all__ = [
     "ConfigError", "PointMassConfig", "CapConfig", "RingConfig", "CapsuleConfig", "AllowedVolumeConfig", "MapConfig",
@@ -36,7 +37,7 @@ __all__ = [
     "SimulationConfig", "ModesConfig", "BudgetConfig", "EstimatorConfig", "SweepConfig", "LimitsConfig", "DesignConfig", "Config",
     "SimulatorConfig", "NoiseConfig", "CampaignConfig", "DistributionConfig", "AttitudeKnowledgeConfig",
     "default_config", "default_simulator_config", "pair_proof_masses", "SPECTRAL_WINDOWS", "RELEASE_SPRINGS", "INTEGRATION_SCHEMES",
-    "FIXED_STEP_ONLY_SCHEMES", "MAX_COMBINATION_LINES", "NUM_ELASTIC_MODES",
+    "FIXED_STEP_ONLY_SCHEMES", "MAX_COMBINATION_LINES", "NUM_ELASTIC_MODES", "CommonModeConfig", "MismatchConfig",
 ]
 
 
@@ -450,6 +451,7 @@ class Config:
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     campaign: CampaignConfig = field(default_factory=CampaignConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    common_mode: CommonModeConfig = field(default_factory=CommonModeConfig)
 
 
 def default_config() -> Config:
