@@ -26,7 +26,8 @@ import numpy as np
 from eptest_drake.capsule import capsule_lumps
 from eptest_drake.engines.gravity import capsule_field, ordered_gravity
 from eptest_drake.model.common_mode import (MISMATCH_NAMES, RELATIVE_MISMATCHES, common_mode_transfer,
-                                            mismatch_sensitivities)
+                                            mismatch_sensitivities, mismatched_b, reading_compliance)
+from eptest_drake.model.noise import instrument_config
 from eptest_drake.model.constants import STANDARD_GRAVITY
 from eptest_drake.model.harmonics import harmonic_amplitudes
 from eptest_drake.systems.diagram import build_fall_diagram, gravity_bodies
@@ -84,12 +85,13 @@ def mismatch_draws(cfg, n: int) -> list:
     return out
 
 
-def _spread_95(d, dim: int = 1, rng_n: int = 20000) -> float:
-    """The 95 % quantile of |δ| of one mismatch distribution, of the norm of ``dim`` independent draws (the CM:
-    3), by a seeded sample."""
+def _spread_95(d, dim: int = 1, n: int = 200_000) -> float:
+    """The 95 % quantile of |δ| of one mismatch distribution (``fixed``, ``normal``, ``uniform`` as
+    :func:`draw`), of the norm of ``dim`` independent draws (the CM: 3), by a seeded sample of ``n``."""
     rng = np.random.default_rng(0)
-    v = np.array([[draw(rng, d) for _ in range(dim)] for _ in range(rng_n)])
-    return float(np.quantile(np.linalg.norm(v, axis=1), 0.95))
+    x = {"fixed": lambda: np.zeros((n, dim)), "normal": lambda: rng.standard_normal((n, dim)),
+         "uniform": lambda: rng.uniform(-1.0, 1.0, (n, dim))}[d.kind]()
+    return float(np.quantile(np.linalg.norm(float(d.mean) + float(d.width) * x, axis=1), 0.95))
 
 
 def common_mode_budget(cfg, gl: float, n_draws: int) -> dict:
@@ -111,7 +113,11 @@ def common_mode_budget(cfg, gl: float, n_draws: int) -> dict:
     a_cm = pull["common_mode_g"] + float(c.drag_g)
     to_eta = STANDARD_GRAVITY / gl
     draws = mismatch_draws(cfg, n_draws)
-    values = np.array([abs(complex(common_mode_transfer(cfg, [f_s], d)[0])) * a_cm * to_eta for d in draws])
+    icfg = instrument_config(cfg)
+    cA = reading_compliance(icfg.detector.A, icfg.detector.suspension_A, icfg.sensor.lever_arm_m, [f_s])[0]
+    cB = np.array([gain * reading_compliance(rb, s, lever, [f_s])[0]
+                   for rb, s, lever, gain in (mismatched_b(cfg, d) for d in draws)])
+    values = np.abs((cA - cB) / (0.5 * (cA + cB))) * a_cm * to_eta       # T at each draw, as common_mode_transfer
     sens = mismatch_sensitivities(cfg, f_s)
     alloc_g = float(c.allocation_eta) / to_eta
     reqs = []

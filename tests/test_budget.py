@@ -273,7 +273,7 @@ def test_the_page_check_reads_its_rows_and_compares_to_the_digits_quoted():
     """The checker behind the slow page test: every table row of docs/budget.md that names a field is read, and a
     value agrees with a quote only when it rounds to it."""
     rows = dict(_field_rows(BUDGET_PAGE))
-    assert len(rows) >= 20 and rows["total_upper_95_eta"] == "9.14e-16" and rows["terms[5].eta_equiv"] == "0"
+    assert len(rows) >= 20 and rows["total_upper_95_eta"] == "1.49e-15" and rows["terms[5].eta_equiv"] == "0"
     assert _as_quoted(2.3720380808e-16, "2.37e-16") and not _as_quoted(2.3649e-16, "2.37e-16")
     assert _as_quoted(-6.01995, "-6.0") and not _as_quoted(-6.06, "-6.0")
     assert _as_quoted(718.4257, "718") and _as_quoted(0.0, "0") and not _as_quoted(1e-30, "0")

@@ -101,7 +101,8 @@ def common_mode_transfer(cfg, f_hz, mismatch: dict | None = None) -> np.ndarray:
     """
     icfg = instrument_config(cfg)
     cA = reading_compliance(icfg.detector.A, icfg.detector.suspension_A, icfg.sensor.lever_arm_m, f_hz)
-    cB = reading_compliance(*mismatched_b(cfg, mismatch)[:3], f_hz, gain=mismatched_b(cfg, mismatch)[3])
+    rb, s, lever, gain = mismatched_b(cfg, mismatch)
+    cB = reading_compliance(rb, s, lever, f_hz, gain=gain)
     return (cA - cB) / (0.5 * (cA + cB))
 
 
