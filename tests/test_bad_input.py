@@ -140,6 +140,15 @@ REVIEW_INPUTS = [
     ("gravity: {capsule: {rings: [{mass_kg: 10, z_m: 0, radius_m: 7.5}]}}", "gravity.capsule.rings[0].radius_m"),
     ("sweep: {rate_error_deg_s: [" + ", ".join(["0.1"] * 1001) + "]}", "sweep.rate_error_deg_s"),
     ("sweep: {inertia_scale_Cx: [" + ", ".join(["1.0"] * 30000) + "]}", "sweep.inertia_scale_Cx"),
+    ("common_mode: {drag_g: -1.0e-12}", "common_mode.drag_g"),
+    ("common_mode: {drag_g: .nan}", "common_mode.drag_g"),
+    ("common_mode: {allocation_eta: 0}", "common_mode.allocation_eta"),
+    ("common_mode: {seed: -3}", "common_mode.seed"),
+    ("common_mode: {mismatch: {gain: {kind: rayleigh, width: 1.0e-4}}}", "common_mode.mismatch.gain.kind"),
+    ("common_mode: {mismatch: {mass: {kind: normal, width: -1.0e-4}}}", "common_mode.mismatch.mass.width"),
+    ("common_mode: {mismatch: {torsion_stiffness: {kind: uniform, mean: 0.3, width: 0.3}}}",
+     "common_mode.mismatch.torsion_stiffness"),
+    ("common_mode: {mismatch: {cm_offset_m: {kind: normal, width: 0.01}}}", "common_mode.mismatch.cm_offset_m"),
 ]
 
 

@@ -30,3 +30,20 @@ def test_verdict_met_only_when_every_requirement_is():
     assert v["met"] and not v["unmet_requirements"] and v["binding_term"] == "statistical"
     v = verdict(_results(tilt95=1e-15, stat_eta95=1e-15, paper=False))
     assert not v["met"] and v["unmet_requirements"][0]["name"].startswith("commensurability")
+
+
+def test_verdict_lists_the_common_mode_matching_requirements():
+    """With the budget's common-mode section, the term's 95 % against its allocation and each mismatch's 95 %
+    spread against the mismatch that alone takes the allocation are requirements (a zero-sensitivity mismatch,
+    allowed null, is none); one too wide is unmet."""
+    r = _results(tilt95=1e-15, stat_eta95=1e-15)
+    reqs = [{"name": "torsion_stiffness", "unit": "1", "spread_95": 2e-4, "allowed": 6e-4},
+            {"name": "damping", "unit": "1", "spread_95": 2e-2, "allowed": None},
+            {"name": "cm_offset_m", "unit": "m", "spread_95": 5e-5, "allowed": 4e-5}]
+    r["budget"]["common_mode"] = {"eta_95": 8e-16, "allocation_eta": 1e-15, "requirements": reqs}
+    v = verdict(r)
+    cm = [x for x in v["requirements"] if x["name"].startswith("common mode")]
+    assert [(x["value"], x["limit"], x["met"]) for x in cm] == [(8e-16, 1e-15, True), (2e-4, 6e-4, True),
+                                                                 (5e-5, 4e-5, False)]
+    assert [x["name"] for x in v["unmet_requirements"]] == ["common mode: B-vs-A cm_offset_m mismatch (95 %)"]
+    assert cm[2]["unit"] == "m" and not v["met"]
