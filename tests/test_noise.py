@@ -215,3 +215,41 @@ def test_docs_quote_the_effective_q():
             f"{r['brownian_at_fs']['omega0_rad_s'] / (2 * np.pi):.4g} Hz). The configured Q in the textbook "
             f"formula at ω_1 gives a level {r['level_ratio_configured_q']:.2g} times below the model's") in doc
     assert r["brownian_at_fs"]["A"] == pytest.approx(r["brownian_at_fs"]["B"], rel=1e-6)   # A: its 1 µm CM offset
+
+
+def test_noise_command_json(tmp_path, capsys):
+    """``noise --json`` (no fall): the readout, Brownian and total levels at f_s as the model's (the total their
+    quadrature sum, 1e-12), the Q that sets the Brownian level giving back each proof mass's level through the
+    textbook law (1e-9), each mode's Q = Q_1 f_1/f_k (the stiffness-proportional law, 1e-9), the configured Q
+    beside them, its files; a bad noise field is refused in one line with exit 2."""
+    import json
+    import math
+
+    from eptest_drake.app.cli import main
+    from eptest_drake.model.constants import BOLTZMANN
+
+    assert main(["--out", str(tmp_path / "o"), "--json", "-q", "noise"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    cfg = load_config()
+    assert out["noise_active"] is False and out["f_s_hz"] == cfg.release.spin_rate_hz
+    m = differential_noise_asd(instrument_config(load_config(text="noise: {active: true}\n")), [0.3])
+    assert out["thermal_A_m_s2_per_rthz_at_fs"] == pytest.approx(m["thermal_A_m_s2"][0], rel=1e-12)
+    assert out["total_m_s2_per_rthz_at_fs"] == pytest.approx(math.sqrt(
+        out["readout_m_s2_per_rthz_at_fs"] ** 2 + out["thermal_A_m_s2_per_rthz_at_fs"] ** 2
+        + out["thermal_B_m_s2_per_rthz_at_fs"] ** 2), rel=1e-12)
+    q = out["quality_factors"]
+    for P, T in zip("AB", cfg.noise.temperature_K):
+        b = q["brownian_at_fs"]
+        level = math.sqrt(4 * BOLTZMANN * T * b["omega0_rad_s"] / (b["mass_kg"][P] * b[P]))
+        assert level == pytest.approx(out[f"thermal_{P}_m_s2_per_rthz_at_fs"], rel=1e-9)
+    assert q["configured"]["A"] == cfg.noise.quality_factor[0]
+    f1 = q["configured"]["mode_hz"]
+    for mode in q["modes"]:
+        P = mode["label"][-1]
+        assert mode["q"] == pytest.approx(q["configured"][P] * f1 / mode["frequency_hz"], rel=1e-9)
+    assert (tmp_path / "o" / "noise.json").stat().st_size > 0 and (tmp_path / "o" / "fig_noise_asd.png").stat().st_size > 0
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("noise: {quality_factor: [1.0, 1.0]}\n")
+    assert main(["--config", str(bad), "--out", str(tmp_path / "b"), "noise"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: noise.quality_factor") and not (tmp_path / "b").exists()

@@ -4,7 +4,8 @@
 
 Commands: ``config`` (print the effective configuration), ``gravity`` (Figures 4/5 and the ordered gravity
 tables), ``similarity`` (Table 1, Figure 6, derived proof-mass requirements), ``modes`` (Figure 9, precession,
-commensurability), ``simulate`` (Figures 10-12, the EP estimate), ``campaign`` (N noisy falls: the η a
+commensurability), ``simulate`` (Figures 10-12, the EP estimate), ``noise`` (the noise model at f_s and the Q
+as it acts), ``campaign`` (N noisy falls: the η a
 campaign reaches at 95 % and the falls the goal needs), ``sweep`` (release tolerances on Dask; with
 ``--param PATH=START:STOP:N`` a scan of any numeric config field), ``design`` (the spin rate and package
 inertia that maximise the commensurability margin), ``report`` (the main job: everything, one HTML/Markdown
@@ -78,6 +79,10 @@ def _cmd_simulate(cfg, out, args):
 
 def _cmd_budget(cfg, out, args):
     return _load(".commands.budget").run(cfg, out, progress=_progress)
+
+
+def _cmd_noise(cfg, out, args):
+    return _load(".commands.noise").run(cfg, out, progress=_progress)
 
 
 def _cmd_sweep(cfg, out, args):
@@ -170,6 +175,9 @@ _COMMAND_HELP = {
                  "peaks.json"),
     "budget": ("error budget at the signal frequency, each term in g and as eta",
                "budget.json, budget.csv, fig_budget.png, fig_tilt_requirement.png"),
+    "noise": ("the instrument's noise model at f_s (readout, Brownian force of each proof mass) and the Q as it "
+              "acts: each elastic mode's and the one that sets the Brownian level, beside the configured one",
+              "noise.json, fig_noise_asd.png"),
     "sweep": ("release-tolerance sweeps on Dask (grid and Monte Carlo), resumable; with --param a scan of any "
               "numeric config fields measured by the named analyses (its files: scan.*)",
               "sweeps.json, sweeps.csv, sweep_rate_error.png, sweep_cm_offset.png, sweep_inertia_ratio.png, "
@@ -292,9 +300,9 @@ def _parser() -> argparse.ArgumentParser:
 _COMMANDS = {"config": _cmd_config, "gravity": _cmd_gravity, "similarity": _cmd_similarity,
              "modes": _cmd_modes, "simulate": _cmd_simulate, "budget": _cmd_budget, "sweep": _cmd_sweep,
              "report": _cmd_report, "golden": _cmd_golden, "bench": _cmd_bench, "design": _cmd_design,
-             "campaign": _cmd_campaign}
+             "campaign": _cmd_campaign, "noise": _cmd_noise}
 #: commands that write files in --out (the others print only)
-_WRITES = ("gravity", "similarity", "modes", "simulate", "budget", "sweep", "report", "design", "campaign")
+_WRITES = ("gravity", "similarity", "modes", "simulate", "budget", "sweep", "report", "design", "campaign", "noise")
 
 
 def _apply_options(cfg, args):

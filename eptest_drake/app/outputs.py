@@ -120,6 +120,7 @@ OUTPUTS = {
                  "fig_noise_asd.png"),
     "design": ("fig_design_space.png", "fig_design_cuts.png", "design.json", "design.csv", "design_space.csv",
                "design_config.yaml"),
+    "noise": ("noise.json", "fig_noise_asd.png"),
 }
 #: The report's own files and its sub-directories (one per analysis, each holding that command's outputs).
 REPORT_FILES = ("report.html", "report.md", "report.json", "animation.html", "config.yaml")

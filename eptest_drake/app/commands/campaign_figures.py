@@ -105,8 +105,8 @@ def draw_noise_asd(ax, icfg, noisy=None, clean=None) -> None:
     ax.set_ylabel(r"acceleration ASD [g/$\sqrt{\mathrm{Hz}}$]")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7)
-    ax.set_title("Differential channel: noise model (valid below the 3 Hz torsion) and one fall's noise",
-                 fontsize=10)
+    ax.set_title("Differential channel: noise model (valid below the 3 Hz torsion)"
+                 + (" and one fall's noise" if noisy is not None and clean is not None else ""), fontsize=10)
 
 
 def campaign_figures(res: dict, icfg, out: Path, noisy=None, clean=None) -> list:
