@@ -287,3 +287,18 @@ def test_torsion_mismatch_moves_the_28s_capsule_term_as_the_transfer_says():
             f"reading) {_sci(channel, 3)} (0.1 %)") in doc
     assert (f"δT(0) = {_sci(dT0, 3)} times the pull itself, reads {_sci(static, 2)}: the share "
             f"({pull['mass_ratio']:g}) is most of the difference") in doc
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("extra, mismatch", [
+    ("detector: {B: {mass_kg: 1.001}}\n", {"mass": 1e-3}),
+    ("detector: {suspension_B: {spring_stiffness_N_per_m: [45045.0, 35035.0, 35035.0]}}\n",
+     {"spring_stiffness": 1e-3})])
+def test_mismatch_transfer_against_28s_diagram_falls(extra, mismatch):
+    """Two more points of the Monte Carlo's closed form against full 28 s falls with a force on the case: B's mass
+    and B's springs 1e-3 above A's; T measured in the Diagram against T of the same mismatch in the closed form
+    applied to the nominal configuration, to 1 %."""
+    cfg = load_config(text=extra)
+    got = diagram_transfer(cfg)["transfer"][0].real
+    assert got == pytest.approx(common_mode_transfer(load_config(), [0.3], mismatch)[0].real, rel=0.01)
+    assert got == pytest.approx(common_mode_transfer(cfg, [0.3])[0].real, rel=0.01)
