@@ -71,6 +71,11 @@ def test_budget_and_modes_tables_match_json(report):
     rows = _table_after(md, "## Error budget at the signal frequency")
     for row, t in zip(rows, b["terms"]):
         assert row[0] == t["term"] and float(row[1]) == pytest.approx(t["eta_equiv"], rel=1e-3, abs=1e-300)
+    cm = b["common_mode"]                  # the common-mode section: each mismatch's sensitivity and allowance
+    rows = _table_after(md, "Common-mode rejection at f_s")
+    assert [r[0] for r in rows] == [r["name"] for r in cm["requirements"]]
+    for row, r in zip(rows, cm["requirements"]):
+        assert float(row[2]) == pytest.approx(r["dT_ddelta"], rel=1e-3, abs=1e-300)
     m = json.loads((report / "modes" / "modes.json").read_text())
     rows = _table_after(md, "## Detector modes")
     assert [r[1] for r in rows[:len(m["modes"])]] == [x["label"] for x in m["modes"]]
