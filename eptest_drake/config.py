@@ -26,6 +26,7 @@ from eptest_drake.validation.common import (
 from eptest_drake.shapes.arguments import nonnegative, positive, validate_proof_mass, vector
 from eptest_drake.validation.capsule import check_path, validate_capsule_detail, validate_compensation, validate_map, validate_motion
 from eptest_drake.validation.noise import validate_campaign, validate_noise
+from eptest_drake.validation.tolerances import validate_tolerances
 from eptest_drake.validation.keys import check_keys
 from eptest_drake.model.package import package_mass_properties
 from eptest_drake.model.rest_modes import rest_elastic_frequencies
@@ -292,6 +293,7 @@ def _validate(cfg: Config, sweep_case: bool) -> None:
         raise ConfigError(f"budget.release_draws: must be an integer in [20, {MAX_RELEASE_DRAWS}] (the 95 % quantile "
                           f"over the releases needs draws; each costs a few microseconds), got {n!r}")
     _validate_sweep(cfg)
+    validate_tolerances(cfg)
     validate_plausibility(cfg, case_axes, sweep_case)
     f_modes = rest_elastic_frequencies(d)
     validate_noise(cfg, f_modes)

@@ -25,7 +25,7 @@ from eptest_drake.schema.capsule import (
     MapConfig,
     RingConfig,
 )
-from eptest_drake.schema.budget import BudgetConfig, EstimatorConfig
+from eptest_drake.schema.budget import BudgetConfig, EstimatorConfig, ToleranceConfig, TolerancesConfig
 from eptest_drake.schema.noise import AttitudeKnowledgeConfig, CampaignConfig, DistributionConfig, NoiseConfig
 
 __all__ = [
@@ -33,7 +33,7 @@ __all__ = [
     "CompensationCandidateConfig", "CompensationConfig", "CapsuleMotionConfig", "MOTION_PROFILES", "ShapeConfig", "ProofMassConfig", "ProofMassBodyConfig",
     "GravityConfig",
     "RigidBodyConfig", "SuspensionConfig", "DetectorConfig", "ReleaseConfig", "SensorConfig",
-    "SimulationConfig", "ModesConfig", "BudgetConfig", "EstimatorConfig", "SweepConfig", "LimitsConfig", "DesignConfig", "Config",
+    "SimulationConfig", "ModesConfig", "BudgetConfig", "EstimatorConfig", "ToleranceConfig", "TolerancesConfig", "SweepConfig", "LimitsConfig", "DesignConfig", "Config",
     "SimulatorConfig", "NoiseConfig", "CampaignConfig", "DistributionConfig", "AttitudeKnowledgeConfig",
     "default_config", "default_simulator_config", "pair_proof_masses", "SPECTRAL_WINDOWS", "RELEASE_SPRINGS", "INTEGRATION_SCHEMES",
     "FIXED_STEP_ONLY_SCHEMES", "MAX_COMBINATION_LINES", "NUM_ELASTIC_MODES",
@@ -450,6 +450,7 @@ class Config:
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     campaign: CampaignConfig = field(default_factory=CampaignConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    tolerances: TolerancesConfig = field(default_factory=TolerancesConfig)
 
 
 def default_config() -> Config:
