@@ -5,7 +5,8 @@
 Commands: ``config`` (print the effective configuration), ``gravity`` (Figures 4/5 and the ordered gravity
 tables), ``similarity`` (Table 1, Figure 6, derived proof-mass requirements), ``modes`` (Figure 9, precession,
 commensurability), ``simulate`` (Figures 10-12, the EP estimate), ``campaign`` (N noisy falls: the η a
-campaign reaches at 95 % and the falls the goal needs), ``sweep`` (release tolerances on Dask; with
+campaign reaches at 95 % and the falls the goal needs), ``tolerances`` (the release and construction
+tolerances jointly: sensitivities, interactions, Sobol' indices, joint limits), ``sweep`` (release tolerances on Dask; with
 ``--param PATH=START:STOP:N`` a scan of any numeric config field), ``design`` (the spin rate and package
 inertia that maximise the commensurability margin), ``report`` (the main job: everything, one HTML/Markdown
 page), ``golden`` (headline numbers vs the golden file), ``bench gravity|modes|simulate|sweep|map|campaign|startup``
@@ -90,6 +91,11 @@ def _cmd_sweep(cfg, out, args):
 def _cmd_campaign(cfg, out, args):
     return _load(".commands.campaign").run(cfg, out, noise=not args.no_noise, workers=args.workers, scheduler=args.scheduler,
                         progress=_progress)
+
+
+def _cmd_tolerances(cfg, out, args):
+    return _load(".commands.tolerances").run(cfg, out, workers=args.workers, scheduler=args.scheduler,
+                                              progress=_progress)
 
 
 def _cmd_design(cfg, out, args):
@@ -179,6 +185,9 @@ _COMMAND_HELP = {
                  "95 % against N and the falls the goal needs",
                  "campaign.json, campaign.csv, fig_campaign_eta.png, fig_campaign_sensitivity.png, fig_noise_asd.png, "
                  "campaign_store/"),
+    "tolerances": ("the release and construction tolerances jointly: each sensitivity of eta from full falls, "
+                   "the interactions, Sobol' indices (SALib), joint limits against the allocation beside the "
+                   "one-at-a-time limits (resumable, on Dask)", "tolerances.json, tolerances.csv, tolerances_store/"),
     "design": ("choose the spin rate and C's principal moments that maximise the commensurability margin, map "
                "the design space, confirm with a full fall and its budget",
                "fig_design_space.png, fig_design_cuts.png, design.json, design.csv, design_space.csv, "
@@ -262,7 +271,7 @@ def _parser() -> argparse.ArgumentParser:
     for name in ("campaign", "report"):
         sp[name].add_argument("--no-noise", action="store_true",
                               help="campaign falls without the instrument's noise (noise section off)")
-    for name in ("sweep", "report", "campaign"):
+    for name in ("sweep", "report", "campaign", "tolerances"):
         sp[name].add_argument("--workers", type=int, metavar="N", help="local Dask workers (default: cores)")
         sp[name].add_argument("--scheduler", metavar="ADDRESS", help="use an existing Dask scheduler instead")
     sp["sweep"].add_argument("--param", action="append", metavar="PATH=START:STOP:N",
@@ -292,9 +301,10 @@ def _parser() -> argparse.ArgumentParser:
 _COMMANDS = {"config": _cmd_config, "gravity": _cmd_gravity, "similarity": _cmd_similarity,
              "modes": _cmd_modes, "simulate": _cmd_simulate, "budget": _cmd_budget, "sweep": _cmd_sweep,
              "report": _cmd_report, "golden": _cmd_golden, "bench": _cmd_bench, "design": _cmd_design,
-             "campaign": _cmd_campaign}
+             "campaign": _cmd_campaign, "tolerances": _cmd_tolerances}
 #: commands that write files in --out (the others print only)
-_WRITES = ("gravity", "similarity", "modes", "simulate", "budget", "sweep", "report", "design", "campaign")
+_WRITES = ("gravity", "similarity", "modes", "simulate", "budget", "sweep", "report", "design", "campaign",
+           "tolerances")
 
 
 def _apply_options(cfg, args):

@@ -118,6 +118,7 @@ OUTPUTS = {
               "sweep_monte_carlo.png", "scan.png", "scan.json", "scan.csv"),
     "campaign": ("campaign.json", "campaign.csv", "fig_campaign_eta.png", "fig_campaign_sensitivity.png",
                  "fig_noise_asd.png"),
+    "tolerances": ("tolerances.json", "tolerances.csv"),
     "design": ("fig_design_space.png", "fig_design_cuts.png", "design.json", "design.csv", "design_space.csv",
                "design_config.yaml"),
 }

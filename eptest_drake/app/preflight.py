@@ -7,7 +7,8 @@ the configuration is loaded and before any work (one ``error:`` line, exit 2, no
 - ``simulate``, ``budget``, ``campaign``, ``report`` and ``golden``: a package with a precession line (not
   spinning about its intermediate principal axis);
 - ``budget``, ``report`` and ``golden``: a record long enough to tell λ from f_s for the budget; ``campaign``,
-  ``report`` and ``golden``: the same for the campaign's falls (the linear analysis, about a second, once).
+  ``report`` and ``golden``: the same for the campaign's falls (the linear analysis, about a second, once);
+- ``tolerances``: the same for its falls, and every tolerance's ±2h step within the valid configuration.
 """
 
 from __future__ import annotations
@@ -18,10 +19,11 @@ from eptest_drake.analysis.linear_analysis import linear_analysis
 from eptest_drake.config import Config, ConfigError, intermediate_axis_message, validate_sweep_grid
 
 from .commands.campaign import check_record as check_campaign_record
+from .commands.tolerances import check as check_tolerances
 
 __all__ = ["check", "config_warnings"]
 
-_PRECESSION = ("simulate", "budget", "campaign", "report", "golden")
+_PRECESSION = ("simulate", "budget", "campaign", "report", "golden", "tolerances")
 _BUDGET = ("budget", "report")
 _CAMPAIGN = ("campaign", "report", "golden")
 
@@ -45,6 +47,9 @@ def check(command: str, cfg: Config, scan: bool = False) -> None:
     msg = intermediate_axis_message(cfg)
     if msg:
         raise ConfigError(f"{msg}: a fall's lines and EP estimate need a precession line")
+    if command == "tolerances":
+        check_tolerances(cfg)
+        return
     if command not in _BUDGET + _CAMPAIGN:
         return
     la = linear_analysis(cfg)

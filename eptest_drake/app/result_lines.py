@@ -1,4 +1,4 @@
-"""The one human-readable result line that ``budget``, ``simulate`` and ``campaign`` print on stdout when
+"""The one human-readable result line that ``budget``, ``simulate``, ``campaign`` (and the table ``tolerances``) print on stdout when
 ``--json`` is not given (the numbers are the command's JSON fields, named in each function)."""
 
 __all__ = ["RESULT_LINES", "result_line"]
@@ -32,7 +32,14 @@ def _campaign(c: dict) -> str:
             + (f"{need} falls (95 % range {rng})" if need else "more falls than campaign.max_falls"))
 
 
-RESULT_LINES = {"budget": _budget, "simulate": _simulate, "campaign": _campaign}
+def _tolerances(t: dict) -> str:
+    """The table of :func:`eptest_drake.app.commands.tolerances.table` (every tolerance's JSON row)."""
+    from .commands.tolerances import table     # Deferred: only this command's result needs its module
+
+    return table(t)
+
+
+RESULT_LINES = {"budget": _budget, "simulate": _simulate, "campaign": _campaign, "tolerances": _tolerances}
 
 
 def result_line(command: str, result: dict):
