@@ -259,3 +259,20 @@ tolerances:
         v = {(a, b): fall({p0: a * k * h[0], p1: b * k * h[1]})["eta_estimate"] for a in (1, -1) for b in (1, -1)}
         four.append((v[1, 1] - v[1, -1] - v[-1, 1] + v[-1, -1]) / (4 * k * k * h[0] * h[1]))
     assert abs(four[0] / four[1] - 1) < 0.01 and abs(four[0] / d["H"][0, 1] - 1) < 0.01, (four, d["H"][0, 1])
+
+
+def test_docs_page_lists_the_default_tolerances():
+    """docs/tolerances.md's table of defaults is the schema's: every default path (the CM and release-position
+    components as one row each), its unit, kind and width."""
+    from pathlib import Path
+
+    page = (Path(__file__).resolve().parent.parent / "docs" / "tolerances.md").read_text(encoding="utf-8")
+    rows = {ln.split("|")[1].strip().strip("`").split("`")[0]: [c.strip() for c in ln.split("|")[2:5]]
+            for ln in page.splitlines() if ln.startswith("| `")}
+    for p in default_config().tolerances.parameters:
+        key = p.path if p.path in rows else p.path.rsplit("[", 1)[0] + "[0]"
+        assert key in rows, p.path
+        unit, kind, width = rows[key]
+        assert unit == unit_of(p.path) and kind == p.kind and float(width) == p.width, (p.path, rows[key])
+    cfg = default_config()
+    assert cfg.tolerances.allocation_eta == 0.5 * cfg.budget.eta_goal and "by default half the goal" in page
