@@ -132,16 +132,21 @@ def _tilt_mixed_closed_form(cfg) -> float:
 
 
 _TWO = """
-simulation: {duration_s: 10.0, include_capsule_gravity: false}
+simulation: {include_capsule_gravity: false}
 tolerances:
   parameters:
   - {path: "release.rate_error_rad_s[2]", width: 1.0e-3}
   - {path: "detector.A.p_BoBcm_B_m[0]", width: 1.0e-6}
   check_draws: 1
 """
-#: 10 s falls: the Earth-gradient part of the interaction (the falls with the gradient less those without)
-#: against the closed form; the closed form's own error against the Diagram is 1.8 % (docs/budget.md)
-TILT_TOL = 0.03
+#: The release-tilt interaction of 28 s falls against the closed form: measured 0.02 %; the closed form's own
+#: error against the Diagram is up to 1.8 % (docs/budget.md).  (On 10 s falls the estimate's unresolved lines
+#: make the interaction 7 times the closed form's, and the falls less the same falls without the gradient 4
+#: times: too short a record for this check.)
+TILT_TOL = 0.02
+#: The 95 % quantile of a product-dominated surrogate from the command's 2e5 draws (measured scatter 0.6 % at 1σ;
+#: with 2e4 draws 2 %, and one run 3.9 % off) against this test's 2e6: about 4σ.
+QUANTILE_TOL = 0.025
 
 
 def _strict(text):
@@ -151,11 +156,12 @@ def _strict(text):
 
 
 def test_tolerances_command_json_on_two_tolerances(tmp_path, capsys):
-    """``tolerances --json`` on two tolerances (10 s falls on 2 workers): strict JSON with the provenance of the
-    written config.yaml, a row per tolerance and the pair; SALib's indices against the closed forms of the JSON's
-    own surrogate; the joint and one-at-a-time limits meet the allocation on an independent sample; the
-    surrogate's check recomputed; the interaction's Earth-gradient part (4 more falls without the gradient)
-    against the closed form within :data:`TILT_TOL`; then the table from the store."""
+    """``tolerances --json`` on two tolerances (eleven 28 s falls, capsule gravity off, on 2 workers): strict JSON
+    with the provenance of the written config.yaml, a row per tolerance and the pair; SALib's indices against the
+    closed forms of the JSON's own surrogate; the joint and one-at-a-time limits meet the allocation on an
+    independent sample; the surrogate's check recomputed; the release tilt × A's axial CM offset interaction
+    against the closed form (written out here from the package's inertia) within :data:`TILT_TOL`; then the
+    table, from the store."""
     f = tmp_path / "two.yaml"
     f.write_text(_TWO)
     out = tmp_path / "out"
@@ -180,29 +186,21 @@ def test_tolerances_command_json_on_two_tolerances(tmp_path, capsys):
     V = V1 + V2 + V12
     assert abs(rows[0]["sobol_first"] - V1 / V) < SALIB_TOL and abs(rows[1]["sobol_total"] - (V2 + V12) / V) < SALIB_TOL
     A = r["allocation_eta"]
-    Z = np.random.default_rng(1234).standard_normal((400_000, 2))
+    Z = np.random.default_rng(1234).standard_normal((2_000_000, 2))
     surr = Quadratic(g, H)
     lim = np.array([t["joint_limit"] for t in rows])
-    assert abs(np.quantile(np.abs(surr(Z * lim)), 0.95) / A - 1) < 0.02
+    assert abs(np.quantile(np.abs(surr(Z * lim)), 0.95) / A - 1) < QUANTILE_TOL
     for i, t in enumerate(rows):
         dz = np.zeros_like(Z)
         dz[:, i] = Z[:, i] * t["one_at_a_time_limit"]
-        assert abs(np.quantile(np.abs(surr(dz)), 0.95) / A - 1) < 0.02
+        assert abs(np.quantile(np.abs(surr(dz)), 0.95) / A - 1) < QUANTILE_TOL
     (c,) = r["surrogate_check"]["draws"]
     dd = np.array([c["deltas"][p] for p in (t["path"] for t in rows)])
     assert math.isclose(c["eta_surrogate"], float(surr(dd[None])[0]), rel_tol=1e-9)
-    # the Earth-gradient part of the interaction: the same four falls without the gradient
-    cfg = load_config(text=_TWO + "\n")
-    cfg.simulation.include_earth_gradient = False
-    base = tolerance_base(cfg)
-    text = dump_config(base)
-    h = steps(base)
-    eta = {lab: tolerance_task({"config_yaml": text, "overrides": case_overrides(base, d), "seed": 0})["result"]
-           ["eta_estimate"] for lab, d in plan(base) if lab in ("nominal", (0, 1), (1, 1), ("pair", 0, 1))}
-    off = (eta[("pair", 0, 1)] - eta[(0, 1)] - eta[(1, 1)] + eta["nominal"]) / (h[0] * h[1])
     exact = _tilt_mixed_closed_form(load_config(text=_TWO))
     assert abs(x["tilt_closed_form_coefficient"] / exact - 1) < 1e-3
-    assert abs((x["coefficient"] - off) / exact - 1) < TILT_TOL, (x["coefficient"], off, exact)
+    assert abs(x["coefficient"] / exact - 1) < TILT_TOL, (x["coefficient"], exact)
+    assert r["gradient_tilt"]["paths"] == x["paths"] and abs(r["gradient_tilt"]["ratio"] - 1) < TILT_TOL
     assert main(["-q", "--config", str(f), "--out", str(out), "tolerances"]) == 0       # from the store
     table = capsys.readouterr().out
     for t in rows:

@@ -30,7 +30,8 @@ from typing import List, Optional, Tuple
 from filelock import FileLock, Timeout
 
 from eptest_drake.atomic import atomic_open, lock_file_path
-from eptest_drake.config import CampaignConfig, Config, DesignConfig, LimitsConfig, SweepConfig, dump_config
+from eptest_drake.config import (CampaignConfig, Config, DesignConfig, LimitsConfig, SweepConfig, TolerancesConfig,
+                                 dump_config)
 
 from .metrics import METRIC_VERSION, RESULT_KEYS, RUNNER_NAME
 
@@ -46,11 +47,12 @@ _FINGERPRINT_PACKAGES = ("eptest_drake.analysis", "eptest_drake", "eptest_drake.
 
 def config_hash(cfg: Config) -> str:
     """Hex SHA-256 (first 24 digits) of what determines a case's result: the effective configuration without
-    the sweep, design, resource-limit and campaign sections (grid sizes, design bounds, limits and a campaign's
+    the sweep, design, resource-limit, campaign and tolerances sections (grid sizes, design bounds, limits and a campaign's
     size do not change a case: a fall's draws are already in its configuration) and, without noise (no readout
     noise, ``noise.active`` false), without the case's noise seed; the metric settings it uses, :data:`~.metrics.METRIC_VERSION` and :func:`code_fingerprint`."""
     core = dataclasses.replace(cfg, sweep=SweepConfig(), design=DesignConfig(), limits=LimitsConfig())
-    core = dataclasses.replace(core, campaign=CampaignConfig())     # a fall's draws are in its configuration
+    core = dataclasses.replace(core, campaign=CampaignConfig(),     # a fall's draws are in its configuration
+                               tolerances=TolerancesConfig())       # and so are a tolerance fall's deviations
     if cfg.sensor.white_noise_m_per_rthz == 0 and not cfg.noise.active:
         # without noise the case seed cannot change the result: leave it out, so the same physical
         # case is reused whatever its position in a grid

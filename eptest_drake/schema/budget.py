@@ -87,7 +87,7 @@ class TolerancesConfig:
     linearity_rtol: float = 0.05
     eta_floor: float = 1e-18
     sobol_samples: int = 4096
-    allocation_draws: int = 20000
+    allocation_draws: int = 200000
     check_draws: int = 3
     seed: int = 20261222
     store_dir: str = ""
