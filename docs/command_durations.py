@@ -35,6 +35,7 @@ COMMANDS = {
     "budget": ["budget"],
     "golden": ["golden"],
     "campaign": ["campaign"],
+    "tolerances": ["tolerances"],
     "sweep": ["sweep"],
     "sweep --param release.spin_rate_hz=0.2:0.5:4 --measure modes":
         ["sweep", "--param", "release.spin_rate_hz=0.2:0.5:4", "--measure", "modes"],
