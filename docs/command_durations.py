@@ -36,6 +36,7 @@ COMMANDS = {
     "golden": ["golden"],
     "campaign": ["campaign"],
     "noise": ["noise"],
+    "tolerances": ["tolerances"],
     "sweep": ["sweep"],
     "sweep --param release.spin_rate_hz=0.2:0.5:4 --measure modes":
         ["sweep", "--param", "release.spin_rate_hz=0.2:0.5:4", "--measure", "modes"],
