@@ -32,7 +32,6 @@ from eptest_drake.model.constants import STANDARD_GRAVITY
 from eptest_drake.model.harmonics import harmonic_amplitudes
 from eptest_drake.systems.diagram import build_fall_diagram, gravity_bodies
 
-from .budget_terms import Z95
 from .fall import run_fall
 from .spectra import window
 
