@@ -143,7 +143,11 @@ def common_mode_budget(cfg, gl: float, n_draws: int) -> dict:
 def line_amplitudes(t, y, freqs, poly: int = 2) -> np.ndarray:
     """Complex amplitudes (k,) of the lines ``freqs`` (k,) [Hz] in ``y`` (n,) sampled at ``t`` (n,) [s]: the
     least-squares fit of Σ (a cos + b sin)(2π f t) + a Legendre polynomial of degree ``poly``, weighted by the
-    Hann² window (its sidelobes keep lines many bins away out); amplitude a − i b (y ≈ Re(A e^{iωt}))."""
+    Hann² window (its sidelobes keep lines many bins away out); amplitude a − i b (y ≈ Re(A e^{iωt})).
+
+    Source: weighted linear least squares (textbook).
+    Tested in: tests/test_common_mode.py::test_line_amplitudes_recover_a_line_beside_others
+    """
     t = np.asarray(t, float)
     x = 2.0 * (t - t[0]) / (t[-1] - t[0]) - 1.0
     cols = [np.polynomial.legendre.legval(x, np.eye(poly + 1)[j]) for j in range(poly + 1)]

@@ -26,7 +26,10 @@ def add_case_force(builder, dp, t_s, F_W, forces_port=None):
     """Add the force ``F_W`` (n, 3) [N] in W at Co on the samples ``t_s`` (n,) [s] (n ≥ 2, increasing; held at
     its end values outside) on detector 0's case C to ``builder``, summed with ``forces_port`` (the other
     generalized forces (nv,), or None).  Returns the output port to connect to the plant's
-    ``applied_generalized_force`` input."""
+    ``applied_generalized_force`` input.
+
+    Tested in: tests/test_common_mode.py::test_case_force_accelerates_the_package_by_f_over_m
+    """
     t = np.asarray(t_s, float)
     F = np.asarray(F_W, float).reshape(t.size, 3)
     nv = dp.plant.num_velocities()

@@ -50,7 +50,13 @@ MISMATCH_NAMES = RELATIVE_MISMATCHES + ("cm_offset_m",)
 def mismatched_b(cfg, mismatch: dict | None = None):
     """(RigidBodyConfig, SuspensionConfig, lever arm [m], gain [1]) of B with ``mismatch`` ({name: δ}, names of
     :data:`MISMATCH_NAMES`; ``cm_offset_m`` a (3,) [m]) applied to the configuration a fall runs
-    (:func:`~eptest_drake.model.noise.instrument_config`: its damping)."""
+    (:func:`~eptest_drake.model.noise.instrument_config`: its damping).  The gap enters as a gain: the bridge
+    reads b = y/g_B and the readout scales it by the nominal gap g0, so the reading is y g0/g_B = y/(1 + δ).
+
+    Source: the parallel-plate bridge of the capacitive sensor (b = y/g, exact); each relative mismatch as
+    B's value = A's × (1 + δ).
+    Tested in: tests/test_common_mode.py::test_transfer_against_one_oscillator_and_static_compliance
+    """
     icfg = instrument_config(cfg)
     rb, s = copy.deepcopy(icfg.detector.B), copy.deepcopy(icfg.detector.suspension_B)
     lever, gain = float(icfg.sensor.lever_arm_m), 1.0
@@ -73,7 +79,9 @@ def mismatched_b(cfg, mismatch: dict | None = None):
 
 def reading_compliance(rb, susp, lever_arm_m: float, f_hz, gain: float = 1.0) -> np.ndarray:
     """c_P(ω) (module docstring) of one proof mass at ``f_hz`` (m,) [Hz] ≥ 0: complex (m,) [m per m/s²]; at 0 Hz
-    it is :func:`~eptest_drake.model.sensor.static_compliance` (times ``gain``).
+    it is :func:`~eptest_drake.model.sensor.static_compliance` (times ``gain``).  ``rb``, ``susp``: the proof
+    mass's RigidBodyConfig and SuspensionConfig (K_P, D_P (6, 6) about Po in C, M_P (6, 6) its small-motion
+    mass matrix), ``lever_arm_m`` [m] the electrode's; the acceleration along Cy.
 
     Source: module docstring (the proof mass's small-motion dynamics in the case's frame).
     Tested in: tests/test_common_mode.py::test_transfer_against_one_oscillator_and_static_compliance

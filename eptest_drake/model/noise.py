@@ -161,7 +161,11 @@ def _brownian_q_modal(cfg: Config, P: str, f_hz: float, w0: float) -> float:
     """The Q that puts P's Brownian reading at f_hz through the textbook one-oscillator law, computed from P's
     own modes on a fixed case (K_P φ = ω² M_P φ, φᵀ M_P φ = 1): below the modes the reading's PSD is
     Σ_k (r·φ_k)² 4 k_B T β_P / ω_k² (× f_1/f structural), the accelerometer's ω0⁴ makes it an acceleration,
-    and Q = 4 k_B T ω0 / (m S_a)."""
+    and Q = 4 k_B T ω0 / (m S_a).
+
+    Source: fluctuation-dissipation through P's normal modes (module docstring), the textbook one-oscillator law.
+    Tested in: tests/test_noise.py::test_brownian_q_gives_back_the_model_level
+    """
     rb, susp = getattr(cfg.detector, P), getattr(cfg.detector, f"suspension_{P}")
     K, L = suspension_stiffness(susp), np.linalg.cholesky(_spatial_mass(rb))
     w2, V = np.linalg.eigh(np.linalg.solve(L, np.linalg.solve(L, K).T))     # L⁻¹ K L⁻ᵀ (K symmetric)
