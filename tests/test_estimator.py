@@ -193,3 +193,26 @@ def test_integrator_damping_against_the_stability_polynomial():
     sc5 = SimulatorConfig(integration_scheme="runge_kutta5", max_step_size=0.0005, use_error_control=False)
     assert got["amplitude_change"] == pytest.approx(
         integrator_damping(cfg, [42.6], duration_s=0.2, simulator_config=sc5)[0]["amplitude_change"], rel=1e-9)
+
+
+def test_a_rounding_level_change_of_the_release_moves_the_estimate_by_less_than_1e_17():
+    """The default fall (every source on, 28 s) from its release state and from that state with every entry
+    multiplied by 1 ± 1e-15 (random signs, seeded): the EP estimate moves by less than 1e-17 (measured
+    2.6e-23 to 1.3e-22 over three perturbations), so a second machine's rounding cannot move a fall's η̂ at
+    the budget's precision."""
+    from eptest_drake.systems.diagram import build_fall_diagram
+
+    cfg = default_config()
+    fd = build_fall_diagram(cfg)
+    modes = linear_analysis(cfg)
+
+    def eta(ctx=None):
+        return analyse_record(cfg, run_fall(cfg, fd=fd, progress=None, context=ctx), modes=modes)["estimate"].eta
+
+    ctx = fd.release_context(springs=cfg.simulation.release_springs, eta=cfg.simulation.eta)
+    x = ctx.get_continuous_state_vector().CopyToVector()
+    signs = np.random.default_rng(1).choice([-1.0, 1.0], size=x.size)
+    ctx.SetContinuousState(x * (1.0 + 1e-15 * signs))
+    assert np.any(ctx.get_continuous_state_vector().CopyToVector() != x)        # the perturbation is not lost
+    e0, e1 = eta(), eta(ctx)
+    assert e0 != 0.0 and abs(e1 - e0) < 1e-17, (e0, e1)
