@@ -18,7 +18,8 @@ from eptest_drake.systems.plant import build_detector_plant, steady_spin_state
 
 from .linearize import linearize_detector
 
-__all__ = ["accelerometer_response", "accelerometer_responses", "template_response"]
+__all__ = ["accelerometer_response", "accelerometer_responses", "template_response", "default_electrodes",
+           "reading_row"]
 
 
 def accelerometer_response(cfg, f_hz, *, electrodes=None, spinning: bool = True) -> Dict[str, complex]:
@@ -63,19 +64,25 @@ def template_response(cfg, f_s: float, lam_hz: float, *, k_max: int = 2, electro
     return out
 
 
-def accelerometer_responses(cfg, freqs, *, electrodes=None, spinning: bool = True):
-    """:func:`accelerometer_response` at each frequency of ``freqs`` [Hz] from one linearisation: a list of
-    ``{"y": H_y, "z": H_z}`` [s²]."""
-    dp = build_detector_plant(cfg.detector)
-    plant = dp.plant
-    ws = 2 * np.pi * cfg.release.spin_rate_hz if spinning else 0.0
-    x0 = steady_spin_state(dp, ws)
-    lin = linearize_detector(dp, x0)
-    A = lin.A_body if spinning else lin.A
-    nv = plant.num_velocities()
-    if electrodes is None:
-        electrodes = {k: electrode_point(getattr(cfg.detector, f"suspension_{k}").attachment_points_m,
-                                         cfg.sensor.lever_arm_m) for k in ("A", "B")}
+def default_electrodes(cfg) -> Dict[str, np.ndarray]:
+    """``{"A": E_A, "B": E_B}``: each proof mass's electrode point p_PoE_P (3,) [m], in P, from its spring
+    attachment points and ``sensor.lever_arm_m`` (:func:`~eptest_drake.model.sensor.electrode_point`), the point
+    the free-fall Diagram's sensor reads."""
+    return {k: electrode_point(getattr(cfg.detector, f"suspension_{k}").attachment_points_m, cfg.sensor.lever_arm_m)
+            for k in ("A", "B")}
+
+
+def reading_row(lin, electrodes) -> np.ndarray:
+    """The sensor reading y_A − y_B [m] as a row (nz,) over the minimal coordinates of ``lin`` (detector 0):
+    ĉ_y · (dp + dθ × E) of A minus that of B, with dp, dθ A's and B's position and rotation perturbations
+    relative to C, in C (their joints' coordinates), and E = ``electrodes[P]`` (3,) [m] in P; so the rotation
+    entries are (E × ĉ_y) and the velocity entries are 0.
+
+    Source: textbook small-motion kinematics (first order of the sensor's y_P = ĉ_y · (p_CoPo_C + (R_CP − I)
+    p_PoE_P), R_CP − I ≈ [dθ]×).
+    Tested in: tests/test_line_leakage.py::test_reading_row_is_the_sensor_reading_at_first_order
+    """
+    nv = lin.num_dof
     c = np.zeros(2 * nv)
     for i, (d, body, qty) in enumerate(lin.keys[:nv]):
         if d != 0 or body not in ("A", "B"):
@@ -87,6 +94,20 @@ def accelerometer_responses(cfg, freqs, *, electrodes=None, spinning: bool = Tru
             c[i] = sgn * (1.0 if ax == 1 else 0.0)
         else:                                    # ĉ_y · (dθ × E) = dθ · (E × ĉ_y)
             c[i] = sgn * np.cross(E, [0.0, 1.0, 0.0])[ax]
+    return c
+
+
+def accelerometer_responses(cfg, freqs, *, electrodes=None, spinning: bool = True):
+    """:func:`accelerometer_response` at each frequency of ``freqs`` [Hz] from one linearisation: a list of
+    ``{"y": H_y, "z": H_z}`` [s²]."""
+    dp = build_detector_plant(cfg.detector)
+    plant = dp.plant
+    ws = 2 * np.pi * cfg.release.spin_rate_hz if spinning else 0.0
+    x0 = steady_spin_state(dp, ws)
+    lin = linearize_detector(dp, x0)
+    A = lin.A_body if spinning else lin.A
+    nv = plant.num_velocities()
+    c = reading_row(lin, default_electrodes(cfg) if electrodes is None else electrodes)
     ctx = plant.CreateDefaultContext()
     plant.SetPositionsAndVelocities(ctx, x0)
     port = plant.get_applied_spatial_force_input_port()

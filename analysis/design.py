@@ -243,7 +243,7 @@ def evaluate_design(cfg: Config, point: DesignPoint, *, lines: Optional[LineSet]
     if pm.hz * ev.record_length_s <= flag:
         viol["paper_condition"] = (flag - pm.hz * ev.record_length_s) / max(flag, 1e-300) + 1e-3
         return ev
-    amp = base_amplitudes(dp, lin, c.release, spin)
+    amp = base_amplitudes(c, dp, lin, spin)
     resp = abs(template_response(c, point.spin_rate_hz, ev.precession_hz)["y"])
     a_s = c.budget.eta_goal * g_local(c.simulation.altitude_m) * resp        # the EP signal at the goal [m]
     ell = float(d.nonlinearity_length_m)
