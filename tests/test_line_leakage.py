@@ -124,3 +124,40 @@ def test_base_amplitudes_match_a_falls_fitted_lines():
         assert p == pytest.approx(g, rel=1e-2), name
     for name, p, g in zip(np.array(names)[~first], pred[~first], got[~first]):
         assert g < 1e-19, name
+
+
+def test_design_page_quotes_the_margin_tones_amplitude():
+    # docs/design.md quotes the amplitude the objective gives the tone closest to f_s at the default design (the
+    # difference of the two differential rocking modes) and those modes' base amplitudes: the tone's amplitude is
+    # the larger base amplitude times the smaller's modulation depth a/ℓ (closed form of the counting rule), and
+    # the page's one-digit numbers match what the evaluation computes
+    import re
+    from pathlib import Path
+
+    from eptest_drake.analysis.design import default_point, design_line_sets, evaluate_design
+    from eptest_drake.analysis.line_leakage import line_amplitudes
+
+    cfg = default_config()
+    ev = evaluate_design(cfg, default_point(cfg))
+    lines, _ = design_line_sets(cfg, len(ev.elastic))
+    labels = [lab for lab, _ in ev.elastic]
+    bases = np.array([ev.point.spin_rate_hz, ev.precession_hz] + [f for _, f in ev.elastic])
+    names = [lines.line(i, bases, labels).name for i in range(len(lines.rows))]
+    i = names.index(ev.closest_line["name"])
+    n = np.asarray(lines.rows[i])
+    assert np.count_nonzero(n[2:]) == 2 and np.abs(n).sum() == 2 and not n[:2].any()
+    el = np.array(ev.base_amplitudes_m["elastic"])
+    pair = el[np.nonzero(n[2:])[0]]
+    assert all("differential rocking" in labels[k] for k in np.nonzero(n[2:])[0])
+    ell = cfg.design.nonlinearity_length_m
+    b = ev.base_amplitudes_m
+    base_m = np.array([b["f_s"], b["precession"]] + list(el))
+    depth = np.array([b["f_s"] / ell, 1e-3] + list(el / ell))
+    tone = float(line_amplitudes(lines, base_m, depth)[i])
+    assert tone == pytest.approx(pair.max() * pair.min() / ell, rel=1e-12)
+    text = (Path(__file__).resolve().parent.parent / "docs" / "design.md").read_text()
+    m = re.search(r"about ([\d.e+-]+) m for the tone that bound the old bin margin.*?leaves at ([\d.e+-]+) and "
+                  r"([\d.e+-]+) m", text, re.S)
+    assert m, "docs/design.md: the tone's sentence"
+    assert float(m.group(1)) == pytest.approx(tone, rel=0.1)
+    np.testing.assert_allclose([float(m.group(2)), float(m.group(3))], sorted(pair), rtol=0.05)
