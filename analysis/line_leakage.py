@@ -39,7 +39,8 @@ where a plain lock-in does not).
 Source: textbook (spectral projection of an affine linear system's initial value onto its modes; spectral
 leakage of a window); the perturbative order counting of combination tones.
 Tested in: tests/test_line_leakage.py::test_base_amplitudes_match_a_falls_fitted_lines (λ and the elastic lines
-of a 28 s fall within 1 %), tests/test_line_leakage.py::test_spectral_projection_reproduces_the_linear_response,
+of a 28 s fall within 1 %), tests/test_line_leakage.py::test_relaxed_release_lines_match_a_short_fall,
+tests/test_line_leakage.py::test_spectral_projection_reproduces_the_linear_response,
 tests/test_design.py::test_leakage_objective_in_closed_form.
 """
 
@@ -63,7 +64,9 @@ def _drift(dp, x_ss) -> np.ndarray:
     ``ξ̇ = A_body ξ + b`` (the state the linearisation is taken about is the rigid spin with the springs unstretched,
     not the spinning equilibrium: the CM offsets' centrifugal forces deflect the springs).  With the rigid steady
     motion's own rates (C: ẇ = 0, v̇_WCo = w × v_WCo; A, B at rest in C), b = T⁺ (ẋ(x_ss) − ẋ_rigid), non-zero
-    only in the velocity rows.  Source: textbook (the affine term of a linearisation about a non-equilibrium)."""
+    only in the velocity rows.  Source: textbook (the affine term of a linearisation about a non-equilibrium).
+    Tested in: tests/test_line_leakage.py::test_relaxed_release_lines_match_a_short_fall (without it the
+    relaxed release's lateral lines come out 100× low)"""
     plant = dp.plant
     ctx = plant.CreateDefaultContext()
     plant.SetPositionsAndVelocities(ctx, x_ss)
@@ -81,7 +84,11 @@ def _release_coordinates(dp, lin, release, springs, b) -> np.ndarray:
     """``ξ₀`` (nz,): the release state relative to the steady spin in minimal coordinates, T⁺ (x_rel − x_ss); for
     ``springs == "equilibrium"`` A's and B's 24 relative coordinates are replaced by the linear model's
     quasi-static equilibrium, the Diagram's release condition (v̇_rel = 0 and d/dt v̇_rel = 0): the rows of A and B's
-    velocities of ξ̇ = A ξ₀ + b and of ξ̈ = A (A ξ₀ + b) vanish (a 24 × 24 solve)."""
+    velocities of ξ̇ = A ξ₀ + b and of ξ̈ = A (A ξ₀ + b) vanish (a 24 × 24 solve).
+
+    Source: the release condition of :func:`~eptest_drake.systems.release_equilibrium.equilibrate_proof_masses`,
+    at first order.  Tested in: tests/test_line_leakage.py::test_base_amplitudes_match_a_falls_fitted_lines (the
+    elastic lines a fall released by the Diagram's condition leaves)"""
     x_ss = lin.x0
     x_rel = release_state(dp, release, steady=False)
     _, Tp, _ = tangent_map(dp, x_ss)
@@ -112,6 +119,7 @@ def base_amplitudes(cfg, dp, lin, spin_modes) -> dict:
 
     Source: textbook (spectral projection of an affine linear system's initial value; module docstring).
     Tested in: tests/test_line_leakage.py::test_base_amplitudes_match_a_falls_fitted_lines,
+    tests/test_line_leakage.py::test_relaxed_release_lines_match_a_short_fall,
     tests/test_line_leakage.py::test_spectral_projection_reproduces_the_linear_response
     """
     A = lin.A_body

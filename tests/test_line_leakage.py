@@ -93,6 +93,32 @@ def test_spectral_projection_reproduces_the_linear_response():
         assert np.all(fit.amplitudes[~big] < 1e-8 * pred.max()), springs
 
 
+def _fall_config(**sim):
+    cfg = default_config()
+    sim = dataclasses.replace(cfg.simulation, include_capsule_gravity=False, include_earth_gradient=False, eta=0.0,
+                              simulator=SimulatorConfig(integration_scheme="runge_kutta5", max_step_size=0.001,
+                                                        accuracy=1e-10, use_error_control=False), **sim)
+    return dataclasses.replace(cfg, simulation=sim)
+
+
+def test_relaxed_release_lines_match_a_short_fall():
+    # The relaxed release (springs unstretched at the rigid spin): the CM offsets' centrifugal drift of the
+    # linearisation excites the lateral modes to 2e-11 m (without it, 5e-14 and 2e-13 m).  A 4 s fall, RK5 at 1 ms,
+    # resolves the elastic lines (≥ 3 Hz); every line predicted above 1e-15 m within 1 % (second-order terms:
+    # EPS = 5e-3 of first order).
+    cfg = _fall_config(release_springs="relaxed", duration_s=4.0)
+    dp, lin, spin, prec, elastic = _setup(cfg)
+    amp = base_amplitudes(cfg, dp, lin, spin)
+    rec = run_fall(cfg, progress=None)
+    freqs = [m.frequency_hz for m in elastic]
+    fit = fit_lines(rec.t, rec.measured[:, 2], freqs + [prec.frequency_hz, 2 * prec.frequency_hz], poly=3)
+    pred = np.array(amp["elastic_m"])
+    big = pred > 1e-15
+    lateral = np.array(["differential lateral" in m.label for m in elastic])
+    assert big.sum() >= 5 and np.all(big[lateral]) and lateral.sum() == 2
+    np.testing.assert_allclose(np.asarray(fit.amplitudes[:len(freqs)])[big], pred[big], rtol=1e-2)
+
+
 def test_base_amplitudes_match_a_falls_fitted_lines():
     # One fall of the Diagram (default configuration: equilibrium release, no gravity sources, η = 0), RK5 at
     # 1 ms (faithful up to the 50 Hz modes: the fitted amplitudes of the two record halves agree to 2e-3), 28 s.
@@ -103,11 +129,7 @@ def test_base_amplitudes_match_a_falls_fitted_lines():
     # here).  The old formula (the joints' p_y alone, the relaxed release, no centrifugal drift, one ill-conditioned
     # eigenvector matrix) predicted 7.8e-13 m at the differential torsion and 2.1e-13 m at the differential lateral
     # translation where this fall has 4.2e-16 m and 8.5e-19 m.
-    cfg = default_config()
-    sim = dataclasses.replace(cfg.simulation, include_capsule_gravity=False, include_earth_gradient=False, eta=0.0,
-                              simulator=SimulatorConfig(integration_scheme="runge_kutta5", max_step_size=0.001,
-                                                        accuracy=1e-10, use_error_control=False))
-    cfg = dataclasses.replace(cfg, simulation=sim)
+    cfg = _fall_config()
     assert cfg.simulation.release_springs == "equilibrium" and cfg.simulation.duration_s == 28.0
     assert abs(np.hypot(*cfg.release.rate_error_rad_s[1:]) / (2 * np.pi * cfg.release.spin_rate_hz) - EPS) < 1e-12
     dp, lin, spin, prec, elastic = _setup(cfg)
