@@ -18,8 +18,9 @@ derivatives f_iij, f_ijj; one fall per pair).  Each fall also carries the releas
 closed form's beside it, by the same differences.
 
 Source: textbook central and product finite differences; the closed form of :mod:`eptest_drake.model.earth_tilt`.
-Tested in: tests/test_tolerances.py::test_gradient_tilt_interaction_from_falls_matches_the_closed_form_short,
-tests/test_tolerances.py::test_sensitivities_and_tilt_interaction_from_28s_falls
+Tested in: tests/test_tolerances.py::test_tolerances_command_json_on_two_tolerances,
+tests/test_tolerances.py::test_sensitivities_and_tilt_interaction_from_28s_falls,
+tests/test_tolerances.py::test_differences_recover_a_known_quadratic_and_flag_a_cubic
 """
 
 from __future__ import annotations

@@ -138,14 +138,15 @@ tolerances:
   - {path: "release.rate_error_rad_s[2]", width: 1.0e-3}
   - {path: "detector.A.p_BoBcm_B_m[0]", width: 1.0e-6}
   check_draws: 1
+  allocation_draws: 200000
 """
 #: The release-tilt interaction of 28 s falls against the closed form: measured 0.02 %; the closed form's own
 #: error against the Diagram is up to 1.8 % (docs/budget.md).  (On 10 s falls the estimate's unresolved lines
 #: make the interaction 7 times the closed form's, and the falls less the same falls without the gradient 4
 #: times: too short a record for this check.)
 TILT_TOL = 0.02
-#: The 95 % quantile of a product-dominated surrogate from the command's 2e5 draws (measured scatter 0.6 % at 1σ;
-#: with 2e4 draws 2 %, and one run 3.9 % off) against this test's 2e6: about 4σ.
+#: The 95 % quantile of a product-dominated surrogate from 2e5 draws of the command (configured here; measured
+#: scatter 0.6 % at 1σ; with the default 2e4 draws 2 %, one run 3.9 % off) against this test's 2e6: about 4σ.
 QUANTILE_TOL = 0.025
 
 
@@ -206,6 +207,9 @@ def test_tolerances_command_json_on_two_tolerances(tmp_path, capsys):
     for t in rows:
         assert t["path"] in table and f"{t['sensitivity_eta_per_unit']:+.3e}" in table
     assert f"{x['coefficient']:+.3e}" in table and f"ratio {r['gradient_tilt']['ratio']:.4f}" in table
+    sc = r["surrogate_check"]
+    assert f"largest error {sc['max_abs_error_eta']:.2g}" in table
+    assert ("warning: the surrogate misses" in table) == (sc["max_abs_error_eta"] > 0.1 * A)
 
 
 def test_tolerances_bad_input_is_one_line(cli_errors):
@@ -274,3 +278,49 @@ def test_docs_page_lists_the_default_tolerances():
         assert unit == unit_of(p.path) and kind == p.kind and float(width) == p.width, (p.path, rows[key])
     cfg = default_config()
     assert cfg.tolerances.allocation_eta == 0.5 * cfg.budget.eta_goal and "by default half the goal" in page
+
+
+#: The default run's paragraph on docs/tolerances.md: its numbers against a rerun.  The falls' numbers are
+#: deterministic (printed to three or four digits); the common factor, the limits and the check error come through
+#: the surrogate's 2e5 draws (0.6 % scatter at 1σ): 3 % covers both.
+DEFAULT_RUN_TOL = 0.03
+_NUMBER = r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?"
+
+
+def default_run_paragraph(r: dict) -> str:
+    """The paragraph docs/tolerances.md quotes from ``eptest-drake tolerances`` on the default configuration."""
+    by = {t["path"]: t for t in r["tolerances"]}
+    gt = r["gradient_tilt"]
+    top = sorted(r["tolerances"], key=lambda t: -(t["sobol_total"] or 0.0))[:3]
+    ax = by["detector.A.p_BoBcm_B_m[0]"]
+    alone = ("unbounded" if ax["one_at_a_time_limit"] is None else f"{ax['one_at_a_time_limit']:.2g} m")
+    sc = r["surrogate_check"]
+    return (f"On the default configuration ({r['n_falls']} falls of {r['duration_s']:g} s) the nominal estimate is "
+            f"{r['nominal_eta']:.3g}.  The interaction the release-tilt closed form predicts largest, "
+            f"`{gt['paths'][0]}` × `{gt['paths'][1]}`, is {gt['coefficient']:.4g} {gt['unit']} from the falls "
+            f"against {gt['closed_form']:.4g} from the closed form (ratio {gt['ratio']:.4f}).  The largest total "
+            f"Sobol' indices: " + ", ".join(f"`{t['path']}` {t['sobol_total']:.3f} (first order "
+                                           f"{t['sobol_first']:.3f})" for t in top)
+            + f".  The common factor on every width is {r['joint']['scale']:.3g}; A's axial CM offset may then "
+            f"have σ = {ax['joint_limit']:.2g} m, and alone {alone}.  The surrogate's largest error at "
+            f"{len(sc['draws'])} joint draws at the joint limits is {sc['max_abs_error_eta']:.2g} (its linear part "
+            f"alone {sc['max_abs_error_linear_only_eta']:.2g}), against the allocation {r['allocation_eta']:g}.")
+
+
+@pytest.mark.slow
+def test_docs_quote_the_default_run(tmp_path):
+    """``eptest-drake tolerances`` on the default configuration (131 falls of 28 s, tens of minutes on 2 cores):
+    the paragraph docs/tolerances.md quotes, each number within :data:`DEFAULT_RUN_TOL` of this run's."""
+    import re
+    from pathlib import Path
+
+    from eptest_drake.app.commands.tolerances import compute
+
+    r = compute(default_config(), workers=2, progress=None, store=tmp_path)
+    page = " ".join((Path(__file__).resolve().parent.parent / "docs" / "tolerances.md").read_text().split())
+    new = default_run_paragraph(r)
+    start = page.index(new.split(" (", 1)[0])
+    old = page[start:start + len(new) + 40]
+    a = [float(x) for x in re.findall(_NUMBER, re.sub(r"`[^`]*`", "", old))][:len(re.findall(_NUMBER, new))]
+    b = [float(x) for x in re.findall(_NUMBER, re.sub(r"`[^`]*`", "", new))]
+    assert len(a) == len(b) and all(math.isclose(x, y, rel_tol=DEFAULT_RUN_TOL) for x, y in zip(a, b)), (old, new)

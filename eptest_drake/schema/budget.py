@@ -77,7 +77,8 @@ class TolerancesConfig:
     integrator and gravity flags, noise off); ``linearity_rtol``: how far the ±h and ±2h central differences may
     differ, relative, for a sensitivity to count as linear, beyond ``eta_floor`` (the estimate's numerical floor
     [1], divided by the step); ``sobol_samples``: SALib's base sample N (a power of 2; N (D + 2) surrogate
-    evaluations); ``allocation_draws``: the surrogate draws of the 95 % quantiles; ``check_draws``: joint draws
+    evaluations); ``allocation_draws``: the surrogate draws of the 95 % quantiles (their scatter is about 2 % at the
+    default on a surrogate dominated by a product term; raise it for less); ``check_draws``: joint draws
     run as full falls to check the surrogate; ``seed``: of those draws and of SALib's sampler; ``store_dir``:
     where finished falls are kept for resuming ("": ``<out>/tolerances_store``)."""
     parameters: list[ToleranceConfig] = field(default_factory=_default_tolerances)
@@ -87,7 +88,7 @@ class TolerancesConfig:
     linearity_rtol: float = 0.05
     eta_floor: float = 1e-18
     sobol_samples: int = 4096
-    allocation_draws: int = 200000
+    allocation_draws: int = 20000
     check_draws: int = 3
     seed: int = 20261222
     store_dir: str = ""

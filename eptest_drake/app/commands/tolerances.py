@@ -31,6 +31,8 @@ from ..outputs import store_root as store_dir_of
 __all__ = ["run", "compute", "check", "table", "FILES"]
 
 FILES = ["tolerances.json", "tolerances.csv"]
+#: The surrogate is trusted when it meets every check fall to this fraction of the allocation.
+SURROGATE_TRUST = 0.1
 _CSV = ["path", "unit", "kind", "width", "step", "sensitivity_eta_per_unit", "sensitivity_2h_eta_per_unit",
         "linear", "second_derivative_eta_per_unit2", "sobol_first", "sobol_total", "joint_limit",
         "one_at_a_time_limit"]
@@ -122,4 +124,8 @@ def table(r: dict, n_interactions: int = 6) -> str:
     if sc["draws"]:
         lines.append(f"surrogate against {len(sc['draws'])} full falls at joint draws at the joint limits: largest "
                      f"error {sc['max_abs_error_eta']:.2g} (linear part alone {sc['max_abs_error_linear_only_eta']:.2g})")
+        if sc["max_abs_error_eta"] > SURROGATE_TRUST * A:
+            lines.append(f"warning: the surrogate misses a full fall by more than {SURROGATE_TRUST:g} of the allocation: "
+                         "the joint limits and Sobol' indices are not to be trusted at these widths (see the "
+                         "tolerances marked nonlinear)")
     return "\n".join(lines)
