@@ -156,8 +156,50 @@ def _strict(text):
     return json.loads(text, parse_constant=bad)
 
 
+_ONE = """
+simulation: {include_capsule_gravity: false}
+tolerances:
+  parameters:
+  - {path: "release.rate_error_rad_s[2]", width: 1.0e-3}
+  check_draws: 1
+"""
+
+
+def test_tolerances_command_on_the_release_tilt(tmp_path, capsys):
+    """``tolerances --json`` on the release tilt alone (six 28 s falls, capsule gravity off, 2 workers; the short
+    variant of the two-tolerance test below): strict JSON with the provenance of the written config.yaml; the
+    sensitivity passes the ±h/±2h check and is the closed form's, Δx_0 times the mixed derivative written out here,
+    within :data:`TILT_TOL` (the nominal axial separation of 1 µm makes it the tilt term's); its joint and
+    one-at-a-time limits, equal for one tolerance, meet the allocation on an independent sample; its indices are
+    1; the check fall against the surrogate recomputed; then the table, from the store."""
+    f = tmp_path / "one.yaml"
+    f.write_text(_ONE)
+    out = tmp_path / "out"
+    assert main(["--json", "-q", "--config", str(f), "--out", str(out), "tolerances", "--workers", "2"]) == 0
+    r = _strict(capsys.readouterr().out)
+    assert r["provenance"]["config_sha256"] == hashlib.sha256((out / "config.yaml").read_bytes()).hexdigest()
+    (t,) = r["tolerances"]
+    assert r["interactions"] == [] and t["linear"]
+    cfg = load_config(text=_ONE)
+    dx0 = cfg.detector.A.p_BoBcm_B_m[0] - cfg.detector.B.p_BoBcm_B_m[0]
+    assert abs(t["sensitivity_eta_per_unit"] / (dx0 * _tilt_mixed_closed_form(cfg)) - 1) < TILT_TOL, t
+    assert t["joint_limit"] == t["one_at_a_time_limit"]
+    assert abs(t["sobol_first"] - 1) < SALIB_TOL and abs(t["sobol_total"] - 1) < SALIB_TOL
+    g, H = t["sensitivity_eta_per_unit"], t["second_derivative_eta_per_unit2"]
+    z = np.random.default_rng(77).standard_normal(2_000_000) * t["joint_limit"]
+    assert abs(np.quantile(np.abs(g * z + 0.5 * H * z * z), 0.95) / r["allocation_eta"] - 1) < QUANTILE_TOL
+    (c,) = r["surrogate_check"]["draws"]
+    d = c["deltas"][t["path"]]
+    assert math.isclose(c["eta_surrogate"], g * d + 0.5 * H * d * d, rel_tol=1e-9)
+    assert main(["-q", "--config", str(f), "--out", str(out), "tolerances"]) == 0       # from the store
+    table = capsys.readouterr().out
+    assert t["path"] in table and f"{g:+.3e}" in table and f"{t['joint_limit']:.3g}" in table
+
+
+@pytest.mark.slow
 def test_tolerances_command_json_on_two_tolerances(tmp_path, capsys):
-    """``tolerances --json`` on two tolerances (eleven 28 s falls, capsule gravity off, on 2 workers): strict JSON
+    """``tolerances --json`` on two tolerances (eleven 28 s falls, capsule gravity off, on 2 workers; slow, its
+    short variant the test above): strict JSON
     with the provenance of the written config.yaml, a row per tolerance and the pair; SALib's indices against the
     closed forms of the JSON's own surrogate; the joint and one-at-a-time limits meet the allocation on an
     independent sample; the surrogate's check recomputed; the release tilt × A's axial CM offset interaction
