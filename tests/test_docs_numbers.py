@@ -25,7 +25,7 @@ PAGES = sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "docs").glob("*.m
 #: Pages with every number covered or exempt.
 COVERED = ["docs/examples.md", "docs/index.md", "docs/tolerances.md"]
 #: Pages not yet covered: their count of numbers neither exempt nor under a marker (only ever lowered).
-UNCHECKED = {"docs/budget.md": 74, "docs/capsule.md": 172, "docs/capsule_path.md": 182, "docs/design.md": 62, "docs/detector.md": 246, "docs/gravity.md": 116, "docs/noise.md": 67, "docs/robustness.md": 152, "docs/shapes.md": 105, "docs/simulation.md": 263, "docs/sweeps.md": 240, "README.md": 148}
+UNCHECKED = {"docs/budget.md": 74, "docs/capsule.md": 172, "docs/capsule_path.md": 182, "docs/design.md": 62, "docs/detector.md": 246, "docs/gravity.md": 116, "docs/noise.md": 67, "docs/robustness.md": 150, "docs/shapes.md": 105, "docs/simulation.md": 263, "docs/sweeps.md": 240, "README.md": 148}
 
 _NUM = re.compile(r"(?<![\w.])[-+−]?\d+(?:[.,]\d+)*(?:e[-+−]?\d+)?(?![\w])")
 _MARK = re.compile(r"<!--\s*checked-by:\s*(tests/[\w/]+\.py)::(\w+)\s*-->")
