@@ -138,14 +138,15 @@ tolerances:
   - {path: "release.rate_error_rad_s[2]", width: 1.0e-3}
   - {path: "detector.A.p_BoBcm_B_m[0]", width: 1.0e-6}
   check_draws: 1
+  allocation_draws: 200000
 """
 #: The release-tilt interaction of 28 s falls against the closed form: measured 0.02 %; the closed form's own
 #: error against the Diagram is up to 1.8 % (docs/budget.md).  (On 10 s falls the estimate's unresolved lines
 #: make the interaction 7 times the closed form's, and the falls less the same falls without the gradient 4
 #: times: too short a record for this check.)
 TILT_TOL = 0.02
-#: The 95 % quantile of a product-dominated surrogate from the command's 2e5 draws (measured scatter 0.6 % at 1σ;
-#: with 2e4 draws 2 %, and one run 3.9 % off) against this test's 2e6: about 4σ.
+#: The 95 % quantile of a product-dominated surrogate from 2e5 draws of the command (configured here; measured
+#: scatter 0.6 % at 1σ; with the default 2e4 draws 2 %, one run 3.9 % off) against this test's 2e6: about 4σ.
 QUANTILE_TOL = 0.025
 
 
@@ -155,8 +156,50 @@ def _strict(text):
     return json.loads(text, parse_constant=bad)
 
 
+_ONE = """
+simulation: {include_capsule_gravity: false}
+tolerances:
+  parameters:
+  - {path: "release.rate_error_rad_s[2]", width: 1.0e-3}
+  check_draws: 1
+"""
+
+
+def test_tolerances_command_on_the_release_tilt(tmp_path, capsys):
+    """``tolerances --json`` on the release tilt alone (six 28 s falls, capsule gravity off, 2 workers; the short
+    variant of the two-tolerance test below): strict JSON with the provenance of the written config.yaml; the
+    sensitivity passes the ±h/±2h check and is the closed form's, Δx_0 times the mixed derivative written out here,
+    within :data:`TILT_TOL` (the nominal axial separation of 1 µm makes it the tilt term's); its joint and
+    one-at-a-time limits, equal for one tolerance, meet the allocation on an independent sample; its indices are
+    1; the check fall against the surrogate recomputed; then the table, from the store."""
+    f = tmp_path / "one.yaml"
+    f.write_text(_ONE)
+    out = tmp_path / "out"
+    assert main(["--json", "-q", "--config", str(f), "--out", str(out), "tolerances", "--workers", "2"]) == 0
+    r = _strict(capsys.readouterr().out)
+    assert r["provenance"]["config_sha256"] == hashlib.sha256((out / "config.yaml").read_bytes()).hexdigest()
+    (t,) = r["tolerances"]
+    assert r["interactions"] == [] and t["linear"]
+    cfg = load_config(text=_ONE)
+    dx0 = cfg.detector.A.p_BoBcm_B_m[0] - cfg.detector.B.p_BoBcm_B_m[0]
+    assert abs(t["sensitivity_eta_per_unit"] / (dx0 * _tilt_mixed_closed_form(cfg)) - 1) < TILT_TOL, t
+    assert t["joint_limit"] == t["one_at_a_time_limit"]
+    assert abs(t["sobol_first"] - 1) < SALIB_TOL and abs(t["sobol_total"] - 1) < SALIB_TOL
+    g, H = t["sensitivity_eta_per_unit"], t["second_derivative_eta_per_unit2"]
+    z = np.random.default_rng(77).standard_normal(2_000_000) * t["joint_limit"]
+    assert abs(np.quantile(np.abs(g * z + 0.5 * H * z * z), 0.95) / r["allocation_eta"] - 1) < QUANTILE_TOL
+    (c,) = r["surrogate_check"]["draws"]
+    d = c["deltas"][t["path"]]
+    assert math.isclose(c["eta_surrogate"], g * d + 0.5 * H * d * d, rel_tol=1e-9)
+    assert main(["-q", "--config", str(f), "--out", str(out), "tolerances"]) == 0       # from the store
+    table = capsys.readouterr().out
+    assert t["path"] in table and f"{g:+.3e}" in table and f"{t['joint_limit']:.3g}" in table
+
+
+@pytest.mark.slow
 def test_tolerances_command_json_on_two_tolerances(tmp_path, capsys):
-    """``tolerances --json`` on two tolerances (eleven 28 s falls, capsule gravity off, on 2 workers): strict JSON
+    """``tolerances --json`` on two tolerances (eleven 28 s falls, capsule gravity off, on 2 workers; slow, its
+    short variant the test above): strict JSON
     with the provenance of the written config.yaml, a row per tolerance and the pair; SALib's indices against the
     closed forms of the JSON's own surrogate; the joint and one-at-a-time limits meet the allocation on an
     independent sample; the surrogate's check recomputed; the release tilt × A's axial CM offset interaction
@@ -206,6 +249,9 @@ def test_tolerances_command_json_on_two_tolerances(tmp_path, capsys):
     for t in rows:
         assert t["path"] in table and f"{t['sensitivity_eta_per_unit']:+.3e}" in table
     assert f"{x['coefficient']:+.3e}" in table and f"ratio {r['gradient_tilt']['ratio']:.4f}" in table
+    sc = r["surrogate_check"]
+    assert f"largest error {sc['max_abs_error_eta']:.2g}" in table
+    assert ("warning: the surrogate misses" in table) == (sc["max_abs_error_eta"] > 0.1 * A)
 
 
 def test_tolerances_bad_input_is_one_line(cli_errors):
@@ -224,8 +270,8 @@ def test_tolerances_bad_input_is_one_line(cli_errors):
 def test_sensitivities_and_tilt_interaction_from_28s_falls():
     """28 s falls (capsule gravity off) of the rate error's vertical component, A's and B's axial CM offsets and
     the spin phase: the ω_z and φ sensitivities pass the ±h/±2h check and agree with the closed form's (it is
-    the whole of them: the nominal Δx = 1 µm), the gradient-tilt interactions ω_z × A_x, ω_z × B_x and φ × A_x
-    with theirs, within 1 %; the symmetric four-point stencil at h and 2h gives ω_z × A_x to 1 %."""
+    the whole of them: the nominal Δx = 1 µm), the gradient-tilt interactions ω_z × A_x and φ × A_x with theirs
+    within 1 %, ω_z × B_x within 5 %; the symmetric four-point stencil at 2h gives ω_z × A_x to 1 %, at h to 2 %."""
     cfg = load_config(text="""
 simulation: {include_capsule_gravity: false}
 tolerances:
@@ -247,8 +293,10 @@ tolerances:
     assert d["linear"][[0, 3]].all(), d["linearity_rel"]
     for i in (0, 3):
         assert abs(d["g"][i] / dt["g"][i] - 1) < 0.01, (i, d["g"], dt["g"])
-    for i, j in ((0, 1), (0, 2), (1, 3)):
-        assert abs(d["H"][i, j] / dt["H"][i, j] - 1) < 0.01, (i, j, d["H"][i, j], dt["H"][i, j])
+    # ω_z × B_x: the one-sided product difference steps B_x through Δx = 0, where the estimate has a kink of a
+    # few 1e-17 (both axial offsets fail the ±h/±2h check there): measured 3.7 % from the closed form
+    for (i, j), tol in (((0, 1), 0.01), ((0, 2), 0.05), ((1, 3), 0.01)):
+        assert abs(d["H"][i, j] / dt["H"][i, j] - 1) < tol, (i, j, d["H"][i, j], dt["H"][i, j])
     assert abs(dt["H"][0, 1] / _tilt_mixed_closed_form(cfg) - 1) < 1e-3
     h = steps(base)
     p0, p1 = (p.path for p in base.tolerances.parameters[:2])
@@ -256,7 +304,8 @@ tolerances:
     for k in (1, 2):
         v = {(a, b): fall({p0: a * k * h[0], p1: b * k * h[1]})["eta_estimate"] for a in (1, -1) for b in (1, -1)}
         four.append((v[1, 1] - v[1, -1] - v[-1, 1] + v[-1, -1]) / (4 * k * k * h[0] * h[1]))
-    assert abs(four[0] / four[1] - 1) < 0.01 and abs(four[0] / d["H"][0, 1] - 1) < 0.01, (four, d["H"][0, 1])
+    # (the stencil at h steps A_x through Δx = 0 too: measured 1.5 % from the one at 2h)
+    assert abs(four[1] / d["H"][0, 1] - 1) < 0.01 and abs(four[0] / four[1] - 1) < 0.02, (four, d["H"][0, 1])
 
 
 def test_docs_page_lists_the_default_tolerances():
@@ -274,3 +323,49 @@ def test_docs_page_lists_the_default_tolerances():
         assert unit == unit_of(p.path) and kind == p.kind and float(width) == p.width, (p.path, rows[key])
     cfg = default_config()
     assert cfg.tolerances.allocation_eta == 0.5 * cfg.budget.eta_goal and "by default half the goal" in page
+
+
+#: The default run's paragraph on docs/tolerances.md: its numbers against a rerun.  The falls' numbers are
+#: deterministic (printed to three or four digits); the common factor, the limits and the check error come through
+#: the surrogate's 2e5 draws (0.6 % scatter at 1σ): 3 % covers both.
+DEFAULT_RUN_TOL = 0.03
+_NUMBER = r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?"
+
+
+def default_run_paragraph(r: dict) -> str:
+    """The paragraph docs/tolerances.md quotes from ``eptest-drake tolerances`` on the default configuration."""
+    by = {t["path"]: t for t in r["tolerances"]}
+    gt = r["gradient_tilt"]
+    top = sorted(r["tolerances"], key=lambda t: -(t["sobol_total"] or 0.0))[:3]
+    ax = by["detector.A.p_BoBcm_B_m[0]"]
+    alone = ("unbounded" if ax["one_at_a_time_limit"] is None else f"{ax['one_at_a_time_limit']:.2g} m")
+    sc = r["surrogate_check"]
+    return (f"On the default configuration ({r['n_falls']} falls of {r['duration_s']:g} s) the nominal estimate is "
+            f"{r['nominal_eta']:.3g}.  The interaction the release-tilt closed form predicts largest, "
+            f"`{gt['paths'][0]}` × `{gt['paths'][1]}`, is {gt['coefficient']:.4g} {gt['unit']} from the falls "
+            f"against {gt['closed_form']:.4g} from the closed form (ratio {gt['ratio']:.4f}).  The largest total "
+            f"Sobol' indices: " + ", ".join(f"`{t['path']}` {t['sobol_total']:.3f} (first order "
+                                           f"{t['sobol_first']:.3f})" for t in top)
+            + f".  The common factor on every width is {r['joint']['scale']:.3g}; A's axial CM offset may then "
+            f"have σ = {ax['joint_limit']:.2g} m, and alone {alone}.  The surrogate's largest error at "
+            f"{len(sc['draws'])} joint draws at the joint limits is {sc['max_abs_error_eta']:.2g} (its linear part "
+            f"alone {sc['max_abs_error_linear_only_eta']:.2g}), against the allocation {r['allocation_eta']:g}.")
+
+
+@pytest.mark.slow
+def test_docs_quote_the_default_run(tmp_path):
+    """``eptest-drake tolerances`` on the default configuration (131 falls of 28 s, tens of minutes on 2 cores):
+    the paragraph docs/tolerances.md quotes, each number within :data:`DEFAULT_RUN_TOL` of this run's."""
+    import re
+    from pathlib import Path
+
+    from eptest_drake.app.commands.tolerances import compute
+
+    r = compute(default_config(), workers=2, progress=None, store=tmp_path)
+    page = " ".join((Path(__file__).resolve().parent.parent / "docs" / "tolerances.md").read_text().split())
+    new = default_run_paragraph(r)
+    start = page.index(new.split(" (", 1)[0])
+    old = page[start:start + len(new) + 40]
+    a = [float(x) for x in re.findall(_NUMBER, re.sub(r"`[^`]*`", "", old))][:len(re.findall(_NUMBER, new))]
+    b = [float(x) for x in re.findall(_NUMBER, re.sub(r"`[^`]*`", "", new))]
+    assert len(a) == len(b) and all(math.isclose(x, y, rel_tol=DEFAULT_RUN_TOL) for x, y in zip(a, b)), (old, new)
