@@ -56,6 +56,22 @@ def record_length_refusal(cfg, T: float, lam_hz: float):
             f"f_s = {f_s:g} Hz (needs 2/(f_s − λ) = {need:.3g} s)")
 
 
+def check_estimable(cfg, section: str, purpose: str, la: Optional[dict] = None) -> dict:
+    """The linear analysis (``la`` if given) after refusing, in one line before any fall, a package with no
+    precession line (``purpose``: what needs it) and a record too short to tell λ from f_s: the record is
+    ``<section>.duration_s`` when positive, else ``simulation.duration_s``, and the refusal names that field."""
+    msg = intermediate_axis_message(cfg)
+    if msg:
+        raise ConfigError(f"{msg}: {purpose} need a precession line")
+    la = linear_analysis(cfg) if la is None else la
+    own = float(getattr(cfg, section).duration_s)
+    why = record_length_refusal(cfg, own if own > 0 else cfg.simulation.duration_s, precession_line_hz(cfg, la))
+    if why:
+        raise ConfigError((f"{section}.duration_s" if own > 0 else "simulation.duration_s")
+                          + why.split("simulation.duration_s", 1)[1])
+    return la
+
+
 def identify_lines(peaks, candidates: List[Line], T: float) -> List[dict]:
     """Label each peak ``{"frequency_hz"}`` with the predicted line nearest in frequency within
     max(0.5/T, 2e-3 f) (the lowest order among those within it; ``candidates``: a :class:`~eptest_drake.analysis.lines.FallLines`' ``candidates``;

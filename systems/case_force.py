@@ -19,7 +19,7 @@ import numpy as np
 from pydrake.systems.primitives import Adder, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-__all__ = ["add_case_force"]
+__all__ = ["add_case_force", "add_force_source"]
 
 
 def add_case_force(builder, dp, t_s, F_W, forces_port=None):
@@ -36,12 +36,20 @@ def add_case_force(builder, dp, t_s, F_W, forces_port=None):
     block = next(b for b in dp.joint_blocks() if b.detector == 0 and b.body == "C")
     G = np.zeros((nv, t.size))
     G[block.v_start + 3:block.v_start + 6] = F.T          # (w_WC_W, v_WCo_W): the force block
-    source = builder.AddSystem(TrajectorySource(PiecewisePolynomial.FirstOrderHold(t, G)))
-    source.set_name("case_force")
+    return add_force_source(builder, PiecewisePolynomial.FirstOrderHold(t, G), "case_force", forces_port)
+
+
+def add_force_source(builder, trajectory, name: str, forces_port=None):
+    """Add a ``TrajectorySource`` of the plant's generalized forces (nv,) playing ``trajectory`` (a
+    ``PiecewisePolynomial`` of nv rows) named ``name`` to ``builder``, summed with ``forces_port`` (the other
+    generalized forces, or None) by an ``Adder`` named ``<name>_sum``.  Returns the output port to connect to
+    the plant's ``applied_generalized_force`` input: the one way an external force enters the Diagram."""
+    source = builder.AddSystem(TrajectorySource(trajectory))
+    source.set_name(name)
     if forces_port is None:
         return source.get_output_port(0)
-    add = builder.AddSystem(Adder(2, nv))
-    add.set_name("case_force_sum")
+    add = builder.AddSystem(Adder(2, trajectory.rows()))
+    add.set_name(f"{name}_sum")
     builder.Connect(forces_port, add.get_input_port(0))
     builder.Connect(source.get_output_port(0), add.get_input_port(1))
     return add.get_output_port(0)

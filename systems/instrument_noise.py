@@ -18,9 +18,9 @@ Source: the fluctuation-dissipation theorem (:mod:`eptest_drake.model.noise`), t
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.primitives import Adder, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
+from eptest_drake.systems.case_force import add_force_source
 from eptest_drake.model.noise import PROOF_MASSES, differential_mode_hz, thermal_force_psd
 
 __all__ = ["thermal_force_samples", "add_thermal_force", "THERMAL_STREAM"]
@@ -82,12 +82,4 @@ def add_thermal_force(builder, dp, cfg, n_samples: int, sample_rate_hz: float, s
             G[b.v_start:b.v_start + 3] = F[:, 3:].T
             G[b.v_start + 3:b.v_start + 6] = F[:, :3].T
     t = np.arange(int(n_samples)) / float(sample_rate_hz)
-    source = builder.AddSystem(TrajectorySource(PiecewisePolynomial.ZeroOrderHold(t, G)))
-    source.set_name("brownian_force")
-    if forces_port is None:
-        return source.get_output_port(0)
-    add = builder.AddSystem(Adder(2, nv))
-    add.set_name("generalized_force_sum")
-    builder.Connect(forces_port, add.get_input_port(0))
-    builder.Connect(source.get_output_port(0), add.get_input_port(1))
-    return add.get_output_port(0)
+    return add_force_source(builder, PiecewisePolynomial.ZeroOrderHold(t, G), "brownian_force", forces_port)

@@ -95,7 +95,7 @@ def test_noise_off_reproduces_the_noise_free_fall():
     assert instrument_config(base) is base and instrument_config(other) is other
     fd = build_fall_diagram(other)
     names = {system.get_name() for system in fd.diagram.GetSystems()}
-    assert "brownian_force" not in names and "generalized_force_sum" not in names
+    assert "brownian_force" not in names and "brownian_force_sum" not in names
     r1, r2 = run_fall(base, progress=None), run_fall(other, fd=fd, progress=None)
     for a1, a2 in ((r1.t, r2.t), (r1.gap, r2.gap), (r1.measured, r2.measured), (r1.accel, r2.accel), (r1.x, r2.x)):
         np.testing.assert_array_equal(a1, a2)

@@ -35,10 +35,9 @@ from eptest_drake.analysis.campaign import (
 )
 from eptest_drake.analysis.campaign_stats import summarize_campaign
 from eptest_drake.analysis.fall import run_fall
-from eptest_drake.analysis.fall_analysis import precession_line_hz, record_length_refusal
-from eptest_drake.analysis.linear_analysis import linear_analysis
+from eptest_drake.analysis.fall_analysis import check_estimable
 from eptest_drake.analysis.sweeps.cases import effective_config
-from eptest_drake.config import Config, ConfigError, dump_config, intermediate_axis_message, validate
+from eptest_drake.config import Config, dump_config, validate
 from eptest_drake.model.noise import instrument_config
 from eptest_drake.model.noise import differential_noise_asd, effective_quality_factors
 
@@ -72,16 +71,7 @@ def with_options(cfg: Config, falls: Optional[int] = None, eta: Optional[float] 
 def check_record(cfg: Config, la: Optional[dict] = None) -> dict:
     """The linear analysis the estimates use (``la`` if given), after refusing (one line, before any fall) a
     package with no precession line or a fall too short to tell λ from f_s."""
-    msg = intermediate_axis_message(cfg)
-    if msg:
-        raise ConfigError(f"{msg}: a campaign's EP estimates need a precession line")
-    la = linear_analysis(cfg) if la is None else la
-    T = cfg.campaign.duration_s if cfg.campaign.duration_s > 0 else cfg.simulation.duration_s
-    why = record_length_refusal(cfg, T, precession_line_hz(cfg, la))
-    if why:
-        raise ConfigError(("campaign.duration_s" if cfg.campaign.duration_s > 0 else "simulation.duration_s")
-                          + why.split("simulation.duration_s", 1)[1])
-    return la
+    return check_estimable(cfg, "campaign", "a campaign's EP estimates", la)
 
 
 def run(cfg: Config, out_dir, *, noise: bool = True, workers: Optional[int] = None, scheduler: Optional[str] = None,

@@ -17,12 +17,11 @@ from pathlib import Path
 from typing import Callable, Optional
 
 from eptest_drake.analysis import sweeps
-from eptest_drake.analysis.fall_analysis import precession_line_hz, record_length_refusal
+from eptest_drake.analysis.fall_analysis import check_estimable
 from eptest_drake.analysis.joint_tolerances import compute as compute_tolerances
-from eptest_drake.analysis.linear_analysis import linear_analysis
 from eptest_drake.analysis.sweeps.cases import apply_overrides
 from eptest_drake.analysis.tolerance_falls import TOLERANCES_VERSION, case_overrides, steps, tolerance_base
-from eptest_drake.config import Config, ConfigError, dump_config, intermediate_axis_message
+from eptest_drake.config import Config, ConfigError, dump_config
 
 from .. import jsonio
 from ..outputs import atomic_open
@@ -41,15 +40,7 @@ _CSV = ["path", "unit", "kind", "width", "step", "sensitivity_eta_per_unit", "se
 def check(cfg: Config, la: Optional[dict] = None) -> None:
     """Refuse (one line, before any fall) a package with no precession line, a fall too short to tell λ from
     f_s, and a tolerance whose ±2h step leaves the valid configuration."""
-    msg = intermediate_axis_message(cfg)
-    if msg:
-        raise ConfigError(f"{msg}: the tolerances' EP estimates need a precession line")
-    la = linear_analysis(cfg) if la is None else la
-    T = cfg.tolerances.duration_s if cfg.tolerances.duration_s > 0 else cfg.simulation.duration_s
-    why = record_length_refusal(cfg, T, precession_line_hz(cfg, la))
-    if why:
-        raise ConfigError(("tolerances.duration_s" if cfg.tolerances.duration_s > 0 else "simulation.duration_s")
-                          + why.split("simulation.duration_s", 1)[1])
+    check_estimable(cfg, "tolerances", "the tolerances' EP estimates", la)
     base = tolerance_base(cfg)
     h = steps(base)
     for i, p in enumerate(base.tolerances.parameters):
