@@ -94,6 +94,13 @@ def design_line_sets(cfg: Config, n_elastic: int) -> Tuple[LineSet, LineSet]:
             line_set(n_elastic, co, po, combinations=False, precession=True, elastic=True))
 
 
+def paper_condition_lines(cfg: Config, n_elastic: int) -> LineSet:
+    """The lines of the modes' paper condition: the elastic modes and the harmonics of λ and f_s ± nλ to
+    ``modes.combination_order``, none of which may lie within ``modes.flag_within_bins`` of f_s or 2 f_s."""
+    return line_set(n_elastic, 0, int(cfg.modes.combination_order), combinations=False, precession=True,
+                    elastic=True)
+
+
 @dataclass
 class DesignEvaluation:
     """What :func:`evaluate_design` found.  ``violations``: constraint name → amount (empty when feasible);
@@ -237,8 +244,7 @@ def evaluate_design(cfg: Config, point: DesignPoint, *, lines: Optional[LineSet]
                                             "frequency_hz": m.frequency_hz, "target": m.target})
     # the modes' paper condition: no elastic mode, harmonic of λ or f_s ± nλ (to modes.combination_order)
     # within modes.flag_within_bins of f_s or 2 f_s
-    pm = margin(line_set(len(ev.elastic), 0, int(cfg.modes.combination_order), combinations=False,
-                         precession=True, elastic=True), bases)
+    pm = margin(paper_condition_lines(cfg, len(ev.elastic)), bases)
     flag = float(cfg.modes.flag_within_bins)
     if pm.hz * ev.record_length_s <= flag:
         viol["paper_condition"] = (flag - pm.hz * ev.record_length_s) / max(flag, 1e-300) + 1e-3

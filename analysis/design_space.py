@@ -25,8 +25,8 @@ from scipy.interpolate import RegularGridInterpolator
 from eptest_drake.config import Config
 from eptest_drake.model.package import package_mass_properties
 
-from .design import DesignPoint, design_line_sets, evaluate_design, resonance_violation
-from .margin import line_set, margin_many, rational_resonances
+from .design import DesignPoint, design_line_sets, evaluate_design, paper_condition_lines, resonance_violation
+from .margin import margin_many, rational_resonances
 from .precession import precession_formula
 
 __all__ = ["inertia_for_ratio", "ratio_range", "design_space_map", "design_cuts"]
@@ -122,8 +122,7 @@ def design_space_map(cfg: Config, transverse: Sequence[float], *, spin_range: Op
     # what the exact evaluation excludes besides: a precession harmonic m λ near a multiple of f_s, and the modes'
     # paper condition (no elastic mode or harmonic of λ within modes.flag_within_bins of f_s or 2 f_s)
     resonant = resonance_violation(cfg, S, lam) > 0
-    pm = margin_many(line_set(n_el, 0, int(cfg.modes.combination_order), combinations=False, precession=True,
-                              elastic=True), bases).reshape(S.shape)
+    pm = margin_many(paper_condition_lines(cfg, n_el), bases).reshape(S.shape)
     paper_ok = pm * T > float(cfg.modes.flag_within_bins)
     feasible = (R < 1.0) & tri & (tors >= d.min_torsion_hz) & ~resonant & paper_ok
     return {"spin_rate_hz": spins, "ratio": rs, "inertia_C_x_kg_m2": I_Cx,
